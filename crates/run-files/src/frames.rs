@@ -1,0 +1,477 @@
+//! Sensor frame files: `t,seq,<channels…>[,speed][,position]`, one row per frame.
+//!
+//! Channels are named `<quantity>_<body>` (`y_FF`, `ydot_FF`, … for `full-state`; `ay_FF`,
+//! `yawrate_FF`, … for `inertial`) and may come in any order. A channel value of `NaN`, `inf`,
+//! `-inf` or an empty field marks that channel invalid in that frame; any other non-number is
+//! an error. Time and seq must increase strictly.
+
+use std::io::{BufRead, Write};
+
+use vehicle_model::sensors::{MAX_CHANNELS, SensorSet};
+
+use crate::error::{FileError, Problem};
+use crate::lines::LineReader;
+use crate::number::{push_f64, push_u64};
+
+/// One frame as read from a file.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameRecord {
+    /// Line of the file it came from (0 when not from a file).
+    pub line: u64,
+    /// Frame sequence number.
+    pub seq: u64,
+    /// Sample time (s).
+    pub t: f64,
+    /// Forward speed (m/s), NaN when the file has none.
+    pub speed: f64,
+    /// Track position of the body centre (m), NaN when the file has none.
+    pub position: f64,
+    /// Channel values in the sensor set's channel order (SI); NaN where invalid, 0 past the
+    /// sensor set's channel count.
+    pub values: [f64; MAX_CHANNELS],
+    /// Bit i set when channel i is valid.
+    pub valid: u32,
+}
+
+impl FrameRecord {
+    /// A frame with every channel of `values` valid.
+    pub fn new(seq: u64, t: f64, speed: f64, position: f64, values: &[f64]) -> Self {
+        let mut v = [0.0; MAX_CHANNELS];
+        v[..values.len()].copy_from_slice(values);
+        let mut valid = 0u32;
+        for (i, x) in values.iter().enumerate() {
+            if x.is_finite() {
+                valid |= 1 << i;
+            }
+        }
+        FrameRecord {
+            line: 0,
+            seq,
+            t,
+            speed,
+            position,
+            values: v,
+            valid,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Field {
+    Time,
+    Seq,
+    Speed,
+    Position,
+    Channel(usize),
+}
+
+/// The column layout of a frames file, from its header.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameLayout {
+    /// The sensor set the channels belong to.
+    pub sensors: SensorSet,
+    names: Vec<String>,
+    fields: Vec<Field>,
+}
+
+impl FrameLayout {
+    /// Interpret a header line.
+    pub fn from_header(header: &str, file: &str) -> Result<Self, FileError> {
+        let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+        let sensors = SensorSet::ALL
+            .into_iter()
+            .find(|s| {
+                let channels = s.channel_names();
+                names.iter().any(|n| channels.contains(n))
+            })
+            .ok_or_else(|| {
+                FileError::at_line(
+                    file,
+                    1,
+                    Problem::Header(
+                        "no sensor channel columns (expected y_FF, ydot_FF, … or ay_FF, yawrate_FF, …)".into(),
+                    ),
+                )
+            })?;
+        let channels = sensors.channel_names();
+        let mut fields = Vec::with_capacity(names.len());
+        for (i, n) in names.iter().enumerate() {
+            let f = match n.as_str() {
+                "t" => Field::Time,
+                "seq" => Field::Seq,
+                "speed" => Field::Speed,
+                "position" => Field::Position,
+                other => match channels.iter().position(|c| c == other) {
+                    Some(k) => Field::Channel(k),
+                    None => {
+                        return Err(FileError::at_field(
+                            file,
+                            1,
+                            i + 1,
+                            n,
+                            Problem::Header(format!(
+                                "unknown column for the {} sensor set",
+                                sensors.name()
+                            )),
+                        ));
+                    }
+                },
+            };
+            if fields.contains(&f) {
+                return Err(FileError::at_field(
+                    file,
+                    1,
+                    i + 1,
+                    n,
+                    Problem::Header("duplicate column".into()),
+                ));
+            }
+            fields.push(f);
+        }
+        let mut missing: Vec<&str> = Vec::new();
+        for (f, name) in [(Field::Time, "t"), (Field::Seq, "seq")] {
+            if !fields.contains(&f) {
+                missing.push(name);
+            }
+        }
+        for (k, c) in channels.iter().enumerate() {
+            if !fields.contains(&Field::Channel(k)) {
+                missing.push(c);
+            }
+        }
+        if !missing.is_empty() {
+            return Err(FileError::at_line(
+                file,
+                1,
+                Problem::Header(format!("missing columns: {}", missing.join(", "))),
+            ));
+        }
+        Ok(FrameLayout {
+            sensors,
+            names,
+            fields,
+        })
+    }
+
+    /// Parse one data row. The record's seq/t ordering is not checked here.
+    pub fn parse_row(
+        &self,
+        text: &str,
+        line: u64,
+        terminated: bool,
+        file: &str,
+    ) -> Result<FrameRecord, FileError> {
+        let mut rec = FrameRecord {
+            line,
+            seq: 0,
+            t: f64::NAN,
+            speed: f64::NAN,
+            position: f64::NAN,
+            values: [0.0; MAX_CHANNELS],
+            valid: 0,
+        };
+        let mut count = 0;
+        for (i, raw) in text.split(',').enumerate() {
+            count += 1;
+            let Some(&field) = self.fields.get(i) else {
+                continue;
+            };
+            let s = raw.trim();
+            let err = |p: Problem| FileError::at_field(file, line, i + 1, &self.names[i], p);
+            match field {
+                Field::Seq => {
+                    rec.seq = s
+                        .parse::<u64>()
+                        .map_err(|_| err(Problem::NotANumber(clip(s))))?;
+                }
+                Field::Time => {
+                    let v: f64 = s.parse().map_err(|_| err(Problem::NotANumber(clip(s))))?;
+                    if !v.is_finite() {
+                        return Err(err(Problem::NotFinite(clip(s))));
+                    }
+                    rec.t = v;
+                }
+                Field::Speed | Field::Position => {
+                    let v = if s.is_empty() {
+                        f64::NAN
+                    } else {
+                        s.parse().map_err(|_| err(Problem::NotANumber(clip(s))))?
+                    };
+                    if field == Field::Speed {
+                        rec.speed = v;
+                    } else {
+                        rec.position = v;
+                    }
+                }
+                Field::Channel(k) => {
+                    let v: f64 = if s.is_empty() {
+                        f64::NAN
+                    } else {
+                        s.parse().map_err(|_| err(Problem::NotANumber(clip(s))))?
+                    };
+                    if v.is_finite() {
+                        rec.values[k] = v;
+                        rec.valid |= 1 << k;
+                    } else {
+                        rec.values[k] = f64::NAN;
+                    }
+                }
+            }
+        }
+        if count != self.fields.len() {
+            return Err(FileError::at_line(
+                file,
+                line,
+                Problem::FieldCount {
+                    expected: self.fields.len(),
+                    found: count,
+                    truncated: !terminated,
+                },
+            ));
+        }
+        Ok(rec)
+    }
+}
+
+fn clip(s: &str) -> String {
+    s.chars().take(40).collect()
+}
+
+/// Streams frames from a CSV file, checking every row.
+pub struct FrameReader<R> {
+    lines: LineReader<R>,
+    file: String,
+    layout: FrameLayout,
+    last: Option<(u64, f64)>,
+}
+
+impl<R: BufRead> FrameReader<R> {
+    /// Read and check the header. `file` names the input in errors.
+    pub fn new(inner: R, file: &str) -> Result<Self, FileError> {
+        let mut lines = LineReader::new(inner, file);
+        let layout = match lines.next_line() {
+            None => return Err(FileError::at_line(file, 0, Problem::Empty)),
+            Some(Err(e)) => return Err(e),
+            Some(Ok(l)) if l.text.trim().is_empty() => {
+                return Err(FileError::at_line(file, 1, Problem::Empty));
+            }
+            Some(Ok(l)) => FrameLayout::from_header(l.text, file)?,
+        };
+        Ok(FrameReader {
+            lines,
+            file: file.to_string(),
+            layout,
+            last: None,
+        })
+    }
+
+    /// The sensor set of the file.
+    pub fn sensors(&self) -> SensorSet {
+        self.layout.sensors
+    }
+
+    /// The next frame. After an error the reader can go on with the following line; a row
+    /// in error does not count as the previous row for the ordering checks.
+    pub fn next_frame(&mut self) -> Option<Result<FrameRecord, FileError>> {
+        loop {
+            let line = match self.lines.next_line()? {
+                Ok(l) => l,
+                Err(e) => return Some(Err(e)),
+            };
+            if line.text.trim().is_empty() {
+                continue;
+            }
+            let file = self.file.as_str();
+            let rec = match self
+                .layout
+                .parse_row(line.text, line.number, line.terminated, file)
+            {
+                Ok(r) => r,
+                Err(e) => return Some(Err(e)),
+            };
+            if let Some((seq, t)) = self.last {
+                let col = |name: &str| {
+                    self.layout
+                        .names
+                        .iter()
+                        .position(|n| n == name)
+                        .unwrap_or(0)
+                        + 1
+                };
+                if rec.t <= t {
+                    return Some(Err(FileError::at_field(
+                        file,
+                        line.number,
+                        col("t"),
+                        "t",
+                        Problem::TimeNotIncreasing {
+                            t: rec.t,
+                            previous: t,
+                        },
+                    )));
+                }
+                if rec.seq <= seq {
+                    return Some(Err(FileError::at_field(
+                        file,
+                        line.number,
+                        col("seq"),
+                        "seq",
+                        Problem::SeqNotIncreasing {
+                            seq: rec.seq,
+                            previous: seq,
+                        },
+                    )));
+                }
+            }
+            self.last = Some((rec.seq, rec.t));
+            return Some(Ok(rec));
+        }
+    }
+}
+
+impl<R: BufRead> Iterator for FrameReader<R> {
+    type Item = Result<FrameRecord, FileError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_frame()
+    }
+}
+
+/// Writes frames as CSV with the header `t,seq,<channels>,speed,position`.
+pub struct FrameWriter<W: Write> {
+    out: W,
+    sensors: SensorSet,
+    line: String,
+}
+
+impl<W: Write> FrameWriter<W> {
+    /// Write the header.
+    pub fn new(mut out: W, sensors: SensorSet) -> std::io::Result<Self> {
+        let header = format!(
+            "t,seq,{},speed,position\n",
+            sensors.channel_names().join(",")
+        );
+        out.write_all(header.as_bytes())?;
+        Ok(FrameWriter {
+            out,
+            sensors,
+            line: String::with_capacity(1024),
+        })
+    }
+
+    /// Write one frame; invalid channels are written as `NaN`.
+    pub fn write(&mut self, f: &FrameRecord) -> std::io::Result<()> {
+        self.line.clear();
+        push_f64(&mut self.line, f.t);
+        self.line.push(',');
+        push_u64(&mut self.line, f.seq);
+        for k in 0..self.sensors.n_channels() {
+            self.line.push(',');
+            let v = if f.valid & (1 << k) != 0 {
+                f.values[k]
+            } else {
+                f64::NAN
+            };
+            push_f64(&mut self.line, v);
+        }
+        self.line.push(',');
+        push_f64(&mut self.line, f.speed);
+        self.line.push(',');
+        push_f64(&mut self.line, f.position);
+        self.line.push('\n');
+        self.out.write_all(self.line.as_bytes())
+    }
+
+    /// Flush and return the writer.
+    pub fn finish(mut self) -> std::io::Result<W> {
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(rows: &[&str]) -> String {
+        let mut s = format!(
+            "t,seq,{},speed,position\n",
+            SensorSet::Inertial.channel_names().join(",")
+        );
+        for r in rows {
+            s.push_str(r);
+            s.push('\n');
+        }
+        s
+    }
+
+    fn row(t: &str, seq: &str, fill: &str) -> String {
+        let ch = vec![fill; 14].join(",");
+        format!("{t},{seq},{ch},20,0")
+    }
+
+    #[test]
+    fn writes_and_reads_back_exactly() {
+        let values: Vec<f64> = (0..14).map(|i| (i as f64).sin() * 1e-3).collect();
+        let f = FrameRecord::new(3, 0.003, 20.0, 0.06, &values);
+        let mut w = FrameWriter::new(Vec::new(), SensorSet::Inertial).unwrap();
+        w.write(&f).unwrap();
+        let bytes = w.finish().unwrap();
+        let mut r = FrameReader::new(&bytes[..], "x").unwrap();
+        let back = r.next_frame().unwrap().unwrap();
+        assert_eq!(back, FrameRecord { line: 2, ..f });
+        assert_eq!(
+            (back.seq, back.t, back.valid, back.line),
+            (3, 0.003, (1 << 14) - 1, 2)
+        );
+    }
+
+    #[test]
+    fn nan_marks_a_channel_invalid() {
+        let mut r0 = row("0", "0", "1.0");
+        r0 = r0.replacen("1.0", "NaN", 1);
+        let text = file(&[&r0]);
+        let rec = FrameReader::new(text.as_bytes(), "x")
+            .unwrap()
+            .next_frame()
+            .unwrap()
+            .unwrap();
+        assert_eq!(rec.valid, ((1 << 14) - 1) & !1);
+    }
+
+    #[test]
+    fn errors_name_line_and_column() {
+        let text = file(&[
+            &row("0", "0", "1"),
+            &row("0.001", "1", "1").replacen("0.001,1,1,", "0.001,1,abc,", 1),
+        ]);
+        let mut r = FrameReader::new(text.as_bytes(), "f.csv").unwrap();
+        assert!(r.next_frame().unwrap().is_ok());
+        let e = r.next_frame().unwrap().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "f.csv:3: column 3 (`ay_FF`): not a number: \"abc\""
+        );
+
+        let text = file(&[&row("0.002", "0", "1"), &row("0.001", "1", "1")]);
+        let mut r = FrameReader::new(text.as_bytes(), "f.csv").unwrap();
+        r.next_frame();
+        let e = r.next_frame().unwrap().unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("f.csv:3: column 1 (`t`): time must increase"),
+            "{e}"
+        );
+
+        let e = FrameReader::new("t,seq,ay_FF\n".as_bytes(), "h.csv")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("missing columns: yawrate_FF"), "{e}");
+        let e = FrameReader::new(
+            format!("{},bogus\n", file(&[]).trim_end()).as_bytes(),
+            "h.csv",
+        )
+        .err()
+        .unwrap();
+        assert!(e.to_string().contains("column 19 (`bogus`)"), "{e}");
+    }
+}

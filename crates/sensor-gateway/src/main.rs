@@ -1,0 +1,413 @@
+//! `sensor-gateway`: simulate the vehicle, write frames and truth, and inspect the model.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use run_files::plot::{LinePlot, Series};
+use run_files::{Table, create_output, open_input};
+use sensor_gateway::inputs::{load_params, load_scenario};
+use sensor_gateway::simulate::simulate_to;
+use vehicle_model::{AdhesionLevel, ContactPatch, SensorSet, TrackLevel, Wheelset, linear};
+
+#[derive(Parser)]
+#[command(
+    name = "sensor-gateway",
+    version,
+    about = "Sensor frames of a railway vehicle: simulate, replay, inspect the model."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a run and write its sensor frames (and optionally the truth) as CSV.
+    Simulate(SimulateArgs),
+    /// Write the four Polach creep curves of the paper's Fig 2 (F/Q against lateral creepage).
+    CreepCurves {
+        /// CSV output (`-` for stdout): columns creepage,dry,wet,low,very_low.
+        #[arg(long, default_value = "-")]
+        out: String,
+        /// Also draw the curves as SVG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Vehicle parameters: preset name or TOML file.
+        #[arg(long, default_value = "ward2011")]
+        params: String,
+        /// Forward speed in m/s (default: the parameters' nominal speed).
+        #[arg(long)]
+        speed: Option<f64>,
+    },
+    /// Plot the lumped lateral forces F of truth files against time (the paper's Fig 3).
+    PlotForces {
+        /// Truth CSV files (repeat for several runs; one trace per file).
+        #[arg(long, required = true)]
+        truth: Vec<String>,
+        /// SVG output.
+        #[arg(long)]
+        plot: PathBuf,
+        /// Wheelset whose force to plot (FF, FR, RF, RR).
+        #[arg(long, default_value = "RF")]
+        wheelset: String,
+        /// Only plot t ≤ this many seconds.
+        #[arg(long, default_value_t = 5.0)]
+        until: f64,
+    },
+    /// Print the linear modes (frequency in Hz, damping ratio) at a speed.
+    Eigen {
+        /// Forward speed in m/s (default: the parameters' nominal speed).
+        #[arg(long)]
+        speed: Option<f64>,
+        /// Adhesion level whose Polach initial slope gives the creep coefficients.
+        #[arg(long, default_value = "dry")]
+        adhesion: String,
+        /// Vehicle parameters: preset name or TOML file.
+        #[arg(long, default_value = "ward2011")]
+        params: String,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Find the linear critical speed (least-damped mode loses stability) and hunting frequency.
+    CriticalSpeed {
+        /// Adhesion level whose Polach initial slope gives the creep coefficients.
+        #[arg(long, default_value = "dry")]
+        adhesion: String,
+        /// Vehicle parameters: preset name or TOML file.
+        #[arg(long, default_value = "ward2011")]
+        params: String,
+        /// Highest speed searched, m/s.
+        #[arg(long, default_value_t = 300.0)]
+        max_speed: f64,
+        /// Print JSON (keys critical_speed_mps, hunting_frequency_hz).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a vehicle parameter preset as TOML, to copy and edit.
+    Params {
+        /// Preset name.
+        #[arg(long, default_value = "ward2011")]
+        preset: String,
+    },
+    /// Print a scenario preset as TOML, to copy and edit.
+    Scenario {
+        /// Preset name: dry, wet, low, very-low, switching.
+        #[arg(long, default_value = "switching")]
+        preset: String,
+    },
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// Scenario: a preset (dry, wet, low, very-low, switching) or a scenario TOML file.
+    #[arg(long)]
+    scenario: String,
+    /// Duration in seconds (default: the scenario's).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Sensor sampling rate in Hz (default: the scenario's, 1000).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Seed of the sensor noise and of the track (unless the scenario fixes track.seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Sensor set: full-state (28 displacements, velocities, yaws, yaw rates) or inertial
+    /// (lateral acceleration and yaw rate of each body).
+    #[arg(long)]
+    sensors: Option<String>,
+    /// Forward speed in m/s (default: the scenario's).
+    #[arg(long)]
+    speed: Option<f64>,
+    /// Track irregularity level: low, high or none.
+    #[arg(long)]
+    track: Option<String>,
+    /// Multiply every sensor noise sigma by this factor (0 for noise-free sensors).
+    #[arg(long)]
+    noise_scale: Option<f64>,
+    /// Frames CSV output; `-` writes to stdout for piping into `estimator offline --frames -`.
+    #[arg(long)]
+    frames: String,
+    /// Truth CSV output: lumped forces F and moments M, states, creepages, adhesion in force.
+    #[arg(long)]
+    truth: Option<String>,
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sensor-gateway: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate(a) => simulate(a),
+        Command::CreepCurves {
+            out,
+            plot,
+            params,
+            speed,
+        } => creep_curves(&out, plot, &params, speed),
+        Command::PlotForces {
+            truth,
+            plot,
+            wheelset,
+            until,
+        } => plot_forces(&truth, &plot, &wheelset, until),
+        Command::Eigen {
+            speed,
+            adhesion,
+            params,
+            json,
+        } => eigen(speed, &adhesion, &params, json),
+        Command::CriticalSpeed {
+            adhesion,
+            params,
+            max_speed,
+            json,
+        } => critical_speed(&adhesion, &params, max_speed, json),
+        Command::Params { preset } => {
+            print!(
+                "{}",
+                vehicle_model::VehicleParams::preset(&preset)?.to_toml()
+            );
+            Ok(())
+        }
+        Command::Scenario { preset } => {
+            print!("{}", vehicle_model::Scenario::preset(&preset)?.to_toml());
+            Ok(())
+        }
+    }
+}
+
+fn simulate(a: SimulateArgs) -> Result<()> {
+    let (mut scenario, params) = load_scenario(&a.scenario)?;
+    if let Some(r) = a.rate {
+        scenario.rate = r;
+    }
+    if let Some(s) = a.seed {
+        scenario.seed = s;
+    }
+    if let Some(s) = &a.sensors {
+        scenario.sensors.set = SensorSet::from_name(s).context("--sensors")?;
+    }
+    if let Some(v) = a.speed {
+        scenario.speed = Some(v);
+    }
+    if let Some(t) = &a.track {
+        scenario.track.level = match t.as_str() {
+            "low" => TrackLevel::Low,
+            "high" => TrackLevel::High,
+            "none" => TrackLevel::None,
+            other => bail!("--track: unknown level `{other}` (known: low, high, none)"),
+        };
+    }
+    if let Some(k) = a.noise_scale {
+        if !(k.is_finite() && k >= 0.0) {
+            bail!("--noise-scale: must be ≥ 0, got {k}");
+        }
+        scenario.sensors.noise = scenario.sensors.noise.scaled(k);
+    }
+    let duration = a.duration.unwrap_or(scenario.duration);
+    scenario.validate().context("command-line overrides")?;
+    let frames =
+        create_output(&a.frames).with_context(|| format!("{}: cannot create", a.frames))?;
+    let truth = match &a.truth {
+        Some(p) => Some(create_output(p).with_context(|| format!("{p}: cannot create"))?),
+        None => None,
+    };
+    let total = (duration * scenario.rate).round() as u64 + 1;
+    let bar = if duration > 5.0 {
+        indicatif::ProgressBar::new(total)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames ({eta} left)")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let n = simulate_to(&params, &scenario, duration, frames, truth, |n| {
+        bar.set_position(n)
+    })?;
+    bar.finish_and_clear();
+    eprintln!(
+        "sensor-gateway: simulated {duration} s of `{}` ({} sensors, seed {}): {n} frames",
+        scenario.name,
+        scenario.sensors.set.name(),
+        scenario.seed
+    );
+    Ok(())
+}
+
+fn adhesion_level(name: &str) -> Result<AdhesionLevel> {
+    AdhesionLevel::from_name(name).context("--adhesion")
+}
+
+fn creep_curves(out: &str, plot: Option<PathBuf>, params: &str, speed: Option<f64>) -> Result<()> {
+    let p = load_params(params)?;
+    let v = speed.unwrap_or(p.nominal_speed);
+    let patch = ContactPatch::new(&p);
+    let n = 500;
+    let rows: Vec<(f64, [f64; 4])> = (0..=n)
+        .map(|i| {
+            let xi = 0.05 * i as f64 / n as f64;
+            (
+                xi,
+                AdhesionLevel::ALL.map(|l| patch.adhesion_coefficient(xi, v, &l.params())),
+            )
+        })
+        .collect();
+    let mut w = create_output(out).with_context(|| format!("{out}: cannot create"))?;
+    writeln!(w, "creepage,dry,wet,low,very_low")?;
+    for (xi, f) in &rows {
+        writeln!(w, "{xi},{},{},{},{}", f[0], f[1], f[2], f[3])?;
+    }
+    w.flush()?;
+    if let Some(path) = plot {
+        let series = AdhesionLevel::ALL
+            .iter()
+            .enumerate()
+            .map(|(k, l)| Series {
+                label: l.name().replace('_', " "),
+                points: rows.iter().map(|(x, f)| (*x, f[k])).collect(),
+                light: false,
+            })
+            .collect();
+        LinePlot {
+            title: format!("Polach creep curves, pure lateral creepage, V = {v} m/s (Fig 2)"),
+            x_label: "lateral creepage ξ_y (–)".into(),
+            y_label: "adhesion coefficient F/Q (–)".into(),
+            series,
+        }
+        .write_svg(&path)
+        .map_err(anyhow::Error::msg)?;
+    }
+    Ok(())
+}
+
+fn plot_forces(truth: &[String], plot: &std::path::Path, wheelset: &str, until: f64) -> Result<()> {
+    let w = Wheelset::ALL
+        .into_iter()
+        .find(|w| w.name() == wheelset)
+        .with_context(|| format!("--wheelset: unknown `{wheelset}` (known: FF, FR, RF, RR)"))?;
+    let column = format!("F_{}", w.name());
+    let mut series = Vec::new();
+    for path in truth {
+        let (r, name) = open_input(path).with_context(|| format!("{path}: cannot open"))?;
+        let table = Table::read(r, &name)?;
+        let t = table
+            .column("t")
+            .with_context(|| format!("{name}: no column `t`"))?;
+        let f = table
+            .column(&column)
+            .with_context(|| format!("{name}: no column `{column}`"))?;
+        series.push(Series {
+            label: std::path::Path::new(path)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| path.clone()),
+            points: t
+                .iter()
+                .zip(f)
+                .filter(|(t, _)| **t <= until)
+                .map(|(t, f)| (*t, f / 1e3))
+                .collect(),
+            light: false,
+        });
+    }
+    LinePlot {
+        title: format!(
+            "Lumped lateral force (creep + gravitational) of wheelset {} (Fig 3)",
+            w.name()
+        ),
+        x_label: "time (s)".into(),
+        y_label: format!("F_{} (kN)", w.name()),
+        series,
+    }
+    .write_svg(plot)
+    .map_err(anyhow::Error::msg)
+}
+
+fn eigen(speed: Option<f64>, adhesion: &str, params: &str, json: bool) -> Result<()> {
+    let p = load_params(params)?;
+    let v = speed.unwrap_or(p.nominal_speed);
+    if !(v.is_finite() && v > 0.0) {
+        bail!("--speed: must be > 0 m/s, got {v}");
+    }
+    let level = adhesion_level(adhesion)?;
+    let modes = linear::modes(&p, v, &level.params());
+    let describe = |m: &linear::Mode| {
+        format!(
+            "{} {}",
+            m.dominant.0.name(),
+            if m.dominant.1 { "yaw" } else { "lateral" }
+        )
+    };
+    if json {
+        let list: Vec<_> = modes
+            .iter()
+            .map(|m| {
+                serde_json::json!({
+                    "frequency_hz": m.frequency_hz,
+                    "damping_ratio": m.damping_ratio,
+                    "real": m.eigenvalue.re,
+                    "imag": m.eigenvalue.im,
+                    "dominant": describe(m),
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({ "speed_mps": v, "adhesion": level.name(), "modes": list })
+        );
+    } else {
+        println!(
+            "linear modes at {v} m/s ({} initial slope), least damped first",
+            level.name()
+        );
+        println!(
+            "{:>12} {:>10} {:>12} {:>12}  dominant",
+            "freq (Hz)", "damping", "Re (1/s)", "Im (1/s)"
+        );
+        for m in &modes {
+            println!(
+                "{:>12.3} {:>10.4} {:>12.3} {:>12.3}  {}",
+                m.frequency_hz,
+                m.damping_ratio,
+                m.eigenvalue.re,
+                m.eigenvalue.im,
+                describe(m)
+            );
+        }
+    }
+    Ok(())
+}
+
+fn critical_speed(adhesion: &str, params: &str, max_speed: f64, json: bool) -> Result<()> {
+    let p = load_params(params)?;
+    let level = adhesion_level(adhesion)?;
+    let Some(cs) = linear::critical_speed(&p, &level.params(), 1.0, max_speed) else {
+        bail!("no loss of stability between 1 and {max_speed} m/s");
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({ "critical_speed_mps": cs.speed, "hunting_frequency_hz": cs.hunting_frequency_hz })
+        );
+    } else {
+        println!(
+            "linear critical speed {:.2} m/s ({:.1} km/h), hunting frequency {:.2} Hz",
+            cs.speed,
+            cs.speed * 3.6,
+            cs.hunting_frequency_hz
+        );
+    }
+    Ok(())
+}

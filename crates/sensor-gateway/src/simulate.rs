@@ -1,0 +1,42 @@
+//! Running a simulation into frame and truth files.
+
+use std::io::Write;
+
+use run_files::{FrameRecord, FrameWriter, TruthWriter};
+use vehicle_model::{Sample, Scenario, Simulation, VehicleParams};
+
+/// The frame record of a simulated sample.
+pub fn frame_of(s: &Sample) -> FrameRecord {
+    FrameRecord::new(s.seq, s.t, s.speed, s.position, s.channel_values())
+}
+
+/// Simulate `duration` s of `scenario`, writing frames (and optionally truth). `progress` is
+/// called with the number of frames written so far, every 1000 frames.
+pub fn simulate_to(
+    params: &VehicleParams,
+    scenario: &Scenario,
+    duration: f64,
+    frames: impl Write,
+    truth: Option<Box<dyn Write>>,
+    mut progress: impl FnMut(u64),
+) -> anyhow::Result<u64> {
+    let sim = Simulation::new(params, scenario, duration)?;
+    let mut fw = FrameWriter::new(frames, scenario.sensors.set)?;
+    let mut tw = truth.map(TruthWriter::new).transpose()?;
+    let mut n = 0u64;
+    for s in sim {
+        fw.write(&frame_of(&s))?;
+        if let Some(t) = tw.as_mut() {
+            t.write(&s)?;
+        }
+        n += 1;
+        if n % 1000 == 0 {
+            progress(n);
+        }
+    }
+    fw.finish()?;
+    if let Some(t) = tw {
+        t.finish()?;
+    }
+    Ok(n)
+}

@@ -1,0 +1,144 @@
+//! The nonlinear equations of motion of the full vehicle (eq 1–14 with MODEL.md §3–4).
+
+use crate::adhesion::AdhesionSchedule;
+use crate::body::{Body, N_DOF, N_MECH, N_WHEELSETS, Wheelset};
+use crate::contact::{ContactModel, WheelsetContact, WheelsetMotion};
+use crate::params::VehicleParams;
+use crate::suspension::{SuspensionModel, mass_diagonal};
+use crate::track::TrackTable;
+
+/// The 28 mechanical states `[y ẏ ψ ψ̇]` per body in eq 55 order (m, m/s, rad, rad/s).
+pub type MechState = [f64; N_MECH];
+
+/// What the vehicle runs on: the tabulated track alignment and the adhesion along it.
+#[derive(Clone, Copy, Debug)]
+pub struct Environment<'a> {
+    /// Lateral alignment along the track.
+    pub track: &'a TrackTable,
+    /// Adhesion along the track.
+    pub adhesion: &'a AdhesionSchedule,
+}
+
+/// Equations of motion of one vehicle at constant forward speed.
+#[derive(Clone, Debug)]
+pub struct VehicleDynamics {
+    suspension: SuspensionModel,
+    inverse_mass: [f64; N_DOF],
+    contact: ContactModel,
+    wheelset_x: [f64; N_WHEELSETS],
+    speed: f64,
+}
+
+impl VehicleDynamics {
+    /// The vehicle of `params` running at `speed` (m/s).
+    pub fn new(params: &VehicleParams, speed: f64) -> Self {
+        let mass = mass_diagonal(params);
+        VehicleDynamics {
+            suspension: SuspensionModel::new(params),
+            inverse_mass: mass.map(|m| 1.0 / m),
+            contact: ContactModel::new(params),
+            wheelset_x: Wheelset::ALL.map(|w| params.body_x(w.body())),
+            speed,
+        }
+    }
+
+    /// Forward speed V (m/s).
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// Track position of a wheelset at time t (m): V t + its offset from the body centre.
+    #[inline]
+    pub fn wheelset_position(&self, w: Wheelset, t: f64) -> f64 {
+        self.speed * t + self.wheelset_x[w.index()]
+    }
+
+    /// Farthest a wheelset stands ahead of, or behind, the body centre (m).
+    pub fn wheelset_reach(&self) -> f64 {
+        self.wheelset_x.iter().fold(0.0f64, |a, x| a.max(x.abs()))
+    }
+
+    /// Wheel–rail forces of the four wheelsets in state `x` at time `t` (s).
+    #[inline]
+    pub fn contacts(
+        &self,
+        t: f64,
+        x: &MechState,
+        env: &Environment,
+    ) -> [WheelsetContact; N_WHEELSETS] {
+        Wheelset::ALL.map(|w| {
+            let b = w.body();
+            let pos = self.wheelset_position(w, t);
+            let (track_y, track_slope) = env.track.at(pos);
+            let motion = WheelsetMotion {
+                y: x[b.state_y()],
+                ydot: x[b.state_ydot()],
+                psi: x[b.state_psi()],
+                psidot: x[b.state_psidot()],
+                track_y,
+                track_slope,
+            };
+            self.contact
+                .evaluate(&motion, self.speed, &env.adhesion.at(pos))
+        })
+    }
+
+    /// State derivative ẋ at time `t` (s); also returns the wheel–rail forces used.
+    #[inline]
+    pub fn derivative(
+        &self,
+        t: f64,
+        x: &MechState,
+        env: &Environment,
+        dx: &mut MechState,
+    ) -> [WheelsetContact; N_WHEELSETS] {
+        let mut q = [0.0; N_DOF];
+        let mut qd = [0.0; N_DOF];
+        for b in Body::ALL {
+            q[b.dof_y()] = x[b.state_y()];
+            q[b.dof_psi()] = x[b.state_psi()];
+            qd[b.dof_y()] = x[b.state_ydot()];
+            qd[b.dof_psi()] = x[b.state_psidot()];
+        }
+        let mut f = [0.0; N_DOF];
+        self.suspension.add_forces(&q, &qd, &mut f);
+        let contacts = self.contacts(t, x, env);
+        for (w, c) in Wheelset::ALL.iter().zip(&contacts) {
+            let b = w.body();
+            f[b.dof_y()] += c.lumped_force();
+            f[b.dof_psi()] += c.lumped_moment();
+        }
+        for b in Body::ALL {
+            dx[b.state_y()] = qd[b.dof_y()];
+            dx[b.state_ydot()] = f[b.dof_y()] * self.inverse_mass[b.dof_y()];
+            dx[b.state_psi()] = qd[b.dof_psi()];
+            dx[b.state_psidot()] = f[b.dof_psi()] * self.inverse_mass[b.dof_psi()];
+        }
+        contacts
+    }
+
+    /// One classical fourth-order Runge–Kutta step of length `h` (s) from time `t`.
+    pub fn rk4_step(&self, t: f64, x: &mut MechState, h: f64, env: &Environment) {
+        let mut k1 = [0.0; N_MECH];
+        let mut k2 = [0.0; N_MECH];
+        let mut k3 = [0.0; N_MECH];
+        let mut k4 = [0.0; N_MECH];
+        let mut tmp = [0.0; N_MECH];
+        self.derivative(t, x, env, &mut k1);
+        for i in 0..N_MECH {
+            tmp[i] = x[i] + 0.5 * h * k1[i];
+        }
+        self.derivative(t + 0.5 * h, &tmp, env, &mut k2);
+        for i in 0..N_MECH {
+            tmp[i] = x[i] + 0.5 * h * k2[i];
+        }
+        self.derivative(t + 0.5 * h, &tmp, env, &mut k3);
+        for i in 0..N_MECH {
+            tmp[i] = x[i] + h * k3[i];
+        }
+        self.derivative(t + h, &tmp, env, &mut k4);
+        for i in 0..N_MECH {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+}

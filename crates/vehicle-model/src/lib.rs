@@ -1,0 +1,37 @@
+//! The physics of the product: a full-vehicle lateral/yaw railway model (body, two bogies, four
+//! wheelsets) after Ward et al. (2011), corrected and completed by `MODEL.md`.
+//!
+//! Pure library: no I/O, no clocks; everything that is random is seeded. Units are SI.
+//!
+//! - [`params`]: vehicle parameters and the `ward2011` preset (§2);
+//! - [`suspension`]: springs and dampers → mass, stiffness, damping matrices (§3);
+//! - [`polach`], [`adhesion`], [`contact`]: Polach creep law, adhesion levels and schedules,
+//!   gravitational stiffness and flange contact (§4);
+//! - [`track`]: ERRI B176 lateral alignment (§5);
+//! - [`dynamics`], [`simulation`], [`sensors`], [`scenario`]: RK4 simulation, sensor sets and
+//!   noise (§6–7);
+//! - [`linear`]: linearised model, modes and critical speed.
+
+pub mod adhesion;
+pub mod body;
+pub mod contact;
+pub mod dynamics;
+pub mod error;
+pub mod linear;
+pub mod params;
+pub mod polach;
+pub mod scenario;
+pub mod sensors;
+pub mod simulation;
+pub mod suspension;
+pub mod track;
+
+pub use adhesion::{Adhesion, AdhesionChange, AdhesionSchedule};
+pub use body::{Body, N_BODIES, N_DOF, N_MECH, N_WHEELSETS, Wheelset};
+pub use error::ModelError;
+pub use params::VehicleParams;
+pub use polach::{AdhesionLevel, ContactPatch, PolachParams};
+pub use scenario::Scenario;
+pub use sensors::{NoiseSigmas, SensorSet};
+pub use simulation::{Sample, Simulation, Truth};
+pub use track::TrackLevel;

@@ -1,0 +1,280 @@
+//! Polach's creep-force law without spin (paper eq 29–38, MODEL.md §4).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ModelError;
+use crate::params::VehicleParams;
+
+/// Adhesion parameters of the Polach law (Table 1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolachParams {
+    /// μ0: maximum friction coefficient (dimensionless).
+    pub mu0: f64,
+    /// A = μ∞/μ0: ratio of the friction at infinite slip velocity to μ0 (dimensionless).
+    pub a: f64,
+    /// B: exponential friction decrease with slip velocity (s/m).
+    pub b: f64,
+    /// k_A: reduction factor in the area of adhesion (dimensionless).
+    pub k_a: f64,
+    /// k_S: reduction factor in the area of slip, k_S ≤ k_A ≤ 1 (dimensionless).
+    pub k_s: f64,
+}
+
+/// The four adhesion levels of the paper's Table 1.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AdhesionLevel {
+    /// Dry rail: μ0 = 0.55, B = 0.6 s/m.
+    Dry,
+    /// Wet rail: μ0 = 0.30, B = 0.2 s/m.
+    Wet,
+    /// Low adhesion: μ0 = 0.06, B = 0.2 s/m.
+    Low,
+    /// Very low adhesion (leaf film): μ0 = 0.03, B = 0.1 s/m.
+    VeryLow,
+}
+
+impl AdhesionLevel {
+    /// All levels, from dry to very low.
+    pub const ALL: [AdhesionLevel; 4] = [
+        AdhesionLevel::Dry,
+        AdhesionLevel::Wet,
+        AdhesionLevel::Low,
+        AdhesionLevel::VeryLow,
+    ];
+
+    /// Table 1 parameters of this level.
+    pub const fn params(self) -> PolachParams {
+        let (mu0, b) = match self {
+            AdhesionLevel::Dry => (0.55, 0.6),
+            AdhesionLevel::Wet => (0.30, 0.2),
+            AdhesionLevel::Low => (0.06, 0.2),
+            AdhesionLevel::VeryLow => (0.03, 0.1),
+        };
+        PolachParams {
+            mu0,
+            a: 0.4,
+            b,
+            k_a: 1.0,
+            k_s: 0.4,
+        }
+    }
+
+    /// Name used in files and JSON: `dry`, `wet`, `low`, `very_low`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            AdhesionLevel::Dry => "dry",
+            AdhesionLevel::Wet => "wet",
+            AdhesionLevel::Low => "low",
+            AdhesionLevel::VeryLow => "very_low",
+        }
+    }
+
+    /// Parse `dry`, `wet`, `low`, `very_low` (or `very-low`).
+    pub fn from_name(name: &str) -> Result<Self, ModelError> {
+        match name {
+            "dry" => Ok(AdhesionLevel::Dry),
+            "wet" => Ok(AdhesionLevel::Wet),
+            "low" => Ok(AdhesionLevel::Low),
+            "very_low" | "very-low" => Ok(AdhesionLevel::VeryLow),
+            other => Err(ModelError::UnknownPreset {
+                kind: "adhesion",
+                name: other.into(),
+                known: "dry, wet, low, very_low".into(),
+            }),
+        }
+    }
+
+    /// The level whose μ0 is nearest to `mu0` (in log scale, since the levels span 0.03–0.55).
+    pub fn nearest(mu0: f64) -> AdhesionLevel {
+        let mut best = AdhesionLevel::Dry;
+        let mut best_d = f64::INFINITY;
+        for l in AdhesionLevel::ALL {
+            let d = (mu0.ln() - l.params().mu0.ln()).abs();
+            if d < best_d {
+                best_d = d;
+                best = l;
+            }
+        }
+        best
+    }
+}
+
+impl PolachParams {
+    /// Check ranges; the error names `key.field`.
+    pub fn validate(&self, key: &str) -> Result<(), ModelError> {
+        let checks = [
+            ("mu0", self.mu0 > 0.0 && self.mu0.is_finite()),
+            ("a", (0.0..=1.0).contains(&self.a)),
+            ("b", self.b >= 0.0 && self.b.is_finite()),
+            ("k_a", self.k_a > 0.0 && self.k_a <= 1.0),
+            ("k_s", self.k_s > 0.0 && self.k_s <= self.k_a),
+        ];
+        for (field, ok) in checks {
+            if !ok {
+                return Err(ModelError::invalid(
+                    format!("{key}.{field}"),
+                    "out of range (need μ0 > 0, 0 ≤ A ≤ 1, B ≥ 0, 0 < k_S ≤ k_A ≤ 1)",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Linear interpolation between two parameter sets, `t` in [0, 1].
+    pub fn lerp(&self, other: &PolachParams, t: f64) -> PolachParams {
+        let f = |a: f64, b: f64| a + (b - a) * t;
+        PolachParams {
+            mu0: f(self.mu0, other.mu0),
+            a: f(self.a, other.a),
+            b: f(self.b, other.b),
+            k_a: f(self.k_a, other.k_a),
+            k_s: f(self.k_s, other.k_s),
+        }
+    }
+
+    /// Friction coefficient at slip velocity `w` (m/s), eq 35.
+    #[inline]
+    pub fn friction(&self, w: f64) -> f64 {
+        self.mu0 * ((1.0 - self.a) * (-self.b * w).exp() + self.a)
+    }
+}
+
+/// The contact patch quantities the Polach law needs, derived once from the parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactPatch {
+    /// Q: wheel load (N).
+    pub wheel_load: f64,
+    /// G a b: shear modulus times the semi-axes (N).
+    pub gab: f64,
+    /// Kalker c11 (dimensionless).
+    pub c11: f64,
+    /// Kalker c22 (dimensionless).
+    pub c22: f64,
+}
+
+impl ContactPatch {
+    /// From the vehicle parameters.
+    pub fn new(p: &VehicleParams) -> Self {
+        let c = &p.contact;
+        ContactPatch {
+            wheel_load: p.wheel_load(),
+            gab: c.shear_modulus * c.semi_axis_a * c.semi_axis_b,
+            c11: c.c11,
+            c22: c.c22,
+        }
+    }
+
+    /// Kalker's linear creep coefficients (f11, f22) at the Polach initial slope,
+    /// ((k_A + k_S)/2) G a b c_jj (N per unit creepage).
+    pub fn initial_slope(&self, adhesion: &PolachParams) -> (f64, f64) {
+        let k = 0.5 * (adhesion.k_a + adhesion.k_s);
+        (k * self.gab * self.c11, k * self.gab * self.c22)
+    }
+
+    /// The magnitude F(s) of the creep force of one wheel (N) for creepages (ξ_x, ξ_y) at
+    /// speed `speed` (m/s), divided by the combined creepage s = √(ξ_x² + ξ_y²).
+    ///
+    /// Returning F(s)/s keeps the law smooth at s → 0, where it tends to
+    /// ((k_A + k_S)/2) G a b c_jj. The force components are then −(F/s) ξ_x and −(F/s) ξ_y.
+    #[inline]
+    pub fn force_per_creepage(&self, xi_x: f64, xi_y: f64, speed: f64, adh: &PolachParams) -> f64 {
+        let s2 = xi_x * xi_x + xi_y * xi_y;
+        let s = s2.sqrt();
+        if s < 1e-14 {
+            // Direction undefined: take the lateral coefficient (the term multiplies ξ → 0).
+            return 0.5 * (adh.k_a + adh.k_s) * self.gab * self.c22;
+        }
+        let cx = self.c11 * xi_x / s;
+        let cy = self.c22 * xi_y / s;
+        let c_jj = (cx * cx + cy * cy).sqrt();
+        let mu = adh.friction(speed * s);
+        let q = self.wheel_load;
+        // ε / s = π G a b c_jj / (4 Q μ)
+        let eps_per_s = std::f64::consts::PI * self.gab * c_jj / (4.0 * q * mu);
+        let eps = eps_per_s * s;
+        let ka_eps = adh.k_a * eps;
+        let f = (2.0 * q * mu / std::f64::consts::PI)
+            * (ka_eps / (1.0 + ka_eps * ka_eps) + (adh.k_s * eps).atan());
+        f / s
+    }
+
+    /// Adhesion coefficient F/Q of one wheel under pure lateral creepage ξ_y (the paper's
+    /// Fig 2 curves), at speed `speed` (m/s).
+    pub fn adhesion_coefficient(&self, xi_y: f64, speed: f64, adh: &PolachParams) -> f64 {
+        self.force(0.0, xi_y, speed, adh) / self.wheel_load
+    }
+
+    /// F(s) of one wheel (N).
+    pub fn force(&self, xi_x: f64, xi_y: f64, speed: f64, adh: &PolachParams) -> f64 {
+        self.force_per_creepage(xi_x, xi_y, speed, adh) * xi_x.hypot(xi_y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn patch() -> ContactPatch {
+        ContactPatch::new(&VehicleParams::ward2011())
+    }
+
+    #[test]
+    fn reference_values_of_model_md() {
+        // −F_y of one wheel (kN) under pure lateral creepage, V = 20 m/s.
+        let table = [
+            (1e-4, [0.489, 0.488, 0.471, 0.425]),
+            (1e-3, [4.671, 4.248, 1.663, 0.960]),
+            (1e-2, [14.744, 9.426, 2.205, 1.139]),
+        ];
+        let p = patch();
+        for (xi, row) in table {
+            for (level, expected) in AdhesionLevel::ALL.into_iter().zip(row) {
+                let f = p.force(0.0, xi, 20.0, &level.params()) / 1e3;
+                let rel = (f - expected).abs() / expected;
+                assert!(rel < 0.005, "{level:?} ξ={xi}: {f} kN vs {expected} kN");
+            }
+        }
+    }
+
+    #[test]
+    fn initial_slope_is_kalker_times_mean_reduction() {
+        let p = patch();
+        for level in AdhesionLevel::ALL {
+            let adh = level.params();
+            let (f11, f22) = p.initial_slope(&adh);
+            let xi = 1e-9;
+            let lat = p.force(0.0, xi, 20.0, &adh) / xi;
+            let lon = p.force(xi, 0.0, 20.0, &adh) / xi;
+            assert!((lat - f22).abs() < 1e-6 * f22, "{lat} vs {f22}");
+            assert!((lon - f11).abs() < 1e-6 * f11);
+            // The s → 0 guard returns the same limit.
+            assert!((p.force_per_creepage(0.0, 0.0, 20.0, &adh) - f22).abs() < 1e-9 * f22);
+        }
+    }
+
+    #[test]
+    fn force_tends_to_mu_q_at_large_creepage() {
+        let p = patch();
+        for level in AdhesionLevel::ALL {
+            let adh = level.params();
+            let s = 5.0;
+            let mu = adh.friction(20.0 * s);
+            let f = p.force(0.0, s, 20.0, &adh);
+            let limit = mu * p.wheel_load;
+            assert!(
+                (f - limit).abs() < 0.01 * limit,
+                "{level:?}: {f} vs {limit}"
+            );
+        }
+    }
+
+    #[test]
+    fn nearest_level_recovers_presets() {
+        for l in AdhesionLevel::ALL {
+            assert_eq!(AdhesionLevel::nearest(l.params().mu0), l);
+            assert_eq!(AdhesionLevel::from_name(l.name()).unwrap(), l);
+        }
+    }
+}
