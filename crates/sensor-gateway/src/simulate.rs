@@ -30,7 +30,7 @@ pub fn simulate_to(
             t.write(&s)?;
         }
         n += 1;
-        if n % 1000 == 0 {
+        if n.is_multiple_of(1000) {
             progress(n);
         }
     }

@@ -150,7 +150,7 @@ impl TrackTable {
     pub fn at(&self, x: f64) -> (f64, f64) {
         let n = self.nodes.len();
         let u = (x - self.x_start) / self.spacing;
-        if !(u >= 0.0) {
+        if u.is_nan() || u < 0.0 {
             return (self.nodes[0].0, 0.0);
         }
         let i = u.floor() as usize;

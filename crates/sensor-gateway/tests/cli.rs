@@ -1,0 +1,243 @@
+//! The `sensor-gateway` command line, run as a user would.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn gateway(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sensor-gateway"))
+        .args(args)
+        .output()
+        .expect("sensor-gateway runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sg-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn simulate(seed: &str, frames: &Path, truth: &Path) {
+    let o = gateway(&[
+        "simulate",
+        "--scenario",
+        "switching",
+        "--duration",
+        "2",
+        "--seed",
+        seed,
+        "--frames",
+        frames.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn same_seed_gives_byte_identical_files_and_another_seed_differs() {
+    let (f1, t1, f2, t2, f3, t3) = (
+        tmp("f1.csv"),
+        tmp("t1.csv"),
+        tmp("f2.csv"),
+        tmp("t2.csv"),
+        tmp("f3.csv"),
+        tmp("t3.csv"),
+    );
+    simulate("7", &f1, &t1);
+    simulate("7", &f2, &t2);
+    simulate("8", &f3, &t3);
+    let read = |p: &PathBuf| std::fs::read(p).unwrap();
+    assert_eq!(read(&f1), read(&f2));
+    assert_eq!(read(&t1), read(&t2));
+    assert_ne!(read(&f1), read(&f3));
+    assert_ne!(read(&t1), read(&t3));
+    let text = String::from_utf8(read(&f1)).unwrap();
+    assert_eq!(text.lines().count(), 2002, "header + 2001 frames");
+}
+
+#[test]
+fn frames_to_stdout_match_the_file() {
+    let f = tmp("stdout-ref.csv");
+    let o = gateway(&[
+        "simulate",
+        "--scenario",
+        "wet",
+        "--duration",
+        "0.5",
+        "--sensors",
+        "inertial",
+        "--frames",
+        f.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let o = gateway(&[
+        "simulate",
+        "--scenario",
+        "wet",
+        "--duration",
+        "0.5",
+        "--sensors",
+        "inertial",
+        "--frames",
+        "-",
+    ]);
+    assert!(o.status.success());
+    assert_eq!(o.stdout, std::fs::read(&f).unwrap());
+    let header = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    assert!(
+        header.starts_with("t,seq,ay_FF,yawrate_FF,ay_FR"),
+        "{header}"
+    );
+}
+
+#[test]
+fn bad_scenario_files_and_arguments_give_one_line_errors() {
+    let cases: Vec<(String, &str)> = vec![
+        ("rate = -3.0".into(), "key `rate`"),
+        ("rate = \"fast\"".into(), "rate"),
+        ("rate = 1000.0\nwheels = 3".into(), "wheels"),
+    ];
+    for (i, (line, needle)) in cases.iter().enumerate() {
+        let text = format!(
+            "name = \"x\"\nvehicle = \"ward2011\"\nseed = 1\n{line}\nmax_step = 2.5e-4\nduration = 1.0\n[track]\nlevel = \"low\"\n[adhesion]\ninitial = \"dry\"\n[sensors]\nset = \"full-state\"\n"
+        );
+        let path = tmp(&format!("bad{i}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let o = gateway(&[
+            "simulate",
+            "--scenario",
+            path.to_str().unwrap(),
+            "--frames",
+            "-",
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+        assert!(
+            err.contains(path.to_str().unwrap()) && err.contains(needle),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"));
+    }
+    // A vehicle parameter file with a bad value, named by the scenario.
+    let params = tmp("veh.toml");
+    let good = String::from_utf8(gateway(&["params"]).stdout).unwrap();
+    std::fs::write(&params, good.replace("k_y1 = 40000000.0", "k_y1 = -1.0")).unwrap();
+    let scen = tmp("uses-veh.toml");
+    std::fs::write(
+        &scen,
+        "name = \"x\"\nvehicle = \"veh.toml\"\nseed = 1\nrate = 1000.0\nmax_step = 2.5e-4\nduration = 1.0\n[track]\nlevel = \"low\"\n[adhesion]\ninitial = \"dry\"\n[sensors]\nset = \"full-state\"\n",
+    )
+    .unwrap();
+    let o = gateway(&[
+        "simulate",
+        "--scenario",
+        scen.to_str().unwrap(),
+        "--frames",
+        "-",
+    ]);
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("veh.toml") && err.contains("suspension.k_y1"),
+        "{err}"
+    );
+
+    for args in [
+        vec!["simulate", "--scenario", "nope", "--frames", "-"],
+        vec![
+            "simulate",
+            "--scenario",
+            "dry",
+            "--sensors",
+            "radar",
+            "--frames",
+            "-",
+        ],
+        vec![
+            "simulate",
+            "--scenario",
+            "dry",
+            "--rate",
+            "-1",
+            "--frames",
+            "-",
+        ],
+        vec![
+            "simulate",
+            "--scenario",
+            "dry",
+            "--duration",
+            "abc",
+            "--frames",
+            "-",
+        ],
+        vec!["eigen", "--speed", "-4"],
+        vec!["critical-speed", "--adhesion", "icy"],
+    ] {
+        let o = gateway(&args);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(err.contains("error"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn params_preset_round_trips_and_eigen_reports_json() {
+    let o = gateway(&["params", "--preset", "ward2011"]);
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("m_v = 22000.0") && text.contains("m_w = 1250.0"));
+    let path = tmp("ward.toml");
+    std::fs::write(&path, &text).unwrap();
+    let o = gateway(&[
+        "critical-speed",
+        "--json",
+        "--params",
+        path.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let speed = v["critical_speed_mps"].as_f64().unwrap();
+    let freq = v["hunting_frequency_hz"].as_f64().unwrap();
+    assert!(speed > 20.0 && freq > 0.0, "{v}");
+    let o = gateway(&["eigen", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let modes = v["modes"].as_array().unwrap();
+    assert!(modes.len() >= 14);
+    assert!(
+        modes
+            .iter()
+            .all(|m| m["damping_ratio"].as_f64().unwrap() > 0.0),
+        "stable at 20 m/s"
+    );
+}
+
+#[test]
+fn creep_curves_csv_has_the_four_levels() {
+    let svg = tmp("creep.svg");
+    let o = gateway(&["creep-curves", "--plot", svg.to_str().unwrap()]);
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("creepage,dry,wet,low,very_low"));
+    let last: Vec<f64> = lines
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(last[0], 0.05);
+    // Saturated: ordered by friction level, and below μ0.
+    assert!(last[1] > last[2] && last[2] > last[3] && last[3] > last[4]);
+    assert!(last[1] < 0.55 && last[4] < 0.03);
+    assert!(std::fs::read_to_string(svg).unwrap().starts_with("<svg"));
+}
