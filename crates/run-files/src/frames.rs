@@ -7,53 +7,19 @@
 
 use std::io::{BufRead, Write};
 
-use vehicle_model::sensors::{MAX_CHANNELS, SensorSet};
+use vehicle_model::sensors::{Frame, MAX_CHANNELS, SensorSet};
 
 use crate::error::{FileError, Problem};
 use crate::lines::LineReader;
 use crate::number::{push_f64, push_u64};
 
-/// One frame as read from a file.
+/// One frame as read from a file, with the line it came from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FrameRecord {
-    /// Line of the file it came from (0 when not from a file).
+    /// Line of the file (0 when not from a file).
     pub line: u64,
-    /// Frame sequence number.
-    pub seq: u64,
-    /// Sample time (s).
-    pub t: f64,
-    /// Forward speed (m/s), NaN when the file has none.
-    pub speed: f64,
-    /// Track position of the body centre (m), NaN when the file has none.
-    pub position: f64,
-    /// Channel values in the sensor set's channel order (SI); NaN where invalid, 0 past the
-    /// sensor set's channel count.
-    pub values: [f64; MAX_CHANNELS],
-    /// Bit i set when channel i is valid.
-    pub valid: u32,
-}
-
-impl FrameRecord {
-    /// A frame with every channel of `values` valid.
-    pub fn new(seq: u64, t: f64, speed: f64, position: f64, values: &[f64]) -> Self {
-        let mut v = [0.0; MAX_CHANNELS];
-        v[..values.len()].copy_from_slice(values);
-        let mut valid = 0u32;
-        for (i, x) in values.iter().enumerate() {
-            if x.is_finite() {
-                valid |= 1 << i;
-            }
-        }
-        FrameRecord {
-            line: 0,
-            seq,
-            t,
-            speed,
-            position,
-            values: v,
-            valid,
-        }
-    }
+    /// The frame.
+    pub frame: Frame,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -160,9 +126,8 @@ impl FrameLayout {
         line: u64,
         terminated: bool,
         file: &str,
-    ) -> Result<FrameRecord, FileError> {
-        let mut rec = FrameRecord {
-            line,
+    ) -> Result<Frame, FileError> {
+        let mut rec = Frame {
             seq: 0,
             t: f64::NAN,
             speed: f64::NAN,
@@ -324,7 +289,10 @@ impl<R: BufRead> FrameReader<R> {
                 }
             }
             self.last = Some((rec.seq, rec.t));
-            return Some(Ok(rec));
+            return Some(Ok(FrameRecord {
+                line: line.number,
+                frame: rec,
+            }));
         }
     }
 }
@@ -359,7 +327,7 @@ impl<W: Write> FrameWriter<W> {
     }
 
     /// Write one frame; invalid channels are written as `NaN`.
-    pub fn write(&mut self, f: &FrameRecord) -> std::io::Result<()> {
+    pub fn write(&mut self, f: &Frame) -> std::io::Result<()> {
         self.line.clear();
         push_f64(&mut self.line, f.t);
         self.line.push(',');
@@ -412,15 +380,15 @@ mod tests {
     #[test]
     fn writes_and_reads_back_exactly() {
         let values: Vec<f64> = (0..14).map(|i| (i as f64).sin() * 1e-3).collect();
-        let f = FrameRecord::new(3, 0.003, 20.0, 0.06, &values);
+        let f = Frame::new(3, 0.003, 20.0, 0.06, &values);
         let mut w = FrameWriter::new(Vec::new(), SensorSet::Inertial).unwrap();
         w.write(&f).unwrap();
         let bytes = w.finish().unwrap();
         let mut r = FrameReader::new(&bytes[..], "x").unwrap();
         let back = r.next_frame().unwrap().unwrap();
-        assert_eq!(back, FrameRecord { line: 2, ..f });
+        assert_eq!(back, FrameRecord { line: 2, frame: f });
         assert_eq!(
-            (back.seq, back.t, back.valid, back.line),
+            (back.frame.seq, back.frame.t, back.frame.valid, back.line),
             (3, 0.003, (1 << 14) - 1, 2)
         );
     }
@@ -435,7 +403,7 @@ mod tests {
             .next_frame()
             .unwrap()
             .unwrap();
-        assert_eq!(rec.valid, ((1 << 14) - 1) & !1);
+        assert_eq!(rec.frame.valid, ((1 << 14) - 1) & !1);
     }
 
     #[test]

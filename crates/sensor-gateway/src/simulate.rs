@@ -2,12 +2,13 @@
 
 use std::io::Write;
 
-use run_files::{FrameRecord, FrameWriter, TruthWriter};
+use run_files::{FrameWriter, TruthWriter};
+use vehicle_model::sensors::Frame;
 use vehicle_model::{Sample, Scenario, Simulation, VehicleParams};
 
-/// The frame record of a simulated sample.
-pub fn frame_of(s: &Sample) -> FrameRecord {
-    FrameRecord::new(s.seq, s.t, s.speed, s.position, s.channel_values())
+/// The sensor frame of a simulated sample.
+pub fn frame_of(s: &Sample) -> Frame {
+    Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values())
 }
 
 /// Simulate `duration` s of `scenario`, writing frames (and optionally truth). `progress` is

@@ -17,6 +17,7 @@ pub mod body;
 pub mod contact;
 pub mod dynamics;
 pub mod error;
+pub mod filter_model;
 pub mod linear;
 pub mod params;
 pub mod polach;

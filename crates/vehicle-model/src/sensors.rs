@@ -9,6 +9,55 @@ use crate::error::ModelError;
 /// Most channels any sensor set has.
 pub const MAX_CHANNELS: usize = N_MECH;
 
+/// One sensor frame: what the estimator consumes, whether it came from a file, shared memory
+/// or the simulator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    /// Frame sequence number (consecutive at the sensor rate; a gap means lost frames).
+    pub seq: u64,
+    /// Sample time (s).
+    pub t: f64,
+    /// Forward speed (m/s); NaN when unknown.
+    pub speed: f64,
+    /// Track position of the body centre (m); NaN when unknown.
+    pub position: f64,
+    /// Channel values in the sensor set's channel order (SI). NaN where invalid, 0 past the
+    /// sensor set's channel count.
+    pub values: [f64; MAX_CHANNELS],
+    /// Bit i set when channel i is valid (finite).
+    pub valid: u32,
+}
+
+impl Frame {
+    /// A frame whose valid channels are the finite entries of `values`.
+    pub fn new(seq: u64, t: f64, speed: f64, position: f64, values: &[f64]) -> Self {
+        let mut v = [0.0; MAX_CHANNELS];
+        let mut valid = 0u32;
+        for (i, &x) in values.iter().enumerate().take(MAX_CHANNELS) {
+            if x.is_finite() {
+                v[i] = x;
+                valid |= 1 << i;
+            } else {
+                v[i] = f64::NAN;
+            }
+        }
+        Frame {
+            seq,
+            t,
+            speed,
+            position,
+            values: v,
+            valid,
+        }
+    }
+
+    /// Whether channel `i` is valid.
+    #[inline]
+    pub fn is_valid(&self, i: usize) -> bool {
+        self.valid & (1 << i) != 0
+    }
+}
+
 /// Which sensors the vehicle carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -1,0 +1,217 @@
+//! The filter design: the continuous model of MODEL.md §8 (A, C, Q, R in SI), its state
+//! scaling, and its exact discretisation at the frame period (Φ = e^{AT}, Q_d by Van Loan,
+//! R_d = σ² per sample). Everything numerical happens in scaled, whitened units.
+
+use nalgebra::{DMatrix, DVector};
+use vehicle_model::VehicleParams;
+use vehicle_model::body::{Body, N_MECH};
+use vehicle_model::filter_model::{N_STATES, continuous_state_matrix, measurement_matrix};
+use vehicle_model::sensors::{NoiseSigmas, SensorSet};
+
+use crate::tuning::Tuning;
+
+/// Scale of each state (its unit in scaled coordinates): 1 mm, 1 cm/s, 1 mrad, 10 mrad/s,
+/// 1 kN, 1 kN m. States span 1e-5 m to 1e4 N; in these units they are all O(1).
+pub fn state_scale() -> [f64; N_STATES] {
+    let mut s = [0.0; N_STATES];
+    for b in Body::ALL {
+        s[b.state_y()] = 1e-3;
+        s[b.state_ydot()] = 1e-2;
+        s[b.state_psi()] = 1e-3;
+        s[b.state_psidot()] = 1e-2;
+    }
+    for v in &mut s[N_MECH..] {
+        *v = 1e3;
+    }
+    s
+}
+
+/// A measurement row in scaled, whitened units: z/σ = Σ coef · x̃[index] + unit noise.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SparseRow {
+    /// (state index, coefficient) of the non-zero entries.
+    pub terms: Vec<(usize, f64)>,
+}
+
+/// The complete filter design for one vehicle, tuning, sensor set and frame period.
+#[derive(Clone, Debug)]
+pub struct FilterDesign {
+    /// Sensor set.
+    pub sensors: SensorSet,
+    /// Tuning.
+    pub tuning: Tuning,
+    /// Frame period T (s).
+    pub dt: f64,
+    /// Nominal speed used for creepages when frames carry none (m/s).
+    pub nominal_speed: f64,
+    /// Continuous A (SI, 36×36).
+    pub a: DMatrix<f64>,
+    /// Measurement matrix C (SI, channels × 36).
+    pub c: DMatrix<f64>,
+    /// Continuous process noise Q (SI, diagonal).
+    pub q: DVector<f64>,
+    /// Per-sample measurement noise standard deviations σ (SI), including `r_scale`.
+    pub sigma: DVector<f64>,
+    /// State scale S (x = S x̃).
+    pub scale: [f64; N_STATES],
+    /// Φ in scaled units.
+    pub phi: DMatrix<f64>,
+    /// Q_d in scaled units.
+    pub qd: DMatrix<f64>,
+    /// Whitened measurement matrix H̃ = diag(1/σ) C S (channels × 36).
+    pub h: DMatrix<f64>,
+    /// H̃ as sparse rows.
+    pub rows: Vec<SparseRow>,
+    /// Initial covariance, scaled, diagonal.
+    pub p0: DVector<f64>,
+}
+
+/// Φ = e^{A T} and Q_d = ∫₀ᵀ e^{A s} Q e^{Aᵀ s} ds by Van Loan's method.
+pub fn van_loan(a: &DMatrix<f64>, q: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = a.nrows();
+    let mut m = DMatrix::zeros(2 * n, 2 * n);
+    m.view_mut((0, 0), (n, n)).copy_from(&(-a * dt));
+    m.view_mut((0, n), (n, n)).copy_from(&(q * dt));
+    m.view_mut((n, n), (n, n)).copy_from(&(a.transpose() * dt));
+    let e = m.exp();
+    let phi = e.view((n, n), (n, n)).transpose();
+    let qd = &phi * e.view((0, n), (n, n));
+    let qd = 0.5 * (&qd + qd.transpose());
+    (phi, qd)
+}
+
+impl FilterDesign {
+    /// Build the design. `noise` gives the sensor σ (MODEL.md §7); `dt` is the frame period.
+    pub fn new(
+        params: &VehicleParams,
+        tuning: &Tuning,
+        sensors: SensorSet,
+        noise: &NoiseSigmas,
+        dt: f64,
+    ) -> Self {
+        let a = continuous_state_matrix(params, tuning.force_time_constant);
+        let c = measurement_matrix(sensors, &a);
+        let mut q = DVector::zeros(N_STATES);
+        let m = &tuning.mechanical;
+        for b in Body::ALL {
+            q[b.state_y()] = m.y;
+            q[b.state_ydot()] = m.ydot;
+            q[b.state_psi()] = m.psi;
+            q[b.state_psidot()] = m.psidot;
+        }
+        for i in 0..4 {
+            q[N_MECH + i] = tuning.force;
+            q[N_MECH + 4 + i] = tuning.moment;
+        }
+        let sigma = DVector::from_vec(
+            sensors
+                .channel_sigmas(noise)
+                .into_iter()
+                .map(|s| s * tuning.r_scale.sqrt())
+                .collect(),
+        );
+        let scale = state_scale();
+        let s = DVector::from_row_slice(&scale);
+        // Ã = S⁻¹ A S, Q̃ = S⁻¹ Q S⁻¹, H̃ = diag(1/σ) C S.
+        let a_s = DMatrix::from_fn(N_STATES, N_STATES, |i, j| a[(i, j)] * s[j] / s[i]);
+        let q_s = DMatrix::from_diagonal(&DVector::from_fn(N_STATES, |i, _| q[i] / (s[i] * s[i])));
+        let (phi, qd) = van_loan(&a_s, &q_s, dt);
+        let h = DMatrix::from_fn(c.nrows(), N_STATES, |i, j| c[(i, j)] * s[j] / sigma[i]);
+        let rows = (0..h.nrows())
+            .map(|i| SparseRow {
+                terms: (0..N_STATES)
+                    .filter(|&j| h[(i, j)] != 0.0)
+                    .map(|j| (j, h[(i, j)]))
+                    .collect(),
+            })
+            .collect();
+        let init = &tuning.initial;
+        let mut p0 = DVector::zeros(N_STATES);
+        for b in Body::ALL {
+            p0[b.state_y()] = init.y;
+            p0[b.state_ydot()] = init.ydot;
+            p0[b.state_psi()] = init.psi;
+            p0[b.state_psidot()] = init.psidot;
+        }
+        for i in 0..4 {
+            p0[N_MECH + i] = init.force;
+            p0[N_MECH + 4 + i] = init.moment;
+        }
+        for i in 0..N_STATES {
+            p0[i] = (p0[i] / s[i]).powi(2);
+        }
+        FilterDesign {
+            sensors,
+            tuning: tuning.clone(),
+            dt,
+            nominal_speed: params.nominal_speed,
+            a,
+            c,
+            q,
+            sigma,
+            scale,
+            phi,
+            qd,
+            h,
+            rows,
+            p0,
+        }
+    }
+
+    /// A covariance in scaled units converted to SI: S P̃ S.
+    pub fn covariance_to_si(&self, p: &DMatrix<f64>) -> DMatrix<f64> {
+        DMatrix::from_fn(N_STATES, N_STATES, |i, j| {
+            p[(i, j)] * self.scale[i] * self.scale[j]
+        })
+    }
+
+    /// Φ in SI: S Φ̃ S⁻¹.
+    pub fn phi_si(&self) -> DMatrix<f64> {
+        DMatrix::from_fn(N_STATES, N_STATES, |i, j| {
+            self.phi[(i, j)] * self.scale[i] / self.scale[j]
+        })
+    }
+
+    /// R_d in SI: σ² per sample, diagonal.
+    pub fn rd_si(&self) -> DVector<f64> {
+        self.sigma.map(|s| s * s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn van_loan_matches_series_for_small_dt() {
+        // For small T: Φ ≈ I + AT, Q_d ≈ QT + (AQ + QAᵀ)T²/2.
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
+        let q = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, 2.0]);
+        let dt = 1e-4;
+        let (phi, qd) = van_loan(&a, &q, dt);
+        let phi_ref = DMatrix::identity(2, 2) + &a * dt + &a * &a * (dt * dt / 2.0);
+        let qd_ref = &q * dt + (&a * &q + &q * a.transpose()) * (dt * dt / 2.0);
+        assert!((phi - phi_ref).norm() < 1e-11);
+        assert!((&qd - &qd_ref).norm() < 1e-10 * qd_ref.norm());
+    }
+
+    #[test]
+    fn full_state_rows_pick_one_state_each() {
+        let d = FilterDesign::new(
+            &VehicleParams::ward2011(),
+            &Tuning::tuned_default(),
+            SensorSet::FullState,
+            &NoiseSigmas::default(),
+            1e-3,
+        );
+        assert_eq!(d.rows.len(), 28);
+        assert!(
+            d.rows
+                .iter()
+                .enumerate()
+                .all(|(i, r)| r.terms.len() == 1 && r.terms[0].0 == i)
+        );
+        // y_FF: scale 1 mm over σ 20 µm.
+        assert!((d.rows[0].terms[0].1 - 50.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,23 @@
+//! The estimator: a 36-state continuous–discrete Kalman–Bucy filter (MODEL.md §8) that
+//! estimates the lumped lateral creep force F and yaw moment M of each wheelset from sensor
+//! frames. Pure: no I/O, no clocks.
+//!
+//! - [`tuning`]: the `paper` (eq 56) and `default` tunings, and tuning files;
+//! - [`design`]: continuous model, scaling, exact discretisation;
+//! - [`riccati`]: the discrete algebraic Riccati equation (independent steady state);
+//! - [`filter`]: the per-frame recursion on faer;
+//! - [`estimate`]: the output and its CSV form;
+//! - [`score`]: R² (eq 57) of estimates against truth.
+
+pub mod design;
+pub mod estimate;
+pub mod filter;
+pub mod riccati;
+pub mod score;
+pub mod table3;
+pub mod tuning;
+
+pub use design::FilterDesign;
+pub use estimate::{Counters, Estimate, health};
+pub use filter::KalmanFilter;
+pub use tuning::Tuning;

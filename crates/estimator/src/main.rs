@@ -1,0 +1,478 @@
+//! `estimator`: estimate lumped creep forces from sensor frames, score them, reproduce the
+//! paper's Table 3, export the filter model.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use estimator::design::FilterDesign;
+use estimator::estimate::{estimate_columns, push_csv_row};
+use estimator::score::{SETTLE_S, fit, join_by_seq};
+use estimator::table3::{PAPER_TABLE3, RunFits, perturbed, simulate_and_estimate, table3};
+use estimator::{KalmanFilter, Tuning, riccati};
+use run_files::plot::{LinePlot, Series};
+use run_files::{FrameReader, Table, create_output, open_input};
+use sensor_gateway::inputs::load_params;
+use vehicle_model::filter_model::state_names;
+use vehicle_model::{AdhesionLevel, NoiseSigmas, Scenario, SensorSet, VehicleParams, Wheelset};
+
+#[derive(Parser)]
+#[command(
+    name = "estimator",
+    version,
+    about = "Kalman–Bucy estimation of the lumped wheel–rail creep forces of each wheelset."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args, Clone)]
+struct FilterArgs {
+    /// Filter tuning: `paper` (eq 56), `default` (tuned), or a tuning TOML file.
+    #[arg(long, default_value = "default")]
+    tuning: String,
+    /// Vehicle parameters of the filter model: preset name or TOML file.
+    #[arg(long, default_value = "ward2011")]
+    params: String,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Estimate every frame of a frames CSV file (or stdin) and write the estimates as CSV.
+    Offline {
+        /// Frames CSV (`-` for stdin).
+        #[arg(long)]
+        frames: String,
+        /// Estimates CSV output (`-` for stdout).
+        #[arg(long)]
+        out: String,
+        #[command(flatten)]
+        filter: FilterArgs,
+    },
+    /// R² (eq 57, after the first 2 s) and rms error of every F and M against a truth file.
+    Score {
+        /// Estimates CSV (from `estimator offline`).
+        #[arg(long)]
+        estimates: String,
+        /// Truth CSV (from `sensor-gateway simulate --truth`).
+        #[arg(long)]
+        truth: String,
+        /// Print one JSON object keyed by column name.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Reproduce the paper's Table 3: simulate the four adhesion levels, estimate, score.
+    Table3 {
+        /// Duration of each run (s).
+        #[arg(long, default_value_t = 30.0)]
+        duration: f64,
+        /// Seed of noise and track.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Sensor set: full-state or inertial.
+        #[arg(long, default_value = "full-state")]
+        sensors: String,
+        /// Multiply every mass and stiffness of the filter's model by this factor (robustness).
+        #[arg(long, default_value_t = 1.0)]
+        mismatch: f64,
+        /// Print JSON: level → column → R².
+        #[arg(long)]
+        json: bool,
+        /// Plot estimated against modelled F_FR over 5 s of the dry run (Fig 4) as SVG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Plot the `switching` scenario's F_FR, estimated and modelled (Fig 5) as SVG.
+        #[arg(long)]
+        plot_switching: Option<PathBuf>,
+        #[command(flatten)]
+        filter: FilterArgs,
+    },
+    /// Write the filter model as JSON: A, C, Q, R (continuous), Phi, Qd, H, Rd, dt and the
+    /// steady-state prior covariance, unscaled SI, eq 55 order.
+    ExportModel {
+        /// Sensor set: full-state or inertial.
+        #[arg(long, default_value = "full-state")]
+        sensors: String,
+        /// Frame rate (Hz).
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// JSON output (`-` for stdout).
+        #[arg(long)]
+        out: String,
+        #[command(flatten)]
+        filter: FilterArgs,
+    },
+    /// Print a built-in tuning as TOML, to copy and edit.
+    Tuning {
+        /// `paper` or `default`.
+        #[arg(long, default_value = "default")]
+        preset: String,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("estimator: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Offline {
+            frames,
+            out,
+            filter,
+        } => offline(&frames, &out, &filter),
+        Command::Score {
+            estimates,
+            truth,
+            json,
+        } => score(&estimates, &truth, json),
+        Command::Table3 {
+            duration,
+            seed,
+            sensors,
+            mismatch,
+            json,
+            plot,
+            plot_switching,
+            filter,
+        } => table3_cmd(
+            duration,
+            seed,
+            &sensors,
+            mismatch,
+            json,
+            plot,
+            plot_switching,
+            &filter,
+        ),
+        Command::ExportModel {
+            sensors,
+            rate,
+            out,
+            filter,
+        } => export_model(&sensors, rate, &out, &filter),
+        Command::Tuning { preset } => {
+            let t = Tuning::preset(&preset).with_context(|| {
+                format!("--preset: unknown tuning `{preset}` (known: paper, default)")
+            })?;
+            print!("{}", t.to_toml());
+            Ok(())
+        }
+    }
+}
+
+fn load_tuning(spec: &str) -> Result<Tuning> {
+    if let Some(t) = Tuning::preset(spec) {
+        return Ok(t);
+    }
+    let text = std::fs::read_to_string(spec).with_context(|| {
+        format!("--tuning: `{spec}` is neither paper, default nor a readable file")
+    })?;
+    Tuning::from_toml(&text).map_err(|e| anyhow::anyhow!("{spec}: {e}"))
+}
+
+fn sensor_set(name: &str) -> Result<SensorSet> {
+    SensorSet::from_name(name).context("--sensors")
+}
+
+fn offline(frames: &str, out: &str, args: &FilterArgs) -> Result<()> {
+    let params = load_params(&args.params)?;
+    let tuning = load_tuning(&args.tuning)?;
+    let (input, name) = open_input(frames).with_context(|| format!("{frames}: cannot open"))?;
+    let mut reader = FrameReader::new(input, &name)?;
+    let sensors = reader.sensors();
+    // The frame period comes from the first two frames.
+    let first = match reader.next_frame() {
+        None => bail!("{name}: no frames after the header"),
+        Some(r) => r?,
+    };
+    let second = reader.next_frame().transpose()?;
+    let dt = match &second {
+        Some(s) => (s.frame.t - first.frame.t) / (s.frame.seq - first.frame.seq) as f64,
+        None => 1e-3,
+    };
+    if !(dt.is_finite() && dt > 0.0 && dt < 1.0) {
+        bail!("{name}: cannot infer the frame period from the first two frames (dt = {dt} s)");
+    }
+    let dt = (dt * 1e9).round() / 1e9;
+    let design = FilterDesign::new(&params, &tuning, sensors, &NoiseSigmas::default(), dt);
+    let mut filter = KalmanFilter::new(&design);
+    let mut w = create_output(out).with_context(|| format!("{out}: cannot create"))?;
+    writeln!(w, "{}", estimate_columns().join(","))?;
+    let mut line = String::with_capacity(2048);
+    let mut emit = |f: &vehicle_model::sensors::Frame, w: &mut dyn Write| -> Result<()> {
+        line.clear();
+        push_csv_row(&mut line, &filter.step(f));
+        w.write_all(line.as_bytes()).context("writing estimates")
+    };
+    emit(&first.frame, &mut w)?;
+    if let Some(s) = second {
+        emit(&s.frame, &mut w)?;
+    }
+    for rec in reader {
+        emit(&rec?.frame, &mut w)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn read_table(path: &str) -> Result<Table> {
+    let (r, name) = open_input(path).with_context(|| format!("{path}: cannot open"))?;
+    Ok(Table::read(r, &name)?)
+}
+
+fn score(estimates: &str, truth: &str, json: bool) -> Result<()> {
+    let est = read_table(estimates)?;
+    let tru = read_table(truth)?;
+    let need = |t: &Table, file: &str, c: &str| -> Result<Vec<f64>> {
+        Ok(t.column(c)
+            .with_context(|| format!("{file}: missing column `{c}`"))?
+            .to_vec())
+    };
+    let pairs = join_by_seq(
+        &need(&est, estimates, "seq")?,
+        &need(&tru, truth, "seq")?,
+        &need(&tru, truth, "t")?,
+        SETTLE_S,
+    );
+    if pairs.len() < 10 {
+        bail!(
+            "only {} frames in common after {SETTLE_S} s: are these files from the same run?",
+            pairs.len()
+        );
+    }
+    let mut obj = serde_json::Map::new();
+    let mut rows = Vec::new();
+    for p in ["F", "M"] {
+        for w in Wheelset::ALL {
+            let c = format!("{p}_{}", w.name());
+            let e = need(&est, estimates, &c)?;
+            let t = need(&tru, truth, &c)?;
+            let ev: Vec<f64> = pairs.iter().map(|&(i, _)| e[i]).collect();
+            let tv: Vec<f64> = pairs.iter().map(|&(_, j)| t[j]).collect();
+            let f = fit(&ev, &tv);
+            obj.insert(
+                c.clone(),
+                serde_json::json!({ "r2": f.r2, "rms_error": f.rms_error, "n": f.n }),
+            );
+            rows.push((c, f));
+        }
+    }
+    if json {
+        println!("{}", serde_json::Value::Object(obj));
+    } else {
+        println!(
+            "{:<6} {:>8} {:>12}  (eq 57, {} frames after {SETTLE_S} s)",
+            "column",
+            "R²",
+            "rms error",
+            pairs.len()
+        );
+        for (c, f) in rows {
+            let unit = if c.starts_with('F') { "N" } else { "N m" };
+            println!("{c:<6} {:>8.4} {:>10.1} {unit}", f.r2, f.rms_error);
+        }
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn table3_cmd(
+    duration: f64,
+    seed: u64,
+    sensors: &str,
+    mismatch: f64,
+    json: bool,
+    plot: Option<PathBuf>,
+    plot_switching: Option<PathBuf>,
+    args: &FilterArgs,
+) -> Result<()> {
+    if !(duration.is_finite() && duration > SETTLE_S + 1.0) {
+        bail!("--duration: must exceed {} s", SETTLE_S + 1.0);
+    }
+    if !(mismatch.is_finite() && mismatch > 0.5 && mismatch < 2.0) {
+        bail!("--mismatch: must be in (0.5, 2), got {mismatch}");
+    }
+    let params = load_params(&args.params)?;
+    let filter_params = perturbed(&params, mismatch);
+    let tuning = load_tuning(&args.tuning)?;
+    let set = sensor_set(sensors)?;
+    let results = table3(&params, &filter_params, &tuning, set, duration, seed)?;
+    if json {
+        let mut obj = serde_json::Map::new();
+        for (level, fits) in &results {
+            let mut cols = serde_json::Map::new();
+            for w in Wheelset::ALL {
+                cols.insert(format!("F_{}", w.name()), fits.force[w.index()].r2.into());
+            }
+            for w in Wheelset::ALL {
+                cols.insert(format!("M_{}", w.name()), fits.moment[w.index()].r2.into());
+            }
+            obj.insert(level.name().into(), serde_json::Value::Object(cols));
+        }
+        println!("{}", serde_json::Value::Object(obj));
+    } else {
+        print_table3(&results, &tuning, set, duration, seed, mismatch);
+    }
+    if let Some(path) = plot {
+        let mut s = Scenario::constant(AdhesionLevel::Dry);
+        s.seed = seed;
+        s.sensors.set = set;
+        let run = simulate_and_estimate(&params, &filter_params, &s, 7.0, &tuning)?;
+        let window = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+            (0..run.samples.len())
+                .filter(|&i| run.samples[i].t >= 2.0)
+                .map(|i| (run.samples[i].t, f(i) / 1e3))
+                .collect()
+        };
+        LinePlot {
+            title: format!(
+                "F_FR, dry, 20 m/s: modelled and estimated ({} tuning) — Fig 4",
+                tuning.name
+            ),
+            x_label: "time (s)".into(),
+            y_label: "F_FR (kN)".into(),
+            series: vec![
+                Series {
+                    label: "modelled".into(),
+                    points: window(&|i| run.samples[i].truth.force[1]),
+                    light: false,
+                },
+                Series {
+                    label: "estimated".into(),
+                    points: window(&|i| run.estimates[i].force[1]),
+                    light: true,
+                },
+            ],
+        }
+        .write_svg(&path)
+        .map_err(anyhow::Error::msg)?;
+    }
+    if let Some(path) = plot_switching {
+        let mut s = Scenario::switching();
+        s.seed = seed;
+        s.sensors.set = set;
+        let run = simulate_and_estimate(&params, &filter_params, &s, s.duration, &tuning)?;
+        let pts = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+            (0..run.samples.len())
+                .step_by(5)
+                .map(|i| (run.samples[i].t, f(i) / 1e3))
+                .collect()
+        };
+        LinePlot {
+            title:
+                "Switching adhesion dry → low → wet → very low: F_FR modelled and estimated — Fig 5"
+                    .into(),
+            x_label: "time (s)".into(),
+            y_label: "F_FR (kN)".into(),
+            series: vec![
+                Series {
+                    label: "modelled".into(),
+                    points: pts(&|i| run.samples[i].truth.force[1]),
+                    light: false,
+                },
+                Series {
+                    label: "estimated".into(),
+                    points: pts(&|i| run.estimates[i].force[1]),
+                    light: true,
+                },
+            ],
+        }
+        .write_svg(&path)
+        .map_err(anyhow::Error::msg)?;
+    }
+    Ok(())
+}
+
+fn print_table3(
+    results: &[(AdhesionLevel, RunFits)],
+    tuning: &Tuning,
+    set: SensorSet,
+    duration: f64,
+    seed: u64,
+    mismatch: f64,
+) {
+    println!(
+        "R² (%) of the lumped forces and moments, eq 57 after {SETTLE_S} s; {duration} s runs, seed {seed}, {} sensors, `{}` tuning{}",
+        set.name(),
+        tuning.name,
+        if mismatch != 1.0 {
+            format!(", filter masses and stiffnesses ×{mismatch}")
+        } else {
+            String::new()
+        }
+    );
+    print!("{:<6}", "");
+    for (level, _) in results {
+        print!(" {:>9} {:>7}", level.name(), "paper");
+    }
+    println!();
+    for w in Wheelset::ALL {
+        print!("{:<6}", format!("F_{}", w.name()));
+        for (k, (_, fits)) in results.iter().enumerate() {
+            print!(
+                " {:>9.2} {:>7.2}",
+                100.0 * fits.force[w.index()].r2,
+                PAPER_TABLE3[w.index()][k]
+            );
+        }
+        println!();
+    }
+    for w in Wheelset::ALL {
+        print!("{:<6}", format!("M_{}", w.name()));
+        for (_, fits) in results {
+            print!(" {:>9.2} {:>7}", 100.0 * fits.moment[w.index()].r2, "–");
+        }
+        println!();
+    }
+}
+
+fn export_model(sensors: &str, rate: f64, out: &str, args: &FilterArgs) -> Result<()> {
+    if !(rate.is_finite() && rate > 0.0) {
+        bail!("--rate: must be > 0 Hz");
+    }
+    let params: VehicleParams = load_params(&args.params)?;
+    let tuning = load_tuning(&args.tuning)?;
+    let set = sensor_set(sensors)?;
+    let dt = 1.0 / rate;
+    let d = FilterDesign::new(&params, &tuning, set, &NoiseSigmas::default(), dt);
+    let p_steady = riccati::steady_state_prior(&d.phi, &d.qd, &d.h)
+        .context("steady-state Riccati solution")?;
+    let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+            .collect()
+    };
+    let rd = d.rd_si();
+    let json = serde_json::json!({
+        "description": "Filter model, unscaled SI, state order eq 55. x' = A x + w (E[ww'] = Q dt-continuous), y = C x + v (continuous R = Rd*dt); discrete: x_k+1 = Phi x_k + w_k (Qd), y_k = H x_k + v_k (Rd). P_prior_steady solves the DARE of (Phi, H, Qd, Rd).",
+        "tuning": tuning.name,
+        "sensors": set.name(),
+        "states": state_names(),
+        "channels": set.channel_names(),
+        "dt": dt,
+        "A": rows(&d.a),
+        "C": rows(&d.c),
+        "Q": d.q.iter().copied().collect::<Vec<_>>(),
+        "R": rd.iter().map(|v| v * dt).collect::<Vec<_>>(),
+        "Phi": rows(&d.phi_si()),
+        "Qd": rows(&d.covariance_to_si(&d.qd)),
+        "H": rows(&d.c),
+        "Rd": rd.iter().copied().collect::<Vec<_>>(),
+        "P_prior_steady": rows(&d.covariance_to_si(&p_steady)),
+    });
+    let mut w = create_output(out).with_context(|| format!("{out}: cannot create"))?;
+    serde_json::to_writer(&mut w, &json)?;
+    writeln!(w)?;
+    w.flush()?;
+    Ok(())
+}
