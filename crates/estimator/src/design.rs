@@ -183,16 +183,26 @@ mod tests {
     use super::*;
 
     #[test]
-    fn van_loan_matches_series_for_small_dt() {
-        // For small T: Φ ≈ I + AT, Q_d ≈ QT + (AQ + QAᵀ)T²/2.
-        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -4.0, -0.4]);
-        let q = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, 2.0]);
-        let dt = 1e-4;
+    fn van_loan_matches_quadrature() {
+        // Q_d = ∫₀ᵀ e^{As} Q e^{Aᵀs} ds by Simpson's rule, Φ = e^{AT}.
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, -40.0, -0.8, 2.0, 0.0, 0.0, -0.5]);
+        let q = DMatrix::from_diagonal(&DVector::from_row_slice(&[0.0, 2.0, 5.0]));
+        let dt = 0.2;
         let (phi, qd) = van_loan(&a, &q, dt);
-        let phi_ref = DMatrix::identity(2, 2) + &a * dt + &a * &a * (dt * dt / 2.0);
-        let qd_ref = &q * dt + (&a * &q + &q * a.transpose()) * (dt * dt / 2.0);
-        assert!((phi - phi_ref).norm() < 1e-11);
-        assert!((&qd - &qd_ref).norm() < 1e-10 * qd_ref.norm());
+        assert!((&phi - (&a * dt).exp()).norm() < 1e-13);
+        let n = 2000;
+        let h = dt / n as f64;
+        let integrand = |s: f64| {
+            let e = (&a * s).exp();
+            &e * &q * e.transpose()
+        };
+        let mut sum = integrand(0.0) + integrand(dt);
+        for k in 1..n {
+            sum += integrand(k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        let reference = sum * (h / 3.0);
+        let rel = (&qd - &reference).norm() / reference.norm();
+        assert!(rel < 1e-10, "relative error {rel:e}");
     }
 
     #[test]

@@ -286,13 +286,13 @@ impl KalmanFilter {
                 self.s[(i, l)] = v + if i == l { 1.0 } else { 0.0 };
             }
         }
-        let mut stack = MemStack::new(&mut self.chol_mem);
+        let stack = MemStack::new(&mut self.chol_mem);
         let mut s = self.s.as_mut().submatrix_mut(0, 0, m, m);
         cholesky_in_place(
             s.rb_mut(),
             Default::default(),
             Par::Seq,
-            &mut stack,
+            stack,
             Default::default(),
         )
         .ok()?;
@@ -333,12 +333,12 @@ impl KalmanFilter {
             return true;
         }
         self.chol.copy_from(self.p.view());
-        let mut stack = MemStack::new(&mut self.chol_mem);
+        let stack = MemStack::new(&mut self.chol_mem);
         cholesky_in_place(
             self.chol.as_mut(),
             Default::default(),
             Par::Seq,
-            &mut stack,
+            stack,
             Default::default(),
         )
         .is_ok()
