@@ -40,6 +40,10 @@ pub struct Estimate {
     pub seq: u64,
     /// Sample time of the frame (s).
     pub t: f64,
+    /// Forward speed used for the creepages (m/s): the frame's, or the nominal speed.
+    pub speed: f64,
+    /// Track position of the frame (m); NaN when the frame carries none.
+    pub position: f64,
     /// Estimated lumped lateral force F per wheelset (N), eq 55 order.
     pub force: [f64; N_WHEELSETS],
     /// Estimated lumped yaw moment M per wheelset (N m).
@@ -66,7 +70,7 @@ pub fn estimate_columns() -> Vec<String> {
         c.extend(per(p));
     }
     c.extend(mechanical_state_names());
-    c.push("health".into());
+    c.extend(["speed".to_string(), "position".into(), "health".into()]);
     c
 }
 
@@ -82,7 +86,7 @@ pub fn push_csv_row(out: &mut String, e: &Estimate) {
             push_f64(out, v);
         }
     }
-    for &v in &e.states {
+    for &v in e.states.iter().chain([&e.speed, &e.position]) {
         out.push(',');
         push_f64(out, v);
     }

@@ -433,6 +433,8 @@ impl KalmanFilter {
         Estimate {
             seq: frame.seq,
             t: frame.t,
+            speed,
+            position: frame.position,
             force,
             moment,
             force_sd,

@@ -1,0 +1,166 @@
+//! Alert logic: `LOW_ADHESION` raised when the condition is low or very low for a minimum
+//! time, cleared with hysteresis.
+
+use serde::{Deserialize, Serialize};
+use vehicle_model::AdhesionLevel;
+
+use crate::classifier::{WindowDecision, low_wheelsets};
+
+/// Settings of the alert logic.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AlertConfig {
+    /// The condition must be low or very low this long before the alert is raised (s).
+    pub raise_after_s: f64,
+    /// The condition must be dry or wet this long before the alert is cleared (s).
+    pub clear_after_s: f64,
+    /// Probability of low or very low adhesion above which a decision counts as low, and
+    /// 1 − this, below which it counts as not low (dry or wet); in between it counts neither
+    /// way. Dry and wet are hard to tell apart, so the alert asks the binary question.
+    pub min_confidence: f64,
+    /// One wheelset alone counts as low when its own probability of low adhesion reaches this
+    /// (the leading wheelset meets a low-adhesion patch first).
+    pub single_wheelset_confidence: f64,
+}
+
+impl Default for AlertConfig {
+    fn default() -> Self {
+        AlertConfig {
+            raise_after_s: 0.2,
+            clear_after_s: 1.5,
+            min_confidence: 0.8,
+            single_wheelset_confidence: 0.99,
+        }
+    }
+}
+
+/// What happened to an alert.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlertState {
+    /// The alert starts.
+    Raised,
+    /// The alert goes on, at a different level.
+    Updated,
+    /// The alert ends.
+    Cleared,
+}
+
+/// One alert event, as written to JSON lines and published.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AlertEvent {
+    /// Alert kind: `LOW_ADHESION`.
+    pub alert: String,
+    /// Raised, updated or cleared.
+    pub state: AlertState,
+    /// Monotonic number of the event within this monitor's run.
+    pub id: u64,
+    /// Adhesion level (`low`, `very_low`; for `cleared` the level now in force).
+    pub level: String,
+    /// Probability of low adhesion (raised, updated) or of not-low adhesion (cleared), 0–1.
+    pub confidence: f64,
+    /// Wheelsets whose own fit is low or very low.
+    pub wheelsets: Vec<String>,
+    /// Time of the triggering estimate (s).
+    pub t_s: f64,
+    /// Along-track position (m).
+    pub position_m: f64,
+    /// Seq of the estimate that triggered the event.
+    pub seq: u64,
+}
+
+/// The alert state machine.
+#[derive(Clone, Debug)]
+pub struct AlertLogic {
+    config: AlertConfig,
+    active: Option<AdhesionLevel>,
+    low_since: Option<f64>,
+    ok_since: Option<f64>,
+    next_id: u64,
+}
+
+impl AlertLogic {
+    /// A new state machine, no alert active.
+    pub fn new(config: AlertConfig) -> Self {
+        AlertLogic {
+            config,
+            active: None,
+            low_since: None,
+            ok_since: None,
+            next_id: 1,
+        }
+    }
+
+    /// Whether `LOW_ADHESION` is active, and at which level.
+    pub fn active(&self) -> Option<AdhesionLevel> {
+        self.active
+    }
+
+    fn event(
+        &mut self,
+        state: AlertState,
+        level: AdhesionLevel,
+        confidence: f64,
+        d: &WindowDecision,
+    ) -> AlertEvent {
+        let id = self.next_id;
+        self.next_id += 1;
+        AlertEvent {
+            alert: "LOW_ADHESION".into(),
+            state,
+            id,
+            level: level.name().into(),
+            confidence,
+            wheelsets: low_wheelsets(d).into_iter().map(String::from).collect(),
+            t_s: d.t,
+            position_m: d.position,
+            seq: d.seq,
+        }
+    }
+
+    /// Take one window decision; returns the alert event it causes, if any.
+    pub fn push(&mut self, d: &WindowDecision) -> Option<AlertEvent> {
+        d.level?;
+        let p = &d.probabilities;
+        let p_low = p[2] + p[3];
+        let one_wheelset = d.per_wheelset_p_low.iter().copied().fold(0.0, f64::max);
+        if p_low >= self.config.min_confidence
+            || one_wheelset >= self.config.single_wheelset_confidence
+        {
+            let level = if p[3] > p[2] {
+                AdhesionLevel::VeryLow
+            } else {
+                AdhesionLevel::Low
+            };
+            self.ok_since = None;
+            let since = *self.low_since.get_or_insert(d.t);
+            match self.active {
+                None if d.t - since >= self.config.raise_after_s - 1e-9 => {
+                    self.active = Some(level);
+                    Some(self.event(AlertState::Raised, level, p_low, d))
+                }
+                Some(active) if active != level => {
+                    self.active = Some(level);
+                    Some(self.event(AlertState::Updated, level, p_low, d))
+                }
+                _ => None,
+            }
+        } else if p_low <= 1.0 - self.config.min_confidence {
+            let level = if p[1] > p[0] {
+                AdhesionLevel::Wet
+            } else {
+                AdhesionLevel::Dry
+            };
+            self.low_since = None;
+            let since = *self.ok_since.get_or_insert(d.t);
+            if self.active.is_some() && d.t - since >= self.config.clear_after_s - 1e-9 {
+                self.active = None;
+                Some(self.event(AlertState::Cleared, level, 1.0 - p_low, d))
+            } else {
+                None
+            }
+        } else {
+            None
+        }
+    }
+}

@@ -1,0 +1,350 @@
+//! The adhesion classifier: a bank of Polach models fitted over a sliding window.
+//!
+//! Physics: the initial slope of the Polach curve is the same at every level, so adhesion
+//! shows only through saturation. For each wheelset the lumped creep force vector (F, M/l0)
+//! is −2 F(s)/s · (ξ_y, ξ_x): its direction gives ξ_x/ξ_y = (M/l0)/F, so from the estimated
+//! lateral creepage ξ_y the combined creepage s = |ξ_y|·|(F, M/l0)|/|F| follows without
+//! knowing the track, and each level predicts the magnitude 2 F_level(s). A sample is
+//! used when the force is not nearly perpendicular to the lateral direction (the creepage
+//! direction is then well conditioned).
+//!
+//! Both coordinates of a sample are uncertain: |F| by σ_F² + (r·|F|)² (estimation error and a
+//! relative model error: the gravitational terms of the lumped force are not modelled here),
+//! s by σ_ξ·|(F, M/l0)|/|F| (the creepage estimation error). A plain force residual at the
+//! noisy s is biased (the curves are concave), so the residual of a level is the normalised
+//! distance from the point to the level's curve, minimised along the curve (orthogonal
+//! distance regression, by golden-section search). Samples at small creepage weigh little,
+//! because the curves differ there by less than the noise. The score of a level is the sum of Huber losses of the
+//! normalised residuals (robust to flange impacts), divided by the number of estimates per
+//! independent sample (estimates are correlated over the filter's ~10 Hz bandwidth); the
+//! probabilities are p_L ∝ exp(−score_L), a tempered likelihood with a uniform prior.
+
+use estimator::Estimate;
+use serde::{Deserialize, Serialize};
+use vehicle_model::body::{N_WHEELSETS, Wheelset};
+use vehicle_model::{AdhesionLevel, ContactPatch, PolachParams, VehicleParams};
+
+/// Settings of the classifier.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClassifierConfig {
+    /// Length of the sliding window (s).
+    pub window_s: f64,
+    /// Time between decisions (s).
+    pub hop_s: f64,
+    /// Smallest combined creepage s of a sample used at all.
+    pub min_creepage: f64,
+    /// σ_F: uncertainty of the estimated force magnitude (N).
+    pub sigma_force: f64,
+    /// σ_ξ: uncertainty of the estimated creepage (dimensionless).
+    pub sigma_creepage: f64,
+    /// Relative model error of the predicted force magnitude (dimensionless).
+    pub relative_error: f64,
+    /// Huber threshold of the normalised residuals.
+    pub huber: f64,
+    /// Smallest |F| / |(F, M/l0)| of an informative sample (direction well conditioned).
+    pub min_lateral_fraction: f64,
+    /// Estimates per independent sample, for the confidence.
+    pub samples_per_independent: f64,
+    /// Fewest informative samples in a window to decide at all.
+    pub min_informative: usize,
+}
+
+impl Default for ClassifierConfig {
+    fn default() -> Self {
+        ClassifierConfig {
+            window_s: 1.0,
+            hop_s: 0.05,
+            min_creepage: 5e-5,
+            sigma_force: 150.0,
+            sigma_creepage: 1.5e-5,
+            relative_error: 0.05,
+            huber: 3.0,
+            min_lateral_fraction: 0.3,
+            samples_per_independent: 25.0,
+            min_informative: 40,
+        }
+    }
+}
+
+/// What the classifier needs of an estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EstimateInput {
+    /// Estimate sequence number (the frame's).
+    pub seq: u64,
+    /// Time (s).
+    pub t: f64,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Track position (m), NaN when unknown.
+    pub position: f64,
+    /// Lumped lateral forces F (N).
+    pub force: [f64; N_WHEELSETS],
+    /// Lumped yaw moments M (N m).
+    pub moment: [f64; N_WHEELSETS],
+    /// Lateral creepages ẏ/V − ψ.
+    pub creepage: [f64; N_WHEELSETS],
+    /// Estimator health flags.
+    pub health: u32,
+}
+
+impl From<&Estimate> for EstimateInput {
+    fn from(e: &Estimate) -> Self {
+        EstimateInput {
+            seq: e.seq,
+            t: e.t,
+            speed: e.speed,
+            position: e.position,
+            force: e.force,
+            moment: e.moment,
+            creepage: e.creepage,
+            health: e.health,
+        }
+    }
+}
+
+/// The classifier's decision for one window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindowDecision {
+    /// Seq of the newest estimate in the window.
+    pub seq: u64,
+    /// Time of the newest estimate (s).
+    pub t: f64,
+    /// Along-track position (m): the estimate's, or integrated speed.
+    pub position: f64,
+    /// The best-fitting level; `None` when the window has too few informative samples.
+    pub level: Option<AdhesionLevel>,
+    /// Probability of `level` (0 when undecided).
+    pub confidence: f64,
+    /// Probability of each level (dry, wet, low, very low).
+    pub probabilities: [f64; 4],
+    /// Each wheelset's own best level (`None` when it has too few informative samples).
+    pub per_wheelset: [Option<AdhesionLevel>; N_WHEELSETS],
+    /// Each wheelset's own probability of low or very low adhesion (0 when undecided).
+    pub per_wheelset_p_low: [f64; N_WHEELSETS],
+    /// Samples used in the window (all wheelsets).
+    pub informative: usize,
+}
+
+#[derive(Clone, Copy, Default)]
+struct SampleFit {
+    informative: bool,
+    residual: [f64; 4],
+}
+
+/// The sliding-window classifier. Pure and deterministic.
+pub struct AdhesionClassifier {
+    config: ClassifierConfig,
+    patch: ContactPatch,
+    half_contact_distance: f64,
+    levels: [PolachParams; 4],
+    ring: Vec<[SampleFit; N_WHEELSETS]>,
+    head: usize,
+    filled: usize,
+    sums: [[f64; 4]; N_WHEELSETS],
+    counts: [usize; N_WHEELSETS],
+    next_decision_t: Option<f64>,
+    last_t: Option<f64>,
+    position: f64,
+}
+
+impl AdhesionClassifier {
+    /// A classifier for the vehicle `params` at an estimate rate of `rate` (Hz).
+    pub fn new(params: &VehicleParams, config: ClassifierConfig, rate: f64) -> Self {
+        let len = (config.window_s * rate).round().max(1.0) as usize;
+        AdhesionClassifier {
+            config,
+            patch: ContactPatch::new(params),
+            half_contact_distance: params.geometry.half_contact_distance,
+            levels: AdhesionLevel::ALL.map(|l| l.params()),
+            ring: vec![[SampleFit::default(); N_WHEELSETS]; len],
+            head: 0,
+            filled: 0,
+            sums: [[0.0; 4]; N_WHEELSETS],
+            counts: [0; N_WHEELSETS],
+            next_decision_t: None,
+            last_t: None,
+            position: 0.0,
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ClassifierConfig {
+        &self.config
+    }
+
+    fn fit_sample(&self, e: &EstimateInput, w: usize) -> SampleFit {
+        let (f, m, xi_y) = (e.force[w], e.moment[w], e.creepage[w]);
+        let ml = m / self.half_contact_distance;
+        let mag = f.hypot(ml);
+        let mut out = SampleFit::default();
+        if !(mag.is_finite() && xi_y.is_finite())
+            || f.abs() < self.config.min_lateral_fraction * mag
+        {
+            return out;
+        }
+        let s = xi_y.abs() * mag / f.abs();
+        if s.is_nan() || s < self.config.min_creepage {
+            return out;
+        }
+        let xi_x = xi_y * ml / f;
+        let c = &self.config;
+        // Errors in both variables: the normalised distance from the measured point (s, |F|)
+        // to each level's curve, minimised along the curve (orthogonal distance regression).
+        let sigma_f = (c.sigma_force.powi(2) + (c.relative_error * mag).powi(2)).sqrt();
+        let sigma_s = c.sigma_creepage * mag / f.abs();
+        let (ux, uy) = (xi_x / s, xi_y / s);
+        out.informative = true;
+        for (r, adh) in out.residual.iter_mut().zip(&self.levels) {
+            let dist2 = |s2: f64| {
+                let pred = 2.0 * self.patch.force(ux * s2, uy * s2, e.speed, adh);
+                ((s2 - s) / sigma_s).powi(2) + ((mag - pred) / sigma_f).powi(2)
+            };
+            let z = golden_min(dist2, (s - 4.0 * sigma_s).max(0.0), s + 4.0 * sigma_s).sqrt();
+            *r = if z <= c.huber {
+                0.5 * z * z
+            } else {
+                c.huber * z - 0.5 * c.huber * c.huber
+            };
+        }
+        out
+    }
+
+    /// Add (`sign` = 1) or remove (−1) one instant's fits from the window sums.
+    fn accumulate(&mut self, fits: &[SampleFit; N_WHEELSETS], sign: f64) {
+        for ((fit, count), sums) in fits.iter().zip(&mut self.counts).zip(&mut self.sums) {
+            if fit.informative {
+                if sign > 0.0 {
+                    *count += 1;
+                } else {
+                    *count -= 1;
+                }
+                for (sum, r) in sums.iter_mut().zip(&fit.residual) {
+                    *sum += sign * r;
+                }
+            }
+        }
+    }
+
+    /// Take one estimate; returns a decision every `hop_s`.
+    pub fn push(&mut self, e: &EstimateInput) -> Option<WindowDecision> {
+        // Position: the estimate's, else integrated speed.
+        if e.position.is_finite() {
+            self.position = e.position;
+        } else if let Some(prev) = self.last_t
+            && e.speed.is_finite()
+        {
+            self.position += e.speed * (e.t - prev).max(0.0);
+        }
+        self.last_t = Some(e.t);
+        let fits: [SampleFit; N_WHEELSETS] = std::array::from_fn(|w| self.fit_sample(e, w));
+        if self.filled == self.ring.len() {
+            let old = self.ring[self.head];
+            self.accumulate(&old, -1.0);
+        } else {
+            self.filled += 1;
+        }
+        self.accumulate(&fits, 1.0);
+        self.ring[self.head] = fits;
+        self.head = (self.head + 1) % self.ring.len();
+        let due = *self.next_decision_t.get_or_insert(e.t + self.config.hop_s);
+        if e.t + 1e-9 < due {
+            return None;
+        }
+        let next = due + self.config.hop_s;
+        self.next_decision_t = Some(if next <= e.t {
+            e.t + self.config.hop_s
+        } else {
+            next
+        });
+        Some(self.decide(e))
+    }
+
+    fn probabilities(&self, sums: &[f64; 4]) -> [f64; 4] {
+        let k = self.config.samples_per_independent;
+        let min = sums.iter().copied().fold(f64::INFINITY, f64::min);
+        let w = sums.map(|s| (-(s - min) / k).exp());
+        let total: f64 = w.iter().sum();
+        w.map(|v| v / total)
+    }
+
+    fn decide(&self, e: &EstimateInput) -> WindowDecision {
+        let mut pooled = [0.0; 4];
+        let mut informative = 0;
+        let mut per_wheelset = [None; N_WHEELSETS];
+        let mut per_wheelset_p_low = [0.0; N_WHEELSETS];
+        for w in 0..N_WHEELSETS {
+            informative += self.counts[w];
+            for (p, s) in pooled.iter_mut().zip(&self.sums[w]) {
+                *p += s;
+            }
+            if self.counts[w] >= self.config.min_informative / N_WHEELSETS {
+                let p = self.probabilities(&self.sums[w]);
+                per_wheelset[w] = Some(AdhesionLevel::ALL[argmax(&p)]);
+                per_wheelset_p_low[w] = p[2] + p[3];
+            }
+        }
+        let (level, confidence, probabilities) = if informative >= self.config.min_informative {
+            let p = self.probabilities(&pooled);
+            let k = argmax(&p);
+            (Some(AdhesionLevel::ALL[k]), p[k], p)
+        } else {
+            (None, 0.0, [0.0; 4])
+        };
+        WindowDecision {
+            seq: e.seq,
+            t: e.t,
+            position: self.position,
+            level,
+            confidence,
+            probabilities,
+            per_wheelset,
+            per_wheelset_p_low,
+            informative,
+        }
+    }
+}
+
+/// Minimum of a unimodal function on [a, b] by golden-section search (20 iterations).
+fn golden_min(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+    const R: f64 = 0.618_033_988_749_894_9;
+    let mut c = b - R * (b - a);
+    let mut d = a + R * (b - a);
+    let (mut fc, mut fd) = (f(c), f(d));
+    for _ in 0..20 {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - R * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + R * (b - a);
+            fd = f(d);
+        }
+    }
+    fc.min(fd)
+}
+
+fn argmax(p: &[f64; 4]) -> usize {
+    let mut k = 0;
+    for i in 1..4 {
+        if p[i] > p[k] {
+            k = i;
+        }
+    }
+    k
+}
+
+/// Wheelset names of a decision whose own level is low or very low.
+pub fn low_wheelsets(d: &WindowDecision) -> Vec<&'static str> {
+    Wheelset::ALL
+        .iter()
+        .zip(&d.per_wheelset)
+        .filter(|(_, l)| matches!(l, Some(AdhesionLevel::Low | AdhesionLevel::VeryLow)))
+        .map(|(w, _)| w.name())
+        .collect()
+}

@@ -1,0 +1,15 @@
+//! The adhesion monitor: from lumped creep-force estimates to the adhesion condition along the
+//! track and `LOW_ADHESION` alerts. Pure and deterministic (no I/O, no clocks).
+//!
+//! - [`classifier`]: bank of Polach models over a sliding window, with a confidence;
+//! - [`alerts`]: raise/clear logic with hysteresis;
+//! - [`evaluate`]: accuracy, detection delay and false alerts against a truth file.
+
+pub mod alerts;
+pub mod classifier;
+pub mod evaluate;
+pub mod monitor;
+
+pub use alerts::{AlertConfig, AlertEvent, AlertLogic, AlertState};
+pub use classifier::{AdhesionClassifier, ClassifierConfig, EstimateInput, WindowDecision};
+pub use monitor::{EstimateColumns, Monitor};

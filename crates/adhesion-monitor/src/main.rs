@@ -1,0 +1,277 @@
+//! `adhesion-monitor`: low-adhesion alerts from force estimates, offline, and their evaluation.
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
+use adhesion_monitor::{
+    AlertConfig, AlertEvent, ClassifierConfig, EstimateColumns, Monitor, WindowDecision,
+};
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use run_files::{Problem, Table, TableReader, create_output, open_input};
+use sensor_gateway::inputs::load_params;
+use vehicle_model::Wheelset;
+
+#[derive(Parser)]
+#[command(
+    name = "adhesion-monitor",
+    version,
+    about = "Adhesion condition and LOW_ADHESION alerts from lumped creep-force estimates."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Classify an estimates file (or stdin) and write alerts as JSON lines.
+    Offline {
+        /// Estimates CSV from `estimator offline` (`-` for stdin).
+        #[arg(long)]
+        estimates: String,
+        /// Alerts output, JSON lines (`-` for stdout).
+        #[arg(long, default_value = "-")]
+        out: String,
+        /// Also write every window's level and confidence as CSV.
+        #[arg(long)]
+        levels: Option<String>,
+        /// Vehicle parameters: preset name or TOML file.
+        #[arg(long, default_value = "ward2011")]
+        params: String,
+    },
+    /// Compare the alerts and levels from estimates against a truth file.
+    Evaluate {
+        /// Truth CSV from `sensor-gateway simulate --truth`.
+        #[arg(long)]
+        truth: String,
+        /// Estimates CSV from `estimator offline`.
+        #[arg(long)]
+        estimates: String,
+        /// Vehicle parameters: preset name or TOML file.
+        #[arg(long, default_value = "ward2011")]
+        params: String,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("adhesion-monitor: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Offline {
+            estimates,
+            out,
+            levels,
+            params,
+        } => offline(&estimates, &out, levels.as_deref(), &params),
+        Command::Evaluate {
+            truth,
+            estimates,
+            params,
+            json,
+        } => evaluate_cmd(&truth, &estimates, &params, json),
+    }
+}
+
+/// Run the monitor over an estimates file; calls back with every decision and alert.
+fn monitor_file(
+    path: &str,
+    params: &str,
+    mut on_decision: impl FnMut(&WindowDecision) -> Result<()>,
+    mut on_alert: impl FnMut(&AlertEvent) -> Result<()>,
+) -> Result<ClassifierConfig> {
+    let params = load_params(params)?;
+    let (input, name) = open_input(path).with_context(|| format!("{path}: cannot open"))?;
+    let mut reader = TableReader::new(input, &name)?;
+    let cols = EstimateColumns::from_header(reader.columns())
+        .map_err(|e| anyhow::anyhow!("{name}:1: {e}"))?;
+    let mut rows = Vec::new();
+    // The estimate rate from the first two rows.
+    while rows.len() < 2 {
+        match reader.next_row() {
+            Some(r) => rows.push(r?.1.to_vec()),
+            None => break,
+        }
+    }
+    if rows.is_empty() {
+        bail!("{name}: no estimates after the header");
+    }
+    let rate = if rows.len() == 2 {
+        let (a, b) = (
+            cols.input(&rows[0], params.nominal_speed),
+            cols.input(&rows[1], params.nominal_speed),
+        );
+        let dt = (b.t - a.t) / (b.seq.saturating_sub(a.seq)).max(1) as f64;
+        if !(dt.is_finite() && dt > 0.0) {
+            bail!("{name}:3: time must increase between the first two estimates");
+        }
+        1.0 / dt
+    } else {
+        1000.0
+    };
+    let config = ClassifierConfig::default();
+    let mut monitor = Monitor::new(&params, config, AlertConfig::default(), rate);
+    let mut handle = |row: &[f64]| -> Result<()> {
+        let (d, a) = monitor.push(&cols.input(row, params.nominal_speed));
+        if let Some(d) = d {
+            on_decision(&d)?;
+        }
+        if let Some(a) = a {
+            on_alert(&a)?;
+        }
+        Ok(())
+    };
+    for r in &rows {
+        handle(r)?;
+    }
+    let mut last_t = cols.input(rows.last().expect("non-empty"), 0.0).t;
+    while let Some(r) = reader.next_row() {
+        let (line, values) = r?;
+        let t = cols.input(values, 0.0).t;
+        if t.is_nan() || t <= last_t {
+            return Err(run_files::FileError::at_line(
+                &name,
+                line,
+                Problem::TimeNotIncreasing {
+                    t,
+                    previous: last_t,
+                },
+            )
+            .into());
+        }
+        last_t = t;
+        handle(values)?;
+    }
+    Ok(config)
+}
+
+fn offline(estimates: &str, out: &str, levels: Option<&str>, params: &str) -> Result<()> {
+    let mut alerts = create_output(out).with_context(|| format!("{out}: cannot create"))?;
+    let mut level_out = match levels {
+        Some(p) => {
+            let mut w = create_output(p).with_context(|| format!("{p}: cannot create"))?;
+            writeln!(
+                w,
+                "t,seq,position,level,confidence,p_dry,p_wet,p_low,p_very_low,samples"
+            )?;
+            Some(w)
+        }
+        None => None,
+    };
+    monitor_file(
+        estimates,
+        params,
+        |d| {
+            if let Some(w) = level_out.as_mut() {
+                let p = d.probabilities;
+                writeln!(
+                    w,
+                    "{},{},{},{},{},{},{},{},{},{}",
+                    d.t,
+                    d.seq,
+                    d.position,
+                    d.level.map_or("unknown", |l| l.name()),
+                    d.confidence,
+                    p[0],
+                    p[1],
+                    p[2],
+                    p[3],
+                    d.informative
+                )?;
+            }
+            Ok(())
+        },
+        |a| {
+            writeln!(alerts, "{}", serde_json::to_string(a)?)?;
+            Ok(())
+        },
+    )?;
+    alerts.flush()?;
+    if let Some(mut w) = level_out {
+        w.flush()?;
+    }
+    Ok(())
+}
+
+fn evaluate_cmd(truth: &str, estimates: &str, params: &str, json: bool) -> Result<()> {
+    let (r, name) = open_input(truth).with_context(|| format!("{truth}: cannot open"))?;
+    let table = Table::read(r, &name)?;
+    let col = |c: &str| {
+        table
+            .column(c)
+            .with_context(|| format!("{name}: missing column `{c}`"))
+    };
+    let mut ta = TruthAdhesion {
+        t: col("t")?.to_vec(),
+        ..Default::default()
+    };
+    let mu0: Vec<&[f64]> = Wheelset::ALL
+        .iter()
+        .map(|w| col(&format!("mu0_{}", w.name())))
+        .collect::<Result<_>>()?;
+    let b: Vec<&[f64]> = Wheelset::ALL
+        .iter()
+        .map(|w| col(&format!("B_{}", w.name())))
+        .collect::<Result<_>>()?;
+    for i in 0..table.n_rows() {
+        ta.mu0.push([mu0[0][i], mu0[1][i], mu0[2][i], mu0[3][i]]);
+        ta.b.push([b[0][i], b[1][i], b[2][i], b[3][i]]);
+    }
+    let mut decisions = Vec::new();
+    let mut alerts = Vec::new();
+    let config = monitor_file(
+        estimates,
+        params,
+        |d| {
+            decisions.push(*d);
+            Ok(())
+        },
+        |a| {
+            alerts.push(a.clone());
+            Ok(())
+        },
+    )?;
+    let report = evaluate(&ta, &decisions, &alerts, config.window_s);
+    if json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "accuracy outside transitions ({} s windows):",
+            config.window_s
+        );
+        for (level, acc) in &report.accuracy {
+            println!(
+                "  {level:<9} {:>6.1} %  ({} decisions)",
+                100.0 * acc,
+                report.decisions[level]
+            );
+        }
+        println!("transitions (t = leading wheelset enters):");
+        for t in &report.transitions {
+            let d = t
+                .alert_delay_s
+                .map_or("none".to_string(), |d| format!("{d:.2} s"));
+            println!(
+                "  {:>7.2} s {:>8} → {:<8} alert delay {d}",
+                t.t_s, t.from, t.to
+            );
+        }
+        println!(
+            "false LOW_ADHESION alerts: {} in {:.0} s ({:.2} per hour)",
+            report.false_alerts, report.duration_s, report.false_alerts_per_hour
+        );
+    }
+    Ok(())
+}

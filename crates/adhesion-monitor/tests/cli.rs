@@ -1,0 +1,167 @@
+//! The `adhesion-monitor` command line: file vs stdin, malformed input.
+
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+
+fn bin(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_adhesion-monitor")).with_file_name(name)
+}
+
+fn run(exe: &str, args: &[&str]) -> Output {
+    Command::new(bin(exe))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mon-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn estimates() -> PathBuf {
+    let (f, t, e) = (tmp("frames.csv"), tmp("truth.csv"), tmp("est.csv"));
+    if !e.exists() {
+        let o = run(
+            "sensor-gateway",
+            &[
+                "simulate",
+                "--scenario",
+                "switching",
+                "--duration",
+                "14",
+                "--frames",
+                f.to_str().unwrap(),
+                "--truth",
+                t.to_str().unwrap(),
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = run(
+            "estimator",
+            &[
+                "offline",
+                "--frames",
+                f.to_str().unwrap(),
+                "--out",
+                e.to_str().unwrap(),
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    e
+}
+
+#[test]
+fn alerts_are_identical_from_a_file_and_from_stdin() {
+    let est = estimates();
+    let from_file = run(
+        "adhesion-monitor",
+        &["offline", "--estimates", est.to_str().unwrap()],
+    );
+    assert!(
+        from_file.status.success(),
+        "{}",
+        String::from_utf8_lossy(&from_file.stderr)
+    );
+    let from_stdin = Command::new(bin("adhesion-monitor"))
+        .args(["offline", "--estimates", "-"])
+        .stdin(std::fs::File::open(&est).unwrap())
+        .stdout(Stdio::piped())
+        .output()
+        .unwrap();
+    assert!(from_stdin.status.success());
+    assert_eq!(from_file.stdout, from_stdin.stdout);
+    let text = String::from_utf8(from_file.stdout).unwrap();
+    let first: serde_json::Value =
+        serde_json::from_str(text.lines().next().expect("an alert in 14 s of switching")).unwrap();
+    assert_eq!(first["alert"], "LOW_ADHESION");
+    assert_eq!(first["state"], "raised");
+    for k in [
+        "level",
+        "confidence",
+        "wheelsets",
+        "t_s",
+        "position_m",
+        "seq",
+        "id",
+    ] {
+        assert!(!first[k].is_null(), "{k} in {first}");
+    }
+    let o = run(
+        "adhesion-monitor",
+        &[
+            "evaluate",
+            "--truth",
+            tmp("truth.csv").to_str().unwrap(),
+            "--estimates",
+            est.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["accuracy"]["dry"].as_f64().is_some() && v["transitions"][0]["from"] == "dry");
+    assert!(v["false_alerts"].as_u64().is_some() && v["false_alerts_per_hour"].as_f64().is_some());
+}
+
+#[test]
+fn malformed_estimates_give_file_line_and_column() {
+    let est = std::fs::read_to_string(estimates()).unwrap();
+    let lines: Vec<&str> = est.lines().collect();
+    let mut bad_number: Vec<String> = lines[4].split(',').map(String::from).collect();
+    bad_number[3] = "x1".into();
+    let cases = [
+        (
+            "text",
+            format!(
+                "{}\n{}\n{}\n{}\n{}\n",
+                lines[0],
+                lines[1],
+                lines[2],
+                lines[3],
+                bad_number.join(",")
+            ),
+            ":5: column 4 (`F_FR`): not a number: \"x1\"",
+        ),
+        (
+            "short",
+            format!(
+                "{}\n{}\n{}\n",
+                lines[0],
+                lines[1],
+                &lines[2][..lines[2].rfind(',').unwrap()]
+            ),
+            ":3: expected",
+        ),
+        (
+            "missing",
+            format!("{}\n{}\n", lines[0].replace("xi_y_RF", "xi_RF"), lines[1]),
+            ":1: missing column `xi_y_RF`",
+        ),
+        (
+            "backwards",
+            format!(
+                "{}\n{}\n{}\n{}\n{}\n",
+                lines[0], lines[1], lines[2], lines[4], lines[3]
+            ),
+            ":5: time must increase",
+        ),
+    ];
+    for (name, content, needle) in cases {
+        let path = tmp(&format!("bad-{name}.csv"));
+        std::fs::write(&path, content).unwrap();
+        let o = run(
+            "adhesion-monitor",
+            &["offline", "--estimates", path.to_str().unwrap()],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(
+            err.contains(path.to_str().unwrap()) && err.contains(needle),
+            "{name}: {err}"
+        );
+        assert!(!err.contains("panicked"));
+    }
+}
