@@ -13,6 +13,8 @@ use run_files::{Problem, Table, TableReader, create_output, open_input};
 use sensor_gateway::inputs::load_params;
 use vehicle_model::Wheelset;
 
+mod run;
+
 #[derive(Parser)]
 #[command(
     name = "adhesion-monitor",
@@ -26,6 +28,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run on shared memory: estimates from train/<id>/estimates, alerts to train/<id>/alerts
+    /// and stdout, latency histograms of every stage.
+    Run(run::RunArgs),
     /// Classify an estimates file (or stdin) and write alerts as JSON lines.
     Offline {
         /// Estimates CSV from `estimator offline` (`-` for stdin).
@@ -70,6 +75,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run(a) => run::run(a, load_params("ward2011")?),
         Command::Offline {
             estimates,
             out,

@@ -18,6 +18,8 @@ use sensor_gateway::inputs::load_params;
 use vehicle_model::filter_model::state_names;
 use vehicle_model::{AdhesionLevel, NoiseSigmas, Scenario, SensorSet, VehicleParams, Wheelset};
 
+mod run;
+
 #[derive(Parser)]
 #[command(
     name = "estimator",
@@ -41,6 +43,8 @@ struct FilterArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run on shared memory: frames from train/<id>/frames, estimates to train/<id>/estimates.
+    Run(run::RunArgs),
     /// Estimate every frame of a frames CSV file (or stdin) and write the estimates as CSV.
     Offline {
         /// Frames CSV (`-` for stdin).
@@ -125,6 +129,11 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run(a) => {
+            let params = load_params(&a.params)?;
+            let tuning = load_tuning(&a.tuning)?;
+            run::run(a, params, tuning)
+        }
         Command::Offline {
             frames,
             out,

@@ -12,6 +12,8 @@ use sensor_gateway::inputs::{load_params, load_scenario};
 use sensor_gateway::simulate::simulate_to;
 use vehicle_model::{AdhesionLevel, ContactPatch, SensorSet, TrackLevel, Wheelset, linear};
 
+mod run;
+
 #[derive(Parser)]
 #[command(
     name = "sensor-gateway",
@@ -25,6 +27,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Publish frames into iceoryx2 shared memory (train/<id>/frames) from a live simulated
+    /// vehicle, a recorded frames file, or stdin.
+    Run(run::RunArgs),
     /// Simulate a run and write its sensor frames (and optionally the truth) as CSV.
     Simulate(SimulateArgs),
     /// Write the four Polach creep curves of the paper's Fig 2 (F/Q against lateral creepage).
@@ -148,6 +153,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run(a) => run::run(a),
         Command::Simulate(a) => simulate(a),
         Command::CreepCurves {
             out,

@@ -1,0 +1,339 @@
+//! `adhesion-monitor run`: alerts from the estimates in shared memory, with latency
+//! histograms of every stage.
+
+use std::io::Write;
+use std::time::{Duration, Instant, SystemTime};
+
+use adhesion_monitor::{
+    AlertConfig, AlertEvent, AlertState, ClassifierConfig, EstimateInput, Monitor,
+};
+use anyhow::{Context, Result, anyhow};
+use hdrhistogram::Histogram;
+use hdrhistogram::serialization::V2DeflateSerializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use iceoryx2::prelude::*;
+use shm_types::ipc::{Inlet, Outlet, create_node};
+use shm_types::{
+    AdhesionAlert, ESTIMATE_END_OF_STREAM, ForceEstimate, Stream, WIRE_VERSION, monotonic_ns, os,
+};
+use vehicle_model::{AdhesionLevel, VehicleParams};
+
+/// Options of `adhesion-monitor run`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Vehicle id: services are `train/<id>/…`.
+    #[arg(long, default_value = "1")]
+    pub vehicle_id: String,
+    /// Also append the alerts as JSON lines to this file.
+    #[arg(long)]
+    pub alerts: Option<String>,
+    /// Write HdrHistogram interval logs (one tagged histogram per stage per interval).
+    #[arg(long)]
+    pub hist_log: Option<String>,
+    /// Seconds between latency summaries (and log intervals).
+    #[arg(long, default_value_t = 10.0)]
+    pub summary_every: f64,
+    /// Estimate rate (Hz), for the classifier window.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate: f64,
+    /// Pin to this CPU core.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// Exit when the estimate stream signals its end.
+    #[arg(long)]
+    pub exit_on_eos: bool,
+    /// Write the final counters and latency percentiles as JSON to this file.
+    #[arg(long)]
+    pub summary_json: Option<String>,
+}
+
+/// The stages measured, with their log tags.
+const STAGES: [(&str, &str); 4] = [
+    ("gateway publish → estimator receive", "frame_hop"),
+    ("filter compute (receive → publish)", "filter"),
+    ("estimator publish → monitor receive", "estimate_hop"),
+    ("end to end (frame publish → alert decision)", "end_to_end"),
+];
+
+fn new_histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid bounds")
+}
+
+fn percentiles(h: &Histogram<u64>) -> serde_json::Value {
+    serde_json::json!({
+        "count": h.len(),
+        "p50_us": h.value_at_quantile(0.5),
+        "p90_us": h.value_at_quantile(0.9),
+        "p99_us": h.value_at_quantile(0.99),
+        "p999_us": h.value_at_quantile(0.999),
+        "max_us": h.max(),
+    })
+}
+
+fn print_summary(title: &str, totals: &[Histogram<u64>; 4]) {
+    eprintln!("adhesion-monitor: latency {title} (µs)");
+    eprintln!(
+        "  {:<46} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8}",
+        "stage", "count", "p50", "p90", "p99", "p99.9", "max"
+    );
+    for ((name, _), h) in STAGES.iter().zip(totals) {
+        eprintln!(
+            "  {name:<46} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8}",
+            h.len(),
+            h.value_at_quantile(0.5),
+            h.value_at_quantile(0.9),
+            h.value_at_quantile(0.99),
+            h.value_at_quantile(0.999),
+            h.max()
+        );
+    }
+}
+
+fn wire_alert(a: &AlertEvent, decision_ns: u64) -> AdhesionAlert {
+    let level = AdhesionLevel::from_name(&a.level).map_or(0, |l| {
+        AdhesionLevel::ALL.iter().position(|x| *x == l).unwrap_or(0) as u32
+    });
+    let wheelsets = ["FF", "FR", "RF", "RR"]
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| a.wheelsets.iter().any(|w| w == *n))
+        .fold(0u32, |m, (i, _)| m | (1 << i));
+    AdhesionAlert {
+        version: WIRE_VERSION,
+        kind: 1,
+        state: match a.state {
+            AlertState::Raised => 1,
+            AlertState::Updated => 2,
+            AlertState::Cleared => 3,
+        },
+        level,
+        id: a.id,
+        seq: a.seq,
+        t: a.t_s,
+        position: a.position_m,
+        confidence: a.confidence,
+        wheelsets,
+        reserved: 0,
+        decision_ns,
+    }
+}
+
+/// Everything the estimate handler updates.
+struct State {
+    monitor: Monitor,
+    outlet: Outlet<AdhesionAlert>,
+    alerts_file: Option<std::fs::File>,
+    totals: [Histogram<u64>; 4],
+    interval: [Histogram<u64>; 4],
+    received: u64,
+    missing: u64,
+    alerts_raised: u64,
+    last_seq: Option<(u64, u64)>,
+    end: bool,
+}
+
+impl State {
+    fn on_estimate(&mut self, e: &ForceEstimate) -> Result<()> {
+        let now = monotonic_ns();
+        if e.flags & ESTIMATE_END_OF_STREAM != 0 {
+            self.end = true;
+            return Ok(());
+        }
+        self.received += 1;
+        if let Some((epoch, seq)) = self.last_seq
+            && epoch == e.estimator_epoch
+            && e.seq > seq + 1
+        {
+            self.missing += e.seq - seq - 1;
+        }
+        self.last_seq = Some((e.estimator_epoch, e.seq));
+        let input = EstimateInput {
+            seq: e.seq,
+            t: e.t,
+            speed: e.speed,
+            position: e.position,
+            force: e.force,
+            moment: e.moment,
+            creepage: e.creepage,
+            health: e.health,
+        };
+        let (_, alert) = self.monitor.push(&input);
+        let decided = monotonic_ns();
+        let us = |a: u64, b: u64| b.saturating_sub(a).div_ceil(1000).max(1);
+        let samples = [
+            us(e.frame_publish_ns, e.receive_ns),
+            us(e.receive_ns, e.publish_ns),
+            us(e.publish_ns, now),
+            us(e.frame_publish_ns, decided),
+        ];
+        for ((t, i), v) in self
+            .totals
+            .iter_mut()
+            .zip(self.interval.iter_mut())
+            .zip(samples)
+        {
+            t.saturating_record(v);
+            i.saturating_record(v);
+        }
+        if let Some(ev) = alert {
+            if ev.state == AlertState::Raised {
+                self.alerts_raised += 1;
+            }
+            let line = serde_json::to_string(&ev)?;
+            let mut out = std::io::stdout().lock();
+            writeln!(out, "{line}")?;
+            out.flush()?;
+            if let Some(f) = self.alerts_file.as_mut() {
+                writeln!(f, "{line}")?;
+            }
+            self.outlet.send(wire_alert(&ev, decided))?;
+        }
+        Ok(())
+    }
+}
+
+pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
+    if let Some(cpu) = a.cpu
+        && let Err(e) = os::pin_to_cpu(cpu)
+    {
+        eprintln!("adhesion-monitor: warning: {e}");
+    }
+    let node = create_node("adhesion-monitor")?;
+    let inlet: Inlet<ForceEstimate> = Inlet::open(&node, &a.vehicle_id, Stream::Estimates)?;
+    let outlet: Outlet<AdhesionAlert> = Outlet::open(&node, &a.vehicle_id, Stream::Alerts, false)?;
+    let monitor = Monitor::new(
+        &params,
+        ClassifierConfig::default(),
+        AlertConfig::default(),
+        a.rate,
+    );
+    let alerts_file = match &a.alerts {
+        Some(p) => Some(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .with_context(|| format!("{p}: cannot open"))?,
+        ),
+        None => None,
+    };
+    let mut log_file = match &a.hist_log {
+        Some(p) => Some(std::fs::File::create(p).with_context(|| format!("{p}: cannot create"))?),
+        None => None,
+    };
+    let mut serializer = V2DeflateSerializer::new();
+    let start_wall = SystemTime::now();
+    let mut log = match log_file.as_mut() {
+        Some(f) => Some(
+            IntervalLogWriterBuilder::new()
+                .with_start_time(start_wall)
+                .with_base_time(start_wall)
+                .begin_log_with(f, &mut serializer)
+                .context("--hist-log header")?,
+        ),
+        None => None,
+    };
+    let mut st = State {
+        monitor,
+        outlet,
+        alerts_file,
+        totals: std::array::from_fn(|_| new_histogram()),
+        interval: std::array::from_fn(|_| new_histogram()),
+        received: 0,
+        missing: 0,
+        alerts_raised: 0,
+        last_seq: None,
+        end: false,
+    };
+    let started = Instant::now();
+    let mut interval_start = Duration::ZERO;
+    let mut failure: Option<anyhow::Error> = None;
+    let every = Duration::from_secs_f64(a.summary_every.max(0.1));
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
+    let guard = waitset
+        .attach_notification(inlet.listener())
+        .map_err(|e| anyhow!("WaitSet attach: {e:?}"))?;
+    let tick = waitset
+        .attach_interval(every)
+        .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
+    waitset
+        .wait_and_process(|id| {
+            if id.has_event_from(&guard)
+                && let Err(e) = inlet.drain(|est| {
+                    if failure.is_none()
+                        && let Err(e) = st.on_estimate(est)
+                    {
+                        failure = Some(e);
+                    }
+                })
+            {
+                failure = Some(e.into());
+            }
+            if id.has_event_from(&tick) {
+                let now = started.elapsed();
+                if let Some(w) = log.as_mut() {
+                    for ((_, tag), h) in STAGES.iter().zip(&st.interval) {
+                        if !h.is_empty() {
+                            let _ = w.write_histogram(
+                                h,
+                                interval_start,
+                                now - interval_start,
+                                Tag::new(tag),
+                            );
+                        }
+                    }
+                }
+                for h in st.interval.iter_mut() {
+                    h.reset();
+                }
+                interval_start = now;
+                print_summary(&format!("after {:.0} s", now.as_secs_f64()), &st.totals);
+            }
+            if failure.is_some() || (a.exit_on_eos && st.end) {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        })
+        .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let now = started.elapsed();
+    if let Some(w) = log.as_mut() {
+        for ((_, tag), h) in STAGES.iter().zip(&st.interval) {
+            if !h.is_empty() {
+                w.write_histogram(h, interval_start, now - interval_start, Tag::new(tag))
+                    .map_err(|e| anyhow!("--hist-log: {e:?}"))?;
+            }
+        }
+    }
+    drop(log);
+    print_summary("at exit", &st.totals);
+    let (received, missing, alerts_raised, totals) =
+        (st.received, st.missing, st.alerts_raised, &st.totals);
+    let cpu_s = os::process_cpu_us() as f64 / 1e6;
+    eprintln!(
+        "adhesion-monitor: received {received} estimates, {missing} missing, {alerts_raised} LOW_ADHESION alerts raised; CPU {cpu_s:.2} s"
+    );
+    if let Some(path) = &a.summary_json {
+        let mut stages = serde_json::Map::new();
+        for ((_, tag), h) in STAGES.iter().zip(totals) {
+            stages.insert(tag.to_string(), percentiles(h));
+        }
+        let v = serde_json::json!({
+            "process": "adhesion-monitor",
+            "estimates_received": received,
+            "estimates_missing": missing,
+            "alerts_raised": alerts_raised,
+            "latency": stages,
+            "cpu_s": cpu_s,
+            "peak_rss_kib": os::peak_rss_kib(),
+        });
+        std::fs::write(path, v.to_string()).with_context(|| format!("{path}: cannot write"))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,3 @@
+//! Launching the pipeline's three processes and collecting their reports.
+
+pub mod launch;

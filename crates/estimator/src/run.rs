@@ -1,0 +1,302 @@
+//! `estimator run`: the filter on frames from shared memory, estimates back into it.
+
+use std::io::Write;
+
+use anyhow::{Context, Result, anyhow};
+use estimator::estimate::{estimate_columns, push_csv_row};
+use estimator::{Estimate, FilterDesign, KalmanFilter, Tuning};
+use iceoryx2::prelude::*;
+use iceoryx2_bb_posix::signal::SignalHandler;
+use shm_types::ipc::{Inlet, Outlet, create_node};
+use shm_types::{
+    ESTIMATE_END_OF_STREAM, FRAME_END_OF_STREAM, ForceEstimate, SensorFrame, Stream, WIRE_VERSION,
+    monotonic_ns, os,
+};
+use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
+
+/// Options of `estimator run`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Pin to this CPU core (the pipeline gives the estimator core 1 of 2).
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// Busy-poll for frames instead of sleeping on a WaitSet (lower latency, one core at 100 %).
+    #[arg(long)]
+    pub spin: bool,
+    /// Run SCHED_FIFO at this priority and lock memory (warns and continues when not permitted).
+    #[arg(long)]
+    pub realtime: Option<i32>,
+    /// Vehicle id: services are `train/<id>/…`.
+    #[arg(long, default_value = "1")]
+    pub vehicle_id: String,
+    /// Nominal frame rate (Hz) for the discretisation.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate: f64,
+    /// Write every estimate in the `estimator offline` CSV format.
+    #[arg(long)]
+    pub record: Option<String>,
+    /// Wait for this many estimate subscribers before taking frames (30 s patience).
+    #[arg(long, default_value_t = 0)]
+    pub wait_subscribers: usize,
+    /// Exit when the frame source signals its end (replays, tests); otherwise keep running.
+    #[arg(long)]
+    pub exit_on_eos: bool,
+    /// Write the final counters as JSON to this file.
+    #[arg(long)]
+    pub summary_json: Option<String>,
+    /// Filter tuning: `paper`, `default` or a tuning TOML file.
+    #[arg(long, default_value = "default")]
+    pub tuning: String,
+    /// Vehicle parameters of the filter model: preset name or TOML file.
+    #[arg(long, default_value = "ward2011")]
+    pub params: String,
+}
+
+#[derive(Default, serde::Serialize)]
+struct Counters {
+    frames_received: u64,
+    frames_estimated: u64,
+    frames_missing: u64,
+    frames_rejected: u64,
+    estimates_published: u64,
+    estimates_undelivered: u64,
+    source_restarts: u64,
+}
+
+struct Worker {
+    params: VehicleParams,
+    tuning: Tuning,
+    dt: f64,
+    filter: Option<(SensorSet, KalmanFilter)>,
+    outlet: Outlet<ForceEstimate>,
+    record: Option<(Box<dyn Write>, String)>,
+    counters: Counters,
+    epoch: u64,
+    source_epoch: Option<u64>,
+    end_of_stream: bool,
+}
+
+fn wire_estimate(e: &Estimate, frame: &SensorFrame, receive_ns: u64, epoch: u64) -> ForceEstimate {
+    ForceEstimate {
+        version: WIRE_VERSION,
+        health: e.health,
+        seq: e.seq,
+        t: e.t,
+        frame_publish_ns: frame.publish_ns,
+        receive_ns,
+        publish_ns: 0,
+        speed: e.speed,
+        position: e.position,
+        force: e.force,
+        moment: e.moment,
+        force_sd: e.force_sd,
+        moment_sd: e.moment_sd,
+        creepage: e.creepage,
+        states: e.states,
+        frames_received: e.counters.frames,
+        frames_missing: e.counters.gap_frames,
+        channels_rejected: e.counters.invalid_channels,
+        resets: e.counters.resets,
+        flags: 0,
+        reserved: 0,
+        estimator_epoch: epoch,
+    }
+}
+
+impl Worker {
+    fn on_frame(&mut self, frame: &SensorFrame) -> Result<()> {
+        let receive_ns = monotonic_ns();
+        if frame.flags & FRAME_END_OF_STREAM != 0 {
+            self.end_of_stream = true;
+            let mut eos = ForceEstimate {
+                flags: ESTIMATE_END_OF_STREAM,
+                ..zero_estimate(self.epoch)
+            };
+            eos.seq = frame.seq;
+            eos.t = frame.t;
+            eos.publish_ns = monotonic_ns();
+            self.outlet.send(eos)?;
+            return Ok(());
+        }
+        self.counters.frames_received += 1;
+        if self.source_epoch.is_some_and(|e| e != frame.source_epoch) {
+            self.counters.source_restarts += 1;
+            eprintln!(
+                "estimator: frame source restarted (new epoch); the filter re-initialises on the sequence restart"
+            );
+        }
+        self.source_epoch = Some(frame.source_epoch);
+        let (f, set) = frame.to_frame();
+        let Some(set) = set.filter(|_| frame.version == WIRE_VERSION) else {
+            self.counters.frames_rejected += 1;
+            return Ok(());
+        };
+        if self.filter.as_ref().is_none_or(|(s, _)| *s != set) {
+            let design = FilterDesign::new(
+                &self.params,
+                &self.tuning,
+                set,
+                &NoiseSigmas::default(),
+                self.dt,
+            );
+            self.filter = Some((set, KalmanFilter::new(&design)));
+        }
+        let (_, filter) = self.filter.as_mut().expect("built above");
+        let e = filter.step(&f);
+        self.counters.frames_estimated += 1;
+        self.counters.frames_missing = e.counters.gap_frames;
+        let mut wire = wire_estimate(&e, frame, receive_ns, self.epoch);
+        wire.publish_ns = monotonic_ns();
+        let subscribers = self.outlet.subscribers();
+        if self.outlet.send(wire)? < subscribers {
+            self.counters.estimates_undelivered += 1;
+        }
+        self.counters.estimates_published += 1;
+        if let Some((w, line)) = self.record.as_mut() {
+            line.clear();
+            push_csv_row(line, &e);
+            w.write_all(line.as_bytes()).context("writing --record")?;
+        }
+        Ok(())
+    }
+}
+
+fn zero_estimate(epoch: u64) -> ForceEstimate {
+    ForceEstimate {
+        version: WIRE_VERSION,
+        health: 0,
+        seq: 0,
+        t: 0.0,
+        frame_publish_ns: 0,
+        receive_ns: 0,
+        publish_ns: 0,
+        speed: f64::NAN,
+        position: f64::NAN,
+        force: [0.0; 4],
+        moment: [0.0; 4],
+        force_sd: [0.0; 4],
+        moment_sd: [0.0; 4],
+        creepage: [0.0; 4],
+        states: [0.0; 28],
+        frames_received: 0,
+        frames_missing: 0,
+        channels_rejected: 0,
+        resets: 0,
+        flags: 0,
+        reserved: 0,
+        estimator_epoch: epoch,
+    }
+}
+
+pub fn run(a: RunArgs, params: VehicleParams, tuning: Tuning) -> Result<()> {
+    if let Some(cpu) = a.cpu
+        && let Err(e) = os::pin_to_cpu(cpu)
+    {
+        eprintln!("estimator: warning: {e}");
+    }
+    if let Some(prio) = a.realtime {
+        for r in [os::set_realtime(prio), os::lock_memory()] {
+            if let Err(e) = r {
+                eprintln!("estimator: warning: {e} (continuing without)");
+            }
+        }
+    }
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        return Err(anyhow!("--rate: must be > 0 Hz"));
+    }
+    let node = create_node("estimator")?;
+    let outlet: Outlet<ForceEstimate> =
+        Outlet::open(&node, &a.vehicle_id, Stream::Estimates, false)?;
+    if a.wait_subscribers > 0
+        && !outlet.wait_for_subscribers(
+            &node,
+            a.wait_subscribers,
+            std::time::Duration::from_secs(30),
+        )
+    {
+        return Err(anyhow!("no estimate subscriber within 30 s"));
+    }
+    let inlet: Inlet<SensorFrame> = Inlet::open(&node, &a.vehicle_id, Stream::Frames)?;
+    let record = match &a.record {
+        Some(path) => {
+            let mut w =
+                run_files::create_output(path).with_context(|| format!("{path}: cannot create"))?;
+            writeln!(w, "{}", estimate_columns().join(","))?;
+            Some((w, String::with_capacity(4096)))
+        }
+        None => None,
+    };
+    let mut worker = Worker {
+        params,
+        tuning,
+        dt: 1.0 / a.rate,
+        filter: None,
+        outlet,
+        record,
+        counters: Counters::default(),
+        epoch: monotonic_ns(),
+        source_epoch: None,
+        end_of_stream: false,
+    };
+    let started = std::time::Instant::now();
+    let mut failure: Option<anyhow::Error> = None;
+    let mut drain = |worker: &mut Worker| -> bool {
+        if let Err(e) = inlet.drain(|f| {
+            if failure.is_none()
+                && let Err(e) = worker.on_frame(f)
+            {
+                failure = Some(e);
+            }
+        }) {
+            failure = Some(e.into());
+        }
+        failure.is_none() && !(a.exit_on_eos && worker.end_of_stream)
+    };
+    if a.spin {
+        while !SignalHandler::termination_requested() && drain(&mut worker) {
+            std::hint::spin_loop();
+        }
+    } else {
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
+        let guard = waitset
+            .attach_notification(inlet.listener())
+            .map_err(|e| anyhow!("WaitSet attach: {e:?}"))?;
+        waitset
+            .wait_and_process(|id| {
+                if id.has_event_from(&guard) && !drain(&mut worker) {
+                    return CallbackProgression::Stop;
+                }
+                CallbackProgression::Continue
+            })
+            .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    if let Some((w, _)) = worker.record.as_mut() {
+        w.flush()?;
+    }
+    let c = &worker.counters;
+    let cpu_s = os::process_cpu_us() as f64 / 1e6;
+    eprintln!(
+        "estimator: received {} frames, estimated {}, missing {}, rejected {}; published {} estimates ({} not delivered to every subscriber); CPU {:.2} s in {:.1} s",
+        c.frames_received,
+        c.frames_estimated,
+        c.frames_missing,
+        c.frames_rejected,
+        c.estimates_published,
+        c.estimates_undelivered,
+        cpu_s,
+        started.elapsed().as_secs_f64()
+    );
+    if let Some(path) = &a.summary_json {
+        let mut v = serde_json::to_value(c)?;
+        v["process"] = "estimator".into();
+        v["cpu_s"] = cpu_s.into();
+        v["peak_rss_kib"] = os::peak_rss_kib().into();
+        std::fs::write(path, v.to_string()).with_context(|| format!("{path}: cannot write"))?;
+    }
+    Ok(())
+}

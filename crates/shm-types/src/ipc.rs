@@ -1,0 +1,218 @@
+//! Opening the pipeline's streams: a publish–subscribe service paired with an event service of
+//! the same name, so that a publish wakes the subscriber's WaitSet (publishing alone wakes
+//! nobody). All processes open them with the same [`crate::ServiceSettings`].
+
+use core::fmt::Debug;
+use core::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+
+use crate::{ServiceSettings, Stream, service_name, settings};
+
+/// An IPC setup or transfer failure, with what was being done.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct IpcError(pub String);
+
+fn err(context: &str, e: impl Debug) -> IpcError {
+    IpcError(format!("{context}: {e:?}"))
+}
+
+/// Create this process's iceoryx2 node. Dead nodes of crashed processes are cleaned up
+/// here (iceoryx2's default on node creation).
+pub fn create_node(name: &str) -> Result<Node<ipc::Service>, IpcError> {
+    // iceoryx2 warns on every start that no config file was loaded; keep errors only unless
+    // IOX2_LOG_LEVEL says otherwise.
+    set_log_level_from_env_or(LogLevel::Error);
+    let node_name = NodeName::new(name).map_err(|e| err("node name", e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .create::<ipc::Service>()
+        .map_err(|e| err("creating the iceoryx2 node", e))
+}
+
+fn pubsub<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    s: ServiceSettings,
+) -> Result<PortFactory<ipc::Service, T, ()>, IpcError> {
+    let service_name = ServiceName::new(name).map_err(|e| err(name, e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .enable_safe_overflow(false)
+        .subscriber_max_buffer_size(s.subscriber_buffer)
+        .history_size(0)
+        .max_publishers(s.max_publishers)
+        .max_subscribers(s.max_subscribers)
+        .max_nodes(s.max_nodes)
+        .open_or_create()
+        .map_err(|e| err(&format!("opening service {name}"), e))
+}
+
+fn event(
+    node: &Node<ipc::Service>,
+    name: &str,
+    s: ServiceSettings,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+    let service_name = ServiceName::new(name).map_err(|e| err(name, e))?;
+    node.service_builder(&service_name)
+        .event()
+        .max_notifiers(s.max_publishers + 2)
+        .max_listeners(s.max_subscribers)
+        .max_nodes(s.max_nodes)
+        .open_or_create()
+        .map_err(|e| err(&format!("opening event service {name}"), e))
+}
+
+/// The publishing end of a stream.
+pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
+    service: PortFactory<ipc::Service, T, ()>,
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    name: String,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Outlet<T> {
+    /// Open the stream for publishing. `block_when_full`: retry until every subscriber has
+    /// room (file replay: nothing is lost) instead of discarding (live sources never block).
+    pub fn open(
+        node: &Node<ipc::Service>,
+        vehicle: &str,
+        stream: Stream,
+        block_when_full: bool,
+    ) -> Result<Self, IpcError> {
+        let name = service_name(vehicle, stream);
+        let s = settings(stream);
+        let service = pubsub::<T>(node, &name, s)?;
+        let strategy = if block_when_full {
+            BackpressureStrategy::RetryUntilDelivered
+        } else {
+            BackpressureStrategy::DiscardData
+        };
+        let publisher = service
+            .publisher_builder()
+            .backpressure_strategy(strategy)
+            .create()
+            .map_err(|e| err(&format!("creating a publisher on {name}"), e))?;
+        let notifier = event(node, &name, s)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| err(&format!("creating a notifier on {name}"), e))?;
+        Ok(Outlet {
+            service,
+            publisher,
+            notifier,
+            name,
+        })
+    }
+
+    /// Publish a copy of `value` and wake the subscribers. Returns how many subscribers got it.
+    pub fn send(&self, value: T) -> Result<usize, IpcError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| err(&format!("loan on {}", self.name), e))?;
+        let delivered = sample
+            .write_payload(value)
+            .send()
+            .map_err(|e| err(&format!("send on {}", self.name), e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| err(&format!("notify on {}", self.name), e))?;
+        Ok(delivered)
+    }
+
+    /// Subscribers currently connected to the stream.
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// Wait until at least `n` subscribers are connected (checked every 10 ms), or until
+    /// `timeout` or a termination signal. Returns whether they came.
+    pub fn wait_for_subscribers(
+        &self,
+        node: &Node<ipc::Service>,
+        n: usize,
+        timeout: Duration,
+    ) -> bool {
+        let start = std::time::Instant::now();
+        while self.subscribers() < n {
+            if start.elapsed() > timeout || node.wait(Duration::from_millis(10)).is_err() {
+                return false;
+            }
+        }
+        let _ = self.publisher.update_connections();
+        true
+    }
+
+    /// The service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// The subscribing end of a stream.
+pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    name: String,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Inlet<T> {
+    /// Open the stream for receiving, with the stream's full subscriber buffer.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        vehicle: &str,
+        stream: Stream,
+    ) -> Result<Self, IpcError> {
+        let name = service_name(vehicle, stream);
+        let s = settings(stream);
+        let subscriber = pubsub::<T>(node, &name, s)?
+            .subscriber_builder()
+            .buffer_size(s.subscriber_buffer)
+            .create()
+            .map_err(|e| err(&format!("creating a subscriber on {name}"), e))?;
+        let listener = event(node, &name, s)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err(&format!("creating a listener on {name}"), e))?;
+        Ok(Inlet {
+            subscriber,
+            listener,
+            name,
+        })
+    }
+
+    /// The listener to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Take every pending wake-up, then every sample received, in order.
+    pub fn drain(&self, mut on_sample: impl FnMut(&T)) -> Result<usize, IpcError> {
+        let _ = self.listener.try_wait(|_| {});
+        let mut n = 0;
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(sample)) => {
+                    n += 1;
+                    on_sample(sample.payload());
+                }
+                Ok(None) => return Ok(n),
+                Err(e) => return Err(err(&format!("receive on {}", self.name), e)),
+            }
+        }
+    }
+
+    /// The service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
