@@ -54,7 +54,7 @@ struct Counters {
 }
 
 enum Source {
-    Sim(Simulation, SensorSet),
+    Sim(Box<Simulation>, SensorSet),
     File(FrameReader<Box<dyn BufRead>>),
 }
 
@@ -81,7 +81,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         let duration = a.duration.unwrap_or(scenario.duration);
         let set = scenario.sensors.set;
         (
-            Source::Sim(Simulation::new(&params, &scenario, duration)?, set),
+            Source::Sim(
+                Box::new(Simulation::new(&params, &scenario, duration)?),
+                set,
+            ),
             true,
             false,
         )
@@ -109,7 +112,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         ),
     };
     // A live source never blocks on a slow consumer; a replay applies backpressure.
-    let block_when_full = !is_stdin && !(live_default && factor.is_some());
+    let live = is_stdin || (live_default && factor.is_some());
+    let block_when_full = !live;
     if let Some(cpu) = a.cpu
         && let Err(e) = os::pin_to_cpu(cpu)
     {

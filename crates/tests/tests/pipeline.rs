@@ -1,0 +1,394 @@
+//! The three real processes over iceoryx2: bit-identical to offline, frame accounting, a second
+//! monitor, monitor restarts, and no resources left behind. The tests share the machine's
+//! iceoryx2 root, so they run one at a time (a lock) with distinct vehicle ids.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn bin(name: &str) -> PathBuf {
+    tests::bin_dir().join(name)
+}
+
+fn tmp(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("xproc-{}-{test}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn spawn(name: &str, args: &[&str], stdout: Option<&Path>) -> Child {
+    let mut c = Command::new(bin(name));
+    c.args(args).stdin(Stdio::null());
+    if let Some(p) = stdout {
+        c.stdout(std::fs::File::create(p).unwrap());
+    }
+    c.spawn().unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+fn wait(child: &mut Child, name: &str, limit: Duration) -> i32 {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s.code().unwrap_or(-1);
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("{name} did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(child: &Child, sig: i32) {
+    unsafe {
+        libc::kill(child.id() as i32, sig);
+    }
+}
+
+fn run_ok(name: &str, args: &[&str]) -> Vec<u8> {
+    let o = Command::new(bin(name)).args(args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{name} {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o.stdout
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(
+        &std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    )
+    .unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn replay_through_shared_memory_is_bit_identical_to_offline() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tmp("bitid");
+    let frames = d.join("frames.csv");
+    run_ok(
+        "sensor-gateway",
+        &[
+            "simulate",
+            "--scenario",
+            "switching",
+            "--duration",
+            "14",
+            "--frames",
+            s(&frames),
+        ],
+    );
+    let offline = d.join("offline.csv");
+    run_ok(
+        "estimator",
+        &["offline", "--frames", s(&frames), "--out", s(&offline)],
+    );
+    let offline_alerts = run_ok("adhesion-monitor", &["offline", "--estimates", s(&offline)]);
+    assert!(!offline_alerts.is_empty(), "the run should alert");
+    let v = "xproc-bitid";
+    let mut mon = spawn(
+        "adhesion-monitor",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--summary-json",
+            s(&d.join("mon.json")),
+        ],
+        Some(&d.join("alerts.jsonl")),
+    );
+    let mut est = spawn(
+        "estimator",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--wait-subscribers",
+            "1",
+            "--record",
+            s(&d.join("shm.csv")),
+            "--summary-json",
+            s(&d.join("est.json")),
+        ],
+        None,
+    );
+    let mut gw = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            s(&frames),
+            "--pace",
+            "max",
+            "--wait-subscribers",
+            "1",
+            "--summary-json",
+            s(&d.join("gw.json")),
+        ],
+        None,
+    );
+    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(60)), 0);
+    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(30)), 0);
+    assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(30)), 0);
+    assert!(
+        std::fs::read(d.join("shm.csv")).unwrap() == std::fs::read(&offline).unwrap(),
+        "estimates differ from offline"
+    );
+    assert_eq!(
+        std::fs::read(d.join("alerts.jsonl")).unwrap(),
+        offline_alerts,
+        "alerts differ from offline"
+    );
+    assert_eq!(json(&d.join("gw.json"))["published"], 14001);
+    assert_eq!(json(&d.join("est.json"))["frames_received"], 14001);
+    assert_eq!(json(&d.join("mon.json"))["estimates_received"], 14001);
+}
+
+#[test]
+fn real_time_run_loses_nothing_and_accounts_for_every_frame() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tmp("acct");
+    let v = "xproc-acct";
+    let mut mon = spawn(
+        "adhesion-monitor",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--cpu",
+            "0",
+            "--summary-json",
+            s(&d.join("mon.json")),
+        ],
+        Some(&d.join("alerts.jsonl")),
+    );
+    let mut est = spawn(
+        "estimator",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--cpu",
+            "1",
+            "--wait-subscribers",
+            "1",
+            "--summary-json",
+            s(&d.join("est.json")),
+        ],
+        None,
+    );
+    let mut gw = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            "sim:dry",
+            "--duration",
+            "10",
+            "--cpu",
+            "0",
+            "--wait-subscribers",
+            "1",
+            "--summary-json",
+            s(&d.join("gw.json")),
+        ],
+        None,
+    );
+    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(60)), 0);
+    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(30)), 0);
+    assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(30)), 0);
+    let (gw, est, mon) = (
+        json(&d.join("gw.json")),
+        json(&d.join("est.json")),
+        json(&d.join("mon.json")),
+    );
+    let published = gw["published"].as_u64().unwrap();
+    let received = est["frames_received"].as_u64().unwrap();
+    let missing = est["frames_missing"].as_u64().unwrap();
+    assert_eq!(published, 10_001);
+    // published = received + dropped, and nothing is dropped at 1 kHz.
+    assert_eq!(published, received + missing);
+    assert_eq!(missing, 0);
+    assert_eq!(gw["undelivered"], 0);
+    assert_eq!(
+        mon["estimates_received"].as_u64().unwrap(),
+        est["estimates_published"].as_u64().unwrap()
+    );
+    assert_eq!(mon["estimates_missing"], 0);
+    let lat = &mon["latency"]["end_to_end"];
+    assert_eq!(lat["count"].as_u64().unwrap(), received);
+    assert!(lat["p50_us"].as_u64().unwrap() <= lat["p99_us"].as_u64().unwrap());
+}
+
+#[test]
+fn second_monitor_and_monitor_restart_leave_the_estimator_undisturbed() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tmp("monitors");
+    let v = "xproc-monitors";
+    let mut first = spawn(
+        "adhesion-monitor",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--summary-json",
+            s(&d.join("m1.json")),
+        ],
+        Some(&d.join("m1.out")),
+    );
+    let mut second = spawn(
+        "adhesion-monitor",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--summary-json",
+            s(&d.join("m2.json")),
+        ],
+        Some(&d.join("m2.out")),
+    );
+    let mut est = spawn(
+        "estimator",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--wait-subscribers",
+            "2",
+            "--summary-json",
+            s(&d.join("est.json")),
+        ],
+        None,
+    );
+    let mut gw = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            "sim:dry",
+            "--duration",
+            "6",
+            "--wait-subscribers",
+            "1",
+            "--summary-json",
+            s(&d.join("gw.json")),
+        ],
+        None,
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    // Kill the second monitor, then start it again: the estimator carries on.
+    signal(&second, libc::SIGKILL);
+    let _ = second.wait();
+    std::thread::sleep(Duration::from_millis(500));
+    let mut again = spawn(
+        "adhesion-monitor",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--summary-json",
+            s(&d.join("m3.json")),
+        ],
+        Some(&d.join("m3.out")),
+    );
+    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(60)), 0);
+    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(30)), 0);
+    assert_eq!(
+        wait(&mut first, "first monitor", Duration::from_secs(30)),
+        0
+    );
+    assert_eq!(
+        wait(&mut again, "restarted monitor", Duration::from_secs(30)),
+        0
+    );
+    let est = json(&d.join("est.json"));
+    assert_eq!(est["frames_received"], 6001);
+    assert_eq!(est["frames_missing"], 0);
+    assert_eq!(json(&d.join("m1.json"))["estimates_received"], 6001);
+    let resumed = json(&d.join("m3.json"))["estimates_received"]
+        .as_u64()
+        .unwrap();
+    assert!(
+        resumed > 1000 && resumed < 6001,
+        "restarted monitor resumed with {resumed} estimates"
+    );
+}
+
+#[test]
+fn clean_stop_leaves_no_iceoryx2_resources() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tmp("clean");
+    let v = "xproc-clean";
+    let mut mon = spawn(
+        "adhesion-monitor",
+        &["run", "--vehicle-id", v],
+        Some(&d.join("m.out")),
+    );
+    let mut est = spawn(
+        "estimator",
+        &["run", "--vehicle-id", v, "--wait-subscribers", "1"],
+        None,
+    );
+    let mut gw = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            "sim:wet",
+            "--duration",
+            "30",
+            "--wait-subscribers",
+            "1",
+        ],
+        None,
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    // SIGINT and SIGTERM: each process stops cleanly and reports.
+    signal(&gw, libc::SIGINT);
+    signal(&est, libc::SIGTERM);
+    signal(&mon, libc::SIGINT);
+    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(10)), 0);
+    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(10)), 0);
+    assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(10)), 0);
+    // iceoryx2 keeps one persistent 16-byte node counter (`*.global_mgmt`, created without
+    // ownership by design); nothing else of ours may remain.
+    let shm: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("iox2_") && !n.ends_with(".global_mgmt"))
+        .collect();
+    assert!(shm.is_empty(), "left in /dev/shm: {shm:?}");
+    for sub in ["nodes", "services"] {
+        let p = Path::new("/tmp/iceoryx2").join(sub);
+        if p.exists() {
+            let left: Vec<_> = std::fs::read_dir(&p)
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .collect();
+            assert!(left.is_empty(), "left in {}: {left:?}", p.display());
+        }
+    }
+}
