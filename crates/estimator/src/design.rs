@@ -46,7 +46,7 @@ pub struct FilterDesign {
     pub nominal_speed: f64,
     /// Continuous A (SI, 36×36).
     pub a: DMatrix<f64>,
-    /// Measurement matrix C (SI, channels × 36).
+    /// Measurement matrix C (SI, rows × 36): the channels, then any anchor rows.
     pub c: DMatrix<f64>,
     /// Continuous process noise Q (SI, diagonal).
     pub q: DVector<f64>,
@@ -60,8 +60,10 @@ pub struct FilterDesign {
     pub qd: DMatrix<f64>,
     /// Whitened measurement matrix H̃ = diag(1/σ) C S (channels × 36).
     pub h: DMatrix<f64>,
-    /// H̃ as sparse rows.
+    /// H̃ as sparse rows: the sensor channels, then the anchor pseudo-measurements.
     pub rows: Vec<SparseRow>,
+    /// Number of sensor channels (rows past it are pseudo-measurements of value 0).
+    pub n_channels: usize,
     /// Initial covariance, scaled, diagonal.
     pub p0: DVector<f64>,
 }
@@ -116,6 +118,25 @@ impl FilterDesign {
         let a_s = DMatrix::from_fn(N_STATES, N_STATES, |i, j| a[(i, j)] * s[j] / s[i]);
         let q_s = DMatrix::from_diagonal(&DVector::from_fn(N_STATES, |i, _| q[i] / (s[i] * s[i])));
         let (phi, qd) = van_loan(&a_s, &q_s, dt);
+        // Anchor pseudo-measurements y_V = ψ_V = ψ_BF = ψ_BR = 0 with the tuning's σ.
+        let n_channels = c.nrows();
+        let mut c = c;
+        let mut sigma = sigma;
+        if let Some(anchor) = &tuning.anchor {
+            let pseudo = [
+                (Body::V.state_y(), anchor.body_lateral_sd),
+                (Body::V.state_psi(), anchor.yaw_sd),
+                (Body::BF.state_psi(), anchor.yaw_sd),
+                (Body::BR.state_psi(), anchor.yaw_sd),
+            ];
+            let n = c.nrows();
+            c = c.insert_rows(n, pseudo.len(), 0.0);
+            sigma = sigma.insert_rows(n, pseudo.len(), 0.0);
+            for (k, (state, sd)) in pseudo.into_iter().enumerate() {
+                c[(n + k, state)] = 1.0;
+                sigma[n + k] = sd;
+            }
+        }
         let h = DMatrix::from_fn(c.nrows(), N_STATES, |i, j| c[(i, j)] * s[j] / sigma[i]);
         let rows = (0..h.nrows())
             .map(|i| SparseRow {
@@ -154,6 +175,7 @@ impl FilterDesign {
             qd,
             h,
             rows,
+            n_channels,
             p0,
         }
     }

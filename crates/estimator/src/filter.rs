@@ -76,6 +76,7 @@ pub struct KalmanFilter {
     phi: Square,
     qd: Square,
     rows: Vec<SparseRow>,
+    n_channels: usize,
     inv_sigma: Vec<f64>,
     scale: [f64; N_STATES],
     p0: [f64; N_STATES],
@@ -126,6 +127,7 @@ impl KalmanFilter {
             phi: Square::from_nalgebra(&design.phi),
             qd: Square::from_nalgebra(&design.qd),
             rows: design.rows.clone(),
+            n_channels: design.n_channels,
             inv_sigma: design.sigma.iter().map(|s| 1.0 / s).collect(),
             scale: design.scale,
             p0,
@@ -246,6 +248,11 @@ impl KalmanFilter {
     fn update(&mut self, frame: &Frame, flags: &mut u32) -> Option<usize> {
         self.selected.clear();
         for r in 0..self.rows.len() {
+            if r >= self.n_channels {
+                // Anchor pseudo-measurement: value 0, always present.
+                self.selected.push((r, 0.0));
+                continue;
+            }
             let z = frame.values[r];
             if frame.is_valid(r) && z.is_finite() {
                 self.selected.push((r, z * self.inv_sigma[r]));
@@ -255,7 +262,12 @@ impl KalmanFilter {
             }
         }
         let m = self.selected.len();
-        if m == 0 {
+        let used = self
+            .selected
+            .iter()
+            .filter(|(r, _)| *r < self.n_channels)
+            .count();
+        if used == 0 && m == 0 {
             return Some(0);
         }
         // Bᵀ = P H̃ᵀ: column i is Σ c·P[:, k] over the terms of row i (P read symmetrically:
@@ -318,7 +330,7 @@ impl KalmanFilter {
             -1.0,
             Par::Seq,
         );
-        Some(m)
+        Some(used)
     }
 
     #[inline(always)]

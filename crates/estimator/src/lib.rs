@@ -12,6 +12,7 @@
 pub mod design;
 pub mod estimate;
 pub mod filter;
+pub mod observability;
 pub mod riccati;
 pub mod score;
 pub mod table3;

@@ -33,8 +33,9 @@ struct Cli {
 
 #[derive(clap::Args, Clone)]
 struct FilterArgs {
-    /// Filter tuning: `paper` (eq 56), `default` (tuned), or a tuning TOML file.
-    #[arg(long, default_value = "default")]
+    /// Filter tuning: `auto` (`default` for full-state frames, `inertial` for inertial ones),
+    /// `paper` (eq 56), `default`, `inertial`, or a tuning TOML file.
+    #[arg(long, default_value = "auto")]
     tuning: String,
     /// Vehicle parameters of the filter model: preset name or TOML file.
     #[arg(long, default_value = "ward2011")]
@@ -109,6 +110,22 @@ enum Command {
         #[command(flatten)]
         filter: FilterArgs,
     },
+    /// Observability of the filter model for a sensor set: rank in scaled units, the
+    /// unobservable directions named by their states, and the steady-state σ of every F and M.
+    Observability {
+        /// Sensor set: full-state or inertial.
+        #[arg(long, default_value = "full-state")]
+        sensors: String,
+        /// Use only the channels listed in this file (names separated by commas, spaces or
+        /// lines, e.g. `ay_BF yawrate_BF ay_V`), a subset of the sensor set's channels.
+        #[arg(long)]
+        channels: Option<String>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        filter: FilterArgs,
+    },
     /// Print a built-in tuning as TOML, to copy and edit.
     Tuning {
         /// `paper` or `default`.
@@ -131,7 +148,11 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(a) => {
             let params = load_params(&a.params)?;
-            let tuning = load_tuning(&a.tuning)?;
+            let tuning = if a.tuning == "auto" {
+                None
+            } else {
+                Some(load_tuning(&a.tuning)?)
+            };
             run::run(a, params, tuning)
         }
         Command::Offline {
@@ -169,6 +190,12 @@ fn run(cli: Cli) -> Result<()> {
             out,
             filter,
         } => export_model(&sensors, rate, &out, &filter),
+        Command::Observability {
+            sensors,
+            channels,
+            json,
+            filter,
+        } => observability(&sensors, channels.as_deref(), json, &filter),
         Command::Tuning { preset } => {
             let t = Tuning::preset(&preset).with_context(|| {
                 format!("--preset: unknown tuning `{preset}` (known: paper, default)")
@@ -177,6 +204,13 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn load_tuning_for(spec: &str, sensors: SensorSet) -> Result<Tuning> {
+    if spec == "auto" {
+        return Ok(Tuning::for_sensors(sensors));
+    }
+    load_tuning(spec)
 }
 
 fn load_tuning(spec: &str) -> Result<Tuning> {
@@ -195,10 +229,10 @@ fn sensor_set(name: &str) -> Result<SensorSet> {
 
 fn offline(frames: &str, out: &str, args: &FilterArgs) -> Result<()> {
     let params = load_params(&args.params)?;
-    let tuning = load_tuning(&args.tuning)?;
     let (input, name) = open_input(frames).with_context(|| format!("{frames}: cannot open"))?;
     let mut reader = FrameReader::new(input, &name)?;
     let sensors = reader.sensors();
+    let tuning = load_tuning_for(&args.tuning, sensors)?;
     // The frame period comes from the first two frames.
     let first = match reader.next_frame() {
         None => bail!("{name}: no frames after the header"),
@@ -313,8 +347,8 @@ fn table3_cmd(
     }
     let params = load_params(&args.params)?;
     let filter_params = perturbed(&params, mismatch);
-    let tuning = load_tuning(&args.tuning)?;
     let set = sensor_set(sensors)?;
+    let tuning = load_tuning_for(&args.tuning, set)?;
     let results = table3(&params, &filter_params, &tuning, set, duration, seed)?;
     if json {
         let mut obj = serde_json::Map::new();
@@ -450,8 +484,8 @@ fn export_model(sensors: &str, rate: f64, out: &str, args: &FilterArgs) -> Resul
         bail!("--rate: must be > 0 Hz");
     }
     let params: VehicleParams = load_params(&args.params)?;
-    let tuning = load_tuning(&args.tuning)?;
     let set = sensor_set(sensors)?;
+    let tuning = load_tuning_for(&args.tuning, set)?;
     let dt = 1.0 / rate;
     let d = FilterDesign::new(&params, &tuning, set, &NoiseSigmas::default(), dt);
     let p_steady = riccati::steady_state_prior(&d.phi, &d.qd, &d.h)
@@ -483,5 +517,114 @@ fn export_model(sensors: &str, rate: f64, out: &str, args: &FilterArgs) -> Resul
     serde_json::to_writer(&mut w, &json)?;
     writeln!(w)?;
     w.flush()?;
+    Ok(())
+}
+
+fn observability(
+    sensors: &str,
+    channels: Option<&str>,
+    json: bool,
+    args: &FilterArgs,
+) -> Result<()> {
+    let params = load_params(&args.params)?;
+    let set = sensor_set(sensors)?;
+    let tuning = load_tuning_for(&args.tuning, set)?;
+    let d = FilterDesign::new(&params, &tuning, set, &NoiseSigmas::default(), 1e-3);
+    let names = set.channel_names();
+    let mut rows: Vec<usize> = match channels {
+        None => (0..d.n_channels).collect(),
+        Some(path) => {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("{path}: cannot read"))?;
+            let mut rows = Vec::new();
+            for (lineno, line) in text.lines().enumerate() {
+                for (col, name) in line
+                    .split(|c: char| c == ',' || c.is_whitespace())
+                    .filter(|s| !s.is_empty())
+                    .enumerate()
+                {
+                    let Some(i) = names.iter().position(|n| n == name) else {
+                        bail!(
+                            "{path}:{}: channel {} `{name}` is not a {} channel (known: {})",
+                            lineno + 1,
+                            col + 1,
+                            set.name(),
+                            names.join(" ")
+                        );
+                    };
+                    rows.push(i);
+                }
+            }
+            rows.sort_unstable();
+            rows.dedup();
+            rows
+        }
+    };
+    // The anchor pseudo-measurements of the tuning always apply.
+    rows.extend(d.n_channels..d.rows.len());
+    let r = estimator::observability::analyse(&d, &rows, 0.5, 1e-13);
+    let sd_names: Vec<String> = ["F", "M"]
+        .iter()
+        .flat_map(|p| Wheelset::ALL.map(|w| format!("{p}_{}", w.name())))
+        .collect();
+    if json {
+        let dirs: Vec<_> = r
+            .unobservable
+            .iter()
+            .map(|u| serde_json::json!({ "relative_information": u.relative_information, "states": u.states.iter().map(|(n, c)| serde_json::json!({"state": n, "component": c})).collect::<Vec<_>>() }))
+            .collect();
+        let sd = r.steady_sd.map(|s| {
+            sd_names
+                .iter()
+                .zip(s)
+                .map(|(n, v)| (n.clone(), serde_json::json!(v)))
+                .collect::<serde_json::Map<_, _>>()
+        });
+        println!(
+            "{}",
+            serde_json::json!({ "sensors": set.name(), "tuning": tuning.name, "channels": rows.iter().filter(|&&i| i < d.n_channels).map(|&i| names[i].clone()).collect::<Vec<_>>(), "rank": r.rank, "states": r.n, "unobservable": dirs, "steady_sd": sd })
+        );
+        return Ok(());
+    }
+    println!(
+        "{} sensors ({} channels{}), `{}` tuning: observability rank {} of {} (scaled units, Gramian over {} s, tolerance {:e})",
+        set.name(),
+        rows.iter().filter(|&&i| i < d.n_channels).count(),
+        if d.rows.len() > d.n_channels {
+            format!(
+                " + {} anchor pseudo-measurements",
+                d.rows.len() - d.n_channels
+            )
+        } else {
+            String::new()
+        },
+        tuning.name,
+        r.rank,
+        r.n,
+        r.horizon_s,
+        r.tolerance
+    );
+    for (k, u) in r.unobservable.iter().enumerate() {
+        let desc: Vec<String> = u
+            .states
+            .iter()
+            .map(|(n, c)| format!("{c:+.2}·{n}"))
+            .collect();
+        println!("  unobservable {}: {}", k + 1, desc.join(" "));
+    }
+    match r.steady_sd {
+        Some(sd) => {
+            println!("  steady-state σ:");
+            for (n, v) in sd_names.iter().zip(sd) {
+                println!(
+                    "    {n:<5} {v:>8.1} {}",
+                    if n.starts_with('F') { "N" } else { "N m" }
+                );
+            }
+        }
+        None => println!(
+            "  no steady state: the Riccati equation has no stabilising solution (unobservable modes that do not decay)"
+        ),
+    }
     Ok(())
 }

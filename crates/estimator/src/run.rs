@@ -44,8 +44,9 @@ pub struct RunArgs {
     /// Write the final counters as JSON to this file.
     #[arg(long)]
     pub summary_json: Option<String>,
-    /// Filter tuning: `paper`, `default` or a tuning TOML file.
-    #[arg(long, default_value = "default")]
+    /// Filter tuning: `auto` (by the frames' sensor set), `paper`, `default`, `inertial` or a
+    /// tuning TOML file.
+    #[arg(long, default_value = "auto")]
     pub tuning: String,
     /// Vehicle parameters of the filter model: preset name or TOML file.
     #[arg(long, default_value = "ward2011")]
@@ -65,7 +66,7 @@ struct Counters {
 
 struct Worker {
     params: VehicleParams,
-    tuning: Tuning,
+    tuning: Option<Tuning>,
     dt: f64,
     filter: Option<(SensorSet, KalmanFilter)>,
     outlet: Outlet<ForceEstimate>,
@@ -132,13 +133,12 @@ impl Worker {
             return Ok(());
         };
         if self.filter.as_ref().is_none_or(|(s, _)| *s != set) {
-            let design = FilterDesign::new(
-                &self.params,
-                &self.tuning,
-                set,
-                &NoiseSigmas::default(),
-                self.dt,
-            );
+            let tuning = self
+                .tuning
+                .clone()
+                .unwrap_or_else(|| Tuning::for_sensors(set));
+            let design =
+                FilterDesign::new(&self.params, &tuning, set, &NoiseSigmas::default(), self.dt);
             self.filter = Some((set, KalmanFilter::new(&design)));
         }
         let (_, filter) = self.filter.as_mut().expect("built above");
@@ -188,7 +188,7 @@ fn zero_estimate(epoch: u64) -> ForceEstimate {
     }
 }
 
-pub fn run(a: RunArgs, params: VehicleParams, tuning: Tuning) -> Result<()> {
+pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<()> {
     if let Some(cpu) = a.cpu
         && let Err(e) = os::pin_to_cpu(cpu)
     {

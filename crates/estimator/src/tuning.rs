@@ -35,6 +35,19 @@ pub struct InitialSd {
     pub moment: f64,
 }
 
+/// Weak pseudo-measurements that anchor what inertial sensors cannot see (on tangent track,
+/// on average, all are zero): the body's absolute lateral position y_V, and the yaw angles
+/// ψ_V, ψ_BF, ψ_BR. A bogie with its wheelsets can yaw rigidly without deflecting any spring
+/// when the secondary yaw stiffness is zero (as in `ward2011`), so gyros see only its rate.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Anchor {
+    /// Standard deviation of the pseudo-measurement y_V = 0 (m).
+    pub body_lateral_sd: f64,
+    /// Standard deviation of the pseudo-measurements ψ_V = ψ_BF = ψ_BR = 0 (rad).
+    pub yaw_sd: f64,
+}
+
 /// A filter tuning.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -53,12 +66,16 @@ pub struct Tuning {
     pub force_time_constant: Option<f64>,
     /// Factor on the measurement noise variances R (1 = the sensor σ²).
     pub r_scale: f64,
+    /// Pseudo-measurements anchoring the body's absolute position and yaw (needed with
+    /// inertial sensors only, where those are unobservable).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anchor: Option<Anchor>,
     /// Initial standard deviations.
     pub initial: InitialSd,
 }
 
 /// Names of the built-in tunings.
-pub const TUNINGS: &[&str] = &["paper", "default"];
+pub const TUNINGS: &[&str] = &["paper", "default", "inertial"];
 
 const INITIAL: InitialSd = InitialSd {
     y: 5e-3,
@@ -84,7 +101,22 @@ impl Tuning {
             moment: 1e9,
             force_time_constant: None,
             r_scale: 1.0,
+            anchor: None,
             initial: INITIAL,
+        }
+    }
+
+    /// The tuning for the inertial sensor set (README, "Inertial sensors"): Gauss–Markov force
+    /// states and a weak anchor of the body's absolute position and yaw.
+    pub fn inertial() -> Self {
+        Tuning {
+            name: "inertial".into(),
+            force_time_constant: Some(0.1),
+            anchor: Some(Anchor {
+                body_lateral_sd: 5e-3,
+                yaw_sd: 1e-3,
+            }),
+            ..Self::tuned_default()
         }
     }
 
@@ -102,7 +134,16 @@ impl Tuning {
             moment: 1e6,
             force_time_constant: None,
             r_scale: 1.0,
+            anchor: None,
             initial: INITIAL,
+        }
+    }
+
+    /// The built-in tuning for a sensor set: `default` for full-state, `inertial` for inertial.
+    pub fn for_sensors(set: vehicle_model::SensorSet) -> Self {
+        match set {
+            vehicle_model::SensorSet::FullState => Self::tuned_default(),
+            vehicle_model::SensorSet::Inertial => Self::inertial(),
         }
     }
 
@@ -111,6 +152,7 @@ impl Tuning {
         match name {
             "paper" => Some(Self::paper()),
             "default" => Some(Self::tuned_default()),
+            "inertial" => Some(Self::inertial()),
             _ => None,
         }
     }
@@ -160,6 +202,14 @@ impl Tuning {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("key `{k}`: must be > 0 and finite, got {v}"));
             }
+        }
+        if let Some(a) = &self.anchor
+            && !(a.body_lateral_sd > 0.0
+                && a.yaw_sd > 0.0
+                && a.body_lateral_sd.is_finite()
+                && a.yaw_sd.is_finite())
+        {
+            return Err("key `anchor`: standard deviations must be > 0 and finite".into());
         }
         if let Some(tau) = self.force_time_constant
             && !(tau.is_finite() && tau > 0.0)

@@ -28,6 +28,9 @@ pub struct RunArgs {
     /// Seed of a simulated source.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Sensor set of a simulated source: full-state or inertial (default: the scenario's).
+    #[arg(long)]
+    pub sensors: Option<String>,
     /// Vehicle id: services are `train/<id>/…`.
     #[arg(long, default_value = "1")]
     pub vehicle_id: String,
@@ -77,6 +80,9 @@ pub fn run(a: RunArgs) -> Result<()> {
         let (mut scenario, params) = load_scenario(spec)?;
         if let Some(s) = a.seed {
             scenario.seed = s;
+        }
+        if let Some(s) = &a.sensors {
+            scenario.sensors.set = SensorSet::from_name(s).context("--sensors")?;
         }
         let duration = a.duration.unwrap_or(scenario.duration);
         let set = scenario.sensors.set;

@@ -29,6 +29,9 @@ struct Args {
     /// Pace: realtime, max or a speed-up factor.
     #[arg(long)]
     pace: Option<String>,
+    /// Sensor set of the simulated vehicle: full-state or inertial.
+    #[arg(long)]
+    sensors: Option<String>,
     /// Estimator busy-polls instead of sleeping on its WaitSet.
     #[arg(long)]
     spin: bool,
@@ -132,6 +135,9 @@ fn run(a: Args) -> Result<()> {
     ]);
     if a.source.is_none() {
         gw_args.extend(s(&["--duration", &a.duration.to_string()]));
+    }
+    if let (Some(set), None) = (&a.sensors, &a.source) {
+        gw_args.extend(s(&["--sensors", set]));
     }
     if let Some(pace) = &a.pace {
         gw_args.extend(s(&["--pace", pace]));

@@ -1,0 +1,86 @@
+//! The inertial sensor set: R², bounded covariance, observability ranks.
+
+use estimator::observability::analyse;
+use estimator::table3::table3;
+use estimator::{FilterDesign, KalmanFilter, Tuning};
+use vehicle_model::sensors::Frame;
+use vehicle_model::*;
+
+fn design(set: SensorSet, tuning: &Tuning, dt: f64) -> FilterDesign {
+    FilterDesign::new(
+        &VehicleParams::ward2011(),
+        tuning,
+        set,
+        &NoiseSigmas::default(),
+        dt,
+    )
+}
+
+#[test]
+fn inertial_set_tracks_forces_and_moments() {
+    let p = VehicleParams::ward2011();
+    let results = table3(&p, &p, &Tuning::inertial(), SensorSet::Inertial, 30.0, 1).unwrap();
+    for (level, fits) in results {
+        // ≥ 0.90 at dry, wet and low; at very low the flange impacts of the leading wheelsets
+        // bring F_FF/F_RF just under (README, "Inertial sensors"), so 0.85 there.
+        let limit = if level == AdhesionLevel::VeryLow {
+            0.85
+        } else {
+            0.90
+        };
+        for (k, f) in fits.force.iter().chain(&fits.moment).enumerate() {
+            assert!(f.r2 >= limit, "{level:?} column {k}: R² {}", f.r2);
+        }
+    }
+}
+
+#[test]
+fn covariance_stays_bounded_and_positive_definite() {
+    // 100 000 frames at 1 kHz, and one hour at a coarse 10 Hz.
+    for (dt, n) in [(1e-3, 100_000u64), (0.1, 36_000)] {
+        let d = design(SensorSet::Inertial, &Tuning::inertial(), dt);
+        let mut f = KalmanFilter::new(&d);
+        let mut frame = Frame::new(0, 0.0, 20.0, 0.0, &[0.0; 14]);
+        let mut mid = None;
+        for k in 0..n {
+            frame.seq = k;
+            frame.t = k as f64 * dt;
+            f.step(&frame);
+            if k == n / 2 {
+                mid = Some(f.covariance_scaled());
+            }
+        }
+        let end = f.covariance_scaled();
+        assert!(
+            end.clone().cholesky().is_some(),
+            "P not positive definite (dt {dt})"
+        );
+        let mid = mid.unwrap();
+        let growth = (&end - &mid).norm() / mid.norm();
+        assert!(
+            growth < 1e-6,
+            "P still changing after {n} frames at dt {dt}: {growth:e}"
+        );
+        assert!(end.diagonal().iter().all(|v| v.is_finite() && *v < 1e6));
+        assert_eq!(f.counters().resets, 0);
+    }
+}
+
+#[test]
+fn observability_ranks_of_the_built_in_sets() {
+    let all = |d: &FilterDesign| (0..d.rows.len()).collect::<Vec<_>>();
+    let full = design(SensorSet::FullState, &Tuning::tuned_default(), 1e-3);
+    assert_eq!(analyse(&full, &all(&full), 0.5, 1e-13).rank, 36);
+    let bare = design(SensorSet::Inertial, &Tuning::tuned_default(), 1e-3);
+    let r = analyse(&bare, &all(&bare), 0.5, 1e-13);
+    assert_eq!(r.rank, 27, "inertial without anchor or Gauss–Markov forces");
+    assert!(
+        r.steady_sd.is_none(),
+        "no stabilising Riccati solution without the anchor"
+    );
+    let anchored = design(SensorSet::Inertial, &Tuning::inertial(), 1e-3);
+    let r = analyse(&anchored, &all(&anchored), 0.5, 1e-13);
+    assert_eq!(r.rank, 36);
+    let sd = r.steady_sd.expect("steady state exists");
+    assert!(sd.iter().all(|v| *v > 10.0 && *v < 1000.0), "{sd:?}");
+}
