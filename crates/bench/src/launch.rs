@@ -66,8 +66,25 @@ impl Proc {
         args: &[String],
         stdout_lines: Option<Box<dyn FnMut(String) + Send>>,
     ) -> Result<Self> {
+        Self::spawn_logged(dir, name, args, stdout_lines, None)
+    }
+
+    /// As [`Proc::spawn`], with the child's stderr written to `log` when given.
+    pub fn spawn_logged(
+        dir: &Path,
+        name: &'static str,
+        args: &[String],
+        stdout_lines: Option<Box<dyn FnMut(String) + Send>>,
+        log: Option<&Path>,
+    ) -> Result<Self> {
         let mut cmd = Command::new(dir.join(name));
         cmd.args(args).stdin(Stdio::null());
+        if let Some(path) = log {
+            cmd.stderr(
+                std::fs::File::create(path)
+                    .with_context(|| format!("{}: cannot create", path.display()))?,
+            );
+        }
         if stdout_lines.is_some() {
             cmd.stdout(Stdio::piped());
         }
@@ -158,4 +175,187 @@ pub fn read_summary(path: &Path) -> Result<serde_json::Value> {
         )
     })?;
     serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))
+}
+
+/// What one pipeline run is.
+#[derive(Clone, Debug, Default)]
+pub struct PipelineOptions {
+    /// Scenario of the simulated vehicle (when no `source`).
+    pub scenario: String,
+    /// Duration of the simulated run (s).
+    pub duration: f64,
+    /// A frames CSV to replay instead.
+    pub source: Option<String>,
+    /// Gateway pace.
+    pub pace: Option<String>,
+    /// Frame rate of the simulated source (Hz); default the scenario's.
+    pub rate: Option<f64>,
+    /// Sensor set of the simulated source.
+    pub sensors: Option<String>,
+    /// Estimator busy-polls.
+    pub spin: bool,
+    /// Vehicle id (default unique per run).
+    pub vehicle_id: Option<String>,
+    /// Report directory (default a temporary one).
+    pub out_dir: Option<PathBuf>,
+}
+
+/// Run the three processes once and return the combined report. `on_alert` gets every alert
+/// line as it arrives.
+pub fn run_pipeline(
+    a: &PipelineOptions,
+    on_alert: Box<dyn FnMut(String) + Send>,
+) -> Result<serde_json::Value> {
+    catch_termination();
+    let dir = locate_binaries()?;
+    let vehicle = a
+        .vehicle_id
+        .clone()
+        .unwrap_or_else(|| format!("pipeline-{}", std::process::id()));
+    let out = a
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("pipeline-{}", std::process::id())));
+    std::fs::create_dir_all(&out)?;
+    let p = |f: &str| out.join(f).to_string_lossy().into_owned();
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let rate = a.rate.unwrap_or(1000.0).to_string();
+    let log = |n: &str| out.join(format!("{n}.log"));
+    let mut monitor = Proc::spawn_logged(
+        &dir,
+        "adhesion-monitor",
+        &s(&[
+            "run",
+            "--vehicle-id",
+            &vehicle,
+            "--cpu",
+            "0",
+            "--exit-on-eos",
+            "--rate",
+            &rate,
+            "--alerts",
+            &p("alerts.jsonl"),
+            "--hist-log",
+            &p("latency.hlog"),
+            "--summary-json",
+            &p("monitor.json"),
+        ]),
+        Some(on_alert),
+        Some(&log("adhesion-monitor")),
+    )?;
+    let mut est_args = s(&[
+        "run",
+        "--vehicle-id",
+        &vehicle,
+        "--cpu",
+        "1",
+        "--exit-on-eos",
+        "--wait-subscribers",
+        "1",
+        "--rate",
+        &rate,
+        "--summary-json",
+        &p("estimator.json"),
+    ]);
+    if a.spin {
+        est_args.push("--spin".into());
+    }
+    let mut estimator =
+        Proc::spawn_logged(&dir, "estimator", &est_args, None, Some(&log("estimator")))?;
+    let source = match &a.source {
+        Some(f) => f.clone(),
+        None => format!("sim:{}", a.scenario),
+    };
+    let mut gw_args = s(&[
+        "run",
+        "--vehicle-id",
+        &vehicle,
+        "--source",
+        &source,
+        "--cpu",
+        "0",
+        "--wait-subscribers",
+        "1",
+        "--summary-json",
+        &p("gateway.json"),
+    ]);
+    if a.source.is_none() {
+        gw_args.extend(s(&["--duration", &a.duration.to_string()]));
+    }
+    if let (Some(set), None) = (&a.sensors, &a.source) {
+        gw_args.extend(s(&["--sensors", set]));
+    }
+    if let Some(pace) = &a.pace {
+        gw_args.extend(s(&["--pace", pace]));
+    }
+    if let Some(rate) = a.rate {
+        gw_args.extend(s(&["--rate", &rate.to_string()]));
+    }
+    let wall = Instant::now();
+    let mut gateway = Proc::spawn_logged(
+        &dir,
+        "sensor-gateway",
+        &gw_args,
+        None,
+        Some(&log("sensor-gateway")),
+    )?;
+    // Run until the gateway's source ends, or until we are asked to stop.
+    let gw_code = loop {
+        if stop_requested() {
+            gateway.signal(libc::SIGINT);
+        }
+        if let Some(code) = gateway.try_exit() {
+            break code;
+        }
+        for p in [&mut estimator, &mut monitor] {
+            // A clean exit here is the end of stream overtaking the gateway's own exit.
+            if let Some(code) = p.try_exit().filter(|c| *c != Some(0)) {
+                gateway.signal(libc::SIGINT);
+                let _ = gateway.stop(Duration::from_secs(5));
+                let text = std::fs::read_to_string(log(p.name)).unwrap_or_default();
+                bail!(
+                    "{} exited early ({code:?}) while the gateway was running; its messages:\n{text}",
+                    p.name
+                );
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    // The end-of-stream frame lets the estimator and then the monitor finish on their own.
+    let est_code = estimator.stop(Duration::from_secs(10));
+    let mon_code = monitor.stop(Duration::from_secs(10));
+    for (name, code) in [
+        ("sensor-gateway", gw_code),
+        ("estimator", est_code),
+        ("adhesion-monitor", mon_code),
+    ] {
+        if code != Some(0) {
+            let text = std::fs::read_to_string(log(name)).unwrap_or_default();
+            bail!("{name} did not exit cleanly ({code:?}); its messages:\n{text}");
+        }
+    }
+    let gw = read_summary(&out.join("gateway.json"))?;
+    let est = read_summary(&out.join("estimator.json"))?;
+    let mon = read_summary(&out.join("monitor.json"))?;
+    let published = gw["published"].as_u64().unwrap_or(0);
+    let received = est["frames_received"].as_u64().unwrap_or(0);
+    let dropped = published.saturating_sub(received);
+    let report = serde_json::json!({
+        "frames": {
+            "published": published,
+            "received": received,
+            "dropped": dropped,
+            "estimated": est["frames_estimated"],
+            "rejected": est["frames_rejected"],
+            "missing_in_sequence": est["frames_missing"],
+        },
+        "estimates": { "published": est["estimates_published"], "received": mon["estimates_received"], "missing": mon["estimates_missing"] },
+        "alerts_raised": mon["alerts_raised"],
+        "latency_us": mon["latency"],
+        "cpu_s": { "sensor-gateway": gw["cpu_s"], "estimator": est["cpu_s"], "adhesion-monitor": mon["cpu_s"] },
+        "peak_rss_kib": { "sensor-gateway": gw["peak_rss_kib"], "estimator": est["peak_rss_kib"], "adhesion-monitor": mon["peak_rss_kib"] },
+        "out_dir": out.display().to_string(),
+        "wall_s": wall.elapsed().as_secs_f64(),
+    });
+    Ok(report)
 }

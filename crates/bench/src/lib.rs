@@ -1,3 +1,4 @@
 //! Launching the pipeline's three processes and collecting their reports.
 
 pub mod launch;
+pub mod transport;

@@ -54,6 +54,9 @@ enum Command {
         /// Estimates CSV output (`-` for stdout).
         #[arg(long)]
         out: String,
+        /// Bad rows: `stop` at the first (exit 1), or `skip` them, each reported and counted.
+        #[arg(long, default_value = "stop")]
+        on_bad_row: String,
         #[command(flatten)]
         filter: FilterArgs,
     },
@@ -158,8 +161,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Offline {
             frames,
             out,
+            on_bad_row,
             filter,
-        } => offline(&frames, &out, &filter),
+        } => offline(&frames, &out, &on_bad_row, &filter),
         Command::Score {
             estimates,
             truth,
@@ -227,18 +231,42 @@ fn sensor_set(name: &str) -> Result<SensorSet> {
     SensorSet::from_name(name).context("--sensors")
 }
 
-fn offline(frames: &str, out: &str, args: &FilterArgs) -> Result<()> {
+/// The next frame; under `skip`, bad rows are reported, counted and passed over.
+fn next_good<R: std::io::BufRead>(
+    reader: &mut FrameReader<R>,
+    skip: bool,
+    skipped: &mut u64,
+) -> Result<Option<run_files::FrameRecord>> {
+    loop {
+        match reader.next_frame() {
+            None => return Ok(None),
+            Some(Ok(r)) => return Ok(Some(r)),
+            Some(Err(e)) if skip && !e.is_fatal() => {
+                *skipped += 1;
+                eprintln!("estimator: skipped: {e}");
+            }
+            Some(Err(e)) => return Err(e.into()),
+        }
+    }
+}
+
+fn offline(frames: &str, out: &str, on_bad_row: &str, args: &FilterArgs) -> Result<()> {
+    let skip = match on_bad_row {
+        "stop" => false,
+        "skip" => true,
+        other => bail!("--on-bad-row: `{other}` is neither stop nor skip"),
+    };
     let params = load_params(&args.params)?;
     let (input, name) = open_input(frames).with_context(|| format!("{frames}: cannot open"))?;
     let mut reader = FrameReader::new(input, &name)?;
     let sensors = reader.sensors();
     let tuning = load_tuning_for(&args.tuning, sensors)?;
+    let mut skipped = 0u64;
     // The frame period comes from the first two frames.
-    let first = match reader.next_frame() {
-        None => bail!("{name}: no frames after the header"),
-        Some(r) => r?,
+    let Some(first) = next_good(&mut reader, skip, &mut skipped)? else {
+        bail!("{name}: no frames after the header");
     };
-    let second = reader.next_frame().transpose()?;
+    let second = next_good(&mut reader, skip, &mut skipped)?;
     let dt = match &second {
         Some(s) => (s.frame.t - first.frame.t) / (s.frame.seq - first.frame.seq) as f64,
         None => 1e-3,
@@ -260,11 +288,17 @@ fn offline(frames: &str, out: &str, args: &FilterArgs) -> Result<()> {
     emit(&first.frame, &mut w)?;
     if let Some(s) = second {
         emit(&s.frame, &mut w)?;
-    }
-    for rec in reader {
-        emit(&rec?.frame, &mut w)?;
+        while let Some(rec) = next_good(&mut reader, skip, &mut skipped)? {
+            emit(&rec.frame, &mut w)?;
+        }
     }
     w.flush()?;
+    if skip {
+        eprintln!(
+            "estimator: skipped {skipped} bad row{}",
+            if skipped == 1 { "" } else { "s" }
+        );
+    }
     Ok(())
 }
 

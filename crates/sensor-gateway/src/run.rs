@@ -28,6 +28,9 @@ pub struct RunArgs {
     /// Seed of a simulated source.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Frame rate of a simulated source (Hz); default the scenario's (1000).
+    #[arg(long)]
+    pub rate: Option<f64>,
     /// Sensor set of a simulated source: full-state or inertial (default: the scenario's).
     #[arg(long)]
     pub sensors: Option<String>,
@@ -80,6 +83,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         let (mut scenario, params) = load_scenario(spec)?;
         if let Some(s) = a.seed {
             scenario.seed = s;
+        }
+        if let Some(r) = a.rate {
+            scenario.rate = r;
+            scenario.validate().context("--rate")?;
         }
         if let Some(s) = &a.sensors {
             scenario.sensors.set = SensorSet::from_name(s).context("--sensors")?;

@@ -1,0 +1,570 @@
+//! `bench`: latency and throughput of the pipeline on this machine, side by side with the
+//! alternatives, measured in one run. Every subcommand prints a table, or one JSON object with
+//! `--json`; `--plot` writes an SVG percentile plot and `--hist-log` HdrHistogram logs.
+
+use std::path::PathBuf;
+use std::process::{Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use bench::launch::{PipelineOptions, run_pipeline};
+use bench::transport::{self, TRANSPORTS, histogram};
+use clap::{Parser, Subcommand};
+use estimator::{FilterDesign, KalmanFilter, Tuning};
+use hdrhistogram::Histogram;
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer, V2Serializer};
+use run_files::plot::{LinePlot, Series};
+use serde_json::{Value, json};
+use shm_types::os;
+use vehicle_model::sensors::Frame;
+use vehicle_model::{NoiseSigmas, Scenario, SensorSet, Simulation, VehicleParams};
+
+#[derive(Parser)]
+#[command(
+    name = "bench",
+    version,
+    about = "Latency and throughput benchmarks of the pipeline on this machine."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(clap::Args, Clone)]
+struct Output {
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Write an SVG percentile plot.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Write the histograms as an HdrHistogram interval log.
+    #[arg(long)]
+    hist_log: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// One hop publisher → subscriber in two pinned processes (core 0 → core 1), for iceoryx2
+    /// (WaitSet and spin), a Unix socket, and a crossbeam channel between two pinned threads.
+    Latency {
+        /// Messages per second.
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// Seconds per transport.
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// Message size (bytes, ≥ 8).
+        #[arg(long, default_value_t = 256)]
+        payload: usize,
+        /// Only the spinning iceoryx2 subscriber (skip the others).
+        #[arg(long)]
+        spin: bool,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// The three real processes at a frame rate: per-stage and end-to-end latency, frames lost,
+    /// CPU and peak RSS per process.
+    Pipeline {
+        /// Frames per second.
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// Seconds.
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// Estimator busy-polls.
+        #[arg(long)]
+        spin: bool,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Highest frame rate the pipeline sustains with zero loss: a file replayed at max pace,
+    /// and a live source at stepped rates.
+    Throughput {
+        /// Frames in the replayed file.
+        #[arg(long, default_value_t = 400_000)]
+        frames: u64,
+        /// Live rates to step through (Hz).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "1000,2000,5000,10000,20000"
+        )]
+        live_rates: Vec<f64>,
+        /// Seconds per live rate.
+        #[arg(long, default_value_t = 10.0)]
+        step_duration: f64,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// Per-frame cost of the filter step for each sensor set, and the simulator's speed.
+    Filter {
+        /// Seconds of simulated frames per sensor set.
+        #[arg(long, default_value_t = 20.0)]
+        seconds: f64,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// (internal) The subscriber process of `bench latency`.
+    #[command(hide = true)]
+    Peer {
+        #[arg(long)]
+        transport: String,
+        #[arg(long)]
+        name: String,
+        #[arg(long)]
+        payload: usize,
+        #[arg(long)]
+        hist_out: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Cmd::Latency {
+            rate,
+            duration,
+            payload,
+            spin,
+            out,
+        } => latency(rate, duration, payload, spin, &out),
+        Cmd::Pipeline {
+            rate,
+            duration,
+            spin,
+            out,
+        } => pipeline(rate, duration, spin, &out),
+        Cmd::Throughput {
+            frames,
+            live_rates,
+            step_duration,
+            out,
+        } => throughput(frames, &live_rates, step_duration, &out),
+        Cmd::Filter { seconds, out } => filter(seconds, &out),
+        Cmd::Peer {
+            transport,
+            name,
+            payload,
+            hist_out,
+        } => peer(&transport, &name, payload, &hist_out),
+    }
+}
+
+fn us(ns: u64) -> f64 {
+    ns as f64 / 1000.0
+}
+
+fn percentiles_us(h: &Histogram<u64>) -> Value {
+    json!({
+        "p50_us": us(h.value_at_quantile(0.5)),
+        "p90_us": us(h.value_at_quantile(0.9)),
+        "p99_us": us(h.value_at_quantile(0.99)),
+        "p999_us": us(h.value_at_quantile(0.999)),
+        "max_us": us(h.max()),
+    })
+}
+
+/// Percentile plot: x = −log10(1 − q) ("nines"), y = log10 latency (µs).
+fn plot(path: &std::path::Path, title: &str, hists: &[(String, &Histogram<u64>)]) -> Result<()> {
+    let series = hists
+        .iter()
+        .map(|(name, h)| Series {
+            label: name.clone(),
+            points: (0..=40)
+                .map(|k| {
+                    let nines = k as f64 * 0.1;
+                    let q = 1.0 - 10f64.powf(-nines);
+                    (nines, us(h.value_at_quantile(q)).max(0.001).log10())
+                })
+                .collect(),
+            light: false,
+        })
+        .collect();
+    LinePlot {
+        title: title.into(),
+        x_label: "percentile, nines (1 = 90 %, 2 = 99 %, 3 = 99.9 %)".into(),
+        y_label: "log10 latency (µs)".into(),
+        series,
+    }
+    .write_svg(path)
+    .map_err(|e| anyhow!(e))
+}
+
+fn hist_log(path: &std::path::Path, hists: &[(String, &Histogram<u64>)]) -> Result<()> {
+    let mut f = std::fs::File::create(path)
+        .with_context(|| format!("{}: cannot create", path.display()))?;
+    let mut ser = V2DeflateSerializer::new();
+    let now = std::time::SystemTime::now();
+    let mut w = IntervalLogWriterBuilder::new()
+        .with_base_time(now)
+        .with_start_time(now)
+        .begin_log_with(&mut f, &mut ser)?;
+    for (name, h) in hists {
+        w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Tag::new(name))
+            .map_err(|e| anyhow!("{e:?}"))?;
+    }
+    Ok(())
+}
+
+fn finish(
+    out: &Output,
+    title: &str,
+    report: &Value,
+    hists: &[(String, &Histogram<u64>)],
+    table: impl FnOnce(),
+) -> Result<()> {
+    if let Some(p) = &out.plot {
+        plot(p, title, hists)?;
+    }
+    if let Some(p) = &out.hist_log {
+        hist_log(p, hists)?;
+    }
+    if out.json {
+        println!("{report}");
+    } else {
+        table();
+    }
+    Ok(())
+}
+
+fn latency(rate: f64, duration: f64, payload: usize, spin_only: bool, out: &Output) -> Result<()> {
+    if payload < 8 {
+        bail!("--payload: at least 8 bytes (the time stamp)");
+    }
+    if !(rate > 0.0 && duration > 0.0) {
+        bail!("--rate and --duration must be > 0");
+    }
+    let exe = std::env::current_exe()?;
+    let dir = std::env::temp_dir().join(format!("bench-latency-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let mut report = serde_json::Map::new();
+    let mut hists: Vec<(String, Histogram<u64>)> = Vec::new();
+    let transports: Vec<&str> = if spin_only {
+        vec!["iceoryx2-spin"]
+    } else {
+        TRANSPORTS.to_vec()
+    };
+    for t in transports {
+        let cpu0 = os::process_cpu_us();
+        let (sent, received, peer_cpu_us, hist) = if t == "crossbeam" {
+            let (s, r, h) = transport::crossbeam_hop(payload, rate, duration)?;
+            (s, r, 0, h)
+        } else {
+            let _ = os::pin_to_cpu(0);
+            let name = format!("bench/{}/{t}", std::process::id());
+            let hist_out = dir.join(format!("{t}.hist"));
+            let sock = dir.join("uds.sock");
+            let listener = if t == "uds" {
+                let _ = std::fs::remove_file(&sock);
+                Some(std::os::unix::net::UnixListener::bind(&sock)?)
+            } else {
+                None
+            };
+            let peer_name = if t == "uds" {
+                sock.to_string_lossy().into_owned()
+            } else {
+                name.clone()
+            };
+            let child = Command::new(&exe)
+                .args([
+                    "peer",
+                    "--transport",
+                    t,
+                    "--name",
+                    &peer_name,
+                    "--payload",
+                    &payload.to_string(),
+                    "--hist-out",
+                ])
+                .arg(&hist_out)
+                .stdout(Stdio::piped())
+                .spawn()
+                .context("starting the peer")?;
+            let sent = match listener {
+                Some(l) => transport::uds_publish(l, payload, rate, duration)?,
+                None => transport::iceoryx2_publish(
+                    &name,
+                    payload,
+                    rate,
+                    duration,
+                    t == "iceoryx2-waitset",
+                )?,
+            };
+            let o = child.wait_with_output()?;
+            if !o.status.success() {
+                bail!("{t} peer failed");
+            }
+            let v: Value = serde_json::from_slice(&o.stdout).context("peer report")?;
+            let mut f = std::fs::File::open(&hist_out)?;
+            let h: Histogram<u64> = Deserializer::new()
+                .deserialize(&mut f)
+                .map_err(|e| anyhow!("{e:?}"))?;
+            (
+                sent,
+                v["received"].as_u64().unwrap_or(0),
+                v["cpu_us"].as_u64().unwrap_or(0),
+                h,
+            )
+        };
+        let cpu_us = os::process_cpu_us() - cpu0 + peer_cpu_us;
+        let mut r = percentiles_us(&hist);
+        r["cpu_us_per_msg"] = json!(cpu_us as f64 / sent.max(1) as f64);
+        r["lost"] = json!(sent - received.min(sent));
+        r["sent"] = json!(sent);
+        report.insert(t.to_string(), r);
+        hists.push((t.to_string(), hist));
+    }
+    let report = Value::Object(report);
+    let refs: Vec<(String, &Histogram<u64>)> = hists.iter().map(|(n, h)| (n.clone(), h)).collect();
+    finish(
+        out,
+        &format!("One hop, {payload} B at {rate} Hz, core 0 → core 1"),
+        &report,
+        &refs,
+        || {
+            println!(
+                "one hop, {payload} B at {rate} Hz for {duration} s per transport, core 0 → core 1 (µs)"
+            );
+            println!(
+                "{:<18} {:>8} {:>8} {:>8} {:>9} {:>9} {:>10} {:>6}",
+                "transport", "p50", "p90", "p99", "p99.9", "max", "CPU/msg", "lost"
+            );
+            for (name, _) in &refs {
+                let r = &report[name];
+                let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+                println!(
+                    "{name:<18} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>9.1} {:>10.2} {:>6}",
+                    f("p50_us"),
+                    f("p90_us"),
+                    f("p99_us"),
+                    f("p999_us"),
+                    f("max_us"),
+                    f("cpu_us_per_msg"),
+                    r["lost"]
+                );
+            }
+        },
+    )
+}
+
+fn peer(t: &str, name: &str, payload: usize, hist_out: &std::path::Path) -> Result<()> {
+    let _ = os::pin_to_cpu(1);
+    let mut hist = histogram();
+    let received = match t {
+        "iceoryx2-waitset" => transport::iceoryx2_receive(name, false, &mut hist)?,
+        "iceoryx2-spin" => transport::iceoryx2_receive(name, true, &mut hist)?,
+        "uds" => transport::uds_receive(name, payload, &mut hist)?,
+        other => bail!("unknown transport {other}"),
+    };
+    let mut buf = Vec::new();
+    V2Serializer::new()
+        .serialize(&hist, &mut buf)
+        .map_err(|e| anyhow!("{e:?}"))?;
+    std::fs::write(hist_out, buf)?;
+    println!(
+        "{}",
+        json!({ "received": received, "cpu_us": os::process_cpu_us() })
+    );
+    Ok(())
+}
+
+fn pipeline_report(rate: f64, duration: f64, spin: bool, source: Option<String>) -> Result<Value> {
+    let opts = PipelineOptions {
+        scenario: "dry".into(),
+        duration,
+        source,
+        pace: None,
+        rate: Some(rate),
+        sensors: None,
+        spin,
+        vehicle_id: None,
+        out_dir: None,
+    };
+    run_pipeline(&opts, Box::new(|_| {}))
+}
+
+fn pipeline(rate: f64, duration: f64, spin: bool, out: &Output) -> Result<()> {
+    let r = pipeline_report(rate, duration, spin, None)?;
+    let mut report = serde_json::Map::new();
+    for tag in ["frame_hop", "filter", "estimate_hop", "end_to_end"] {
+        let l = &r["latency_us"][tag];
+        let g = |k: &str| l[k].as_f64().unwrap_or(f64::NAN);
+        report.insert(tag.into(), json!({"p50_us": g("p50_us"), "p90_us": g("p90_us"), "p99_us": g("p99_us"), "p999_us": g("p999_us"), "max_us": g("max_us")}));
+    }
+    let lost = r["frames"]["dropped"].as_u64().unwrap_or(0)
+        + r["estimates"]["missing"].as_u64().unwrap_or(0);
+    report.insert("lost".into(), json!(lost));
+    let mut cpu = serde_json::Map::new();
+    let mut rss = serde_json::Map::new();
+    for p in ["sensor-gateway", "estimator", "adhesion-monitor"] {
+        cpu.insert(
+            p.into(),
+            json!(r["cpu_s"][p].as_f64().unwrap_or(0.0) / duration * 100.0),
+        );
+        rss.insert(
+            p.into(),
+            json!(r["peak_rss_kib"][p].as_f64().unwrap_or(0.0) / 1024.0),
+        );
+    }
+    report.insert("cpu_percent".into(), Value::Object(cpu));
+    report.insert("peak_rss_mib".into(), Value::Object(rss));
+    let report = Value::Object(report);
+    finish(out, "pipeline stages", &report, &[], || {
+        println!(
+            "pipeline, {rate} Hz for {duration} s{} (µs)",
+            if spin { ", estimator spinning" } else { "" }
+        );
+        for tag in ["frame_hop", "filter", "estimate_hop", "end_to_end"] {
+            let l = &report[tag];
+            println!(
+                "  {tag:<13} p50 {:>8} p90 {:>8} p99 {:>8} p99.9 {:>8} max {:>8}",
+                l["p50_us"], l["p90_us"], l["p99_us"], l["p999_us"], l["max_us"]
+            );
+        }
+        println!(
+            "  lost {}; CPU % {}; peak RSS MiB {}",
+            report["lost"], report["cpu_percent"], report["peak_rss_mib"]
+        );
+    })
+}
+
+fn throughput(frames: u64, live_rates: &[f64], step_duration: f64, out: &Output) -> Result<()> {
+    // Replay: a frames file at max pace (backpressure, so nothing can be lost).
+    let dir = std::env::temp_dir().join(format!("bench-throughput-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("frames.csv");
+    let params = VehicleParams::ward2011();
+    let mut scenario = Scenario::preset("dry")?;
+    let duration = frames as f64 / scenario.rate;
+    scenario.duration = duration;
+    let mut w = run_files::FrameWriter::new(
+        std::io::BufWriter::new(std::fs::File::create(&file)?),
+        scenario.sensors.set,
+    )?;
+    for s in Simulation::new(&params, &scenario, duration - 1.0 / scenario.rate)? {
+        w.write(&Frame::new(
+            s.seq,
+            s.t,
+            s.speed,
+            s.position,
+            s.channel_values(),
+        ))?;
+    }
+    w.finish()?;
+    let r = pipeline_report(
+        1000.0,
+        0.0,
+        false,
+        Some(file.to_string_lossy().into_owned()),
+    )?;
+    let received = r["frames"]["received"].as_u64().unwrap_or(0);
+    let replay_lost = r["frames"]["dropped"].as_u64().unwrap_or(0)
+        + r["estimates"]["missing"].as_u64().unwrap_or(0);
+    let wall = r["wall_s"].as_f64().unwrap_or(f64::NAN);
+    let replay_fps = received as f64 / wall;
+    let _ = std::fs::remove_file(&file);
+    // Live: the simulator in real time at each rate; zero loss = nothing dropped or missing.
+    let mut live = Vec::new();
+    let mut best = 0.0f64;
+    for &rate in live_rates {
+        let r = pipeline_report(rate, step_duration, false, None)?;
+        let lost = r["frames"]["dropped"].as_u64().unwrap_or(0)
+            + r["frames"]["missing_in_sequence"].as_u64().unwrap_or(0)
+            + r["estimates"]["missing"].as_u64().unwrap_or(0);
+        let published = r["frames"]["published"].as_u64().unwrap_or(0);
+        if lost == 0 && published > 0 {
+            best = best.max(rate);
+        }
+        live.push(
+            json!({"rate_hz": rate, "published": published, "lost": lost, "zero_loss": lost == 0}),
+        );
+    }
+    let report = json!({
+        "replay_frames_per_s": replay_fps,
+        "replay_frames": received,
+        "replay_lost": replay_lost,
+        "replay_wall_s": wall,
+        "live": live,
+        "live_max_zero_loss_hz": best,
+    });
+    finish(out, "throughput", &report, &[], || {
+        println!(
+            "replay at max pace: {received} frames in {wall:.2} s = {replay_fps:.0} frames/s, lost {replay_lost} (includes process start-up)"
+        );
+        for l in report["live"].as_array().into_iter().flatten() {
+            println!(
+                "live {:>7} Hz for {step_duration} s: published {}, lost {}",
+                l["rate_hz"], l["published"], l["lost"]
+            );
+        }
+        println!("highest live rate with zero loss: {best} Hz");
+    })
+}
+
+fn filter(seconds: f64, out: &Output) -> Result<()> {
+    let params = VehicleParams::ward2011();
+    let mut report = serde_json::Map::new();
+    let mut hists = Vec::new();
+    let mut sim_x = Vec::new();
+    for set in SensorSet::ALL {
+        let mut scenario = Scenario::switching();
+        scenario.sensors.set = set;
+        let t0 = Instant::now();
+        let frames: Vec<Frame> = Simulation::new(&params, &scenario, seconds)?
+            .map(|s| Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values()))
+            .collect();
+        sim_x.push(seconds / t0.elapsed().as_secs_f64());
+        let design = FilterDesign::new(
+            &params,
+            &Tuning::for_sensors(set),
+            set,
+            &NoiseSigmas::default(),
+            1e-3,
+        );
+        let mut f = KalmanFilter::new(&design);
+        let mut h = histogram();
+        let start = Instant::now();
+        for fr in &frames {
+            let t = Instant::now();
+            std::hint::black_box(f.step(fr));
+            h.saturating_record(t.elapsed().as_nanos() as u64);
+        }
+        let fps = frames.len() as f64 / start.elapsed().as_secs_f64();
+        report.insert(
+            set.name().into(),
+            json!({"median_us": us(h.value_at_quantile(0.5)), "p99_us": us(h.value_at_quantile(0.99)), "max_us": us(h.max()), "offline_frames_per_s": fps}),
+        );
+        hists.push((set.name().to_string(), h));
+    }
+    sim_x.sort_by(f64::total_cmp);
+    report.insert("simulator_x_realtime".into(), json!(sim_x[sim_x.len() / 2]));
+    let report = Value::Object(report);
+    let refs: Vec<(String, &Histogram<u64>)> = hists.iter().map(|(n, h)| (n.clone(), h)).collect();
+    finish(out, "filter step", &report, &refs, || {
+        for (name, _) in &refs {
+            let r = &report[name];
+            println!(
+                "filter step {name:>10}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs, offline {:.0} frames/s",
+                r["median_us"].as_f64().unwrap_or(0.0),
+                r["p99_us"].as_f64().unwrap_or(0.0),
+                r["max_us"].as_f64().unwrap_or(0.0),
+                r["offline_frames_per_s"].as_f64().unwrap_or(0.0)
+            );
+        }
+        println!(
+            "simulator: {:.0}× real time (switching, 1 kHz frames, RK4 0.25 ms)",
+            report["simulator_x_realtime"].as_f64().unwrap_or(0.0)
+        );
+    })
+}

@@ -1,0 +1,118 @@
+//! Every `bench` subcommand runs briefly and produces a well-formed JSON report: numbers
+//! present and finite, percentiles ordered. No timing thresholds (shared, noisy machines).
+
+use std::process::Command;
+use std::sync::Mutex;
+
+use serde_json::Value;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn bench(args: &[&str]) -> Value {
+    let exe = tests::bin_dir().join("bench");
+    let o = Command::new(&exe).args(args).output().expect("bench runs");
+    assert!(
+        o.status.success(),
+        "bench {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!(
+            "bench {args:?}: not JSON ({e}): {}",
+            String::from_utf8_lossy(&o.stdout)
+        )
+    })
+}
+
+fn number(v: &Value, key: &str) -> f64 {
+    let x = v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("`{key}` missing in {v}"));
+    assert!(x.is_finite(), "`{key}` = {x}");
+    x
+}
+
+fn ordered_percentiles(v: &Value) {
+    let p: Vec<f64> = ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"]
+        .iter()
+        .map(|k| number(v, k))
+        .collect();
+    assert!(p[0] > 0.0, "{v}");
+    assert!(
+        p.windows(2).all(|w| w[0] <= w[1]),
+        "percentiles not ordered: {v}"
+    );
+}
+
+#[test]
+fn latency_reports_every_transport() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let plot = std::env::temp_dir().join(format!("bench-lat-{}.svg", std::process::id()));
+    let v = bench(&[
+        "latency",
+        "--rate",
+        "1000",
+        "--duration",
+        "1",
+        "--json",
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    for t in ["iceoryx2-waitset", "iceoryx2-spin", "uds", "crossbeam"] {
+        ordered_percentiles(&v[t]);
+        assert!(number(&v[t], "cpu_us_per_msg") > 0.0);
+        assert!(v[t]["lost"].as_u64().is_some());
+    }
+    assert!(std::fs::read_to_string(plot).unwrap().starts_with("<svg"));
+}
+
+#[test]
+fn filter_reports_both_sensor_sets() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let v = bench(&["filter", "--seconds", "2", "--json"]);
+    for set in ["full-state", "inertial"] {
+        let m = number(&v[set], "median_us");
+        let p99 = number(&v[set], "p99_us");
+        assert!(m > 0.0 && m <= p99, "{v}");
+    }
+    assert!(number(&v, "simulator_x_realtime") > 0.0);
+}
+
+#[test]
+fn pipeline_reports_stages_loss_cpu_and_memory() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let v = bench(&["pipeline", "--rate", "1000", "--duration", "2", "--json"]);
+    for stage in ["frame_hop", "filter", "estimate_hop", "end_to_end"] {
+        ordered_percentiles(&v[stage]);
+    }
+    assert!(v["lost"].as_u64().is_some());
+    for p in ["sensor-gateway", "estimator", "adhesion-monitor"] {
+        assert!(number(&v["cpu_percent"], p) > 0.0);
+        assert!(number(&v["peak_rss_mib"], p) > 1.0);
+    }
+}
+
+#[test]
+fn throughput_reports_replay_and_live_rates() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let v = bench(&[
+        "throughput",
+        "--frames",
+        "20000",
+        "--live-rates",
+        "1000",
+        "--step-duration",
+        "1",
+        "--json",
+    ]);
+    assert!(number(&v, "replay_frames_per_s") > 0.0);
+    assert_eq!(v["replay_frames"], 20000);
+    assert_eq!(
+        v["replay_lost"], 0,
+        "a replay applies backpressure: nothing may be lost"
+    );
+    let live = v["live"].as_array().unwrap();
+    assert_eq!(live.len(), 1);
+    assert!(live[0]["lost"].as_u64().is_some() && live[0]["published"].as_u64().unwrap() > 900);
+    assert!(number(&v, "live_max_zero_loss_hz") >= 0.0);
+}
