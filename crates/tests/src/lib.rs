@@ -12,7 +12,7 @@ pub fn bin_dir() -> PathBuf {
         .and_then(|d| d.parent())
         .expect("target directory")
         .to_path_buf();
-    for b in ["sensor-gateway", "estimator", "adhesion-monitor", "bench"] {
+    for b in ["sensor-gateway", "estimator", "adhesion-monitor"] {
         assert!(
             dir.join(b).is_file(),
             "{b} missing in {}: run `cargo test --workspace` (it builds every binary)",

@@ -9,7 +9,7 @@ use serde_json::Value;
 static SERIAL: Mutex<()> = Mutex::new(());
 
 fn bench(args: &[&str]) -> Value {
-    let exe = tests::bin_dir().join("bench");
+    let exe = env!("CARGO_BIN_EXE_bench");
     let o = Command::new(&exe).args(args).output().expect("bench runs");
     assert!(
         o.status.success(),
