@@ -10,7 +10,7 @@ static SERIAL: Mutex<()> = Mutex::new(());
 
 fn bench(args: &[&str]) -> Value {
     let exe = env!("CARGO_BIN_EXE_bench");
-    let o = Command::new(&exe).args(args).output().expect("bench runs");
+    let o = Command::new(exe).args(args).output().expect("bench runs");
     assert!(
         o.status.success(),
         "bench {args:?}: {}",
