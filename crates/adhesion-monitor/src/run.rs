@@ -14,7 +14,8 @@ use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use iceoryx2::prelude::*;
 use shm_types::ipc::{Inlet, Outlet, create_node};
 use shm_types::{
-    AdhesionAlert, ESTIMATE_END_OF_STREAM, ForceEstimate, Stream, WIRE_VERSION, monotonic_ns, os,
+    AdhesionAlert, ESTIMATE_END_OF_STREAM, ESTIMATE_HEARTBEAT, ForceEstimate, Stream, WIRE_VERSION,
+    monotonic_ns, os,
 };
 use vehicle_model::{AdhesionLevel, VehicleParams};
 
@@ -45,6 +46,12 @@ pub struct RunArgs {
     /// Write the final counters and latency percentiles as JSON to this file.
     #[arg(long)]
     pub summary_json: Option<String>,
+    /// Raise ESTIMATOR_STALE when no estimate (nor heartbeat) arrives for this long (ms).
+    #[arg(long, default_value_t = 50)]
+    pub estimator_stale_ms: u64,
+    /// Raise SENSOR_STALE when estimates show no new frame for this long (ms).
+    #[arg(long, default_value_t = 100)]
+    pub sensor_stale_ms: u64,
 }
 
 /// The stages measured, with their log tags.
@@ -130,14 +137,104 @@ struct State {
     alerts_raised: u64,
     last_seq: Option<(u64, u64)>,
     end: bool,
+    start_ns: u64,
+    last_estimate_ns: Option<u64>,
+    last_progress_ns: Option<u64>,
+    estimator_stale: bool,
+    sensor_stale: bool,
+    liveness_events: u64,
+    heartbeats: u64,
 }
 
 impl State {
+    /// Emit a liveness alert (ESTIMATOR_STALE or SENSOR_STALE, raised or cleared).
+    fn liveness(&mut self, kind: &str, raised: bool, now: u64) -> Result<()> {
+        self.liveness_events += 1;
+        let seq = self.last_seq.map_or(0, |(_, s)| s);
+        let since = if kind == "ESTIMATOR_STALE" {
+            self.last_estimate_ns
+        } else {
+            self.last_progress_ns
+        };
+        let line = serde_json::json!({
+            "alert": kind,
+            "state": if raised { "raised" } else { "cleared" },
+            "id": self.liveness_events,
+            "t_s": (now - self.start_ns) as f64 / 1e9,
+            "last_seq": seq,
+            "silence_ms": since.map_or(f64::NAN, |t| now.saturating_sub(t) as f64 / 1e6),
+        })
+        .to_string();
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{line}")?;
+        out.flush()?;
+        if let Some(f) = self.alerts_file.as_mut() {
+            writeln!(f, "{line}")?;
+        }
+        self.outlet.send(AdhesionAlert {
+            version: WIRE_VERSION,
+            kind: if kind == "ESTIMATOR_STALE" { 2 } else { 3 },
+            state: if raised { 1 } else { 3 },
+            level: 0,
+            id: self.liveness_events,
+            seq,
+            t: (now - self.start_ns) as f64 / 1e9,
+            position: f64::NAN,
+            confidence: 1.0,
+            wheelsets: 0,
+            reserved: 0,
+            decision_ns: now,
+        })?;
+        Ok(())
+    }
+
+    /// Raise the liveness alerts whose silence has lasted too long.
+    fn check_liveness(&mut self, estimator_stale_ms: u64, sensor_stale_ms: u64) -> Result<()> {
+        let now = monotonic_ns();
+        let est_limit = estimator_stale_ms * 1_000_000;
+        let quiet = match self.last_estimate_ns {
+            Some(t) => now.saturating_sub(t) > est_limit,
+            // Before any estimate: allow the estimator 2 s to start.
+            None => now.saturating_sub(self.start_ns) > est_limit.max(2_000_000_000),
+        };
+        if quiet && !self.estimator_stale {
+            self.estimator_stale = true;
+            self.liveness("ESTIMATOR_STALE", true, now)?;
+        }
+        if !self.estimator_stale
+            && !self.sensor_stale
+            && let Some(t) = self.last_progress_ns.or(self.last_estimate_ns)
+            && now.saturating_sub(t) > sensor_stale_ms * 1_000_000
+        {
+            self.sensor_stale = true;
+            self.liveness("SENSOR_STALE", true, now)?;
+        }
+        Ok(())
+    }
+
     fn on_estimate(&mut self, e: &ForceEstimate) -> Result<()> {
         let now = monotonic_ns();
         if e.flags & ESTIMATE_END_OF_STREAM != 0 {
             self.end = true;
             return Ok(());
+        }
+        // Liveness is judged by the publishers' own time stamps, so a monitor that was itself
+        // descheduled does not blame a live estimator or sensor.
+        self.last_estimate_ns = Some(self.last_estimate_ns.unwrap_or(0).max(e.publish_ns));
+        if self.estimator_stale {
+            self.estimator_stale = false;
+            self.liveness("ESTIMATOR_STALE", false, now)?;
+        }
+        if e.flags & ESTIMATE_HEARTBEAT != 0 {
+            self.heartbeats += 1;
+            return Ok(());
+        }
+        // Sensor progress: the estimator published an estimate of a new frame (not a heartbeat).
+        // Not the frame's own publish time, which a backpressured replay queues for long.
+        self.last_progress_ns = Some(self.last_progress_ns.unwrap_or(0).max(e.publish_ns));
+        if self.sensor_stale {
+            self.sensor_stale = false;
+            self.liveness("SENSOR_STALE", false, now)?;
         }
         self.received += 1;
         if let Some((epoch, seq)) = self.last_seq
@@ -244,6 +341,13 @@ pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
         alerts_raised: 0,
         last_seq: None,
         end: false,
+        start_ns: monotonic_ns(),
+        last_estimate_ns: None,
+        last_progress_ns: None,
+        estimator_stale: false,
+        sensor_stale: false,
+        liveness_events: 0,
+        heartbeats: 0,
     };
     let started = Instant::now();
     let mut interval_start = Duration::ZERO;
@@ -259,9 +363,13 @@ pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
     let tick = waitset
         .attach_interval(every)
         .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
+    let live = waitset
+        .attach_interval(Duration::from_millis(10))
+        .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
     waitset
         .wait_and_process(|id| {
-            if id.has_event_from(&guard)
+            // Drain before a liveness check too, so the check sees every estimate that came.
+            if (id.has_event_from(&guard) || id.has_event_from(&live))
                 && let Err(e) = inlet.drain(|est| {
                     if failure.is_none()
                         && let Err(e) = st.on_estimate(est)
@@ -271,6 +379,12 @@ pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
                 })
             {
                 failure = Some(e.into());
+            }
+            if id.has_event_from(&live)
+                && failure.is_none()
+                && let Err(e) = st.check_liveness(a.estimator_stale_ms, a.sensor_stale_ms)
+            {
+                failure = Some(e);
             }
             if id.has_event_from(&tick) {
                 let now = started.elapsed();
@@ -329,6 +443,8 @@ pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
             "estimates_received": received,
             "estimates_missing": missing,
             "alerts_raised": alerts_raised,
+            "liveness_events": st.liveness_events,
+            "heartbeats": st.heartbeats,
             "latency": stages,
             "cpu_s": cpu_s,
             "peak_rss_kib": os::peak_rss_kib(),

@@ -9,8 +9,8 @@ use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use shm_types::ipc::{Inlet, Outlet, create_node};
 use shm_types::{
-    ESTIMATE_END_OF_STREAM, FRAME_END_OF_STREAM, ForceEstimate, SensorFrame, Stream, WIRE_VERSION,
-    monotonic_ns, os,
+    ESTIMATE_END_OF_STREAM, ESTIMATE_HEARTBEAT, FRAME_END_OF_STREAM, ForceEstimate, SensorFrame,
+    Stream, WIRE_VERSION, monotonic_ns, os,
 };
 use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
 
@@ -44,6 +44,10 @@ pub struct RunArgs {
     /// Write the final counters as JSON to this file.
     #[arg(long)]
     pub summary_json: Option<String>,
+    /// Publish a heartbeat estimate when no frame has come for this long (ms), so the monitor
+    /// can tell a silent sensor from a dead estimator.
+    #[arg(long, default_value_t = 10)]
+    pub heartbeat_ms: u64,
     /// Filter tuning: `auto` (by the frames' sensor set), `paper`, `default`, `inertial` or a
     /// tuning TOML file.
     #[arg(long, default_value = "auto")]
@@ -62,6 +66,7 @@ struct Counters {
     estimates_published: u64,
     estimates_undelivered: u64,
     source_restarts: u64,
+    heartbeats: u64,
 }
 
 struct Worker {
@@ -75,6 +80,8 @@ struct Worker {
     epoch: u64,
     source_epoch: Option<u64>,
     end_of_stream: bool,
+    last_publish: std::time::Instant,
+    last_seq: u64,
 }
 
 fn wire_estimate(e: &Estimate, frame: &SensorFrame, receive_ns: u64, epoch: u64) -> ForceEstimate {
@@ -105,6 +112,24 @@ fn wire_estimate(e: &Estimate, frame: &SensorFrame, receive_ns: u64, epoch: u64)
 }
 
 impl Worker {
+    /// Publish a heartbeat when nothing was published for `period`.
+    fn heartbeat_if_quiet(&mut self, period: std::time::Duration) -> Result<()> {
+        if self.last_publish.elapsed() < period {
+            return Ok(());
+        }
+        let mut hb = ForceEstimate {
+            flags: ESTIMATE_HEARTBEAT,
+            ..zero_estimate(self.epoch)
+        };
+        hb.seq = self.last_seq;
+        hb.frames_received = self.counters.frames_received;
+        hb.publish_ns = monotonic_ns();
+        self.outlet.send(hb)?;
+        self.counters.heartbeats += 1;
+        self.last_publish = std::time::Instant::now();
+        Ok(())
+    }
+
     fn on_frame(&mut self, frame: &SensorFrame) -> Result<()> {
         let receive_ns = monotonic_ns();
         if frame.flags & FRAME_END_OF_STREAM != 0 {
@@ -147,6 +172,8 @@ impl Worker {
         self.counters.frames_missing = e.counters.gap_frames;
         let mut wire = wire_estimate(&e, frame, receive_ns, self.epoch);
         wire.publish_ns = monotonic_ns();
+        self.last_publish = std::time::Instant::now();
+        self.last_seq = e.seq;
         let subscribers = self.outlet.subscribers();
         if self.outlet.send(wire)? < subscribers {
             self.counters.estimates_undelivered += 1;
@@ -237,7 +264,11 @@ pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<
         epoch: monotonic_ns(),
         source_epoch: None,
         end_of_stream: false,
+        last_publish: std::time::Instant::now(),
+        last_seq: 0,
     };
+    let heartbeat = std::time::Duration::from_millis(a.heartbeat_ms.max(1));
+    let mut beat_failure: Option<anyhow::Error> = None;
     let started = std::time::Instant::now();
     let mut failure: Option<anyhow::Error> = None;
     let mut drain = |worker: &mut Worker| -> bool {
@@ -254,6 +285,7 @@ pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<
     };
     if a.spin {
         while !SignalHandler::termination_requested() && drain(&mut worker) {
+            worker.heartbeat_if_quiet(heartbeat)?;
             std::hint::spin_loop();
         }
     } else {
@@ -263,9 +295,18 @@ pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<
         let guard = waitset
             .attach_notification(inlet.listener())
             .map_err(|e| anyhow!("WaitSet attach: {e:?}"))?;
+        let tick = waitset
+            .attach_interval(heartbeat)
+            .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
         waitset
             .wait_and_process(|id| {
                 if id.has_event_from(&guard) && !drain(&mut worker) {
+                    return CallbackProgression::Stop;
+                }
+                if id.has_event_from(&tick)
+                    && let Err(e) = worker.heartbeat_if_quiet(heartbeat)
+                {
+                    beat_failure = Some(e);
                     return CallbackProgression::Stop;
                 }
                 CallbackProgression::Continue
@@ -273,6 +314,9 @@ pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<
             .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
     }
     if let Some(e) = failure {
+        return Err(e);
+    }
+    if let Some(e) = beat_failure.take() {
         return Err(e);
     }
     if let Some((w, _)) = worker.record.as_mut() {

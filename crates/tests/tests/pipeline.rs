@@ -146,9 +146,19 @@ fn replay_through_shared_memory_is_bit_identical_to_offline() {
         std::fs::read(d.join("shm.csv")).unwrap() == std::fs::read(&offline).unwrap(),
         "estimates differ from offline"
     );
+    // Liveness alerts (ESTIMATOR_STALE, SENSOR_STALE) depend on timing; LOW_ADHESION must match.
+    let low_adhesion = |bytes: &[u8]| {
+        String::from_utf8_lossy(bytes)
+            .lines()
+            .filter(|l| l.contains("LOW_ADHESION"))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    let shm_alerts = std::fs::read(d.join("alerts.jsonl")).unwrap();
+    assert!(!low_adhesion(&shm_alerts).is_empty());
     assert_eq!(
-        std::fs::read(d.join("alerts.jsonl")).unwrap(),
-        offline_alerts,
+        low_adhesion(&shm_alerts),
+        low_adhesion(&offline_alerts),
         "alerts differ from offline"
     );
     assert_eq!(json(&d.join("gw.json"))["published"], 14001);

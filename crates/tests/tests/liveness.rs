@@ -1,0 +1,211 @@
+//! Crash recovery: SIGKILL a process and restart it; the monitor raises and clears the
+//! liveness alerts and the others carry on. Runs one at a time (shared iceoryx2 root).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn tmp(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("live-{}-{test}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn spawn(name: &str, args: &[&str], stdout: Option<&Path>) -> Child {
+    let mut c = Command::new(tests::bin_dir().join(name));
+    c.args(args).stdin(Stdio::null());
+    if let Some(p) = stdout {
+        c.stdout(std::fs::File::create(p).unwrap());
+    }
+    c.spawn().unwrap()
+}
+
+fn signal(c: &Child, sig: i32) {
+    unsafe {
+        libc::kill(c.id() as i32, sig);
+    }
+}
+
+fn wait(c: &mut Child, limit: Duration) -> i32 {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = c.try_wait().unwrap() {
+            return s.code().unwrap_or(-1);
+        }
+        assert!(t.elapsed() < limit, "process did not finish");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// States of one kind of alert in the monitor's output, in order.
+fn events(out: &Path, kind: &str) -> Vec<String> {
+    timed_events(out, kind)
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect()
+}
+
+/// (state, monitor time s) of one kind of alert, in order.
+fn timed_events(out: &Path, kind: &str) -> Vec<(String, f64)> {
+    std::fs::read_to_string(out)
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["alert"] == kind)
+        .map(|v| {
+            (
+                v["state"].as_str().unwrap_or("").to_string(),
+                v["t_s"].as_f64().unwrap_or(0.0),
+            )
+        })
+        .collect()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn killing_and_restarting_the_estimator_raises_and_clears_estimator_stale() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tmp("est");
+    let v = "live-est";
+    let mut mon = spawn(
+        "adhesion-monitor",
+        &["run", "--vehicle-id", v],
+        Some(&d.join("m.out")),
+    );
+    let mut est = spawn("estimator", &["run", "--vehicle-id", v], None);
+    std::thread::sleep(Duration::from_millis(500));
+    let mut gw = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            "sim:dry",
+            "--duration",
+            "7",
+            "--summary-json",
+            s(&d.join("gw.json")),
+        ],
+        None,
+    );
+    std::thread::sleep(Duration::from_millis(2500));
+    signal(&est, libc::SIGKILL);
+    let _ = est.wait();
+    std::thread::sleep(Duration::from_millis(1000));
+    let mut est2 = spawn("estimator", &["run", "--vehicle-id", v], None);
+    assert_eq!(
+        wait(&mut gw, Duration::from_secs(30)),
+        0,
+        "the gateway runs on while the estimator is down"
+    );
+    let gw: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("gw.json")).unwrap()).unwrap();
+    assert_eq!(
+        gw["published"], 7001,
+        "the gateway's published count never stalled"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    signal(&est2, libc::SIGINT);
+    assert_eq!(wait(&mut est2, Duration::from_secs(10)), 0);
+    signal(&mon, libc::SIGINT);
+    assert_eq!(wait(&mut mon, Duration::from_secs(10)), 0);
+    let ev = events(&d.join("m.out"), "ESTIMATOR_STALE");
+    assert!(
+        ev.len() >= 2 && ev[0] == "raised" && ev[1] == "cleared",
+        "ESTIMATOR_STALE events: {ev:?}"
+    );
+}
+
+#[test]
+fn killing_and_restarting_the_gateway_raises_and_clears_sensor_stale() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tmp("gw");
+    let v = "live-gw";
+    let mut mon = spawn(
+        "adhesion-monitor",
+        &["run", "--vehicle-id", v],
+        Some(&d.join("m.out")),
+    );
+    let mut est = spawn(
+        "estimator",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--summary-json",
+            s(&d.join("est.json")),
+        ],
+        None,
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let gw = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            "sim:dry",
+            "--duration",
+            "30",
+        ],
+        None,
+    );
+    std::thread::sleep(Duration::from_millis(2500));
+    signal(&gw, libc::SIGKILL);
+    let mut gw = gw;
+    let _ = gw.wait();
+    std::thread::sleep(Duration::from_millis(1000));
+    let mut gw2 = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            "sim:dry",
+            "--duration",
+            "2",
+        ],
+        None,
+    );
+    assert_eq!(wait(&mut gw2, Duration::from_secs(30)), 0);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(&est, libc::SIGINT);
+    assert_eq!(
+        wait(&mut est, Duration::from_secs(10)),
+        0,
+        "the estimator carried on"
+    );
+    signal(&mon, libc::SIGINT);
+    assert_eq!(wait(&mut mon, Duration::from_secs(10)), 0);
+    let ev = events(&d.join("m.out"), "SENSOR_STALE");
+    assert!(
+        ev.len() >= 2 && ev[0] == "raised" && ev[1] == "cleared",
+        "SENSOR_STALE events: {ev:?}"
+    );
+    // Heartbeats keep the estimator alive while the sensor is down. This VM can deschedule a
+    // process for tens of milliseconds, so a brief ESTIMATOR_STALE (the default threshold is
+    // 50 ms) may come and go; none may last.
+    let est_events = timed_events(&d.join("m.out"), "ESTIMATOR_STALE");
+    for pair in est_events.chunks(2) {
+        assert!(
+            pair.len() == 2
+                && pair[0].0 == "raised"
+                && pair[1].0 == "cleared"
+                && pair[1].1 - pair[0].1 < 0.5,
+            "ESTIMATOR_STALE lasted: {est_events:?}"
+        );
+    }
+    let est: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("est.json")).unwrap()).unwrap();
+    assert!(est["source_restarts"].as_u64().unwrap() >= 1, "{est}");
+    assert!(est["frames_received"].as_u64().unwrap() > 3000, "{est}");
+}
