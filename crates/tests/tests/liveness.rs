@@ -2,42 +2,15 @@
 //! liveness alerts and the others carry on. Runs one at a time (shared iceoryx2 root).
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use tests::{s, signal, spawn, wait};
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
 fn tmp(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("live-{}-{test}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn spawn(name: &str, args: &[&str], stdout: Option<&Path>) -> Child {
-    let mut c = Command::new(tests::bin_dir().join(name));
-    c.args(args).stdin(Stdio::null());
-    if let Some(p) = stdout {
-        c.stdout(std::fs::File::create(p).unwrap());
-    }
-    c.spawn().unwrap()
-}
-
-fn signal(c: &Child, sig: i32) {
-    unsafe {
-        libc::kill(c.id() as i32, sig);
-    }
-}
-
-fn wait(c: &mut Child, limit: Duration) -> i32 {
-    let t = Instant::now();
-    loop {
-        if let Some(s) = c.try_wait().unwrap() {
-            return s.code().unwrap_or(-1);
-        }
-        assert!(t.elapsed() < limit, "process did not finish");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    tests::tmp_dir("live", test)
 }
 
 /// States of one kind of alert in the monitor's output, in order.
@@ -62,10 +35,6 @@ fn timed_events(out: &Path, kind: &str) -> Vec<(String, f64)> {
             )
         })
         .collect()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]
@@ -101,7 +70,7 @@ fn killing_and_restarting_the_estimator_raises_and_clears_estimator_stale() {
     std::thread::sleep(Duration::from_millis(1000));
     let mut est2 = spawn("estimator", &["run", "--vehicle-id", v], None);
     assert_eq!(
-        wait(&mut gw, Duration::from_secs(30)),
+        wait(&mut gw, "gw", Duration::from_secs(30)),
         0,
         "the gateway runs on while the estimator is down"
     );
@@ -113,9 +82,9 @@ fn killing_and_restarting_the_estimator_raises_and_clears_estimator_stale() {
     );
     std::thread::sleep(Duration::from_millis(300));
     signal(&est2, libc::SIGINT);
-    assert_eq!(wait(&mut est2, Duration::from_secs(10)), 0);
+    assert_eq!(wait(&mut est2, "est2", Duration::from_secs(10)), 0);
     signal(&mon, libc::SIGINT);
-    assert_eq!(wait(&mut mon, Duration::from_secs(10)), 0);
+    assert_eq!(wait(&mut mon, "mon", Duration::from_secs(10)), 0);
     let ev = events(&d.join("m.out"), "ESTIMATOR_STALE");
     assert!(
         ev.len() >= 2 && ev[0] == "raised" && ev[1] == "cleared",
@@ -176,16 +145,16 @@ fn killing_and_restarting_the_gateway_raises_and_clears_sensor_stale() {
         ],
         None,
     );
-    assert_eq!(wait(&mut gw2, Duration::from_secs(30)), 0);
+    assert_eq!(wait(&mut gw2, "gw2", Duration::from_secs(30)), 0);
     std::thread::sleep(Duration::from_millis(300));
     signal(&est, libc::SIGINT);
     assert_eq!(
-        wait(&mut est, Duration::from_secs(10)),
+        wait(&mut est, "est", Duration::from_secs(10)),
         0,
         "the estimator carried on"
     );
     signal(&mon, libc::SIGINT);
-    assert_eq!(wait(&mut mon, Duration::from_secs(10)), 0);
+    assert_eq!(wait(&mut mon, "mon", Duration::from_secs(10)), 0);
     let ev = events(&d.join("m.out"), "SENSOR_STALE");
     assert!(
         ev.len() >= 2 && ev[0] == "raised" && ev[1] == "cleared",

@@ -3,49 +3,20 @@
 //! iceoryx2 root, so they run one at a time (a lock) with distinct vehicle ids.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use tests::{json, s, signal, spawn, wait};
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
+fn tmp(test: &str) -> PathBuf {
+    tests::tmp_dir("xproc", test)
+}
+
 fn bin(name: &str) -> PathBuf {
     tests::bin_dir().join(name)
-}
-
-fn tmp(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("xproc-{}-{test}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn spawn(name: &str, args: &[&str], stdout: Option<&Path>) -> Child {
-    let mut c = Command::new(bin(name));
-    c.args(args).stdin(Stdio::null());
-    if let Some(p) = stdout {
-        c.stdout(std::fs::File::create(p).unwrap());
-    }
-    c.spawn().unwrap_or_else(|e| panic!("{name}: {e}"))
-}
-
-fn wait(child: &mut Child, name: &str, limit: Duration) -> i32 {
-    let start = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s.code().unwrap_or(-1);
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("{name} did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn signal(child: &Child, sig: i32) {
-    unsafe {
-        libc::kill(child.id() as i32, sig);
-    }
 }
 
 fn run_ok(name: &str, args: &[&str]) -> Vec<u8> {
@@ -56,17 +27,6 @@ fn run_ok(name: &str, args: &[&str]) -> Vec<u8> {
         String::from_utf8_lossy(&o.stderr)
     );
     o.stdout
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(
-        &std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
-    )
-    .unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]
