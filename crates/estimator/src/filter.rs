@@ -391,20 +391,19 @@ impl KalmanFilter {
             }
         }
         self.last_seq = Some(frame.seq);
-        let used = match self.update(frame, &mut flags) {
-            Some(n) => n,
-            None => {
-                self.p.0[0] = f64::NAN; // S not positive definite: P is broken, force the reset below
-                0
-            }
-        };
+        // `None`: S = H̃PH̃ᵀ + I is not positive definite, so P is broken; reset below.
+        let update = self.update(frame, &mut flags);
+        let used = update.unwrap_or(0);
         if used == 0 {
             flags |= health::PREDICT_ONLY;
         }
         self.counters.frames += 1;
         self.frames_since_init += 1;
         let full_check = self.counters.frames.is_multiple_of(PD_CHECK_INTERVAL);
-        if !self.covariance_is_valid(full_check) || self.x.iter().any(|v| !v.is_finite()) {
+        if update.is_none()
+            || !self.covariance_is_valid(full_check)
+            || self.x.iter().any(|v| !v.is_finite())
+        {
             flags |= health::RESET;
             self.counters.resets += 1;
             self.initialise();
