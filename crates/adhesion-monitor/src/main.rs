@@ -13,6 +13,7 @@ use run_files::{Problem, Table, TableReader, create_output, open_input};
 use sensor_gateway::inputs::load_params;
 use vehicle_model::Wheelset;
 
+mod alert_ids;
 mod run;
 
 #[derive(Parser)]
@@ -31,6 +32,13 @@ enum Command {
     /// Run on shared memory: estimates from train/<id>/estimates, alerts to train/<id>/alerts
     /// and stdout, latency histograms of every stage.
     Run(run::RunArgs),
+    /// Check an installation config: every problem with its key and line, and the files,
+    /// directories and cores it names on this machine (exit status 1 on an error).
+    CheckConfig {
+        /// The config file.
+        #[arg(long)]
+        config: std::path::PathBuf,
+    },
     /// Classify an estimates file (or stdin) and write alerts as JSON lines.
     Offline {
         /// Estimates CSV from `estimator offline` (`-` for stdin).
@@ -75,7 +83,16 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run(a) => run::run(a, load_params("ward2011")?),
+        Command::Run(a) => run::run(a),
+        Command::CheckConfig { config } => {
+            let tuning = |spec: &str| estimator::Tuning::load(spec).map(|_| ());
+            let (report, ok) = sensor_gateway::inputs::check_config(&config, Some(&tuning));
+            println!("{report}");
+            if !ok {
+                anyhow::bail!("{}: not a usable config", config.display());
+            }
+            Ok(())
+        }
         Command::Offline {
             estimates,
             out,

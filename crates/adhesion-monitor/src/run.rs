@@ -2,12 +2,16 @@
 //! histograms of every stage.
 
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
 
 use adhesion_monitor::{
     AlertConfig, AlertEvent, AlertState, ClassifierConfig, EstimateInput, Monitor,
 };
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
+use sensor_gateway::inputs::load_params;
+
+use crate::alert_ids::AlertIds;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
@@ -19,39 +23,115 @@ use shm_types::{
 };
 use vehicle_model::{AdhesionLevel, VehicleParams};
 
-/// Options of `adhesion-monitor run`.
+/// Options of `adhesion-monitor run`. Each flag overrides its key of `--config`; without
+/// either, the defaults of `deploy/creepforce.toml` apply.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Vehicle id: services are `train/<id>/…`.
-    #[arg(long, default_value = "1")]
-    pub vehicle_id: String,
-    /// Also append the alerts as JSON lines to this file.
+    /// Installation config (TOML); flags override its keys.
     #[arg(long)]
-    pub alerts: Option<String>,
-    /// Write HdrHistogram interval logs (one tagged histogram per stage per interval).
+    pub config: Option<PathBuf>,
+    /// Vehicle id: services are `train/<id>/…` [`vehicle_id`; default 1].
     #[arg(long)]
-    pub hist_log: Option<String>,
-    /// Seconds between latency summaries (and log intervals).
-    #[arg(long, default_value_t = 10.0)]
-    pub summary_every: f64,
-    /// Estimate rate (Hz), for the classifier window.
-    #[arg(long, default_value_t = 1000.0)]
-    pub rate: f64,
-    /// Pin to this CPU core.
+    pub vehicle_id: Option<String>,
+    /// Also append the alerts as JSON lines to this file [`monitor.alerts`].
+    #[arg(long)]
+    pub alerts: Option<PathBuf>,
+    /// Keep the alert-id reservation in this file, so that ids never repeat after a restart
+    /// [`monitor.alert_ids`; without it ids count from 1 at every start].
+    #[arg(long)]
+    pub alert_ids: Option<PathBuf>,
+    /// Write HdrHistogram interval logs (one tagged histogram per stage per interval)
+    /// [`monitor.hist_log`].
+    #[arg(long)]
+    pub hist_log: Option<PathBuf>,
+    /// Seconds between latency summaries (and log intervals) [`monitor.summary_every_s`;
+    /// default 10].
+    #[arg(long)]
+    pub summary_every: Option<f64>,
+    /// Estimate rate (Hz), for the classifier window [`vehicle.rate_hz`; default 1000].
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Vehicle parameters of the Polach model bank: preset name or TOML file
+    /// [`vehicle.params`; default ward2011].
+    #[arg(long)]
+    pub params: Option<String>,
+    /// Pin to this CPU core [`monitor.cpu`].
     #[arg(long)]
     pub cpu: Option<usize>,
     /// Exit when the estimate stream signals its end.
     #[arg(long)]
     pub exit_on_eos: bool,
-    /// Write the final counters and latency percentiles as JSON to this file.
+    /// Write the final counters and latency percentiles as JSON to this file
+    /// [`monitor.summary_json`].
     #[arg(long)]
-    pub summary_json: Option<String>,
-    /// Raise ESTIMATOR_STALE when no estimate (nor heartbeat) arrives for this long (ms).
-    #[arg(long, default_value_t = 50)]
-    pub estimator_stale_ms: u64,
-    /// Raise SENSOR_STALE when estimates show no new frame for this long (ms).
-    #[arg(long, default_value_t = 100)]
-    pub sensor_stale_ms: u64,
+    pub summary_json: Option<PathBuf>,
+    /// Raise ESTIMATOR_STALE when no estimate (nor heartbeat) arrives for this long (ms)
+    /// [`monitor.estimator_stale_ms`; default 50].
+    #[arg(long)]
+    pub estimator_stale_ms: Option<u64>,
+    /// Raise SENSOR_STALE when estimates show no new frame for this long (ms)
+    /// [`monitor.sensor_stale_ms`; default 100].
+    #[arg(long)]
+    pub sensor_stale_ms: Option<u64>,
+}
+
+/// What `run` does: the flags over the config over the defaults.
+struct Settings {
+    vehicle_id: String,
+    alerts: Option<PathBuf>,
+    alert_ids: Option<PathBuf>,
+    hist_log: Option<PathBuf>,
+    summary_every: f64,
+    rate: f64,
+    params: VehicleParams,
+    cpu: Option<usize>,
+    exit_on_eos: bool,
+    summary_json: Option<PathBuf>,
+    estimator_stale_ms: u64,
+    sensor_stale_ms: u64,
+    alert: AlertConfig,
+    estimates_buffer: Option<usize>,
+    alerts_buffer: Option<usize>,
+}
+
+impl Settings {
+    fn new(a: RunArgs) -> Result<Self> {
+        let (c, warnings) =
+            pipeline_config::load_or_default(a.config.as_deref()).map_err(anyhow::Error::msg)?;
+        for w in warnings {
+            eprintln!("adhesion-monitor: {w}");
+        }
+        let configured = a.config.is_some();
+        let params =
+            load_params(&a.params.unwrap_or(c.vehicle.params)).context("vehicle parameters")?;
+        let rate = a.rate.unwrap_or(c.vehicle.rate_hz);
+        if !(rate.is_finite() && rate > 0.0) {
+            bail!("--rate: must be > 0 Hz, got {rate}");
+        }
+        let t = c.monitor.alert;
+        Ok(Settings {
+            vehicle_id: a.vehicle_id.unwrap_or(c.vehicle_id),
+            alerts: a.alerts.or(c.monitor.alerts),
+            alert_ids: a.alert_ids.or(c.monitor.alert_ids),
+            hist_log: a.hist_log.or(c.monitor.hist_log),
+            summary_every: a.summary_every.unwrap_or(c.monitor.summary_every_s),
+            rate,
+            params,
+            cpu: a.cpu.or(c.monitor.cpu),
+            exit_on_eos: a.exit_on_eos,
+            summary_json: a.summary_json.or(c.monitor.summary_json),
+            estimator_stale_ms: a.estimator_stale_ms.unwrap_or(c.monitor.estimator_stale_ms),
+            sensor_stale_ms: a.sensor_stale_ms.unwrap_or(c.monitor.sensor_stale_ms),
+            alert: AlertConfig {
+                raise_after_s: t.raise_after_s,
+                clear_after_s: t.clear_after_s,
+                min_confidence: t.min_confidence,
+                single_wheelset_confidence: t.single_wheelset_confidence,
+            },
+            estimates_buffer: configured.then_some(c.buffers.estimates),
+            alerts_buffer: configured.then_some(c.buffers.alerts),
+        })
+    }
 }
 
 /// The stages measured, with their log tags.
@@ -63,7 +143,12 @@ const STAGES: [(&str, &str); 4] = [
 ];
 
 fn new_histogram() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid bounds")
+    let mut h = Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid bounds");
+    // Touch every count now: the allocation is zeroed lazily by the kernel, so otherwise each
+    // first latency of a new magnitude page-faults in the hot path and RSS creeps up for the
+    // whole run.
+    h.reset();
+    h
 }
 
 fn percentiles(h: &Histogram<u64>) -> serde_json::Value {
@@ -144,12 +229,14 @@ struct State {
     sensor_stale: bool,
     liveness_events: u64,
     heartbeats: u64,
+    ids: AlertIds,
 }
 
 impl State {
     /// Emit a liveness alert (ESTIMATOR_STALE or SENSOR_STALE, raised or cleared).
     fn liveness(&mut self, kind: &str, raised: bool, now: u64) -> Result<()> {
         self.liveness_events += 1;
+        let id = self.ids.take()?;
         let seq = self.last_seq.map_or(0, |(_, s)| s);
         let since = if kind == "ESTIMATOR_STALE" {
             self.last_estimate_ns
@@ -159,7 +246,7 @@ impl State {
         let line = serde_json::json!({
             "alert": kind,
             "state": if raised { "raised" } else { "cleared" },
-            "id": self.liveness_events,
+            "id": id,
             "t_s": (now - self.start_ns) as f64 / 1e9,
             "last_seq": seq,
             "silence_ms": since.map_or(f64::NAN, |t| now.saturating_sub(t) as f64 / 1e6),
@@ -176,7 +263,7 @@ impl State {
             kind: if kind == "ESTIMATOR_STALE" { 2 } else { 3 },
             state: if raised { 1 } else { 3 },
             level: 0,
-            id: self.liveness_events,
+            id,
             seq,
             t: (now - self.start_ns) as f64 / 1e9,
             position: f64::NAN,
@@ -272,7 +359,9 @@ impl State {
             t.saturating_record(v);
             i.saturating_record(v);
         }
-        if let Some(ev) = alert {
+        if let Some(mut ev) = alert {
+            // One id sequence over every alert this installation sends, kept over restarts.
+            ev.id = self.ids.take()?;
             if ev.state == AlertState::Raised {
                 self.alerts_raised += 1;
             }
@@ -289,33 +378,35 @@ impl State {
     }
 }
 
-pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
+pub fn run(a: RunArgs) -> Result<()> {
+    let a = Settings::new(a)?;
+    let params = &a.params;
+    let ids = AlertIds::open(a.alert_ids.as_deref())?;
     if let Some(cpu) = a.cpu
         && let Err(e) = os::pin_to_cpu(cpu)
     {
         eprintln!("adhesion-monitor: warning: {e}");
     }
     let node = create_node("adhesion-monitor")?;
-    let inlet: Inlet<ForceEstimate> = Inlet::open(&node, &a.vehicle_id, Stream::Estimates)?;
-    let outlet: Outlet<AdhesionAlert> = Outlet::open(&node, &a.vehicle_id, Stream::Alerts, false)?;
-    let monitor = Monitor::new(
-        &params,
-        ClassifierConfig::default(),
-        AlertConfig::default(),
-        a.rate,
-    );
+    let inlet: Inlet<ForceEstimate> =
+        Inlet::open(&node, &a.vehicle_id, Stream::Estimates, a.estimates_buffer)?;
+    let outlet: Outlet<AdhesionAlert> =
+        Outlet::open(&node, &a.vehicle_id, Stream::Alerts, a.alerts_buffer, false)?;
+    let monitor = Monitor::new(params, ClassifierConfig::default(), a.alert, a.rate);
     let alerts_file = match &a.alerts {
         Some(p) => Some(
             std::fs::OpenOptions::new()
                 .create(true)
                 .append(true)
                 .open(p)
-                .with_context(|| format!("{p}: cannot open"))?,
+                .with_context(|| format!("{}: cannot open", p.display()))?,
         ),
         None => None,
     };
     let mut log_file = match &a.hist_log {
-        Some(p) => Some(std::fs::File::create(p).with_context(|| format!("{p}: cannot create"))?),
+        Some(p) => Some(
+            std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?,
+        ),
         None => None,
     };
     let mut serializer = V2DeflateSerializer::new();
@@ -348,6 +439,7 @@ pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
         sensor_stale: false,
         liveness_events: 0,
         heartbeats: 0,
+        ids,
     };
     let started = Instant::now();
     let mut interval_start = Duration::ZERO;
@@ -449,7 +541,8 @@ pub fn run(a: RunArgs, params: VehicleParams) -> Result<()> {
             "cpu_s": cpu_s,
             "peak_rss_kib": os::peak_rss_kib(),
         });
-        std::fs::write(path, v.to_string()).with_context(|| format!("{path}: cannot write"))?;
+        std::fs::write(path, v.to_string())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     Ok(())
 }

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::rss::RssTrack;
 use anyhow::{Context, Result, bail};
 
 /// The three binaries.
@@ -198,6 +199,9 @@ pub struct PipelineOptions {
     pub vehicle_id: Option<String>,
     /// Report directory (default a temporary one).
     pub out_dir: Option<PathBuf>,
+    /// RSS growth is measured from this run time on (s; default 60 s, or half the run if
+    /// shorter).
+    pub rss_warmup_s: Option<f64>,
 }
 
 /// Run the three processes once and return the combined report. `on_alert` gets every alert
@@ -299,8 +303,18 @@ pub fn run_pipeline(
         None,
         Some(&log("sensor-gateway")),
     )?;
-    // Run until the gateway's source ends, or until we are asked to stop.
+    // Run until the gateway's source ends, or until we are asked to stop; sample the RSS of
+    // the three processes every second meanwhile.
+    let names = ["sensor-gateway", "estimator", "adhesion-monitor"];
+    let pids = [gateway.pid(), estimator.pid(), monitor.pid()];
+    let mut rss = RssTrack::new(&names);
+    let mut next_sample = 0.0;
     let gw_code = loop {
+        let t = wall.elapsed().as_secs_f64();
+        if t >= next_sample {
+            rss.sample(t, &pids);
+            next_sample += 1.0;
+        }
         if stop_requested() {
             gateway.signal(libc::SIGINT);
         }
@@ -334,6 +348,7 @@ pub fn run_pipeline(
             bail!("{name} did not exit cleanly ({code:?}); its messages:\n{text}");
         }
     }
+    std::fs::write(out.join("rss.csv"), rss.csv())?;
     let gw = read_summary(&out.join("gateway.json"))?;
     let est = read_summary(&out.join("estimator.json"))?;
     let mon = read_summary(&out.join("monitor.json"))?;
@@ -354,6 +369,7 @@ pub fn run_pipeline(
         "latency_us": mon["latency"],
         "cpu_s": { "sensor-gateway": gw["cpu_s"], "estimator": est["cpu_s"], "adhesion-monitor": mon["cpu_s"] },
         "peak_rss_kib": { "sensor-gateway": gw["peak_rss_kib"], "estimator": est["peak_rss_kib"], "adhesion-monitor": mon["peak_rss_kib"] },
+        "rss_kib": rss.report(a.rss_warmup_s.unwrap_or(60.0_f64.min(a.duration / 2.0))),
         "out_dir": out.display().to_string(),
         "wall_s": wall.elapsed().as_secs_f64(),
     });

@@ -89,6 +89,13 @@ fn pipeline_reports_stages_loss_cpu_and_memory() {
     for p in ["sensor-gateway", "estimator", "adhesion-monitor"] {
         assert!(number(&v["cpu_percent"], p) > 0.0);
         assert!(number(&v["peak_rss_mib"], p) > 1.0);
+        // RSS tracked after warm-up (half of this 2 s run).
+        let rss = &v["rss_kib"][p];
+        assert!(number(rss, "samples") >= 1.0, "{rss}");
+        assert!(
+            number(rss, "max_after_warmup_kib") >= number(rss, "at_warmup_kib"),
+            "{rss}"
+        );
     }
 }
 

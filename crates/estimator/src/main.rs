@@ -129,6 +129,14 @@ enum Command {
         #[command(flatten)]
         filter: FilterArgs,
     },
+    /// Check an installation config (`deploy/creepforce.toml`): print every problem with its
+    /// key and line, and the files it names, the directories it writes to and the cores it pins
+    /// to on this machine. Exit status 1 when there is an error.
+    CheckConfig {
+        /// The config file.
+        #[arg(long)]
+        config: PathBuf,
+    },
     /// Print a built-in tuning as TOML, to copy and edit.
     Tuning {
         /// `paper` or `default`.
@@ -149,15 +157,8 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run(a) => {
-            let params = load_params(&a.params)?;
-            let tuning = if a.tuning == "auto" {
-                None
-            } else {
-                Some(load_tuning(&a.tuning)?)
-            };
-            run::run(a, params, tuning)
-        }
+        Command::Run(a) => run::run(a),
+        Command::CheckConfig { config } => check_config(&config),
         Command::Offline {
             frames,
             out,
@@ -210,6 +211,16 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+fn check_config(path: &std::path::Path) -> Result<()> {
+    let tuning = |spec: &str| Tuning::load(spec).map(|_| ());
+    let (report, ok) = sensor_gateway::inputs::check_config(path, Some(&tuning));
+    println!("{report}");
+    if !ok {
+        bail!("{}: not a usable config", path.display());
+    }
+    Ok(())
+}
+
 fn load_tuning_for(spec: &str, sensors: SensorSet) -> Result<Tuning> {
     if spec == "auto" {
         return Ok(Tuning::for_sensors(sensors));
@@ -218,13 +229,7 @@ fn load_tuning_for(spec: &str, sensors: SensorSet) -> Result<Tuning> {
 }
 
 fn load_tuning(spec: &str) -> Result<Tuning> {
-    if let Some(t) = Tuning::preset(spec) {
-        return Ok(t);
-    }
-    let text = std::fs::read_to_string(spec).with_context(|| {
-        format!("--tuning: `{spec}` is neither paper, default nor a readable file")
-    })?;
-    Tuning::from_toml(&text).map_err(|e| anyhow::anyhow!("{spec}: {e}"))
+    Tuning::load(spec).map_err(|e| anyhow::anyhow!("--tuning: {e}"))
 }
 
 fn sensor_set(name: &str) -> Result<SensorSet> {

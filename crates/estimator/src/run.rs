@@ -1,12 +1,14 @@
 //! `estimator run`: the filter on frames from shared memory, estimates back into it.
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow};
 use estimator::estimate::{estimate_columns, push_csv_row};
 use estimator::{Estimate, FilterDesign, KalmanFilter, Tuning};
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
+use sensor_gateway::inputs::load_params;
 use shm_types::ipc::{Inlet, Outlet, create_node};
 use shm_types::{
     ESTIMATE_END_OF_STREAM, ESTIMATE_HEARTBEAT, FRAME_END_OF_STREAM, ForceEstimate, SensorFrame,
@@ -14,47 +16,112 @@ use shm_types::{
 };
 use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
 
-/// Options of `estimator run`.
+/// Options of `estimator run`. Each flag overrides its key of `--config`; without either, the
+/// defaults of `deploy/creepforce.toml` apply.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Pin to this CPU core (the pipeline gives the estimator core 1 of 2).
+    /// Installation config (TOML); flags override its keys.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Pin to this CPU core (the pipeline gives the estimator core 1 of 2) [`estimator.cpu`].
     #[arg(long)]
     pub cpu: Option<usize>,
-    /// Busy-poll for frames instead of sleeping on a WaitSet (lower latency, one core at 100 %).
+    /// Busy-poll for frames instead of sleeping on a WaitSet (lower latency, one core at 100 %)
+    /// [`estimator.spin`].
     #[arg(long)]
     pub spin: bool,
-    /// Run SCHED_FIFO at this priority and lock memory (warns and continues when not permitted).
+    /// Run SCHED_FIFO at this priority and lock memory (warns and continues when not permitted)
+    /// [`estimator.realtime_priority`].
     #[arg(long)]
     pub realtime: Option<i32>,
-    /// Vehicle id: services are `train/<id>/…`.
-    #[arg(long, default_value = "1")]
-    pub vehicle_id: String,
-    /// Nominal frame rate (Hz) for the discretisation.
-    #[arg(long, default_value_t = 1000.0)]
-    pub rate: f64,
-    /// Write every estimate in the `estimator offline` CSV format.
+    /// Vehicle id: services are `train/<id>/…` [`vehicle_id`; default 1].
     #[arg(long)]
-    pub record: Option<String>,
+    pub vehicle_id: Option<String>,
+    /// Nominal frame rate (Hz) for the discretisation [`vehicle.rate_hz`; default 1000].
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Write every estimate in the `estimator offline` CSV format [`estimator.record`].
+    #[arg(long)]
+    pub record: Option<PathBuf>,
     /// Wait for this many estimate subscribers before taking frames (30 s patience).
     #[arg(long, default_value_t = 0)]
     pub wait_subscribers: usize,
     /// Exit when the frame source signals its end (replays, tests); otherwise keep running.
     #[arg(long)]
     pub exit_on_eos: bool,
-    /// Write the final counters as JSON to this file.
+    /// Write the final counters as JSON to this file [`estimator.summary_json`].
     #[arg(long)]
-    pub summary_json: Option<String>,
+    pub summary_json: Option<PathBuf>,
     /// Publish a heartbeat estimate when no frame has come for this long (ms), so the monitor
-    /// can tell a silent sensor from a dead estimator.
-    #[arg(long, default_value_t = 10)]
-    pub heartbeat_ms: u64,
+    /// can tell a silent sensor from a dead estimator [`estimator.heartbeat_ms`; default 10].
+    #[arg(long)]
+    pub heartbeat_ms: Option<u64>,
     /// Filter tuning: `auto` (by the frames' sensor set), `paper`, `default`, `inertial` or a
-    /// tuning TOML file.
-    #[arg(long, default_value = "auto")]
-    pub tuning: String,
-    /// Vehicle parameters of the filter model: preset name or TOML file.
-    #[arg(long, default_value = "ward2011")]
-    pub params: String,
+    /// tuning TOML file [`estimator.tuning`; default auto].
+    #[arg(long)]
+    pub tuning: Option<String>,
+    /// Vehicle parameters of the filter model: preset name or TOML file [`vehicle.params`;
+    /// default ward2011].
+    #[arg(long)]
+    pub params: Option<String>,
+}
+
+/// What `run` does: the flags over the config over the defaults.
+struct Settings {
+    cpu: Option<usize>,
+    spin: bool,
+    realtime: Option<i32>,
+    vehicle_id: String,
+    rate: f64,
+    record: Option<PathBuf>,
+    wait_subscribers: usize,
+    exit_on_eos: bool,
+    summary_json: Option<PathBuf>,
+    heartbeat_ms: u64,
+    frames_buffer: Option<usize>,
+    estimates_buffer: Option<usize>,
+    params: VehicleParams,
+    /// `None`: by the frames' sensor set.
+    tuning: Option<Tuning>,
+}
+
+impl Settings {
+    fn new(a: RunArgs) -> Result<Self> {
+        let (c, warnings) =
+            pipeline_config::load_or_default(a.config.as_deref()).map_err(anyhow::Error::msg)?;
+        for w in warnings {
+            eprintln!("estimator: {w}");
+        }
+        let configured = a.config.is_some();
+        let params_spec = a.params.unwrap_or(c.vehicle.params);
+        let params = load_params(&params_spec).context("vehicle parameters")?;
+        let tuning_spec = a.tuning.unwrap_or(c.estimator.tuning);
+        let tuning = if tuning_spec == "auto" {
+            None
+        } else {
+            Some(Tuning::load(&tuning_spec).map_err(|e| anyhow!("--tuning: {e}"))?)
+        };
+        let rate = a.rate.unwrap_or(c.vehicle.rate_hz);
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(anyhow!("--rate: must be > 0 Hz, got {rate}"));
+        }
+        Ok(Settings {
+            cpu: a.cpu.or(c.estimator.cpu),
+            spin: a.spin || c.estimator.spin,
+            realtime: a.realtime.or(c.estimator.realtime_priority),
+            vehicle_id: a.vehicle_id.unwrap_or(c.vehicle_id),
+            rate,
+            record: a.record.or(c.estimator.record),
+            wait_subscribers: a.wait_subscribers,
+            exit_on_eos: a.exit_on_eos,
+            summary_json: a.summary_json.or(c.estimator.summary_json),
+            heartbeat_ms: a.heartbeat_ms.unwrap_or(c.estimator.heartbeat_ms),
+            frames_buffer: configured.then_some(c.buffers.frames),
+            estimates_buffer: configured.then_some(c.buffers.estimates),
+            params,
+            tuning,
+        })
+    }
 }
 
 #[derive(Default, serde::Serialize)]
@@ -215,7 +282,9 @@ fn zero_estimate(epoch: u64) -> ForceEstimate {
     }
 }
 
-pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<()> {
+pub fn run(a: RunArgs) -> Result<()> {
+    let a = Settings::new(a)?;
+    let (params, tuning) = (a.params.clone(), a.tuning.clone());
     if let Some(cpu) = a.cpu
         && let Err(e) = os::pin_to_cpu(cpu)
     {
@@ -228,12 +297,14 @@ pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<
             }
         }
     }
-    if !(a.rate.is_finite() && a.rate > 0.0) {
-        return Err(anyhow!("--rate: must be > 0 Hz"));
-    }
     let node = create_node("estimator")?;
-    let outlet: Outlet<ForceEstimate> =
-        Outlet::open(&node, &a.vehicle_id, Stream::Estimates, false)?;
+    let outlet: Outlet<ForceEstimate> = Outlet::open(
+        &node,
+        &a.vehicle_id,
+        Stream::Estimates,
+        a.estimates_buffer,
+        false,
+    )?;
     if a.wait_subscribers > 0
         && !outlet.wait_for_subscribers(
             &node,
@@ -243,11 +314,13 @@ pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<
     {
         return Err(anyhow!("no estimate subscriber within 30 s"));
     }
-    let inlet: Inlet<SensorFrame> = Inlet::open(&node, &a.vehicle_id, Stream::Frames)?;
+    let inlet: Inlet<SensorFrame> =
+        Inlet::open(&node, &a.vehicle_id, Stream::Frames, a.frames_buffer)?;
     let record = match &a.record {
         Some(path) => {
-            let mut w =
-                run_files::create_output(path).with_context(|| format!("{path}: cannot create"))?;
+            let path = path.to_string_lossy();
+            let mut w = run_files::create_output(&path)
+                .with_context(|| format!("{path}: cannot create"))?;
             writeln!(w, "{}", estimate_columns().join(","))?;
             Some((w, String::with_capacity(4096)))
         }
@@ -340,7 +413,8 @@ pub fn run(a: RunArgs, params: VehicleParams, tuning: Option<Tuning>) -> Result<
         v["process"] = "estimator".into();
         v["cpu_s"] = cpu_s.into();
         v["peak_rss_kib"] = os::peak_rss_kib().into();
-        std::fs::write(path, v.to_string()).with_context(|| format!("{path}: cannot write"))?;
+        std::fs::write(path, v.to_string())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     Ok(())
 }

@@ -157,6 +157,18 @@ impl Tuning {
         }
     }
 
+    /// A built-in tuning by name (`paper`, `default`, `inertial`) or a tuning TOML file; the
+    /// error names the file and the key.
+    pub fn load(spec: &str) -> Result<Self, String> {
+        if let Some(t) = Self::preset(spec) {
+            return Ok(t);
+        }
+        let text = std::fs::read_to_string(spec).map_err(|e| {
+            format!("tuning `{spec}` is neither paper, default, inertial nor a readable file ({e})")
+        })?;
+        Self::from_toml(&text).map_err(|e| format!("{spec}: {e}"))
+    }
+
     /// Parse and check a tuning file's text.
     pub fn from_toml(text: &str) -> Result<Self, String> {
         let t: Tuning = toml::from_str(text).map_err(|e| {

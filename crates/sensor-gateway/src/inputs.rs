@@ -88,3 +88,16 @@ pub fn load_scenario(spec: &str) -> Result<(Scenario, VehicleParams), InputError
     let p = load_params_relative(&s.vehicle, base)?;
     Ok((s, p))
 }
+
+/// `check-config`: the report of [`pipeline_config::check_report`] with the parameter and
+/// scenario loaders of this module; `tuning` checks a tuning file (the estimator's format).
+pub fn check_config(path: &Path, tuning: Option<pipeline_config::Loader<'_>>) -> (String, bool) {
+    let params = |spec: &str| load_params(spec).map(|_| ()).map_err(|e| e.to_string());
+    let scenario = |spec: &str| load_scenario(spec).map(|_| ()).map_err(|e| e.to_string());
+    let resolvers = pipeline_config::Resolvers {
+        params: &params,
+        scenario: &scenario,
+        tuning,
+    };
+    pipeline_config::check_report(path, &resolvers)
+}

@@ -30,6 +30,14 @@ enum Command {
     /// Publish frames into iceoryx2 shared memory (train/<id>/frames) from a live simulated
     /// vehicle, a recorded frames file, or stdin.
     Run(run::RunArgs),
+    /// Check an installation config: every problem with its key and line (exit status 1 on an
+    /// error). A tuning file it names is checked to exist only: `estimator check-config` also
+    /// parses it.
+    CheckConfig {
+        /// The config file.
+        #[arg(long)]
+        config: PathBuf,
+    },
     /// Simulate a run and write its sensor frames (and optionally the truth) as CSV.
     Simulate(SimulateArgs),
     /// Write the four Polach creep curves of the paper's Fig 2 (F/Q against lateral creepage).
@@ -154,6 +162,14 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
+        Command::CheckConfig { config } => {
+            let (report, ok) = sensor_gateway::inputs::check_config(&config, None);
+            println!("{report}");
+            if !ok {
+                bail!("{}: not a usable config", config.display());
+            }
+            Ok(())
+        }
         Command::Simulate(a) => simulate(a),
         Command::CreepCurves {
             out,

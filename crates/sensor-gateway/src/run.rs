@@ -3,8 +3,11 @@
 use std::io::BufRead;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, anyhow, bail};
 use iceoryx2_bb_posix::signal::SignalHandler;
+use pipeline_config::BadRowPolicy;
 use run_files::{FrameReader, open_input};
 use sensor_gateway::inputs::load_scenario;
 use shm_types::ipc::{Outlet, create_node};
@@ -12,43 +15,102 @@ use shm_types::{FRAME_END_OF_STREAM, SensorFrame, Stream, monotonic_ns, os};
 use vehicle_model::sensors::Frame;
 use vehicle_model::{SensorSet, Simulation};
 
-/// Options of `sensor-gateway run`.
+/// Options of `sensor-gateway run`. Each flag overrides its key of `--config`; without either,
+/// the defaults of `deploy/creepforce.toml` apply.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Frame source: `sim:<scenario preset or file>`, a frames CSV file, or `-` for stdin.
+    /// Installation config (TOML); flags override its keys.
     #[arg(long)]
-    pub source: String,
+    pub config: Option<PathBuf>,
+    /// Frame source: `sim:<scenario preset or file>`, a frames CSV file, or `-` for stdin
+    /// [config `gateway.source`; default sim:switching].
+    #[arg(long)]
+    pub source: Option<String>,
     /// Pace: `realtime`, `max` (as fast as the estimator takes them), or a speed-up factor.
-    /// Default: realtime for `sim:`, max for files, as-it-arrives for stdin.
+    /// Default: realtime for `sim:`, max for files, as-it-arrives for stdin [`gateway.pace`].
     #[arg(long)]
     pub pace: Option<String>,
-    /// Duration of a simulated source (s); default the scenario's.
+    /// Duration of a simulated source (s); default the scenario's [`gateway.duration_s`].
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Seed of a simulated source.
+    /// Seed of a simulated source [`gateway.seed`].
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Frame rate of a simulated source (Hz); default the scenario's (1000).
+    /// Frame rate of a simulated source (Hz); default the scenario's (1000)
+    /// [`vehicle.rate_hz`].
     #[arg(long)]
     pub rate: Option<f64>,
-    /// Sensor set of a simulated source: full-state or inertial (default: the scenario's).
+    /// Sensor set of a simulated source: full-state or inertial (default: the scenario's)
+    /// [`vehicle.sensors`].
     #[arg(long)]
     pub sensors: Option<String>,
-    /// Vehicle id: services are `train/<id>/…`.
-    #[arg(long, default_value = "1")]
-    pub vehicle_id: String,
-    /// Pin the process to this CPU core.
+    /// Vehicle id: services are `train/<id>/…` [`vehicle_id`; default 1].
+    #[arg(long)]
+    pub vehicle_id: Option<String>,
+    /// Pin the process to this CPU core [`gateway.cpu`].
     #[arg(long)]
     pub cpu: Option<usize>,
-    /// Wait for this many frame subscribers before the first frame (s of patience: 30).
-    #[arg(long, default_value_t = 0)]
-    pub wait_subscribers: usize,
-    /// Policy for bad rows of a file: `stop` (default) or `skip` (count and go on).
-    #[arg(long, default_value = "stop")]
-    pub on_bad_row: String,
-    /// Write the final counters as JSON to this file.
+    /// Wait for this many frame subscribers before the first frame (s of patience: 30)
+    /// [`gateway.wait_subscribers`; default 0].
     #[arg(long)]
-    pub summary_json: Option<String>,
+    pub wait_subscribers: Option<usize>,
+    /// Policy for bad rows of a file: `stop` (default) or `skip` (count and go on)
+    /// [`gateway.on_bad_row`].
+    #[arg(long)]
+    pub on_bad_row: Option<String>,
+    /// Write the final counters as JSON to this file [`gateway.summary_json`].
+    #[arg(long)]
+    pub summary_json: Option<PathBuf>,
+}
+
+/// What `run` does: the flags over the config over the defaults.
+struct Settings {
+    source: String,
+    pace: Option<String>,
+    duration: Option<f64>,
+    seed: Option<u64>,
+    rate: Option<f64>,
+    sensors: Option<String>,
+    vehicle_id: String,
+    cpu: Option<usize>,
+    wait_subscribers: usize,
+    skip_bad: bool,
+    summary_json: Option<PathBuf>,
+    buffer: Option<usize>,
+}
+
+impl Settings {
+    fn new(a: RunArgs) -> Result<Self> {
+        let (c, warnings) =
+            pipeline_config::load_or_default(a.config.as_deref()).map_err(anyhow::Error::msg)?;
+        for w in warnings {
+            eprintln!("sensor-gateway: {w}");
+        }
+        // The vehicle keys apply to a simulated source only when a config names them;
+        // otherwise the scenario's own rate and sensor set hold.
+        let configured = a.config.is_some();
+        let skip_bad = match a.on_bad_row.as_deref() {
+            None => c.gateway.on_bad_row == BadRowPolicy::Skip,
+            Some(name) => {
+                BadRowPolicy::from_name(name).map_err(|e| anyhow!("--on-bad-row: {e}"))?
+                    == BadRowPolicy::Skip
+            }
+        };
+        Ok(Settings {
+            source: a.source.unwrap_or(c.gateway.source),
+            pace: a.pace.or(c.gateway.pace),
+            duration: a.duration.or(c.gateway.duration_s),
+            seed: a.seed.or(c.gateway.seed),
+            rate: a.rate.or(configured.then_some(c.vehicle.rate_hz)),
+            sensors: a.sensors.or(configured.then_some(c.vehicle.sensors)),
+            vehicle_id: a.vehicle_id.unwrap_or(c.vehicle_id),
+            cpu: a.cpu.or(c.gateway.cpu),
+            wait_subscribers: a.wait_subscribers.unwrap_or(c.gateway.wait_subscribers),
+            skip_bad,
+            summary_json: a.summary_json.or(c.gateway.summary_json),
+            buffer: configured.then_some(c.buffers.frames),
+        })
+    }
 }
 
 #[derive(Debug, Default, serde::Serialize)]
@@ -74,11 +136,8 @@ impl Source {
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
-    let skip_bad = match a.on_bad_row.as_str() {
-        "stop" => false,
-        "skip" => true,
-        other => bail!("--on-bad-row: `{other}` is neither stop nor skip"),
-    };
+    let a = Settings::new(a)?;
+    let skip_bad = a.skip_bad;
     let (mut source, live_default, is_stdin) = if let Some(spec) = a.source.strip_prefix("sim:") {
         let (mut scenario, params) = load_scenario(spec)?;
         if let Some(s) = a.seed {
@@ -133,8 +192,13 @@ pub fn run(a: RunArgs) -> Result<()> {
         eprintln!("sensor-gateway: warning: {e}");
     }
     let node = create_node("sensor-gateway")?;
-    let outlet: Outlet<SensorFrame> =
-        Outlet::open(&node, &a.vehicle_id, Stream::Frames, block_when_full)?;
+    let outlet: Outlet<SensorFrame> = Outlet::open(
+        &node,
+        &a.vehicle_id,
+        Stream::Frames,
+        a.buffer,
+        block_when_full,
+    )?;
     if a.wait_subscribers > 0
         && !outlet.wait_for_subscribers(&node, a.wait_subscribers, Duration::from_secs(30))
     {
@@ -211,7 +275,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         v["process"] = "sensor-gateway".into();
         v["cpu_s"] = cpu_s.into();
         v["peak_rss_kib"] = os::peak_rss_kib().into();
-        std::fs::write(path, v.to_string()).with_context(|| format!("{path}: cannot write"))?;
+        std::fs::write(path, v.to_string())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     Ok(())
 }

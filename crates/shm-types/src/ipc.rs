@@ -38,6 +38,15 @@ pub fn create_node(name: &str) -> Result<Node<ipc::Service>, IpcError> {
         .map_err(|e| err("creating the iceoryx2 node", e))
 }
 
+/// The stream's settings with the subscriber buffer of the installation.
+fn sized(stream: Stream, subscriber_buffer: Option<usize>) -> ServiceSettings {
+    let mut s = settings(stream);
+    if let Some(n) = subscriber_buffer {
+        s.subscriber_buffer = n.max(1);
+    }
+    s
+}
+
 fn pubsub<T: Debug + ZeroCopySend + 'static>(
     node: &Node<ipc::Service>,
     name: &str,
@@ -80,16 +89,19 @@ pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Outlet<T> {
-    /// Open the stream for publishing. `block_when_full`: retry until every subscriber has
-    /// room (file replay: nothing is lost) instead of discarding (live sources never block).
+    /// Open the stream for publishing. `subscriber_buffer`: samples a subscriber holds unread
+    /// (`None`: the stream's default; every process must agree). `block_when_full`: retry
+    /// until every subscriber has room (file replay: nothing is lost) instead of discarding
+    /// (live sources never block).
     pub fn open(
         node: &Node<ipc::Service>,
         vehicle: &str,
         stream: Stream,
+        subscriber_buffer: Option<usize>,
         block_when_full: bool,
     ) -> Result<Self, IpcError> {
         let name = service_name(vehicle, stream);
-        let s = settings(stream);
+        let s = sized(stream, subscriber_buffer);
         let service = pubsub::<T>(node, &name, s)?;
         let strategy = if block_when_full {
             BackpressureStrategy::RetryUntilDelivered
@@ -166,14 +178,16 @@ pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Inlet<T> {
-    /// Open the stream for receiving, with the stream's full subscriber buffer.
+    /// Open the stream for receiving, with the stream's full subscriber buffer
+    /// (`subscriber_buffer` samples; `None`: the stream's default).
     pub fn open(
         node: &Node<ipc::Service>,
         vehicle: &str,
         stream: Stream,
+        subscriber_buffer: Option<usize>,
     ) -> Result<Self, IpcError> {
         let name = service_name(vehicle, stream);
-        let s = settings(stream);
+        let s = sized(stream, subscriber_buffer);
         let subscriber = pubsub::<T>(node, &name, s)?
             .subscriber_builder()
             .buffer_size(s.subscriber_buffer)

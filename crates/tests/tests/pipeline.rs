@@ -106,15 +106,33 @@ fn replay_through_shared_memory_is_bit_identical_to_offline() {
         std::fs::read(d.join("shm.csv")).unwrap() == std::fs::read(&offline).unwrap(),
         "estimates differ from offline"
     );
-    // Liveness alerts (ESTIMATOR_STALE, SENSOR_STALE) depend on timing; LOW_ADHESION must match.
+    // Liveness alerts (ESTIMATOR_STALE, SENSOR_STALE) depend on timing; LOW_ADHESION must match
+    // in everything but the id: the running monitor numbers every alert it sends in one
+    // sequence (liveness alerts included), offline numbers LOW_ADHESION alone.
     let low_adhesion = |bytes: &[u8]| {
         String::from_utf8_lossy(bytes)
             .lines()
             .filter(|l| l.contains("LOW_ADHESION"))
-            .map(String::from)
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("id");
+                v
+            })
             .collect::<Vec<_>>()
     };
     let shm_alerts = std::fs::read(d.join("alerts.jsonl")).unwrap();
+    let ids: Vec<u64> = String::from_utf8_lossy(&shm_alerts)
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["id"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    assert!(
+        ids.windows(2).all(|w| w[0] < w[1]),
+        "alert ids not increasing: {ids:?}"
+    );
     assert!(!low_adhesion(&shm_alerts).is_empty());
     assert_eq!(
         low_adhesion(&shm_alerts),

@@ -76,6 +76,9 @@ enum Cmd {
         /// Estimator busy-polls.
         #[arg(long)]
         spin: bool,
+        /// RSS growth is reported from this run time on (s; default 60, or half a shorter run).
+        #[arg(long)]
+        rss_warmup: Option<f64>,
         #[command(flatten)]
         out: Output,
     },
@@ -143,8 +146,9 @@ fn run(cli: Cli) -> Result<()> {
             rate,
             duration,
             spin,
+            rss_warmup,
             out,
-        } => pipeline(rate, duration, spin, &out),
+        } => pipeline(rate, duration, spin, rss_warmup, &out),
         Cmd::Throughput {
             frames,
             live_rates,
@@ -379,7 +383,13 @@ fn peer(t: &str, name: &str, payload: usize, hist_out: &std::path::Path) -> Resu
     Ok(())
 }
 
-fn pipeline_report(rate: f64, duration: f64, spin: bool, source: Option<String>) -> Result<Value> {
+fn pipeline_report(
+    rate: f64,
+    duration: f64,
+    spin: bool,
+    source: Option<String>,
+    rss_warmup_s: Option<f64>,
+) -> Result<Value> {
     let opts = PipelineOptions {
         scenario: "dry".into(),
         duration,
@@ -390,12 +400,19 @@ fn pipeline_report(rate: f64, duration: f64, spin: bool, source: Option<String>)
         spin,
         vehicle_id: None,
         out_dir: None,
+        rss_warmup_s,
     };
     run_pipeline(&opts, Box::new(|_| {}))
 }
 
-fn pipeline(rate: f64, duration: f64, spin: bool, out: &Output) -> Result<()> {
-    let r = pipeline_report(rate, duration, spin, None)?;
+fn pipeline(
+    rate: f64,
+    duration: f64,
+    spin: bool,
+    rss_warmup: Option<f64>,
+    out: &Output,
+) -> Result<()> {
+    let r = pipeline_report(rate, duration, spin, None, rss_warmup)?;
     let mut report = serde_json::Map::new();
     for tag in ["frame_hop", "filter", "estimate_hop", "end_to_end"] {
         let l = &r["latency_us"][tag];
@@ -419,6 +436,8 @@ fn pipeline(rate: f64, duration: f64, spin: bool, out: &Output) -> Result<()> {
     }
     report.insert("cpu_percent".into(), Value::Object(cpu));
     report.insert("peak_rss_mib".into(), Value::Object(rss));
+    report.insert("rss_kib".into(), r["rss_kib"].clone());
+    report.insert("out_dir".into(), r["out_dir"].clone());
     let report = Value::Object(report);
     finish(out, "pipeline stages", &report, &[], || {
         println!(
@@ -436,6 +455,13 @@ fn pipeline(rate: f64, duration: f64, spin: bool, out: &Output) -> Result<()> {
             "  lost {}; CPU % {}; peak RSS MiB {}",
             report["lost"], report["cpu_percent"], report["peak_rss_mib"]
         );
+        for p in ["sensor-gateway", "estimator", "adhesion-monitor"] {
+            let r = &report["rss_kib"][p];
+            println!(
+                "  RSS {p:<16} {} KiB at {} s, max {} KiB after, growth {} KiB",
+                r["at_warmup_kib"], r["warmup_s"], r["max_after_warmup_kib"], r["growth_kib"]
+            );
+        }
     })
 }
 
@@ -467,6 +493,7 @@ fn throughput(frames: u64, live_rates: &[f64], step_duration: f64, out: &Output)
         0.0,
         false,
         Some(file.to_string_lossy().into_owned()),
+        None,
     )?;
     let received = r["frames"]["received"].as_u64().unwrap_or(0);
     let replay_lost = r["frames"]["dropped"].as_u64().unwrap_or(0)
@@ -478,7 +505,7 @@ fn throughput(frames: u64, live_rates: &[f64], step_duration: f64, out: &Output)
     let mut live = Vec::new();
     let mut best = 0.0f64;
     for &rate in live_rates {
-        let r = pipeline_report(rate, step_duration, false, None)?;
+        let r = pipeline_report(rate, step_duration, false, None, None)?;
         let lost = r["frames"]["dropped"].as_u64().unwrap_or(0)
             + r["frames"]["missing_in_sequence"].as_u64().unwrap_or(0)
             + r["estimates"]["missing"].as_u64().unwrap_or(0);

@@ -67,6 +67,7 @@ fn run(a: Args) -> Result<()> {
         spin: a.spin,
         vehicle_id: a.vehicle_id,
         out_dir: a.out_dir,
+        rss_warmup_s: None,
     };
     let json = a.json;
     let report = run_pipeline(

@@ -1,0 +1,309 @@
+//! The installation's configuration: one TOML file read by `sensor-gateway`, `estimator` and
+//! `adhesion-monitor` (`--config <file>`; their command-line flags override it).
+//!
+//! [`parse`] reads the text and checks every key. Unlike a serde derive, which stops at the
+//! first error, it reports *every* problem, each with its dotted key and line, so that
+//! `check-config` can list them all at once. [`check_installation`] then checks what the text
+//! alone cannot tell: that named files exist and load, that output directories exist, that the
+//! cores exist on this machine.
+//!
+//! The defaults of every key live here, in the [`Default`] impls: they are the defaults of the
+//! binaries too. `deploy/creepforce.toml` is the documented example.
+
+mod installation;
+mod parse;
+
+pub use installation::{Loader, Resolvers, check_installation, online_cpus};
+pub use parse::{Problem, Severity, parse};
+
+use std::path::PathBuf;
+
+/// What to do with a bad row of a frames file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BadRowPolicy {
+    /// Stop at the first bad row with its file, line and column (exit status 1).
+    Stop,
+    /// Count the row as rejected, report it, and go on.
+    Skip,
+}
+
+impl BadRowPolicy {
+    /// Parse `stop` or `skip`.
+    pub fn from_name(name: &str) -> Result<Self, String> {
+        match name {
+            "stop" => Ok(BadRowPolicy::Stop),
+            "skip" => Ok(BadRowPolicy::Skip),
+            other => Err(format!("`{other}` is neither `stop` nor `skip`")),
+        }
+    }
+}
+
+/// The vehicle: which parameters, which sensors, what frame rate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VehicleConfig {
+    /// Parameter preset name (`ward2011`) or TOML file of the filter model and the simulator.
+    pub params: String,
+    /// Sensor set: `full-state` or `inertial` (MODEL.md §7).
+    pub sensors: String,
+    /// Nominal frame rate (Hz).
+    pub rate_hz: f64,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        VehicleConfig {
+            params: "ward2011".into(),
+            sensors: "full-state".into(),
+            rate_hz: 1000.0,
+        }
+    }
+}
+
+/// Subscriber buffer sizes of the three shared-memory streams (samples). Every process opens
+/// the services with these, so all three must read the same values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BufferConfig {
+    /// Frames a subscriber of `frames` can hold unread (4096 = 4 s at 1 kHz).
+    pub frames: usize,
+    /// Estimates a subscriber of `estimates` can hold unread.
+    pub estimates: usize,
+    /// Alerts a subscriber of `alerts` can hold unread.
+    pub alerts: usize,
+}
+
+impl Default for BufferConfig {
+    fn default() -> Self {
+        BufferConfig {
+            frames: 4096,
+            estimates: 4096,
+            alerts: 256,
+        }
+    }
+}
+
+/// `sensor-gateway run`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GatewayConfig {
+    /// `sim:<scenario preset or file>`, a frames CSV file, or `-` for stdin.
+    pub source: String,
+    /// `realtime`, `max`, or a speed-up factor; `None`: realtime for `sim:`, max for files.
+    pub pace: Option<String>,
+    /// Core to pin to.
+    pub cpu: Option<usize>,
+    /// Bad-row policy for files and stdin.
+    pub on_bad_row: BadRowPolicy,
+    /// Frame subscribers to wait for before the first frame.
+    pub wait_subscribers: usize,
+    /// Seed of a simulated source (`None`: the scenario's).
+    pub seed: Option<u64>,
+    /// Duration of a simulated source (s; `None`: the scenario's).
+    pub duration_s: Option<f64>,
+    /// Final counters as JSON.
+    pub summary_json: Option<PathBuf>,
+}
+
+impl Default for GatewayConfig {
+    fn default() -> Self {
+        GatewayConfig {
+            source: "sim:switching".into(),
+            pace: None,
+            cpu: None,
+            on_bad_row: BadRowPolicy::Stop,
+            wait_subscribers: 0,
+            seed: None,
+            duration_s: None,
+            summary_json: None,
+        }
+    }
+}
+
+/// `estimator run`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EstimatorConfig {
+    /// `auto`, `paper`, `default`, `inertial`, or a tuning TOML file.
+    pub tuning: String,
+    /// Core to pin to (the estimator's own core).
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority (1–99), with memory locked; `None`: normal scheduling.
+    pub realtime_priority: Option<i32>,
+    /// Busy-poll instead of sleeping on a WaitSet.
+    pub spin: bool,
+    /// Heartbeat after this long without frames (ms).
+    pub heartbeat_ms: u64,
+    /// Record every estimate as CSV.
+    pub record: Option<PathBuf>,
+    /// Final counters as JSON.
+    pub summary_json: Option<PathBuf>,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            tuning: "auto".into(),
+            cpu: None,
+            realtime_priority: None,
+            spin: false,
+            heartbeat_ms: 10,
+            record: None,
+            summary_json: None,
+        }
+    }
+}
+
+/// Alert thresholds of the `LOW_ADHESION` logic (see `adhesion_monitor::AlertConfig`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlertThresholds {
+    /// Low or very low this long before raising (s).
+    pub raise_after_s: f64,
+    /// Dry or wet this long before clearing (s).
+    pub clear_after_s: f64,
+    /// Probability of low adhesion counted as low (and 1 − it as not low).
+    pub min_confidence: f64,
+    /// One wheelset alone counts as low at this probability.
+    pub single_wheelset_confidence: f64,
+}
+
+impl Default for AlertThresholds {
+    fn default() -> Self {
+        AlertThresholds {
+            raise_after_s: 0.2,
+            clear_after_s: 1.5,
+            min_confidence: 0.8,
+            single_wheelset_confidence: 0.99,
+        }
+    }
+}
+
+/// `adhesion-monitor run`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MonitorConfig {
+    /// Core to pin to.
+    pub cpu: Option<usize>,
+    /// Append alerts as JSON lines here.
+    pub alerts: Option<PathBuf>,
+    /// HdrHistogram interval log.
+    pub hist_log: Option<PathBuf>,
+    /// Where the monitor keeps its alert-id reservation, so ids never repeat after a restart.
+    pub alert_ids: Option<PathBuf>,
+    /// Seconds between latency summaries.
+    pub summary_every_s: f64,
+    /// `ESTIMATOR_STALE` after this long without an estimate or heartbeat (ms).
+    pub estimator_stale_ms: u64,
+    /// `SENSOR_STALE` after this long without an estimate of a new frame (ms).
+    pub sensor_stale_ms: u64,
+    /// `LOW_ADHESION` thresholds.
+    pub alert: AlertThresholds,
+    /// Final counters and latency percentiles as JSON.
+    pub summary_json: Option<PathBuf>,
+}
+
+impl Default for MonitorConfig {
+    fn default() -> Self {
+        MonitorConfig {
+            cpu: None,
+            alerts: None,
+            hist_log: None,
+            alert_ids: None,
+            summary_every_s: 10.0,
+            estimator_stale_ms: 50,
+            sensor_stale_ms: 100,
+            alert: AlertThresholds::default(),
+            summary_json: None,
+        }
+    }
+}
+
+/// The whole installation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// Vehicle id: the services are `train/<vehicle_id>/frames|estimates|alerts`.
+    pub vehicle_id: String,
+    /// `[vehicle]`.
+    pub vehicle: VehicleConfig,
+    /// `[buffers]`.
+    pub buffers: BufferConfig,
+    /// `[gateway]`.
+    pub gateway: GatewayConfig,
+    /// `[estimator]`.
+    pub estimator: EstimatorConfig,
+    /// `[monitor]`.
+    pub monitor: MonitorConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            vehicle_id: "1".into(),
+            vehicle: VehicleConfig::default(),
+            buffers: BufferConfig::default(),
+            gateway: GatewayConfig::default(),
+            estimator: EstimatorConfig::default(),
+            monitor: MonitorConfig::default(),
+        }
+    }
+}
+
+/// Read and parse a config file; `Err` lists every problem (errors and warnings), each line
+/// starting with the file name. Warnings alone do not fail: they are returned with the config.
+pub fn load(path: &std::path::Path) -> Result<(Config, Vec<Problem>), String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let (config, problems) = parse(&text);
+    if problems.iter().any(|p| p.severity == Severity::Error) {
+        return Err(render(path, &problems));
+    }
+    Ok((config, problems))
+}
+
+/// Every problem on its own line, prefixed with the file.
+pub fn render(path: &std::path::Path, problems: &[Problem]) -> String {
+    problems
+        .iter()
+        .map(|p| format!("{}:{p}", path.display()))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The config of `path`, or the defaults when there is none, with its warnings rendered
+/// (`file:line: warning: key …`) for the caller to print.
+pub fn load_or_default(path: Option<&std::path::Path>) -> Result<(Config, Vec<String>), String> {
+    let Some(path) = path else {
+        return Ok((Config::default(), Vec::new()));
+    };
+    let (config, problems) = load(path)?;
+    let warnings = problems
+        .iter()
+        .map(|p| format!("{}:{p}", path.display()))
+        .collect();
+    Ok((config, warnings))
+}
+
+/// `check-config`: parse `path` and check it against this machine. Returns the report (every
+/// problem, then a count) and whether the config has no error.
+pub fn check_report(path: &std::path::Path, resolve: &Resolvers<'_>) -> (String, bool) {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => return (format!("{}: cannot read: {e}", path.display()), false),
+    };
+    let (config, mut problems) = parse(&text);
+    let syntax_ok = !problems.iter().any(|p| p.key.is_empty());
+    if syntax_ok {
+        problems.extend(check_installation(&config, &text, resolve));
+    }
+    problems.sort_by_key(|p| p.line.unwrap_or(0));
+    let errors = problems
+        .iter()
+        .filter(|p| p.severity == Severity::Error)
+        .count();
+    let warnings = problems.len() - errors;
+    let mut report = render(path, &problems);
+    if !report.is_empty() {
+        report.push('\n');
+    }
+    report.push_str(&format!(
+        "{}: {errors} error(s), {warnings} warning(s){}",
+        path.display(),
+        if errors == 0 { ": ok" } else { "" }
+    ));
+    (report, errors == 0)
+}

@@ -1,0 +1,535 @@
+//! Parsing the config text key by key, collecting every problem instead of stopping at the
+//! first.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use toml::{Table, Value};
+
+use crate::{BadRowPolicy, Config};
+
+/// How bad a problem is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Severity {
+    /// The processes refuse to start.
+    Error,
+    /// Allowed, but probably not what was meant.
+    Warning,
+}
+
+/// One problem of a config file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem {
+    /// Error or warning.
+    pub severity: Severity,
+    /// Dotted key (`monitor.alert.min_confidence`); empty for a syntax error.
+    pub key: String,
+    /// 1-based line of the key (or of the syntax error), when known.
+    pub line: Option<usize>,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+impl std::fmt::Display for Problem {
+    /// `12: error: key `monitor.cpu`: …` (the caller puts the file name in front).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(line) = self.line {
+            write!(f, "{line}: ")?;
+        } else {
+            write!(f, " ")?;
+        }
+        let sev = match self.severity {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+        };
+        if self.key.is_empty() {
+            write!(f, "{sev}: {}", self.message)
+        } else {
+            write!(f, "{sev}: key `{}`: {}", self.key, self.message)
+        }
+    }
+}
+
+/// Line of every dotted key, from the spanned parse.
+fn key_lines(text: &str) -> HashMap<String, usize> {
+    fn walk(
+        t: &toml::de::DeTable<'_>,
+        prefix: &str,
+        line: &dyn Fn(usize) -> usize,
+        out: &mut HashMap<String, usize>,
+    ) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() {
+                k.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", k.get_ref())
+            };
+            out.insert(key.clone(), line(k.span().start));
+            if let toml::de::DeValue::Table(inner) = v.get_ref() {
+                walk(inner, &key, line, out);
+            }
+        }
+    }
+    let line = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
+    let mut out = HashMap::new();
+    if let Ok(doc) = toml::de::DeTable::parse(text) {
+        walk(doc.get_ref(), "", &line, &mut out);
+    }
+    out
+}
+
+/// Collects the problems while the sections are read.
+pub(crate) struct Reader {
+    pub(crate) problems: Vec<Problem>,
+    lines: HashMap<String, usize>,
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn kind(v: &Value) -> &'static str {
+    match v {
+        Value::String(_) => "a string",
+        Value::Integer(_) => "an integer",
+        Value::Float(_) => "a number",
+        Value::Boolean(_) => "a boolean",
+        Value::Datetime(_) => "a date",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table",
+    }
+}
+
+impl Reader {
+    /// A reader of `text`, with no problem yet.
+    pub(crate) fn new(text: &str) -> Self {
+        Reader {
+            problems: Vec::new(),
+            lines: key_lines(text),
+        }
+    }
+
+    fn report(&mut self, severity: Severity, key: &str, message: String) {
+        let line = self.lines.get(key).copied().or_else(|| {
+            // A key that is absent: point at its section.
+            key.rsplit_once('.')
+                .and_then(|(section, _)| self.lines.get(section).copied())
+        });
+        self.problems.push(Problem {
+            severity,
+            key: key.to_string(),
+            line,
+            message,
+        });
+    }
+
+    pub(crate) fn error(&mut self, key: &str, message: impl Into<String>) {
+        self.report(Severity::Error, key, message.into());
+    }
+
+    pub(crate) fn warning(&mut self, key: &str, message: impl Into<String>) {
+        self.report(Severity::Warning, key, message.into());
+    }
+
+    /// The sub-table `name` of `parent`, reporting keys not in `known`.
+    fn section<'a>(
+        &mut self,
+        parent: Option<&'a Table>,
+        path: &str,
+        name: &str,
+        known: &[&str],
+    ) -> Option<&'a Table> {
+        let key = join(path, name);
+        let t = match parent?.get(name)? {
+            Value::Table(t) => t,
+            other => {
+                self.error(&key, format!("must be a table, got {}", kind(other)));
+                return None;
+            }
+        };
+        self.unknown_keys(t, &key, known);
+        Some(t)
+    }
+
+    fn unknown_keys(&mut self, t: &Table, path: &str, known: &[&str]) {
+        for k in t.keys() {
+            if !known.contains(&k.as_str()) {
+                self.error(
+                    &join(path, k),
+                    format!("unknown key; `{path}` has {}", known.join(", ")),
+                );
+            }
+        }
+    }
+
+    fn string(&mut self, t: Option<&Table>, path: &str, key: &str) -> Option<String> {
+        let full = join(path, key);
+        match t?.get(key)? {
+            Value::String(s) if s.is_empty() => {
+                self.error(&full, "is empty (leave the key out for the default)");
+                None
+            }
+            Value::String(s) => Some(s.clone()),
+            other => {
+                self.error(&full, format!("must be a string, got {}", kind(other)));
+                None
+            }
+        }
+    }
+
+    fn path(&mut self, t: Option<&Table>, path: &str, key: &str) -> Option<PathBuf> {
+        self.string(t, path, key).map(PathBuf::from)
+    }
+
+    fn boolean(&mut self, t: Option<&Table>, path: &str, key: &str) -> Option<bool> {
+        match t?.get(key)? {
+            Value::Boolean(b) => Some(*b),
+            other => {
+                self.error(
+                    &join(path, key),
+                    format!("must be true or false, got {}", kind(other)),
+                );
+                None
+            }
+        }
+    }
+
+    /// A number (an integer is accepted) in `[lo, hi]`.
+    fn number(
+        &mut self,
+        t: Option<&Table>,
+        path: &str,
+        key: &str,
+        lo: f64,
+        hi: f64,
+    ) -> Option<f64> {
+        let full = join(path, key);
+        let v = match t?.get(key)? {
+            Value::Float(x) => *x,
+            Value::Integer(i) => *i as f64,
+            other => {
+                self.error(&full, format!("must be a number, got {}", kind(other)));
+                return None;
+            }
+        };
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            self.error(&full, format!("must be between {lo} and {hi}, got {v}"));
+            return None;
+        }
+        Some(v)
+    }
+
+    /// An integer in `[lo, hi]`.
+    fn integer(
+        &mut self,
+        t: Option<&Table>,
+        path: &str,
+        key: &str,
+        lo: i64,
+        hi: i64,
+    ) -> Option<i64> {
+        let full = join(path, key);
+        let v = match t?.get(key)? {
+            Value::Integer(i) => *i,
+            other => {
+                self.error(&full, format!("must be an integer, got {}", kind(other)));
+                return None;
+            }
+        };
+        if !(lo..=hi).contains(&v) {
+            self.error(&full, format!("must be between {lo} and {hi}, got {v}"));
+            return None;
+        }
+        Some(v)
+    }
+
+    fn cpu(&mut self, t: Option<&Table>, path: &str) -> Option<usize> {
+        self.integer(t, path, "cpu", 0, 4095).map(|c| c as usize)
+    }
+}
+
+const TOP: &[&str] = &[
+    "vehicle_id",
+    "vehicle",
+    "buffers",
+    "gateway",
+    "estimator",
+    "monitor",
+];
+const VEHICLE: &[&str] = &["params", "sensors", "rate_hz"];
+const BUFFERS: &[&str] = &["frames", "estimates", "alerts"];
+const GATEWAY: &[&str] = &[
+    "source",
+    "pace",
+    "cpu",
+    "on_bad_row",
+    "wait_subscribers",
+    "seed",
+    "duration_s",
+    "summary_json",
+];
+const ESTIMATOR: &[&str] = &[
+    "tuning",
+    "cpu",
+    "realtime_priority",
+    "spin",
+    "heartbeat_ms",
+    "record",
+    "summary_json",
+];
+const MONITOR: &[&str] = &[
+    "cpu",
+    "alerts",
+    "hist_log",
+    "alert_ids",
+    "summary_every_s",
+    "estimator_stale_ms",
+    "sensor_stale_ms",
+    "alert",
+    "summary_json",
+];
+const ALERT: &[&str] = &[
+    "raise_after_s",
+    "clear_after_s",
+    "min_confidence",
+    "single_wheelset_confidence",
+];
+
+/// The largest subscriber buffer accepted (samples).
+const MAX_BUFFER: i64 = 1 << 20;
+
+/// Parse a config text. Returns the config (defaults where a key is absent or wrong) and every
+/// problem found; the config is usable only when no problem is an [`Severity::Error`].
+pub fn parse(text: &str) -> (Config, Vec<Problem>) {
+    let mut c = Config::default();
+    let table: Table = match text.parse::<Table>() {
+        Ok(t) => t,
+        Err(_) => {
+            let (_, errors) = toml::de::DeTable::parse_recoverable(text);
+            let problems = errors
+                .iter()
+                .map(|e| Problem {
+                    severity: Severity::Error,
+                    key: String::new(),
+                    line: e
+                        .span()
+                        .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1),
+                    message: format!("TOML syntax: {}", e.message().trim()),
+                })
+                .collect();
+            return (c, problems);
+        }
+    };
+    let mut r = Reader::new(text);
+    let root = Some(&table);
+    r.unknown_keys(&table, "", TOP);
+
+    if let Some(id) = r.string(root, "", "vehicle_id") {
+        if id.len() > 32
+            || !id
+                .chars()
+                .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+        {
+            r.error(
+                "vehicle_id",
+                format!("`{id}`: use at most 32 letters, digits, `-` or `_` (it names the shared-memory services)"),
+            );
+        } else {
+            c.vehicle_id = id;
+        }
+    }
+
+    let v = r.section(root, "", "vehicle", VEHICLE);
+    if let Some(p) = r.string(v, "vehicle", "params") {
+        c.vehicle.params = p;
+    }
+    if let Some(s) = r.string(v, "vehicle", "sensors") {
+        if s == "full-state" || s == "inertial" {
+            c.vehicle.sensors = s;
+        } else {
+            r.error(
+                "vehicle.sensors",
+                format!("`{s}` is neither `full-state` nor `inertial`"),
+            );
+        }
+    }
+    if let Some(x) = r.number(v, "vehicle", "rate_hz", 1.0, 100_000.0) {
+        c.vehicle.rate_hz = x;
+    }
+
+    let b = r.section(root, "", "buffers", BUFFERS);
+    for (key, slot) in [
+        ("frames", &mut c.buffers.frames),
+        ("estimates", &mut c.buffers.estimates),
+        ("alerts", &mut c.buffers.alerts),
+    ] {
+        if let Some(n) = r.integer(b, "buffers", key, 1, MAX_BUFFER) {
+            *slot = n as usize;
+        }
+    }
+
+    let g = r.section(root, "", "gateway", GATEWAY);
+    if let Some(s) = r.string(g, "gateway", "source") {
+        if s.strip_prefix("sim:").is_some_and(str::is_empty) {
+            r.error(
+                "gateway.source",
+                "`sim:` needs a scenario: `sim:switching`, `sim:dry`, … or `sim:<file.toml>`",
+            );
+        } else {
+            c.gateway.source = s;
+        }
+    }
+    if let Some(p) = r.string(g, "gateway", "pace") {
+        let ok = p == "realtime"
+            || p == "max"
+            || p.parse::<f64>().is_ok_and(|x| x.is_finite() && x > 0.0);
+        if ok {
+            c.gateway.pace = Some(p);
+        } else {
+            r.error(
+                "gateway.pace",
+                format!("`{p}`: use `realtime`, `max` or a positive speed-up factor"),
+            );
+        }
+    }
+    c.gateway.cpu = r.cpu(g, "gateway");
+    if let Some(p) = r.string(g, "gateway", "on_bad_row") {
+        match BadRowPolicy::from_name(&p) {
+            Ok(policy) => c.gateway.on_bad_row = policy,
+            Err(e) => r.error("gateway.on_bad_row", e),
+        }
+    }
+    if let Some(n) = r.integer(g, "gateway", "wait_subscribers", 0, 8) {
+        c.gateway.wait_subscribers = n as usize;
+    }
+    c.gateway.seed = r
+        .integer(g, "gateway", "seed", 0, i64::MAX)
+        .map(|s| s as u64);
+    c.gateway.duration_s = r.number(g, "gateway", "duration_s", 1e-3, 1e7);
+    c.gateway.summary_json = r.path(g, "gateway", "summary_json");
+
+    let e = r.section(root, "", "estimator", ESTIMATOR);
+    if let Some(t) = r.string(e, "estimator", "tuning") {
+        c.estimator.tuning = t;
+    }
+    c.estimator.cpu = r.cpu(e, "estimator");
+    c.estimator.realtime_priority = r
+        .integer(e, "estimator", "realtime_priority", 1, 99)
+        .map(|p| p as i32);
+    if let Some(s) = r.boolean(e, "estimator", "spin") {
+        c.estimator.spin = s;
+    }
+    if let Some(ms) = r.integer(e, "estimator", "heartbeat_ms", 1, 10_000) {
+        c.estimator.heartbeat_ms = ms as u64;
+    }
+    c.estimator.record = r.path(e, "estimator", "record");
+    c.estimator.summary_json = r.path(e, "estimator", "summary_json");
+
+    let m = r.section(root, "", "monitor", MONITOR);
+    c.monitor.cpu = r.cpu(m, "monitor");
+    c.monitor.alerts = r.path(m, "monitor", "alerts");
+    c.monitor.hist_log = r.path(m, "monitor", "hist_log");
+    c.monitor.alert_ids = r.path(m, "monitor", "alert_ids");
+    c.monitor.summary_json = r.path(m, "monitor", "summary_json");
+    if let Some(x) = r.number(m, "monitor", "summary_every_s", 0.1, 86_400.0) {
+        c.monitor.summary_every_s = x;
+    }
+    if let Some(ms) = r.integer(m, "monitor", "estimator_stale_ms", 1, 600_000) {
+        c.monitor.estimator_stale_ms = ms as u64;
+    }
+    if let Some(ms) = r.integer(m, "monitor", "sensor_stale_ms", 1, 600_000) {
+        c.monitor.sensor_stale_ms = ms as u64;
+    }
+    let a = r.section(m, "monitor", "alert", ALERT);
+    let path = "monitor.alert";
+    if let Some(x) = r.number(a, path, "raise_after_s", 0.0, 60.0) {
+        c.monitor.alert.raise_after_s = x;
+    }
+    if let Some(x) = r.number(a, path, "clear_after_s", 0.0, 600.0) {
+        c.monitor.alert.clear_after_s = x;
+    }
+    if let Some(x) = r.number(a, path, "min_confidence", 0.5, 1.0) {
+        c.monitor.alert.min_confidence = x;
+    }
+    if let Some(x) = r.number(a, path, "single_wheelset_confidence", 0.5, 1.0) {
+        c.monitor.alert.single_wheelset_confidence = x;
+    }
+
+    cross_checks(&c, &mut r);
+    (c, r.problems)
+}
+
+/// Checks between keys.
+fn cross_checks(c: &Config, r: &mut Reader) {
+    if c.estimator.heartbeat_ms >= c.monitor.estimator_stale_ms {
+        r.error(
+            "estimator.heartbeat_ms",
+            format!(
+                "{} ms is not below monitor.estimator_stale_ms ({} ms): the monitor would report a live estimator as stale",
+                c.estimator.heartbeat_ms, c.monitor.estimator_stale_ms
+            ),
+        );
+    }
+    if let Some(cpu) = c.estimator.cpu {
+        for (key, other) in [
+            ("gateway.cpu", c.gateway.cpu),
+            ("monitor.cpu", c.monitor.cpu),
+        ] {
+            if other == Some(cpu) {
+                r.warning(
+                    "estimator.cpu",
+                    format!("core {cpu} is shared with {key}; the estimator should have a core of its own"),
+                );
+            }
+        }
+    }
+    if c.estimator.spin && c.estimator.cpu.is_none() {
+        r.warning(
+            "estimator.spin",
+            "a spinning estimator takes a whole core: pin it with estimator.cpu",
+        );
+    }
+    let frames_ms = c.buffers.frames as f64 / c.vehicle.rate_hz * 1e3;
+    if frames_ms < 500.0 {
+        r.warning(
+            "buffers.frames",
+            format!("{} frames hold only {frames_ms:.0} ms at {} Hz: a longer stall of the estimator loses frames", c.buffers.frames, c.vehicle.rate_hz),
+        );
+    }
+    let estimates_ms = c.buffers.estimates as f64 / c.vehicle.rate_hz * 1e3;
+    if estimates_ms < 500.0 {
+        r.warning(
+            "buffers.estimates",
+            format!("{} estimates hold only {estimates_ms:.0} ms at {} Hz: a longer stall of the monitor loses estimates", c.buffers.estimates, c.vehicle.rate_hz),
+        );
+    }
+    if c.estimator.tuning == "inertial" && c.vehicle.sensors == "full-state"
+        || c.estimator.tuning == "default" && c.vehicle.sensors == "inertial"
+    {
+        r.warning(
+            "estimator.tuning",
+            format!("`{}` is the tuning of the other sensor set than vehicle.sensors = `{}`; `auto` picks by the frames", c.estimator.tuning, c.vehicle.sensors),
+        );
+    }
+    // Two outputs into one file would interleave.
+    let outputs = [
+        ("gateway.summary_json", &c.gateway.summary_json),
+        ("estimator.record", &c.estimator.record),
+        ("estimator.summary_json", &c.estimator.summary_json),
+        ("monitor.alerts", &c.monitor.alerts),
+        ("monitor.hist_log", &c.monitor.hist_log),
+        ("monitor.alert_ids", &c.monitor.alert_ids),
+        ("monitor.summary_json", &c.monitor.summary_json),
+    ];
+    for (i, (key, path)) in outputs.iter().enumerate() {
+        if let Some(p) = path
+            && let Some((first, _)) = outputs[..i].iter().find(|(_, q)| q.as_ref() == Some(p))
+        {
+            r.error(key, format!("`{}` is also {first}", p.display()));
+        }
+    }
+}
