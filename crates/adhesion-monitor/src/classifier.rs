@@ -210,6 +210,15 @@ impl AdhesionClassifier {
         out
     }
 
+    /// Each wheelset's Huber loss against each level's curve (dry, wet, low, very low) for
+    /// one estimate; `None` for a wheelset whose sample is not informative.
+    pub fn sample_losses(&self, e: &EstimateInput) -> [Option<[f64; 4]>; N_WHEELSETS] {
+        std::array::from_fn(|w| {
+            let fit = self.fit_sample(e, w);
+            fit.informative.then_some(fit.residual)
+        })
+    }
+
     /// Add (`sign` = 1) or remove (−1) one instant's fits from the window sums.
     fn accumulate(&mut self, fits: &[SampleFit; N_WHEELSETS], sign: f64) {
         for ((fit, count), sums) in fits.iter().zip(&mut self.counts).zip(&mut self.sums) {
