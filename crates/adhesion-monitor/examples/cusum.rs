@@ -28,7 +28,11 @@ fn run(name: &str, track: TrackLevel, dur: f64, seed: u64, k: f64) -> Run {
         llr.push((e.t, v));
         truth_low.push(smp.truth.adhesion[0].mu0 < 0.549);
     }
-    Run { name: format!("{name}/{track:?}/{seed}"), llr, truth_low }
+    Run {
+        name: format!("{name}/{track:?}/{seed}"),
+        llr,
+        truth_low,
+    }
 }
 
 /// One CUSUM step: pooled (`s`) or, with PERWS set, per wheelset (`sw`, drift / 4 each).
@@ -52,7 +56,9 @@ fn main() {
     let drift: f64 = a.get(2).map(|s| s.parse().unwrap()).unwrap_or(0.0);
     let clamp: f64 = a.get(3).map(|s| s.parse().unwrap()).unwrap_or(1.0);
     let dur: f64 = a.get(4).map(|s| s.parse().unwrap()).unwrap_or(600.0);
-    let seeds: Vec<u64> = std::env::var("SEEDS").map(|v| v.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(vec![1, 2, 3]);
+    let seeds: Vec<u64> = std::env::var("SEEDS")
+        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or(vec![1, 2, 3]);
     let mut runs = Vec::new();
     for seed in &seeds {
         runs.push(run("switching", TrackLevel::Low, 40.0, *seed, k));
@@ -63,46 +69,52 @@ fn main() {
         runs.push(run("wet", TrackLevel::Low, dur, seed, k));
     }
     let env_list = |name: &str, default: &[f64]| -> Vec<f64> {
-        std::env::var(name).map(|v| v.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(default.to_vec())
+        std::env::var(name)
+            .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
+            .unwrap_or(default.to_vec())
     };
     let _ = (drift, clamp);
     for clamp in env_list("CLAMPS", &[1.0]) {
-    for drift in env_list("DRIFTS", &[0.006, 0.008, 0.01, 0.012]) {
-        // Largest CUSUM reached in dry and wet running (no reset): the margin below h.
-        let mut max_dry = 0.0f64;
-        for r in runs.iter().filter(|r| !r.name.starts_with("switching")) {
-            let mut s = 0.0f64;
-            let mut sw = [0.0f64; 4];
-            for (_, v) in &r.llr {
-                let stat = step(&mut sw, &mut s, v, clamp, drift);
-                max_dry = max_dry.max(stat);
+        for drift in env_list("DRIFTS", &[0.006, 0.008, 0.01, 0.012]) {
+            // Largest CUSUM reached in dry and wet running (no reset): the margin below h.
+            let mut max_dry = 0.0f64;
+            for r in runs.iter().filter(|r| !r.name.starts_with("switching")) {
+                let mut s = 0.0f64;
+                let mut sw = [0.0f64; 4];
+                for (_, v) in &r.llr {
+                    let stat = step(&mut sw, &mut s, v, clamp, drift);
+                    max_dry = max_dry.max(stat);
+                }
             }
-        }
-        print!("clamp {clamp} drift {drift}: max in dry/wet {max_dry:.2};");
-        for r in runs.iter().filter(|r| r.name.starts_with("switching")) {
-            let enter_i = r.truth_low.iter().position(|x| *x).unwrap();
-            let enter = r.llr[enter_i].0;
-            let mut s = 0.0f64;
-            let mut sw = [0.0f64; 4];
-            let mut max_before = 0.0f64;
-            // Delay to reach each h after entering.
-            let hs = [4.0, 6.0, 8.0, 10.0, 12.0];
-            let mut reach = [None; 5];
-            for (t, v) in &r.llr {
-                let stat = step(&mut sw, &mut s, v, clamp, drift);
-                if *t < enter {
-                    max_before = max_before.max(stat);
-                } else {
-                    for (i, h) in hs.iter().enumerate() {
-                        if reach[i].is_none() && stat > *h {
-                            reach[i] = Some(((t - enter) * 100.0).round() / 100.0);
+            print!("clamp {clamp} drift {drift}: max in dry/wet {max_dry:.2};");
+            for r in runs.iter().filter(|r| r.name.starts_with("switching")) {
+                let enter_i = r.truth_low.iter().position(|x| *x).unwrap();
+                let enter = r.llr[enter_i].0;
+                let mut s = 0.0f64;
+                let mut sw = [0.0f64; 4];
+                let mut max_before = 0.0f64;
+                // Delay to reach each h after entering.
+                let hs = [4.0, 6.0, 8.0, 10.0, 12.0];
+                let mut reach = [None; 5];
+                for (t, v) in &r.llr {
+                    let stat = step(&mut sw, &mut s, v, clamp, drift);
+                    if *t < enter {
+                        max_before = max_before.max(stat);
+                    } else {
+                        for (i, h) in hs.iter().enumerate() {
+                            if reach[i].is_none() && stat > *h {
+                                reach[i] = Some(((t - enter) * 100.0).round() / 100.0);
+                            }
                         }
                     }
                 }
+                print!(
+                    " {} before {max_before:.1} reach(4,6,8,10,12) {:?};",
+                    &r.name[10..],
+                    reach.map(|x| x.unwrap_or(f64::NAN))
+                );
             }
-            print!(" {} before {max_before:.1} reach(4,6,8,10,12) {:?};", &r.name[10..], reach.map(|x| x.unwrap_or(f64::NAN)));
+            println!();
         }
-        println!();
-    }
     }
 }

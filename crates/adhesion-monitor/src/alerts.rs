@@ -21,6 +21,9 @@ pub struct AlertConfig {
     /// One wheelset alone counts as low when its own probability of low adhesion reaches this
     /// (the leading wheelset meets a low-adhesion patch first).
     pub single_wheelset_confidence: f64,
+    /// Accumulated low-adhesion evidence (the classifier's CUSUM, tempered log-likelihood
+    /// units) that raises the alert at once, and that holds off clearing while above.
+    pub evidence_threshold: f64,
 }
 
 impl Default for AlertConfig {
@@ -30,6 +33,7 @@ impl Default for AlertConfig {
             clear_after_s: 1.5,
             min_confidence: 0.8,
             single_wheelset_confidence: 0.99,
+            evidence_threshold: 8.0,
         }
     }
 }
@@ -120,28 +124,36 @@ impl AlertLogic {
 
     /// Take one window decision; returns the alert event it causes, if any.
     pub fn push(&mut self, d: &WindowDecision) -> Option<AlertEvent> {
-        d.level?;
+        // The accumulated evidence raises at once, even when the window has too few
+        // informative samples to decide.
+        let evidence = d.low_evidence >= self.config.evidence_threshold;
+        if d.level.is_none() && !evidence {
+            return None;
+        }
         let p = &d.probabilities;
         let p_low = p[2] + p[3];
         let one_wheelset = d.per_wheelset_p_low.iter().copied().fold(0.0, f64::max);
-        if p_low >= self.config.min_confidence
-            || one_wheelset >= self.config.single_wheelset_confidence
-        {
+        let window_low = d.level.is_some()
+            && (p_low >= self.config.min_confidence
+                || one_wheelset >= self.config.single_wheelset_confidence);
+        if window_low || evidence {
             let level = if p[3] > p[2] {
                 AdhesionLevel::VeryLow
             } else {
                 AdhesionLevel::Low
             };
+            // The evidence as a probability: a log-likelihood ratio S gives odds e^S.
+            let confidence = p_low.max(1.0 / (1.0 + (-d.low_evidence).exp()));
             self.ok_since = None;
             let since = *self.low_since.get_or_insert(d.t);
             match self.active {
-                None if d.t - since >= self.config.raise_after_s - 1e-9 => {
+                None if evidence || d.t - since >= self.config.raise_after_s - 1e-9 => {
                     self.active = Some(level);
-                    Some(self.event(AlertState::Raised, level, p_low, d))
+                    Some(self.event(AlertState::Raised, level, confidence, d))
                 }
                 Some(active) if active != level => {
                     self.active = Some(level);
-                    Some(self.event(AlertState::Updated, level, p_low, d))
+                    Some(self.event(AlertState::Updated, level, confidence, d))
                 }
                 _ => None,
             }

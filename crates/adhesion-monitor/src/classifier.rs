@@ -34,6 +34,11 @@ pub struct ClassifierConfig {
     pub hop_s: f64,
     /// Smallest combined creepage s of a sample used at all.
     pub min_creepage: f64,
+    /// Smallest force magnitude |(F, M/l0)| of a sample used in the window (N); the evidence
+    /// uses every sample. On quiet track, samples whose creepage noise alone pushed them over
+    /// `min_creepage` sit below every curve and read as low adhesion (a truncation bias);
+    /// selecting on the force as well keeps them out of the window's decision.
+    pub min_force: f64,
     /// σ_F: uncertainty of the estimated force magnitude (N).
     pub sigma_force: f64,
     /// σ_ξ: uncertainty of the estimated creepage (dimensionless).
@@ -48,14 +53,23 @@ pub struct ClassifierConfig {
     pub samples_per_independent: f64,
     /// Fewest informative samples in a window to decide at all.
     pub min_informative: usize,
+    /// Drift of the low-adhesion evidence (Page's CUSUM) per second, in tempered
+    /// log-likelihood units: evidence that does not keep coming decays at this rate.
+    pub evidence_drift_per_s: f64,
+    /// Largest contribution of one wheelset's sample to the evidence (tempered units).
+    pub evidence_step_limit: f64,
+    /// Ceiling of the evidence, so that after a long low-adhesion stretch it falls within
+    /// about a second once the adhesion returns.
+    pub evidence_cap: f64,
 }
 
 impl Default for ClassifierConfig {
     fn default() -> Self {
         ClassifierConfig {
             window_s: 1.0,
-            hop_s: 0.05,
+            hop_s: 0.01,
             min_creepage: 5e-5,
+            min_force: 800.0,
             sigma_force: 150.0,
             sigma_creepage: 1.5e-5,
             relative_error: 0.05,
@@ -63,9 +77,19 @@ impl Default for ClassifierConfig {
             min_lateral_fraction: 0.3,
             samples_per_independent: 25.0,
             min_informative: 40,
+            evidence_drift_per_s: 10.0,
+            evidence_step_limit: 1.0,
+            evidence_cap: 16.0,
         }
     }
 }
+
+/// Estimates with these health flags are not used: the filter is settling after a start,
+/// a reset or a source restart, or the estimate is a prediction without measurements.
+const UNSETTLED: u32 = estimator::estimate::health::CONVERGING
+    | estimator::estimate::health::RESET
+    | estimator::estimate::health::PREDICT_ONLY
+    | estimator::estimate::health::RESTART;
 
 /// What the classifier needs of an estimate.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -124,11 +148,18 @@ pub struct WindowDecision {
     pub per_wheelset_p_low: [f64; N_WHEELSETS],
     /// Samples used in the window (all wheelsets).
     pub informative: usize,
+    /// Accumulated evidence for low or very low against dry or wet: Page's CUSUM of the
+    /// tempered log-likelihood ratio of every informative sample since the evidence last fell
+    /// to zero, pooled over the wheelsets (not limited to the window).
+    pub low_evidence: f64,
 }
 
 #[derive(Clone, Copy, Default)]
 struct SampleFit {
+    /// Used by the window (passes every selection, `min_force` included).
     informative: bool,
+    /// Used by the evidence (passes every selection but `min_force`).
+    evidence: bool,
     residual: [f64; 4],
 }
 
@@ -146,6 +177,8 @@ pub struct AdhesionClassifier {
     next_decision_t: Option<f64>,
     last_t: Option<f64>,
     position: f64,
+    low_evidence: f64,
+    evidence_drift: f64,
 }
 
 impl AdhesionClassifier {
@@ -165,6 +198,8 @@ impl AdhesionClassifier {
             next_decision_t: None,
             last_t: None,
             position: 0.0,
+            low_evidence: 0.0,
+            evidence_drift: config.evidence_drift_per_s / rate,
         }
     }
 
@@ -174,6 +209,9 @@ impl AdhesionClassifier {
     }
 
     fn fit_sample(&self, e: &EstimateInput, w: usize) -> SampleFit {
+        if e.health & UNSETTLED != 0 {
+            return SampleFit::default();
+        }
         let (f, m, xi_y) = (e.force[w], e.moment[w], e.creepage[w]);
         let ml = m / self.half_contact_distance;
         let mag = f.hypot(ml);
@@ -194,7 +232,8 @@ impl AdhesionClassifier {
         let sigma_f = (c.sigma_force.powi(2) + (c.relative_error * mag).powi(2)).sqrt();
         let sigma_s = c.sigma_creepage * mag / f.abs();
         let (ux, uy) = (xi_x / s, xi_y / s);
-        out.informative = true;
+        out.evidence = true;
+        out.informative = mag >= c.min_force;
         for (r, adh) in out.residual.iter_mut().zip(&self.levels) {
             let dist2 = |s2: f64| {
                 let pred = 2.0 * self.patch.force(ux * s2, uy * s2, e.speed, adh);
@@ -215,7 +254,7 @@ impl AdhesionClassifier {
     pub fn sample_losses(&self, e: &EstimateInput) -> [Option<[f64; 4]>; N_WHEELSETS] {
         std::array::from_fn(|w| {
             let fit = self.fit_sample(e, w);
-            fit.informative.then_some(fit.residual)
+            fit.evidence.then_some(fit.residual)
         })
     }
 
@@ -254,6 +293,7 @@ impl AdhesionClassifier {
             self.filled += 1;
         }
         self.accumulate(&fits, 1.0);
+        self.accumulate_evidence(&fits);
         self.ring[self.head] = fits;
         self.head = (self.head + 1) % self.ring.len();
         let due = *self.next_decision_t.get_or_insert(e.t + self.config.hop_s);
@@ -267,6 +307,23 @@ impl AdhesionClassifier {
             next
         });
         Some(self.decide(e))
+    }
+
+    /// Page's CUSUM: add each informative sample's tempered log-likelihood ratio of the best
+    /// low level (low, very low) against the best not-low level (dry, wet), less the drift.
+    fn accumulate_evidence(&mut self, fits: &[SampleFit; N_WHEELSETS]) {
+        let k = self.config.samples_per_independent;
+        let limit = self.config.evidence_step_limit;
+        let step: f64 = fits
+            .iter()
+            .filter(|f| f.evidence)
+            .map(|f| {
+                let r = &f.residual;
+                ((r[0].min(r[1]) - r[2].min(r[3])) / k).clamp(-limit, limit)
+            })
+            .sum();
+        self.low_evidence =
+            (self.low_evidence + step - self.evidence_drift).clamp(0.0, self.config.evidence_cap);
     }
 
     fn probabilities(&self, sums: &[f64; 4]) -> [f64; 4] {
@@ -310,6 +367,7 @@ impl AdhesionClassifier {
             per_wheelset,
             per_wheelset_p_low,
             informative,
+            low_evidence: self.low_evidence,
         }
     }
 }

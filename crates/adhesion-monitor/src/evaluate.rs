@@ -55,6 +55,9 @@ pub struct TransitionResult {
     /// To low/very low: time to the alert raised or updated at that level. To dry/wet: time
     /// to the alert cleared (null if no alert was active). Null when it never came.
     pub alert_delay_s: Option<f64>,
+    /// To low/very low: time until `LOW_ADHESION` is active at any low level (raised, or
+    /// already active); null for dry/wet or when it never came.
+    pub raised_delay_s: Option<f64>,
 }
 
 /// The evaluation report.
@@ -154,11 +157,23 @@ pub fn evaluate(
             })
             .map(|a| a.t_s - t0)
             .filter(|_| is_low(to) || active_before);
+        let raised = if !is_low(to) {
+            None
+        } else if active_before {
+            Some(0.0)
+        } else {
+            alerts
+                .iter()
+                .filter(|a| a.t_s >= t0 && a.t_s < next_start)
+                .find(|a| a.state == AlertState::Raised)
+                .map(|a| a.t_s - t0)
+        };
         transitions.push(TransitionResult {
             t_s: t0,
             from: from.name().into(),
             to: to.name().into(),
             alert_delay_s: delay,
+            raised_delay_s: raised,
         });
         i = k;
     }

@@ -187,7 +187,7 @@ fn offline(estimates: &str, out: &str, levels: Option<&str>, params: &str) -> Re
             let mut w = create_output(p).with_context(|| format!("{p}: cannot create"))?;
             writeln!(
                 w,
-                "t,seq,position,level,confidence,p_dry,p_wet,p_low,p_very_low,samples"
+                "t,seq,position,level,confidence,p_dry,p_wet,p_low,p_very_low,samples,low_evidence"
             )?;
             Some(w)
         }
@@ -201,7 +201,7 @@ fn offline(estimates: &str, out: &str, levels: Option<&str>, params: &str) -> Re
                 let p = d.probabilities;
                 writeln!(
                     w,
-                    "{},{},{},{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{},{},{},{}",
                     d.t,
                     d.seq,
                     d.position,
@@ -211,7 +211,8 @@ fn offline(estimates: &str, out: &str, levels: Option<&str>, params: &str) -> Re
                     p[1],
                     p[2],
                     p[3],
-                    d.informative
+                    d.informative,
+                    d.low_evidence
                 )?;
             }
             Ok(())
@@ -286,8 +287,11 @@ fn evaluate_cmd(truth: &str, estimates: &str, params: &str, json: bool) -> Resul
             let d = t
                 .alert_delay_s
                 .map_or("none".to_string(), |d| format!("{d:.2} s"));
+            let raised = t.raised_delay_s.map_or(String::new(), |r| {
+                format!(" (LOW_ADHESION active after {r:.2} s)")
+            });
             println!(
-                "  {:>7.2} s {:>8} → {:<8} alert delay {d}",
+                "  {:>7.2} s {:>8} → {:<8} alert delay {d}{raised}",
                 t.t_s, t.from, t.to
             );
         }

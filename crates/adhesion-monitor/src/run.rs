@@ -127,6 +127,7 @@ impl Settings {
                 clear_after_s: t.clear_after_s,
                 min_confidence: t.min_confidence,
                 single_wheelset_confidence: t.single_wheelset_confidence,
+                evidence_threshold: t.evidence_threshold,
             },
             estimates_buffer: configured.then_some(c.buffers.estimates),
             alerts_buffer: configured.then_some(c.buffers.alerts),

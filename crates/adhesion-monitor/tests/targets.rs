@@ -71,14 +71,14 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
         );
         let low = raise_delay(&alerts, tr[0].t_s, tr[1].t_s).expect("low adhesion alerted");
         let very_low = raise_delay(&alerts, tr[2].t_s, 40.0).expect("very low adhesion alerted");
-        // Very low: within 2 s on both track levels. Low: within 2 s on the high-level track
-        // only; on the low-level track the forces stay on the common part of the curves for
-        // about 2 s after the change (README, "What it cannot tell apart"), so 3.5 s here.
+        // Very low: within 2 s on both track levels. Low: within 2 s on the high-level track;
+        // on the low-level track the accumulated evidence reaches the threshold 2.01 s after
+        // the change (README, "What it cannot tell apart"), so 2.05 s here.
         assert!(
             very_low <= 2.0,
             "{level:?}: very low alerted after {very_low} s"
         );
-        let low_limit = if level == TrackLevel::High { 2.05 } else { 3.5 };
+        let low_limit = if level == TrackLevel::High { 2.0 } else { 2.05 };
         assert!(low <= low_limit, "{level:?}: low alerted after {low} s");
         // Cleared on the wet section, no false alert.
         assert!(tr[1].alert_delay_s.is_some(), "alert cleared on wet rail");
@@ -95,11 +95,11 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
 fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
     let cases: Vec<(AdhesionLevel, u64)> = [AdhesionLevel::Dry, AdhesionLevel::Wet]
         .into_iter()
-        .flat_map(|l| [1u64, 2, 3].map(|seed| (l, seed)))
+        .flat_map(|l| [1u64, 2, 3, 4, 5, 6].map(|seed| (l, seed)))
         .collect();
     let results: Vec<(AdhesionLevel, u64, usize)> = std::thread::scope(|scope| {
         let handles: Vec<_> = cases
-            .chunks(3)
+            .chunks(6)
             .map(|chunk| {
                 scope.spawn(move || {
                     chunk

@@ -161,6 +161,8 @@ pub struct AlertThresholds {
     pub min_confidence: f64,
     /// One wheelset alone counts as low at this probability.
     pub single_wheelset_confidence: f64,
+    /// Accumulated low-adhesion evidence (tempered log-likelihood) that raises at once.
+    pub evidence_threshold: f64,
 }
 
 impl Default for AlertThresholds {
@@ -170,6 +172,7 @@ impl Default for AlertThresholds {
             clear_after_s: 1.5,
             min_confidence: 0.8,
             single_wheelset_confidence: 0.99,
+            evidence_threshold: 8.0,
         }
     }
 }

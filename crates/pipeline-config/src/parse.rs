@@ -297,6 +297,7 @@ const ALERT: &[&str] = &[
     "clear_after_s",
     "min_confidence",
     "single_wheelset_confidence",
+    "evidence_threshold",
 ];
 
 /// The largest subscriber buffer accepted (samples).
@@ -457,6 +458,9 @@ pub fn parse(text: &str) -> (Config, Vec<Problem>) {
     }
     if let Some(x) = r.number(a, path, "single_wheelset_confidence", 0.5, 1.0) {
         c.monitor.alert.single_wheelset_confidence = x;
+    }
+    if let Some(x) = r.number(a, path, "evidence_threshold", 1.0, 1000.0) {
+        c.monitor.alert.evidence_threshold = x;
     }
 
     cross_checks(&c, &mut r);

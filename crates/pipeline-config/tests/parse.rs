@@ -83,6 +83,7 @@ raise_after_s = 0.1
 clear_after_s = 2
 min_confidence = 0.9
 single_wheelset_confidence = 0.95
+evidence_threshold = 12
 "#;
     let (c, problems) = parse(text);
     assert!(problems.is_empty(), "{problems:?}");
@@ -150,6 +151,7 @@ single_wheelset_confidence = 0.95
         ),
         (0.1, 2.0, 0.9, 0.95)
     );
+    assert_eq!(a.evidence_threshold, 12.0);
 }
 
 #[test]

@@ -1,0 +1,120 @@
+//! Exploration: false alerts in 10 minutes of dry and wet running and alert delays on the
+//! switching scenario, over several seeds, with classifier settings from the environment
+//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT; INERTIAL for the inertial sensor set). Run with
+//! `cargo run --release -p adhesion-monitor --example falsecheck -- 1,2,3,4,5,6`.
+use adhesion_monitor::*;
+use estimator::Tuning;
+use estimator::table3::simulate_and_estimate;
+use vehicle_model::*;
+
+fn env(name: &str) -> Option<f64> {
+    std::env::var(name)
+        .ok()
+        .map(|v| v.parse().expect("a number"))
+}
+
+fn main() {
+    let seeds: Vec<u64> = std::env::args()
+        .nth(1)
+        .unwrap_or("1,2,3".into())
+        .split(',')
+        .map(|s| s.parse().expect("seed"))
+        .collect();
+    let dur = env("DURATION").unwrap_or(600.0);
+    let mut cases = Vec::new();
+    for &seed in &seeds {
+        for (name, track) in [
+            ("dry", TrackLevel::Low),
+            ("wet", TrackLevel::Low),
+            ("switching", TrackLevel::Low),
+            ("switching", TrackLevel::High),
+        ] {
+            cases.push((name, track, seed));
+        }
+    }
+    let lines: Vec<String> = std::thread::scope(|scope| {
+        let chunks: Vec<_> = cases.chunks(cases.len().div_ceil(2)).collect();
+        let handles: Vec<_> = chunks
+            .into_iter()
+            .map(|chunk| {
+                scope.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&(name, track, seed)| one(name, track, seed, dur))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    for l in lines {
+        println!("{l}");
+    }
+}
+
+fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
+    let p = VehicleParams::ward2011();
+    let mut s = Scenario::preset(name).unwrap();
+    s.seed = seed;
+    s.track.level = track;
+    let dur = if name == "switching" { 40.0 } else { dur };
+    if std::env::var("INERTIAL").is_ok() {
+        s.sensors.set = SensorSet::Inertial;
+    }
+    let tuning = Tuning::for_sensors(s.sensors.set);
+    let r = simulate_and_estimate(&p, &p, &s, dur, &tuning).unwrap();
+    let mut c = ClassifierConfig::default();
+    if let Some(v) = env("MIN_FORCE") {
+        c.min_force = v;
+    }
+    if let Some(v) = env("MIN_CREEPAGE") {
+        c.min_creepage = v;
+    }
+    if let Some(v) = env("DRIFT") {
+        c.evidence_drift_per_s = v;
+    }
+    let mut a = AlertConfig::default();
+    if let Some(v) = env("THRESH") {
+        a.evidence_threshold = v;
+    }
+    let mut m = Monitor::new(&p, c, a, 1000.0);
+    let mut raised = Vec::new();
+    let mut max_evidence = 0.0f64;
+    let mut enter = None;
+    for (e, smp) in r.estimates.iter().zip(&r.samples) {
+        if name == "switching" && enter.is_none() && smp.truth.adhesion[0].mu0 < 0.549 {
+            enter = Some(e.t);
+        }
+        let (d, ev) = m.push(&EstimateInput::from(e));
+        if let Some(d) = d
+            && enter.is_none()
+        {
+            max_evidence = max_evidence.max(d.low_evidence);
+        }
+        if let Some(ev) = ev
+            && ev.state == AlertState::Raised
+        {
+            raised.push((ev.t_s, ev.confidence));
+        }
+    }
+    match enter {
+        Some(t0) => {
+            let first = raised.iter().find(|(t, _)| *t >= t0).map(|(t, _)| t - t0);
+            let early = raised.iter().filter(|(t, _)| *t < t0).count();
+            format!(
+                "{name} {track:?} seed {seed}: low alerted after {first:.3?} s, {early} before; max evidence before {max_evidence:.2}"
+            )
+        }
+        None => format!(
+            "{name} {track:?} seed {seed}: {} raised {:?}; max evidence {max_evidence:.2}",
+            raised.len(),
+            raised
+                .iter()
+                .map(|(t, c)| (t.round(), (c * 1000.0).round() / 1000.0))
+                .collect::<Vec<_>>()
+        ),
+    }
+}
