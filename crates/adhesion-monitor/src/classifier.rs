@@ -85,11 +85,13 @@ impl Default for ClassifierConfig {
 }
 
 /// Estimates with these health flags are not used: the filter is settling after a start,
-/// a reset or a source restart, or the estimate is a prediction without measurements.
-const UNSETTLED: u32 = estimator::estimate::health::CONVERGING
+/// a reset or a source restart, the estimate is a prediction without measurements, or its
+/// creepage is not measured (inertial sensors).
+pub const UNUSABLE: u32 = estimator::estimate::health::CONVERGING
     | estimator::estimate::health::RESET
     | estimator::estimate::health::PREDICT_ONLY
-    | estimator::estimate::health::RESTART;
+    | estimator::estimate::health::RESTART
+    | estimator::estimate::health::CREEPAGE_UNMEASURED;
 
 /// What the classifier needs of an estimate.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -209,7 +211,7 @@ impl AdhesionClassifier {
     }
 
     fn fit_sample(&self, e: &EstimateInput, w: usize) -> SampleFit {
-        if e.health & UNSETTLED != 0 {
+        if e.health & UNUSABLE != 0 {
             return SampleFit::default();
         }
         let (f, m, xi_y) = (e.force[w], e.moment[w], e.creepage[w]);

@@ -146,8 +146,13 @@ fn monitor_file(
     };
     let config = ClassifierConfig::default();
     let mut monitor = Monitor::new(&params, config, AlertConfig::default(), rate);
+    let mut unassessable = 0u64;
     let mut handle = |row: &[f64]| -> Result<()> {
-        let (d, a) = monitor.push(&cols.input(row, params.nominal_speed));
+        let input = cols.input(row, params.nominal_speed);
+        if input.health & estimator::estimate::health::CREEPAGE_UNMEASURED != 0 {
+            unassessable += 1;
+        }
+        let (d, a) = monitor.push(&input);
         if let Some(d) = d {
             on_decision(&d)?;
         }
@@ -176,6 +181,11 @@ fn monitor_file(
         }
         last_t = t;
         handle(values)?;
+    }
+    if unassessable > 0 {
+        eprintln!(
+            "adhesion-monitor: warning: {name}: {unassessable} estimates come from a sensor set that measures no yaw relative to the track (inertial); adhesion was not judged from them"
+        );
     }
     Ok(config)
 }

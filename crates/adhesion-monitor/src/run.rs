@@ -12,6 +12,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use sensor_gateway::inputs::load_params;
 
 use crate::alert_ids::AlertIds;
+use estimator::estimate::health::CREEPAGE_UNMEASURED;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
@@ -231,6 +232,8 @@ struct State {
     liveness_events: u64,
     heartbeats: u64,
     ids: AlertIds,
+    /// Estimates whose creepage is not measured (inertial sensors): no adhesion judgement.
+    unassessable: u64,
 }
 
 impl State {
@@ -325,6 +328,14 @@ impl State {
             self.liveness("SENSOR_STALE", false, now)?;
         }
         self.received += 1;
+        if e.health & CREEPAGE_UNMEASURED != 0 {
+            if self.unassessable == 0 {
+                eprintln!(
+                    "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
+                );
+            }
+            self.unassessable += 1;
+        }
         if let Some((epoch, seq)) = self.last_seq
             && epoch == e.estimator_epoch
             && e.seq > seq + 1
@@ -441,6 +452,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         liveness_events: 0,
         heartbeats: 0,
         ids,
+        unassessable: 0,
     };
     let started = Instant::now();
     let mut interval_start = Duration::ZERO;
@@ -538,6 +550,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             "alerts_raised": alerts_raised,
             "liveness_events": st.liveness_events,
             "heartbeats": st.heartbeats,
+            "estimates_unassessable": st.unassessable,
             "latency": stages,
             "cpu_s": cpu_s,
             "peak_rss_kib": os::peak_rss_kib(),

@@ -133,3 +133,30 @@ fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
         );
     }
 }
+
+#[test]
+fn inertial_estimates_are_not_judged() {
+    // Gyros measure no yaw relative to the track, so the creepage of inertial estimates is
+    // about 1e-3 off: the monitor must not read adhesion from it (it raised false alerts).
+    let p = VehicleParams::ward2011();
+    let mut s = Scenario::switching();
+    s.sensors.set = SensorSet::Inertial;
+    let rec = simulate_and_estimate(&p, &p, &s, 40.0, &Tuning::inertial()).unwrap();
+    let mut m = Monitor::new(
+        &p,
+        ClassifierConfig::default(),
+        AlertConfig::default(),
+        s.rate,
+    );
+    for e in &rec.estimates {
+        assert_ne!(
+            e.health & estimator::estimate::health::CREEPAGE_UNMEASURED,
+            0
+        );
+        let (d, a) = m.push(&EstimateInput::from(e));
+        assert!(a.is_none(), "alert from inertial estimates: {a:?}");
+        if let Some(d) = d {
+            assert_eq!((d.level, d.informative, d.low_evidence), (None, 0, 0.0));
+        }
+    }
+}

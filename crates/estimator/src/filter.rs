@@ -73,6 +73,8 @@ impl pulp::WithSimd for Step<'_> {
 
 /// The running filter.
 pub struct KalmanFilter {
+    /// Health flags of every estimate of this design (the sensor set's).
+    design_flags: u32,
     phi: Square,
     qd: Square,
     rows: Vec<SparseRow>,
@@ -124,6 +126,10 @@ impl KalmanFilter {
         let rate = (1.0 / design.dt).round() as u64;
         let m = design.rows.len();
         let mut f = KalmanFilter {
+            design_flags: match design.sensors {
+                vehicle_model::SensorSet::FullState => 0,
+                vehicle_model::SensorSet::Inertial => health::CREEPAGE_UNMEASURED,
+            },
             phi: Square::from_nalgebra(&design.phi),
             qd: Square::from_nalgebra(&design.qd),
             rows: design.rows.clone(),
@@ -371,7 +377,7 @@ impl KalmanFilter {
 
     #[inline(always)]
     fn step_impl(&mut self, frame: &Frame) -> Estimate {
-        let mut flags = 0u32;
+        let mut flags = self.design_flags;
         match self.last_seq {
             None => {}
             Some(last) if frame.seq > last && frame.seq - last <= self.max_gap => {

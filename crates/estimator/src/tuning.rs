@@ -111,7 +111,12 @@ impl Tuning {
     pub fn inertial() -> Self {
         Tuning {
             name: "inertial".into(),
-            force_time_constant: Some(0.1),
+            // Chosen on seed 11 by the worst R² over every F and M at the four levels
+            // (`examples/tune_inertial.rs`): faster Gauss–Markov states with more moment noise
+            // follow the leading wheelsets' flange impacts at very low adhesion.
+            force_time_constant: Some(0.04),
+            force: 3e6,
+            moment: 1e7,
             anchor: Some(Anchor {
                 body_lateral_sd: 5e-3,
                 yaw_sd: 1e-3,

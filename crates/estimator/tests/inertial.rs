@@ -21,16 +21,24 @@ fn inertial_set_tracks_forces_and_moments() {
     let p = VehicleParams::ward2011();
     let results = table3(&p, &p, &Tuning::inertial(), SensorSet::Inertial, 30.0, 1).unwrap();
     for (level, fits) in results {
-        // ≥ 0.90 at dry, wet and low; at very low the flange impacts of the leading wheelsets
-        // bring F_FF/F_RF just under (README, "Inertial sensors"), so 0.85 there.
-        let limit = if level == AdhesionLevel::VeryLow {
-            0.85
-        } else {
-            0.90
-        };
+        // ≥ 0.90 for every F and M at every level (the target) on seed 1. The tuning
+        // was chosen on seed 11; seed 2 misses at very low (README, "Inertial sensors").
         for (k, f) in fits.force.iter().chain(&fits.moment).enumerate() {
-            assert!(f.r2 >= limit, "{level:?} column {k}: R² {}", f.r2);
+            assert!(f.r2 >= 0.90, "{level:?} column {k}: R² {}", f.r2);
         }
+    }
+}
+
+#[test]
+fn only_inertial_estimates_are_flagged_creepage_unmeasured() {
+    use estimator::estimate::health::CREEPAGE_UNMEASURED;
+    for (set, tuning, n, flagged) in [
+        (SensorSet::Inertial, Tuning::inertial(), 14, true),
+        (SensorSet::FullState, Tuning::tuned_default(), 28, false),
+    ] {
+        let mut f = KalmanFilter::new(&design(set, &tuning, 1e-3));
+        let e = f.step(&Frame::new(0, 0.0, 20.0, 0.0, &vec![0.0; n]));
+        assert_eq!(e.health & CREEPAGE_UNMEASURED != 0, flagged, "{set:?}");
     }
 }
 
