@@ -133,15 +133,7 @@ pub fn check_installation(config: &Config, text: &str, resolve: &Resolvers<'_>) 
             );
         }
     }
-    for (key, path) in [
-        ("gateway.summary_json", &config.gateway.summary_json),
-        ("estimator.record", &config.estimator.record),
-        ("estimator.summary_json", &config.estimator.summary_json),
-        ("monitor.alerts", &config.monitor.alerts),
-        ("monitor.hist_log", &config.monitor.hist_log),
-        ("monitor.alert_ids", &config.monitor.alert_ids),
-        ("monitor.summary_json", &config.monitor.summary_json),
-    ] {
+    for (key, path) in config.outputs() {
         if let Some(p) = path {
             check_writable(&mut r, key, p);
         }

@@ -246,6 +246,21 @@ impl Default for Config {
     }
 }
 
+impl Config {
+    /// Every file the processes write, with its key.
+    pub fn outputs(&self) -> [(&'static str, &Option<PathBuf>); 7] {
+        [
+            ("gateway.summary_json", &self.gateway.summary_json),
+            ("estimator.record", &self.estimator.record),
+            ("estimator.summary_json", &self.estimator.summary_json),
+            ("monitor.alerts", &self.monitor.alerts),
+            ("monitor.hist_log", &self.monitor.hist_log),
+            ("monitor.alert_ids", &self.monitor.alert_ids),
+            ("monitor.summary_json", &self.monitor.summary_json),
+        ]
+    }
+}
+
 /// Read and parse a config file; `Err` lists every problem (errors and warnings), each line
 /// starting with the file name. Warnings alone do not fail: they are returned with the config.
 pub fn load(path: &std::path::Path) -> Result<(Config, Vec<Problem>), String> {

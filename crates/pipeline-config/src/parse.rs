@@ -520,15 +520,7 @@ fn cross_checks(c: &Config, r: &mut Reader) {
         );
     }
     // Two outputs into one file would interleave.
-    let outputs = [
-        ("gateway.summary_json", &c.gateway.summary_json),
-        ("estimator.record", &c.estimator.record),
-        ("estimator.summary_json", &c.estimator.summary_json),
-        ("monitor.alerts", &c.monitor.alerts),
-        ("monitor.hist_log", &c.monitor.hist_log),
-        ("monitor.alert_ids", &c.monitor.alert_ids),
-        ("monitor.summary_json", &c.monitor.summary_json),
-    ];
+    let outputs = c.outputs();
     for (i, (key, path)) in outputs.iter().enumerate() {
         if let Some(p) = path
             && let Some((first, _)) = outputs[..i].iter().find(|(_, q)| q.as_ref() == Some(p))
