@@ -364,7 +364,7 @@ pub fn run_pipeline(
             "rejected": est["frames_rejected"],
             "missing_in_sequence": est["frames_missing"],
         },
-        "estimates": { "published": est["estimates_published"], "received": mon["estimates_received"], "missing": mon["estimates_missing"] },
+        "estimates": { "published": est["estimates_published"], "received": mon["estimates_received"], "missing": mon["estimates_missing"], "unassessable": mon["estimates_unassessable"] },
         "alerts_raised": mon["alerts_raised"],
         "latency_us": mon["latency"],
         "cpu_s": { "sensor-gateway": gw["cpu_s"], "estimator": est["cpu_s"], "adhesion-monitor": mon["cpu_s"] },

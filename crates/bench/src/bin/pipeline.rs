@@ -105,6 +105,12 @@ fn run(a: Args) -> Result<()> {
         v(&e["missing"]),
         v(&report["alerts_raised"])
     );
+    if e["unassessable"].as_u64().unwrap_or(0) > 0 {
+        println!(
+            "adhesion not judged from {} estimates: their sensor set measures no yaw relative to the track (inertial)",
+            v(&e["unassessable"])
+        );
+    }
     println!("\nlatency (µs)           count      p50      p90      p99    p99.9      max");
     for (tag, name) in [
         ("frame_hop", "gateway → estimator"),
