@@ -50,6 +50,17 @@ impl std::fmt::Display for Problem {
     }
 }
 
+/// 1-based line of a byte offset (counted in bytes: an offset inside a multi-byte character
+/// must not panic).
+fn line_of(text: &str, offset: usize) -> usize {
+    let end = offset.min(text.len());
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|b| **b == b'\n')
+        .count()
+        + 1
+}
+
 /// Line of every dotted key, from the spanned parse.
 fn key_lines(text: &str) -> HashMap<String, usize> {
     fn walk(
@@ -70,7 +81,7 @@ fn key_lines(text: &str) -> HashMap<String, usize> {
             }
         }
     }
-    let line = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
+    let line = |offset: usize| line_of(text, offset);
     let mut out = HashMap::new();
     if let Ok(doc) = toml::de::DeTable::parse(text) {
         walk(doc.get_ref(), "", &line, &mut out);
@@ -316,9 +327,7 @@ pub fn parse(text: &str) -> (Config, Vec<Problem>) {
                 .map(|e| Problem {
                     severity: Severity::Error,
                     key: String::new(),
-                    line: e
-                        .span()
-                        .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1),
+                    line: e.span().map(|s| line_of(text, s.start)),
                     message: format!("TOML syntax: {}", e.message().trim()),
                 })
                 .collect();
