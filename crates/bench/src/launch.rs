@@ -366,6 +366,7 @@ pub fn run_pipeline(
         },
         "estimates": { "published": est["estimates_published"], "received": mon["estimates_received"], "missing": mon["estimates_missing"], "unassessable": mon["estimates_unassessable"] },
         "alerts_raised": mon["alerts_raised"],
+        "liveness_events": mon["liveness_events"],
         "latency_us": mon["latency"],
         "cpu_s": { "sensor-gateway": gw["cpu_s"], "estimator": est["cpu_s"], "adhesion-monitor": mon["cpu_s"] },
         "peak_rss_kib": { "sensor-gateway": gw["peak_rss_kib"], "estimator": est["peak_rss_kib"], "adhesion-monitor": mon["peak_rss_kib"] },

@@ -105,6 +105,13 @@ fn run(a: Args) -> Result<()> {
         v(&e["missing"]),
         v(&report["alerts_raised"])
     );
+    let liveness = report["liveness_events"].as_u64().unwrap_or(0);
+    if liveness > 0 {
+        println!(
+            "liveness: {liveness} ESTIMATOR_STALE/SENSOR_STALE events (raised or cleared). Without SCHED_FIFO \
+             on a shared VM, a process can be descheduled for longer than the 50 ms threshold"
+        );
+    }
     if e["unassessable"].as_u64().unwrap_or(0) > 0 {
         println!(
             "adhesion not judged from {} estimates: their sensor set measures no yaw relative to the track (inertial)",
