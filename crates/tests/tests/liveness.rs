@@ -147,14 +147,16 @@ fn killing_and_restarting_the_gateway_raises_and_clears_sensor_stale() {
     );
     assert_eq!(wait(&mut gw2, "gw2", Duration::from_secs(30)), 0);
     std::thread::sleep(Duration::from_millis(300));
+    // The monitor stops first: stopping the estimator first would (rightly) raise an
+    // ESTIMATOR_STALE that nothing clears.
+    signal(&mon, libc::SIGINT);
+    assert_eq!(wait(&mut mon, "mon", Duration::from_secs(10)), 0);
     signal(&est, libc::SIGINT);
     assert_eq!(
         wait(&mut est, "est", Duration::from_secs(10)),
         0,
         "the estimator carried on"
     );
-    signal(&mon, libc::SIGINT);
-    assert_eq!(wait(&mut mon, "mon", Duration::from_secs(10)), 0);
     let ev = events(&d.join("m.out"), "SENSOR_STALE");
     assert!(
         ev.len() >= 2 && ev[0] == "raised" && ev[1] == "cleared",
