@@ -97,11 +97,8 @@ struct Settings {
 
 impl Settings {
     fn new(a: RunArgs) -> Result<Self> {
-        let (c, warnings) =
-            pipeline_config::load_or_default(a.config.as_deref()).map_err(anyhow::Error::msg)?;
-        for w in warnings {
-            eprintln!("adhesion-monitor: {w}");
-        }
+        let c = pipeline_config::load_for("adhesion-monitor", a.config.as_deref())
+            .map_err(anyhow::Error::msg)?;
         let configured = a.config.is_some();
         let params =
             load_params(&a.params.unwrap_or(c.vehicle.params)).context("vehicle parameters")?;

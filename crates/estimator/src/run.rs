@@ -87,11 +87,8 @@ struct Settings {
 
 impl Settings {
     fn new(a: RunArgs) -> Result<Self> {
-        let (c, warnings) =
-            pipeline_config::load_or_default(a.config.as_deref()).map_err(anyhow::Error::msg)?;
-        for w in warnings {
-            eprintln!("estimator: {w}");
-        }
+        let c = pipeline_config::load_for("estimator", a.config.as_deref())
+            .map_err(anyhow::Error::msg)?;
         let configured = a.config.is_some();
         let params_spec = a.params.unwrap_or(c.vehicle.params);
         let params = load_params(&params_spec).context("vehicle parameters")?;

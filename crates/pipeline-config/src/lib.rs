@@ -282,18 +282,18 @@ pub fn render(path: &std::path::Path, problems: &[Problem]) -> String {
         .join("\n")
 }
 
-/// The config of `path`, or the defaults when there is none, with its warnings rendered
-/// (`file:line: warning: key …`) for the caller to print.
-pub fn load_or_default(path: Option<&std::path::Path>) -> Result<(Config, Vec<String>), String> {
+/// What `run` of `process` starts with: the config of `path`, or the defaults when there is
+/// none. Its warnings (`file:line: warning: key …`) go to stderr, prefixed with `process`;
+/// an error lists every problem.
+pub fn load_for(process: &str, path: Option<&std::path::Path>) -> Result<Config, String> {
     let Some(path) = path else {
-        return Ok((Config::default(), Vec::new()));
+        return Ok(Config::default());
     };
     let (config, problems) = load(path)?;
-    let warnings = problems
-        .iter()
-        .map(|p| format!("{}:{p}", path.display()))
-        .collect();
-    Ok((config, warnings))
+    for p in &problems {
+        eprintln!("{process}: {}:{p}", path.display());
+    }
+    Ok(config)
 }
 
 /// `check-config`: parse `path` and check it against this machine. Returns the report (every

@@ -81,11 +81,8 @@ struct Settings {
 
 impl Settings {
     fn new(a: RunArgs) -> Result<Self> {
-        let (c, warnings) =
-            pipeline_config::load_or_default(a.config.as_deref()).map_err(anyhow::Error::msg)?;
-        for w in warnings {
-            eprintln!("sensor-gateway: {w}");
-        }
+        let c = pipeline_config::load_for("sensor-gateway", a.config.as_deref())
+            .map_err(anyhow::Error::msg)?;
         // The vehicle keys apply to a simulated source only when a config names them;
         // otherwise the scenario's own rate and sensor set hold.
         let configured = a.config.is_some();
