@@ -1,6 +1,8 @@
 //! Exploration: a CUSUM over per-sample log-likelihood ratios (low or very low against dry
 //! or wet) instead of the sliding window. Prints, for thresholds h, the alert delay on the
-//! switching runs and the false alerts in 10 minutes of dry and wet (3 seeds).
+//! switching runs and the largest statistic in 10 minutes of dry and wet running.
+//! `cargo run --release -p adhesion-monitor --example cusum -- [k=25] [seconds=600]`, with
+//! `SEEDS`, `CLAMPS`, `DRIFTS` (comma separated) and `PERWS` (per-wheelset statistics).
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -53,9 +55,7 @@ fn step(sw: &mut [f64; 4], s: &mut f64, v: &[Option<f64>; 4], clamp: f64, drift:
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let k: f64 = a.get(1).map(|s| s.parse().unwrap()).unwrap_or(25.0);
-    let drift: f64 = a.get(2).map(|s| s.parse().unwrap()).unwrap_or(0.0);
-    let clamp: f64 = a.get(3).map(|s| s.parse().unwrap()).unwrap_or(1.0);
-    let dur: f64 = a.get(4).map(|s| s.parse().unwrap()).unwrap_or(600.0);
+    let dur: f64 = a.get(2).map(|s| s.parse().unwrap()).unwrap_or(600.0);
     let seeds: Vec<u64> = std::env::var("SEEDS")
         .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
         .unwrap_or(vec![1, 2, 3]);
@@ -73,7 +73,6 @@ fn main() {
             .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
             .unwrap_or(default.to_vec())
     };
-    let _ = (drift, clamp);
     for clamp in env_list("CLAMPS", &[1.0]) {
         for drift in env_list("DRIFTS", &[0.006, 0.008, 0.01, 0.012]) {
             // Largest CUSUM reached in dry and wet running (no reset): the margin below h.
