@@ -1,6 +1,7 @@
 //! Exploration: false alerts in 10 minutes of dry and wet running and alert delays on the
 //! switching scenario, over several seeds, with classifier settings from the environment
-//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT; INERTIAL for the inertial sensor set). Run with
+//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT; INERTIAL for the inertial sensor set, with
+//! JUDGE_UNMEASURED to judge its creepage anyway). Run with
 //! `cargo run --release -p adhesion-monitor --example falsecheck -- 1,2,3,4,5,6`.
 use adhesion_monitor::*;
 use estimator::Tuning;
@@ -88,7 +89,12 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
         if name == "switching" && enter.is_none() && smp.truth.adhesion[0].mu0 < 0.549 {
             enter = Some(e.t);
         }
-        let (d, ev) = m.push(&EstimateInput::from(e));
+        let mut input = EstimateInput::from(e);
+        if std::env::var("JUDGE_UNMEASURED").is_ok() {
+            // What the classifier would do with the inertial creepage if it were used.
+            input.health &= !estimator::estimate::health::CREEPAGE_UNMEASURED;
+        }
+        let (d, ev) = m.push(&input);
         if let Some(d) = d
             && enter.is_none()
         {

@@ -137,7 +137,7 @@ fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
 #[test]
 fn inertial_estimates_are_not_judged() {
     // Gyros measure no yaw relative to the track, so the creepage of inertial estimates is
-    // about 1e-3 off: the monitor must not read adhesion from it (it raised false alerts).
+    // as large as the creepage itself: the monitor must not read adhesion from it (it raised false alerts).
     let p = VehicleParams::ward2011();
     let mut s = Scenario::switching();
     s.sensors.set = SensorSet::Inertial;

@@ -17,7 +17,7 @@ pub mod health {
     /// The frame sequence restarted (went backwards or jumped too far): filter re-initialised.
     pub const RESTART: u32 = 1 << 5;
     /// The sensor set measures no yaw or lateral position relative to the track (inertial):
-    /// the creepage ẏ/V − ψ rests on the anchor's guess of ψ, about 1e-3 off, and must not be
+    /// the creepage ẏ/V − ψ rests on the anchor's guess of ψ, its error as large as the creepage itself, and must not be
     /// used to judge adhesion. The forces and moments are estimated as usual.
     pub const CREEPAGE_UNMEASURED: u32 = 1 << 6;
 }
