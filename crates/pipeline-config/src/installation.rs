@@ -7,7 +7,7 @@ use std::os::unix::ffi::OsStrExt;
 use std::path::Path;
 
 use crate::Config;
-use crate::parse::{Problem, Reader};
+use crate::parse::Reader;
 
 /// A loader of a named file: `Ok` when it loads, else its own error message.
 pub type Loader<'a> = &'a dyn Fn(&str) -> Result<(), String>;
@@ -90,9 +90,9 @@ fn check_writable(r: &mut Reader, key: &str, path: &Path) {
     }
 }
 
-/// Check `config` (parsed from `text`) against this machine. Returns the problems found.
-pub fn check_installation(config: &Config, text: &str, resolve: &Resolvers<'_>) -> Vec<Problem> {
-    let mut r = Reader::new(text);
+/// Check `config` against this machine, adding the problems to those `r` (the reader that
+/// parsed it, which knows the lines of the keys) has collected.
+pub(crate) fn check_installation(config: &Config, r: &mut Reader, resolve: &Resolvers<'_>) {
     if let Err(e) = (resolve.params)(&config.vehicle.params) {
         r.error("vehicle.params", e);
     }
@@ -102,7 +102,7 @@ pub fn check_installation(config: &Config, text: &str, resolve: &Resolvers<'_>) 
             r.error("gateway.source", e);
         }
     } else if source != "-" {
-        check_readable(&mut r, "gateway.source", source);
+        check_readable(r, "gateway.source", source);
     }
     let tuning = &config.estimator.tuning;
     if !TUNING_PRESETS.contains(&tuning.as_str()) {
@@ -112,7 +112,7 @@ pub fn check_installation(config: &Config, text: &str, resolve: &Resolvers<'_>) 
                     r.error("estimator.tuning", e);
                 }
             }
-            None => check_readable(&mut r, "estimator.tuning", tuning),
+            None => check_readable(r, "estimator.tuning", tuning),
         }
     }
     let cpus = online_cpus();
@@ -135,8 +135,7 @@ pub fn check_installation(config: &Config, text: &str, resolve: &Resolvers<'_>) 
     }
     for (key, path) in config.outputs() {
         if let Some(p) = path {
-            check_writable(&mut r, key, p);
+            check_writable(r, key, p);
         }
     }
-    r.problems
 }

@@ -3,7 +3,7 @@
 //!
 //! [`parse`] reads the text and checks every key. Unlike a serde derive, which stops at the
 //! first error, it reports *every* problem, each with its dotted key and line, so that
-//! `check-config` can list them all at once. [`check_installation`] then checks what the text
+//! `check-config` can list them all at once. [`check_report`] then checks what the text
 //! alone cannot tell: that named files exist and load, that output directories exist, that the
 //! cores exist on this machine.
 //!
@@ -13,7 +13,7 @@
 mod installation;
 mod parse;
 
-pub use installation::{Loader, Resolvers, check_installation, online_cpus};
+pub use installation::{Loader, Resolvers, online_cpus};
 pub use parse::{Problem, Severity, parse};
 
 use std::path::PathBuf;
@@ -303,11 +303,12 @@ pub fn check_report(path: &std::path::Path, resolve: &Resolvers<'_>) -> (String,
         Ok(t) => t,
         Err(e) => return (format!("{}: cannot read: {e}", path.display()), false),
     };
-    let (config, mut problems) = parse(&text);
-    let syntax_ok = !problems.iter().any(|p| p.key.is_empty());
+    let (config, mut reader) = parse::parse_with_reader(&text);
+    let syntax_ok = !reader.problems.iter().any(|p| p.key.is_empty());
     if syntax_ok {
-        problems.extend(check_installation(&config, &text, resolve));
+        installation::check_installation(&config, &mut reader, resolve);
     }
+    let mut problems = reader.problems;
     problems.sort_by_key(|p| p.line.unwrap_or(0));
     let errors = problems
         .iter()

@@ -317,6 +317,13 @@ const MAX_BUFFER: i64 = 1 << 20;
 /// Parse a config text. Returns the config (defaults where a key is absent or wrong) and every
 /// problem found; the config is usable only when no problem is an [`Severity::Error`].
 pub fn parse(text: &str) -> (Config, Vec<Problem>) {
+    let (c, r) = parse_with_reader(text);
+    (c, r.problems)
+}
+
+/// [`parse`], keeping the reader (its problems, and the lines of the keys) for further checks.
+/// A text with a syntax error gives a reader holding only those problems.
+pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     let mut c = Config::default();
     let table: Table = match text.parse::<Table>() {
         Ok(t) => t,
@@ -331,7 +338,13 @@ pub fn parse(text: &str) -> (Config, Vec<Problem>) {
                     message: format!("TOML syntax: {}", e.message().trim()),
                 })
                 .collect();
-            return (c, problems);
+            return (
+                c,
+                Reader {
+                    problems,
+                    lines: HashMap::new(),
+                },
+            );
         }
     };
     let mut r = Reader::new(text);
@@ -473,7 +486,7 @@ pub fn parse(text: &str) -> (Config, Vec<Problem>) {
     }
 
     cross_checks(&c, &mut r);
-    (c, r.problems)
+    (c, r)
 }
 
 /// Checks between keys.
