@@ -1,0 +1,218 @@
+//! Exploration: simulate once, sweep classifier settings many times. `sweep cache <seeds>`
+//! writes the estimates and truth adhesion of the dry, wet (600 s) and switching runs to
+//! /tmp/runs; `sweep <seeds>` replays them through the monitor for every combination of the
+//! comma-separated env lists LAG (`force_lag_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH
+//! (single values CAP and HUBER). For each run it prints the largest evidence before the
+//! first transition (dry, wet: the whole run), and for each threshold the delay from the
+//! dry → low transition to the evidence reaching it (switching) or how often the evidence
+//! crossed it (dry, wet).
+use adhesion_monitor::*;
+use estimator::Tuning;
+use estimator::table3::simulate_and_estimate;
+use std::io::{Read, Write};
+use vehicle_model::*;
+
+const W: usize = 23;
+
+fn path(name: &str, track: TrackLevel, seed: u64) -> String {
+    format!("/tmp/runs/{name}_{track:?}_{seed}.bin")
+}
+
+fn cases(seeds: &[u64]) -> Vec<(&'static str, TrackLevel, u64)> {
+    let mut c = Vec::new();
+    for &seed in seeds {
+        c.push(("switching", TrackLevel::Low, seed));
+        c.push(("switching", TrackLevel::High, seed));
+        c.push(("dry", TrackLevel::Low, seed));
+        c.push(("wet", TrackLevel::Low, seed));
+    }
+    c
+}
+
+fn cache(name: &str, track: TrackLevel, seed: u64) {
+    let p = VehicleParams::ward2011();
+    let mut s = Scenario::preset(name).unwrap();
+    s.seed = seed;
+    s.track.level = track;
+    let dur = if name == "switching" { 40.0 } else { 600.0 };
+    let r = simulate_and_estimate(&p, &p, &s, dur, &Tuning::tuned_default()).unwrap();
+    let mut buf = Vec::with_capacity(r.estimates.len() * W * 8);
+    for (e, smp) in r.estimates.iter().zip(&r.samples) {
+        let mut row = vec![e.t, e.speed, e.health as f64];
+        row.extend(e.force);
+        row.extend(e.moment);
+        row.extend(e.creepage);
+        row.extend(smp.truth.adhesion.map(|a| a.mu0));
+        row.extend(smp.truth.adhesion.map(|a| a.b));
+        assert_eq!(row.len(), W);
+        for v in row {
+            buf.extend(v.to_le_bytes());
+        }
+    }
+    std::fs::create_dir_all("/tmp/runs").unwrap();
+    std::fs::File::create(path(name, track, seed))
+        .unwrap()
+        .write_all(&buf)
+        .unwrap();
+}
+
+fn load(name: &str, track: TrackLevel, seed: u64) -> Vec<[f64; W]> {
+    let mut b = Vec::new();
+    std::fs::File::open(path(name, track, seed))
+        .unwrap()
+        .read_to_end(&mut b)
+        .unwrap();
+    b.chunks(W * 8)
+        .map(|c| {
+            std::array::from_fn(|i| f64::from_le_bytes(c[i * 8..i * 8 + 8].try_into().unwrap()))
+        })
+        .collect()
+}
+
+fn list(name: &str, default: f64) -> Vec<f64> {
+    std::env::var(name)
+        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or(vec![default])
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let (mode_cache, seeds_arg) = if a.get(1).map(|s| s.as_str()) == Some("cache") {
+        (true, a.get(2))
+    } else {
+        (false, a.get(1))
+    };
+    let seeds: Vec<u64> = seeds_arg
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or(vec![1, 2, 3]);
+    let cs = cases(&seeds);
+    if mode_cache {
+        std::thread::scope(|sc| {
+            for chunk in cs.chunks(cs.len().div_ceil(2)) {
+                sc.spawn(move || chunk.iter().for_each(|&(n, t, s)| cache(n, t, s)));
+            }
+        });
+        return;
+    }
+    let runs: Vec<_> = cs
+        .iter()
+        .map(|&(n, t, s)| ((n, t, s), load(n, t, s)))
+        .collect();
+    let d = ClassifierConfig::default();
+    let mut configs = Vec::new();
+    for sm in list("LAG", d.force_lag_s) {
+        for sf in list("SIGF", d.sigma_force) {
+            for sx in list("SIGX", d.sigma_creepage) {
+                for k in list("K", d.samples_per_independent) {
+                    for dr in list("DRIFT", d.evidence_drift_per_s) {
+                        for st in list("STEP", d.evidence_step_limit) {
+                            for rel in list("REL", d.relative_error) {
+                                let mut c = d;
+                                c.force_lag_s = sm;
+                                c.sigma_force = sf;
+                                c.sigma_creepage = sx;
+                                c.samples_per_independent = k;
+                                c.evidence_drift_per_s = dr;
+                                c.evidence_step_limit = st;
+                                c.relative_error = rel;
+                                c.evidence_cap = list("CAP", d.evidence_cap)[0];
+                                c.huber = list("HUBER", d.huber)[0];
+                                configs.push(c);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let threshes = list("THRESH", AlertConfig::default().evidence_threshold);
+    let p = VehicleParams::ward2011();
+    for c in configs {
+        let res: Vec<String> = std::thread::scope(|sc| {
+            let hs: Vec<_> = runs
+                .chunks(runs.len().div_ceil(2))
+                .map(|chunk| {
+                    let p = &p;
+                    let threshes = &threshes;
+                    sc.spawn(move || {
+                        chunk
+                            .iter()
+                            .map(|(k, rows)| one(p, c, threshes, *k, rows))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
+        });
+        println!(
+            "lag {} sigf {} sigx {:e} k {} drift {} step {} rel {}",
+            c.force_lag_s,
+            c.sigma_force,
+            c.sigma_creepage,
+            c.samples_per_independent,
+            c.evidence_drift_per_s,
+            c.evidence_step_limit,
+            c.relative_error
+        );
+        for r in res {
+            println!("  {r}");
+        }
+    }
+}
+
+/// Max evidence before the first transition (dry/wet: the whole run), and for each
+/// threshold the delay from the first transition to the first time the evidence reaches it
+/// (switching) or the number of separate crossings (dry/wet).
+fn one(
+    p: &VehicleParams,
+    c: ClassifierConfig,
+    threshes: &[f64],
+    (name, track, seed): (&str, TrackLevel, u64),
+    rows: &[[f64; W]],
+) -> String {
+    let mut cl = AdhesionClassifier::new(p, c, 1000.0);
+    let mut enter = None;
+    let mut max_before = 0.0f64;
+    let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
+    let mut crossings = vec![0usize; threshes.len()];
+    let mut above = vec![false; threshes.len()];
+    for (i, r) in rows.iter().enumerate() {
+        let t = r[0];
+        if name == "switching" && enter.is_none() && r[15] < 0.549 {
+            enter = Some(t);
+        }
+        let inp = EstimateInput {
+            seq: i as u64,
+            t,
+            speed: r[1],
+            position: f64::NAN,
+            health: r[2] as u32,
+            force: [r[3], r[4], r[5], r[6]],
+            moment: [r[7], r[8], r[9], r[10]],
+            creepage: [r[11], r[12], r[13], r[14]],
+        };
+        if let Some(d) = cl.push(&inp) {
+            let ev = d.low_evidence;
+            if enter.is_none() {
+                max_before = max_before.max(ev);
+            }
+            for (j, h) in threshes.iter().enumerate() {
+                if ev >= *h && !above[j] {
+                    crossings[j] += 1;
+                }
+                above[j] = ev >= *h;
+                if let Some(t0) = enter
+                    && reach[j].is_none()
+                    && ev >= *h
+                {
+                    reach[j] = Some(((t - t0) * 1000.0).round() / 1000.0);
+                }
+            }
+        }
+    }
+    if name == "switching" {
+        format!("{name} {track:?} {seed}: max before {max_before:.2}; low reach {reach:?}")
+    } else {
+        format!("{name} {track:?} {seed}: max {max_before:.2}; crossings {crossings:?}")
+    }
+}
