@@ -2,7 +2,8 @@
 //! wheelset's true creepage and sees the lumped force magnitude with white noise of σ_F.
 //! Prints, per switching run, the expected log-likelihood ratio of the true adhesion against
 //! the nearer of dry and wet, accumulated from the start of the dry → low transition, at
-//! 1.0, 1.5, 2.0, 2.5 and 3.0 s. `cargo run --release -p adhesion-monitor --example ideal --
+//! 1.0, 1.5, 2.0, 2.5 and 3.0 s. With `INFER_X` set, ξ_x is not taken from the truth but
+//! inferred from the direction of the true (F, M/l0), as the classifier does. `cargo run --release -p adhesion-monitor --example ideal --
 //! <seeds> [σ_F = 100 N] [estimates per independent sample = 10]`.
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -18,6 +19,7 @@ fn main() {
     let iat: f64 = a.get(3).map(|s| s.parse().expect("k")).unwrap_or(10.0);
     let sigma_xi: f64 = a.get(4).map(|s| s.parse().expect("σ_ξ")).unwrap_or(1.45e-5);
     let p = VehicleParams::ward2011();
+    let infer_x = std::env::var("INFER_X").is_ok();
     let patch = ContactPatch::new(&p);
     for track in [TrackLevel::Low, TrackLevel::High] {
         for &seed in &seeds {
@@ -39,7 +41,19 @@ fn main() {
                     at.push(llr);
                 }
                 for w in 0..4 {
-                    let (x, y) = (tr.creepage_x[w], tr.creepage_y[w]);
+                    let (mut x, y) = (tr.creepage_x[w], tr.creepage_y[w]);
+                    if infer_x {
+                        // As the classifier does: ξ_x from the direction of (F, M/l0).
+                        x = y * tr.moment[w] / p.geometry.half_contact_distance / tr.force[w];
+                        if !x.is_finite()
+                            || tr.force[w].abs()
+                                < 0.3
+                                    * tr.force[w]
+                                        .hypot(tr.moment[w] / p.geometry.half_contact_distance)
+                        {
+                            continue;
+                        }
+                    }
                     let mag = |adh: &PolachParams| {
                         let f = 2.0 * patch.force_per_creepage(x, y, smp.speed, adh);
                         // |(F, M/l0)| = 2 F(s)/s · |(ξ_y, ξ_x)|.
