@@ -2,7 +2,7 @@
 //! writes the estimates and truth adhesion of the dry, wet (600 s) and switching runs to
 //! /tmp/runs; `sweep <seeds>` replays them through the monitor for every combination of the
 //! comma-separated env lists LAG (`force_lag_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH
-//! (single values CAP and HUBER). For each run it prints the largest evidence before the
+//! (single values CAP, HUBER and LATFRAC, `min_lateral_fraction`). For each run it prints the largest evidence before the
 //! first transition (dry, wet: the whole run), and for each threshold the delay from the
 //! dry → low transition to the evidence reaching it (switching) or how often the evidence
 //! crossed it (dry, wet).
@@ -117,6 +117,7 @@ fn main() {
                                 c.relative_error = rel;
                                 c.evidence_cap = list("CAP", d.evidence_cap)[0];
                                 c.huber = list("HUBER", d.huber)[0];
+                                c.min_lateral_fraction = list("LATFRAC", d.min_lateral_fraction)[0];
                                 configs.push(c);
                             }
                         }
