@@ -1,7 +1,8 @@
 //! Exploration: is the inertial set's creepage error a slow drift that a high-pass (or a
 //! complementary filter on the force) could remove? Prints, per wheelset, the rms of the
 //! true lateral creepage and of the estimate's error, and the error left after removing its
-//! low-pass part (first order, τ = 0.3, 1, 3 s). `cargo run --release -p adhesion-monitor
+//! low-pass part (first order, τ = 0.3, 1, 3 s); then the force and moment errors against
+//! the filter's own σ. `cargo run --release -p adhesion-monitor
 //! --example errinertial -- [scenario = dry] [seed = 1]`.
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -60,6 +61,20 @@ fn main() {
                 rms(&high[skip..])
             );
         }
-        println!();
+        let pairs = || run.estimates.iter().zip(&run.samples).skip(skip);
+        let f_err: Vec<f64> = pairs()
+            .map(|(e, s)| e.force[w] - s.truth.force[w])
+            .collect();
+        let m_err: Vec<f64> = pairs()
+            .map(|(e, s)| e.moment[w] - s.truth.moment[w])
+            .collect();
+        let n = f_err.len() as f64;
+        println!(
+            " F error {:.1} N rms (filter's σ {:.1}), M error {:.1} N m rms (σ {:.1})",
+            rms(&f_err),
+            pairs().map(|(e, _)| e.force_sd[w]).sum::<f64>() / n,
+            rms(&m_err),
+            pairs().map(|(e, _)| e.moment_sd[w]).sum::<f64>() / n,
+        );
     }
 }

@@ -1,6 +1,8 @@
 //! Exploration: the inertial tuning's force and moment process noise and Gauss–Markov time
 //! constant, scored by the worst R² over every F and M at the four adhesion levels and over
-//! the seeds given. `TAUS`, `QFS`, `QMS` (comma separated) set the grid.
+//! the seeds given. `TAUS`, `QFS`, `QMS`, and `MECHS` (factor on every mechanical-state Q),
+//! `RSCALES` (factor on R) and `YAWSDS` (σ of the yaw anchor, rad), comma separated, set the
+//! grid.
 //! `cargo run --release -p estimator --example tune_inertial -- 11,12,13`
 use estimator::table3::table3;
 use estimator::*;
@@ -41,11 +43,19 @@ fn main() {
         s.split(',').map(|x| x.parse().expect("seed")).collect()
     });
     let p = VehicleParams::ward2011();
+    let base = Tuning::inertial();
+    let base_yaw = base.anchor.map_or(1e-3, |a| a.yaw_sd);
     let mut grid = Vec::new();
     for tau in list("TAUS", &[0.05, 0.1, 0.2]) {
         for &qf in &list("QFS", &[1e7, 1e8]) {
             for &qm in &list("QMS", &[1e6, 1e7, 1e8, 1e9]) {
-                grid.push((tau, qf, qm));
+                for &mech in &list("MECHS", &[1.0]) {
+                    for &r in &list("RSCALES", &[base.r_scale]) {
+                        for &yaw in &list("YAWSDS", &[base_yaw]) {
+                            grid.push((tau, qf, qm, mech, r, yaw));
+                        }
+                    }
+                }
             }
         }
     }
@@ -58,12 +68,23 @@ fn main() {
                 scope.spawn(move || {
                     chunk
                         .iter()
-                        .map(|&(tau, qf, qm)| {
+                        .map(|&(tau, qf, qm, mech, r, yaw)| {
                             let mut t = Tuning::inertial();
                             t.force_time_constant = Some(tau);
                             t.force = qf;
                             t.moment = qm;
-                            format!("tau {tau} qF {qf:e} qM {qm:e}: {}", score(p, &t, seeds))
+                            t.mechanical.y *= mech;
+                            t.mechanical.ydot *= mech;
+                            t.mechanical.psi *= mech;
+                            t.mechanical.psidot *= mech;
+                            t.r_scale = r;
+                            if let Some(a) = t.anchor.as_mut() {
+                                a.yaw_sd = yaw;
+                            }
+                            format!(
+                                "tau {tau} qF {qf:e} qM {qm:e} mech x{mech:e} R x{r} yaw sd {yaw:e}: {}",
+                                score(p, &t, seeds)
+                            )
                         })
                         .collect::<Vec<_>>()
                 })

@@ -111,12 +111,15 @@ impl Tuning {
     pub fn inertial() -> Self {
         Tuning {
             name: "inertial".into(),
-            // Chosen on seed 11 by the worst R² over every F and M at the four levels
-            // (`examples/tune_inertial.rs`): faster Gauss–Markov states with more moment noise
-            // follow the leading wheelsets' flange impacts at very low adhesion.
+            // τ, q_F and q_M chosen on seed 11 by the worst R² over every F and M at the four
+            // levels (`examples/tune_inertial.rs`): faster Gauss–Markov states with more moment
+            // noise follow the leading wheelsets' flange impacts at very low adhesion.
             force_time_constant: Some(0.04),
             force: 3e6,
             moment: 1e7,
+            // Then R at half the sensor variances (`RSCALES`, chosen on seeds 11-13 and
+            // checked on seeds 1-9): a wider filter bandwidth for the same impacts.
+            r_scale: 0.5,
             anchor: Some(Anchor {
                 body_lateral_sd: 5e-3,
                 yaw_sd: 1e-3,

@@ -19,12 +19,19 @@ fn design(set: SensorSet, tuning: &Tuning, dt: f64) -> FilterDesign {
 #[test]
 fn inertial_set_tracks_forces_and_moments() {
     let p = VehicleParams::ward2011();
-    let results = table3(&p, &p, &Tuning::inertial(), SensorSet::Inertial, 30.0, 1).unwrap();
-    for (level, fits) in results {
-        // ≥ 0.90 for every F and M at every level (the target) on seed 1. The tuning
-        // was chosen on seed 11; seed 2 misses at very low (README, "Inertial sensors").
-        for (k, f) in fits.force.iter().chain(&fits.moment).enumerate() {
-            assert!(f.r2 >= 0.90, "{level:?} column {k}: R² {}", f.r2);
+    // ≥ 0.90 for every F and M at every level (the target). The tuning was chosen on
+    // seeds 11-13; seeds 1 and 2 are held out, and seed 2 was the worst of the earlier tuning
+    // (README, "Inertial sensors").
+    for seed in [1, 2] {
+        let results = table3(&p, &p, &Tuning::inertial(), SensorSet::Inertial, 30.0, seed).unwrap();
+        for (level, fits) in results {
+            for (k, f) in fits.force.iter().chain(&fits.moment).enumerate() {
+                assert!(
+                    f.r2 >= 0.90,
+                    "seed {seed}, {level:?} column {k}: R² {}",
+                    f.r2
+                );
+            }
         }
     }
 }
