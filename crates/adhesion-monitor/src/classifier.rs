@@ -36,7 +36,9 @@ pub struct ClassifierConfig {
     /// with the creepage from this long before. The filter's force states are driven through
     /// the dynamics, the creepage comes straight from measured states; with the full-state
     /// tuning the force error is smallest against the truth 3 ms earlier, the moment's 4 ms
-    /// (`examples/errstats.rs`).
+    /// (`examples/errstats.rs`). 0 by default: aligning (0.004) cuts the largest evidence in
+    /// dry and wet running by more than half, but delays the low-adhesion alerts on the
+    /// low-level track by up to 1 s (README, "The adhesion monitor").
     pub force_lag_s: f64,
     /// Smallest combined creepage s of a sample used at all.
     pub min_creepage: f64,
