@@ -1,11 +1,13 @@
-//! Exploration: simulate once, sweep classifier settings many times. `sweep cache <seeds>`
-//! writes the estimates and truth adhesion of the dry, wet (600 s) and switching runs to
-//! /tmp/runs; `sweep <seeds>` replays them through the monitor for every combination of the
-//! comma-separated env lists LAG (`force_lag_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH
-//! (single values CAP, HUBER and LATFRAC, `min_lateral_fraction`). For each run it prints the largest evidence before the
-//! first transition (dry, wet: the whole run), and for each threshold the delay from the
-//! dry → low transition to the evidence reaching it (switching) or how often the evidence
-//! crossed it (dry, wet).
+//! Exploration: simulate once, sweep classifier settings many times.
+//!
+//! `sweep cache <seeds>` writes the estimates and truth adhesion of the dry, wet (600 s) and
+//! switching runs to /tmp/runs (about 2 GB for nine seeds). `sweep <seeds>` replays them
+//! through the classifier for every combination of the comma-separated env lists LAG
+//! (`force_lag_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH, with the single values CAP,
+//! HUBER and LATFRAC (`min_lateral_fraction`). For each run it prints the largest evidence
+//! before the first transition (dry, wet: the whole run), and for each threshold the delay
+//! from the dry → low transition to the evidence reaching it (switching) or how often the
+//! evidence crossed it (dry, wet).
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
