@@ -142,8 +142,14 @@ impl Reader {
         self.report(Severity::Error, key, message.into());
     }
 
-    pub(crate) fn warning(&mut self, key: &str, message: impl Into<String>) {
-        self.report(Severity::Warning, key, message.into());
+    /// A problem between `keys`, reported at the first of them that the file writes: one left
+    /// at its default has no line to point at.
+    fn between(&mut self, severity: Severity, keys: &[&str], message: String) {
+        let key = keys
+            .iter()
+            .find(|k| self.lines.contains_key(**k))
+            .unwrap_or(&keys[0]);
+        self.report(severity, key, message);
     }
 
     /// The sub-table `name` of `parent`, reporting keys not in `known`.
@@ -492,10 +498,11 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
 /// Checks between keys.
 fn cross_checks(c: &Config, r: &mut Reader) {
     if c.estimator.heartbeat_ms >= c.monitor.estimator_stale_ms {
-        r.error(
-            "estimator.heartbeat_ms",
+        r.between(
+            Severity::Error,
+            &["estimator.heartbeat_ms", "monitor.estimator_stale_ms"],
             format!(
-                "{} ms is not below monitor.estimator_stale_ms ({} ms): the monitor would report a live estimator as stale",
+                "estimator.heartbeat_ms ({} ms) is not below monitor.estimator_stale_ms ({} ms): the monitor would report a live estimator as stale",
                 c.estimator.heartbeat_ms, c.monitor.estimator_stale_ms
             ),
         );
@@ -506,38 +513,43 @@ fn cross_checks(c: &Config, r: &mut Reader) {
             ("monitor.cpu", c.monitor.cpu),
         ] {
             if other == Some(cpu) {
-                r.warning(
-                    "estimator.cpu",
+                r.between(
+                    Severity::Warning,
+                    &["estimator.cpu", key],
                     format!("core {cpu} is shared with {key}; the estimator should have a core of its own"),
                 );
             }
         }
     }
     if c.estimator.spin && c.estimator.cpu.is_none() {
-        r.warning(
-            "estimator.spin",
-            "a spinning estimator takes a whole core: pin it with estimator.cpu",
+        r.between(
+            Severity::Warning,
+            &["estimator.spin", "estimator.cpu"],
+            "a spinning estimator takes a whole core: pin it with estimator.cpu".into(),
         );
     }
     let frames_ms = c.buffers.frames as f64 / c.vehicle.rate_hz * 1e3;
     if frames_ms < 500.0 {
-        r.warning(
-            "buffers.frames",
+        r.between(
+            Severity::Warning,
+            &["buffers.frames", "vehicle.rate_hz"],
             format!("{} frames hold only {frames_ms:.0} ms at {} Hz: a longer stall of the estimator loses frames", c.buffers.frames, c.vehicle.rate_hz),
         );
     }
     let estimates_ms = c.buffers.estimates as f64 / c.vehicle.rate_hz * 1e3;
     if estimates_ms < 500.0 {
-        r.warning(
-            "buffers.estimates",
+        r.between(
+            Severity::Warning,
+            &["buffers.estimates", "vehicle.rate_hz"],
             format!("{} estimates hold only {estimates_ms:.0} ms at {} Hz: a longer stall of the monitor loses estimates", c.buffers.estimates, c.vehicle.rate_hz),
         );
     }
     if c.estimator.tuning == "inertial" && c.vehicle.sensors == "full-state"
         || c.estimator.tuning == "default" && c.vehicle.sensors == "inertial"
     {
-        r.warning(
-            "estimator.tuning",
+        r.between(
+            Severity::Warning,
+            &["estimator.tuning", "vehicle.sensors"],
             format!("`{}` is the tuning of the other sensor set than vehicle.sensors = `{}`; `auto` picks by the frames", c.estimator.tuning, c.vehicle.sensors),
         );
     }
@@ -547,7 +559,11 @@ fn cross_checks(c: &Config, r: &mut Reader) {
         if let Some(p) = path
             && let Some((first, _)) = outputs[..i].iter().find(|(_, q)| q.as_ref() == Some(p))
         {
-            r.error(key, format!("`{}` is also {first}", p.display()));
+            r.between(
+                Severity::Error,
+                &[key, first],
+                format!("`{}` is also {first}", p.display()),
+            );
         }
     }
 }

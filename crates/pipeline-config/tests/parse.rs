@@ -201,6 +201,27 @@ typo = 1
     );
 }
 
+/// Found by the proptest below: a high rate alone made the (default) frame buffer too short,
+/// and the warning named `buffers.frames`, which the file does not write, without a line.
+#[test]
+fn a_problem_between_keys_is_reported_at_the_one_written() {
+    let (_, p) = parse("[vehicle]\nrate_hz = 25000\n");
+    let w = p
+        .iter()
+        .find(|p| p.message.contains("frames hold only"))
+        .expect("the frame-buffer warning");
+    assert_eq!((w.key.as_str(), w.line), ("vehicle.rate_hz", Some(2)));
+    let (_, p) = parse("[monitor]\nestimator_stale_ms = 5\n");
+    let e = p
+        .iter()
+        .find(|p| p.message.contains("heartbeat"))
+        .expect("the heartbeat error");
+    assert_eq!(
+        (e.key.as_str(), e.line),
+        ("monitor.estimator_stale_ms", Some(2))
+    );
+}
+
 #[test]
 fn cross_key_checks() {
     let (_, p) = parse("[estimator]\nheartbeat_ms = 60\n[monitor]\nestimator_stale_ms = 50\n");
