@@ -6,6 +6,7 @@
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
+use rayon::prelude::*;
 use vehicle_model::*;
 
 fn env(name: &str) -> Option<f64> {
@@ -33,24 +34,10 @@ fn main() {
             cases.push((name, track, seed));
         }
     }
-    let lines: Vec<String> = std::thread::scope(|scope| {
-        let chunks: Vec<_> = cases.chunks(cases.len().div_ceil(2)).collect();
-        let handles: Vec<_> = chunks
-            .into_iter()
-            .map(|chunk| {
-                scope.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&(name, track, seed)| one(name, track, seed, dur))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
-    });
+    let lines: Vec<String> = cases
+        .par_iter()
+        .map(|&(name, track, seed)| one(name, track, seed, dur))
+        .collect();
     for l in lines {
         println!("{l}");
     }

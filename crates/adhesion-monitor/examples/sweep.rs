@@ -11,6 +11,7 @@
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
+use rayon::prelude::*;
 use std::io::{Read, Write};
 use vehicle_model::*;
 
@@ -71,10 +72,10 @@ fn load(name: &str, track: TrackLevel, seed: u64) -> Vec<[f64; W]> {
         .collect()
 }
 
-fn list(name: &str, default: f64) -> Vec<f64> {
+fn list(name: &str) -> Option<Vec<f64>> {
     std::env::var(name)
-        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
-        .unwrap_or(vec![default])
+        .ok()
+        .map(|v| v.split(',').map(|x| x.parse().expect("a number")).collect())
 }
 
 fn main() {
@@ -89,64 +90,49 @@ fn main() {
         .unwrap_or(vec![1, 2, 3]);
     let cs = cases(&seeds);
     if mode_cache {
-        std::thread::scope(|sc| {
-            for chunk in cs.chunks(cs.len().div_ceil(2)) {
-                sc.spawn(move || chunk.iter().for_each(|&(n, t, s)| cache(n, t, s)));
-            }
-        });
+        cs.par_iter().for_each(|&(n, t, s)| cache(n, t, s));
         return;
     }
     let runs: Vec<_> = cs
         .iter()
         .map(|&(n, t, s)| ((n, t, s), load(n, t, s)))
         .collect();
-    let d = ClassifierConfig::default();
-    let mut configs = Vec::new();
-    for sm in list("LAG", d.force_lag_s) {
-        for sf in list("SIGF", d.sigma_force) {
-            for sx in list("SIGX", d.sigma_creepage) {
-                for k in list("K", d.samples_per_independent) {
-                    for dr in list("DRIFT", d.evidence_drift_per_s) {
-                        for st in list("STEP", d.evidence_step_limit) {
-                            for rel in list("REL", d.relative_error) {
-                                let mut c = d;
-                                c.force_lag_s = sm;
-                                c.sigma_force = sf;
-                                c.sigma_creepage = sx;
-                                c.samples_per_independent = k;
-                                c.evidence_drift_per_s = dr;
-                                c.evidence_step_limit = st;
-                                c.relative_error = rel;
-                                c.evidence_cap = list("CAP", d.evidence_cap)[0];
-                                c.huber = list("HUBER", d.huber)[0];
-                                c.min_lateral_fraction = list("LATFRAC", d.min_lateral_fraction)[0];
-                                configs.push(c);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
-    let threshes = list("THRESH", AlertConfig::default().evidence_threshold);
-    let p = VehicleParams::ward2011();
-    for c in configs {
-        let res: Vec<String> = std::thread::scope(|sc| {
-            let hs: Vec<_> = runs
-                .chunks(runs.len().div_ceil(2))
-                .map(|chunk| {
-                    let p = &p;
-                    let threshes = &threshes;
-                    sc.spawn(move || {
-                        chunk
-                            .iter()
-                            .map(|(k, rows)| one(p, c, threshes, *k, rows))
-                            .collect::<Vec<_>>()
+    // Every combination of the lists given; a setting whose variable is unset keeps its default.
+    type Set = fn(&mut ClassifierConfig, f64);
+    let knobs: [(&str, Set); 10] = [
+        ("LAG", |c, v| c.force_lag_s = v),
+        ("SIGF", |c, v| c.sigma_force = v),
+        ("SIGX", |c, v| c.sigma_creepage = v),
+        ("K", |c, v| c.samples_per_independent = v),
+        ("DRIFT", |c, v| c.evidence_drift_per_s = v),
+        ("STEP", |c, v| c.evidence_step_limit = v),
+        ("REL", |c, v| c.relative_error = v),
+        ("CAP", |c, v| c.evidence_cap = v),
+        ("HUBER", |c, v| c.huber = v),
+        ("LATFRAC", |c, v| c.min_lateral_fraction = v),
+    ];
+    let mut configs = vec![ClassifierConfig::default()];
+    for (name, set) in knobs {
+        if let Some(values) = list(name) {
+            configs = configs
+                .iter()
+                .flat_map(|c| {
+                    values.iter().map(move |&v| {
+                        let mut c = *c;
+                        set(&mut c, v);
+                        c
                     })
                 })
                 .collect();
-            hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
-        });
+        }
+    }
+    let threshes = list("THRESH").unwrap_or(vec![AlertConfig::default().evidence_threshold]);
+    let p = VehicleParams::ward2011();
+    for c in configs {
+        let res: Vec<String> = runs
+            .par_iter()
+            .map(|(k, rows)| one(&p, c, &threshes, *k, rows))
+            .collect();
         println!(
             "lag {} sigf {} sigx {:e} k {} drift {} step {} rel {}",
             c.force_lag_s,

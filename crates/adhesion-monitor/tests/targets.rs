@@ -6,6 +6,7 @@ use adhesion_monitor::{
 };
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
+use rayon::prelude::*;
 use vehicle_model::*;
 
 fn run(
@@ -97,35 +98,19 @@ fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
         .into_iter()
         .flat_map(|l| [1u64, 2, 3, 4, 5, 6].map(|seed| (l, seed)))
         .collect();
-    let results: Vec<(AdhesionLevel, u64, usize)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = cases
-            .chunks(6)
-            .map(|chunk| {
-                scope.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&(level, seed)| {
-                            let mut s = Scenario::constant(level);
-                            s.seed = seed;
-                            let (alerts, _) = run(&s, 600.0);
-                            (
-                                level,
-                                seed,
-                                alerts
-                                    .iter()
-                                    .filter(|a| a.state == AlertState::Raised)
-                                    .count(),
-                            )
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
-    });
+    let results: Vec<(AdhesionLevel, u64, usize)> = cases
+        .par_iter()
+        .map(|&(level, seed)| {
+            let mut s = Scenario::constant(level);
+            s.seed = seed;
+            let (alerts, _) = run(&s, 600.0);
+            let raised = alerts
+                .iter()
+                .filter(|a| a.state == AlertState::Raised)
+                .count();
+            (level, seed, raised)
+        })
+        .collect();
     for (level, seed, raised) in results {
         assert_eq!(
             raised, 0,

@@ -6,12 +6,13 @@
 //! `cargo run --release -p estimator --example tune_inertial -- 11,12,13`
 use estimator::table3::table3;
 use estimator::*;
+use rayon::prelude::*;
 use vehicle_model::*;
 
-fn list(name: &str, default: &[f64]) -> Vec<f64> {
-    std::env::var(name).map_or(default.to_vec(), |v| {
-        v.split(',').map(|x| x.parse().expect("a number")).collect()
-    })
+fn list(name: &str) -> Option<Vec<f64>> {
+    std::env::var(name)
+        .ok()
+        .map(|v| v.split(',').map(|x| x.parse().expect("a number")).collect())
 }
 
 fn score(p: &VehicleParams, t: &Tuning, seeds: &[u64]) -> String {
@@ -43,58 +44,48 @@ fn main() {
         s.split(',').map(|x| x.parse().expect("seed")).collect()
     });
     let p = VehicleParams::ward2011();
-    let base = Tuning::inertial();
-    let base_yaw = base.anchor.map_or(1e-3, |a| a.yaw_sd);
-    let mut grid = Vec::new();
-    for tau in list("TAUS", &[0.05, 0.1, 0.2]) {
-        for &qf in &list("QFS", &[1e7, 1e8]) {
-            for &qm in &list("QMS", &[1e6, 1e7, 1e8, 1e9]) {
-                for &mech in &list("MECHS", &[1.0]) {
-                    for &r in &list("RSCALES", &[base.r_scale]) {
-                        for &yaw in &list("YAWSDS", &[base_yaw]) {
-                            grid.push((tau, qf, qm, mech, r, yaw));
-                        }
-                    }
-                }
+    // Every combination of the lists; the first three have a default grid, the others keep
+    // the shipped tuning's value unless given.
+    type Set = fn(&mut Tuning, f64);
+    let knobs: [(&str, &str, Option<&[f64]>, Set); 6] = [
+        ("TAUS", "tau", Some(&[0.05, 0.1, 0.2]), |t, v| {
+            t.force_time_constant = Some(v)
+        }),
+        ("QFS", "qF", Some(&[1e7, 1e8]), |t, v| t.force = v),
+        ("QMS", "qM", Some(&[1e6, 1e7, 1e8, 1e9]), |t, v| {
+            t.moment = v
+        }),
+        ("MECHS", "mech x", None, |t, v| {
+            let m = &mut t.mechanical;
+            (m.y, m.ydot, m.psi, m.psidot) = (m.y * v, m.ydot * v, m.psi * v, m.psidot * v);
+        }),
+        ("RSCALES", "R x", None, |t, v| t.r_scale = v),
+        ("YAWSDS", "yaw sd", None, |t, v| {
+            if let Some(a) = t.anchor.as_mut() {
+                a.yaw_sd = v;
             }
-        }
-    }
-    let results: Vec<String> = std::thread::scope(|scope| {
-        let chunks: Vec<_> = grid.chunks(grid.len().div_ceil(2)).collect();
-        let handles: Vec<_> = chunks
-            .into_iter()
-            .map(|chunk| {
-                let (p, seeds) = (&p, &seeds);
-                scope.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&(tau, qf, qm, mech, r, yaw)| {
-                            let mut t = Tuning::inertial();
-                            t.force_time_constant = Some(tau);
-                            t.force = qf;
-                            t.moment = qm;
-                            t.mechanical.y *= mech;
-                            t.mechanical.ydot *= mech;
-                            t.mechanical.psi *= mech;
-                            t.mechanical.psidot *= mech;
-                            t.r_scale = r;
-                            if let Some(a) = t.anchor.as_mut() {
-                                a.yaw_sd = yaw;
-                            }
-                            format!(
-                                "tau {tau} qF {qf:e} qM {qm:e} mech x{mech:e} R x{r} yaw sd {yaw:e}: {}",
-                                score(p, &t, seeds)
-                            )
-                        })
-                        .collect::<Vec<_>>()
+        }),
+    ];
+    let mut grid = vec![(String::new(), Tuning::inertial())];
+    for (var, label, default, set) in knobs {
+        let Some(values) = list(var).or(default.map(<[f64]>::to_vec)) else {
+            continue;
+        };
+        grid = grid
+            .iter()
+            .flat_map(|(l, t)| {
+                values.iter().map(move |&v| {
+                    let mut t = t.clone();
+                    set(&mut t, v);
+                    (format!("{l}{label} {v:e} "), t)
                 })
             })
             .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
-    });
+    }
+    let results: Vec<String> = grid
+        .par_iter()
+        .map(|(label, t)| format!("{}: {}", label.trim_end(), score(&p, t, &seeds)))
+        .collect();
     for r in results {
         println!("{r}");
     }
