@@ -3,8 +3,12 @@
 //! Prints, per switching run, the expected log-likelihood ratio of the true adhesion against
 //! the nearer of dry and wet, accumulated from the start of the dry → low transition, at
 //! 1.0, 1.5, 2.0, 2.5 and 3.0 s. With `INFER_X` set, ξ_x is not taken from the truth but
-//! inferred from the direction of the true (F, M/l0), as the classifier does. `cargo run --release -p adhesion-monitor --example ideal --
-//! <seeds> [σ_F = 100 N] [estimates per independent sample = 10]`.
+//! inferred from the direction of the true (F, M/l0), as the classifier does. Beside it, the
+//! classifier's own evidence steps summed over the same time (no drift) when it is fed the true
+//! forces, moments and creepages, in the same units (untempered, divided by the estimates per
+//! independent sample). `cargo run --release -p adhesion-monitor --example ideal --
+//! <seeds> [σ_F = 100 N] [estimates per independent sample = 10] [σ_ξ = 1.45e-5]`.
+use adhesion_monitor::{AdhesionClassifier, ClassifierConfig, EstimateInput};
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
 use vehicle_model::*;
@@ -21,6 +25,11 @@ fn main() {
     let p = VehicleParams::ward2011();
     let infer_x = std::env::var("INFER_X").is_ok();
     let patch = ContactPatch::new(&p);
+    let l0 = p.geometry.half_contact_distance;
+    let config = ClassifierConfig::default();
+    let classifier = AdhesionClassifier::new(&p, config, 1000.0);
+    // Classifier steps are tempered by its estimates per independent sample; rescale to ours.
+    let to_ideal_units = config.samples_per_independent / iat;
     for track in [TrackLevel::Low, TrackLevel::High] {
         for &seed in &seeds {
             let mut s = Scenario::preset("switching").expect("preset");
@@ -28,7 +37,7 @@ fn main() {
             s.track.level = track;
             let r = simulate_and_estimate(&p, &p, &s, 14.0, &Tuning::tuned_default()).expect("run");
             let mut t0 = None;
-            let mut llr = 0.0;
+            let (mut llr, mut ours) = (0.0, 0.0);
             let marks = [1.0, 1.5, 2.0, 2.5, 3.0];
             let mut at = Vec::new();
             for smp in &r.samples {
@@ -38,18 +47,29 @@ fn main() {
                 }
                 let Some(t0) = t0 else { continue };
                 if at.len() < marks.len() && smp.t - t0 >= marks[at.len()] {
-                    at.push(llr);
+                    at.push((llr, ours));
                 }
+                let truth_input = EstimateInput {
+                    seq: smp.seq,
+                    t: smp.t,
+                    speed: smp.speed,
+                    position: smp.position,
+                    force: tr.force,
+                    moment: tr.moment,
+                    creepage: tr.creepage_y,
+                    health: 0,
+                };
+                ours +=
+                    classifier.sample_evidence(&truth_input).iter().sum::<f64>() * to_ideal_units;
                 for w in 0..4 {
                     let (mut x, y) = (tr.creepage_x[w], tr.creepage_y[w]);
                     if infer_x {
                         // As the classifier does: ξ_x from the direction of (F, M/l0).
-                        x = y * tr.moment[w] / p.geometry.half_contact_distance / tr.force[w];
+                        let ml = tr.moment[w] / l0;
+                        x = y * ml / tr.force[w];
                         if !x.is_finite()
                             || tr.force[w].abs()
-                                < 0.3
-                                    * tr.force[w]
-                                        .hypot(tr.moment[w] / p.geometry.half_contact_distance)
+                                < config.min_lateral_fraction * tr.force[w].hypot(ml)
                         {
                             continue;
                         }
@@ -74,11 +94,11 @@ fn main() {
                     llr += d / (2.0 * var) / iat;
                 }
             }
+            let round = |v: f64| (v * 10.0).round() / 10.0;
             println!(
-                "{track:?} seed {seed}: expected LLR at {marks:?} s = {:?}",
-                at.iter()
-                    .map(|v| (v * 10.0).round() / 10.0)
-                    .collect::<Vec<_>>()
+                "{track:?} seed {seed}: expected LLR at {marks:?} s = {:?}; classifier on the true inputs {:?}",
+                at.iter().map(|v| round(v.0)).collect::<Vec<_>>(),
+                at.iter().map(|v| round(v.1)).collect::<Vec<_>>()
             );
         }
     }

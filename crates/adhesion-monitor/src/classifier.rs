@@ -314,6 +314,25 @@ impl AdhesionClassifier {
         })
     }
 
+    /// Each wheelset's step of the low-adhesion evidence for one estimate on its own (no
+    /// creepage delay): the tempered, clamped log-likelihood ratio of low against not low,
+    /// 0 for a wheelset whose sample is not used.
+    pub fn sample_evidence(&self, e: &EstimateInput) -> [f64; N_WHEELSETS] {
+        std::array::from_fn(|w| self.evidence_step(&self.fit_sample(e, w)))
+    }
+
+    /// The tempered log-likelihood ratio of the best low level (low, very low) against the
+    /// best not-low level (dry, wet), clamped to the step limit; 0 when not used.
+    fn evidence_step(&self, fit: &SampleFit) -> f64 {
+        if !fit.evidence {
+            return 0.0;
+        }
+        let r = &fit.residual;
+        let limit = self.config.evidence_step_limit;
+        ((r[0].min(r[1]) - r[2].min(r[3])) / self.config.samples_per_independent)
+            .clamp(-limit, limit)
+    }
+
     /// Add (`sign` = 1) or remove (−1) one instant's fits from the window sums.
     fn accumulate(&mut self, fits: &[SampleFit; N_WHEELSETS], sign: f64) {
         for ((fit, count), sums) in fits.iter().zip(&mut self.counts).zip(&mut self.sums) {
@@ -366,19 +385,9 @@ impl AdhesionClassifier {
         Some(self.decide(e))
     }
 
-    /// Page's CUSUM: add each informative sample's tempered log-likelihood ratio of the best
-    /// low level (low, very low) against the best not-low level (dry, wet), less the drift.
+    /// Page's CUSUM: add each informative sample's evidence step, less the drift.
     fn accumulate_evidence(&mut self, fits: &[SampleFit; N_WHEELSETS]) {
-        let k = self.config.samples_per_independent;
-        let limit = self.config.evidence_step_limit;
-        let step: f64 = fits
-            .iter()
-            .filter(|f| f.evidence)
-            .map(|f| {
-                let r = &f.residual;
-                ((r[0].min(r[1]) - r[2].min(r[3])) / k).clamp(-limit, limit)
-            })
-            .sum();
+        let step: f64 = fits.iter().map(|f| self.evidence_step(f)).sum();
         self.low_evidence =
             (self.low_evidence + step - self.evidence_drift).clamp(0.0, self.config.evidence_cap);
     }
