@@ -3,14 +3,17 @@
 
 use std::process::Command;
 use std::sync::Mutex;
+use std::time::Duration;
 
 use serde_json::Value;
+use tests::output_within;
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
 fn bench(args: &[&str]) -> Value {
     let exe = env!("CARGO_BIN_EXE_bench");
-    let o = Command::new(exe).args(args).output().expect("bench runs");
+    // A few seconds each here; the limit only turns a hang into a failure.
+    let o = output_within(Command::new(exe).args(args), Duration::from_secs(300));
     assert!(
         o.status.success(),
         "bench {args:?}: {}",

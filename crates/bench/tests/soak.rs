@@ -8,6 +8,9 @@
 //! `SOAK_SECONDS` shortens it (the RSS warm-up is then a sixth of the run, at most 60 s).
 
 use std::process::Command;
+use std::time::Duration;
+
+use tests::output_within;
 
 /// RSS growth after warm-up allowed per process (KiB): a page cache of the allocator and
 /// hdrhistogram's resizes are below it; a leak of one allocation per frame (≥ 16 B × 540 000
@@ -22,8 +25,8 @@ fn ten_minutes_at_1khz_lose_nothing_and_keep_rss_flat() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(600.0);
     let warmup = (seconds / 6.0).min(60.0);
-    let o = Command::new(env!("CARGO_BIN_EXE_bench"))
-        .args([
+    let o = output_within(
+        Command::new(env!("CARGO_BIN_EXE_bench")).args([
             "pipeline",
             "--rate",
             "1000",
@@ -32,9 +35,9 @@ fn ten_minutes_at_1khz_lose_nothing_and_keep_rss_flat() {
             "--rss-warmup",
             &warmup.to_string(),
             "--json",
-        ])
-        .output()
-        .expect("bench runs");
+        ]),
+        Duration::from_secs_f64(seconds + 300.0),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON report");
     println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());

@@ -370,7 +370,9 @@ pub fn run(a: RunArgs) -> Result<()> {
             .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
         waitset
             .wait_and_process(|id| {
-                if id.has_event_from(&guard) && !drain(&mut worker) {
+                // Drain on the heartbeat tick too: a wake-up missed for any reason then costs
+                // one heartbeat period, never the run.
+                if (id.has_event_from(&guard) || id.has_event_from(&tick)) && !drain(&mut worker) {
                     return CallbackProgression::Stop;
                 }
                 if id.has_event_from(&tick)

@@ -188,15 +188,19 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inlet<T> {
     ) -> Result<Self, IpcError> {
         let name = service_name(vehicle, stream);
         let s = sized(stream, subscriber_buffer);
+        // The listener first: a publisher starts sending as soon as it sees the subscriber,
+        // and a notify reaches only the listeners that exist when it is sent. Opened the
+        // other way round, a replay could fill the whole buffer in the gap (a VM stall of
+        // tens of ms is enough), then block with every wake-up gone: a deadlock.
+        let listener = event(node, &name, s)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err(&format!("creating a listener on {name}"), e))?;
         let subscriber = pubsub::<T>(node, &name, s)?
             .subscriber_builder()
             .buffer_size(s.subscriber_buffer)
             .create()
             .map_err(|e| err(&format!("creating a subscriber on {name}"), e))?;
-        let listener = event(node, &name, s)?
-            .listener_builder()
-            .create()
-            .map_err(|e| err(&format!("creating a listener on {name}"), e))?;
         Ok(Inlet {
             subscriber,
             listener,

@@ -1,8 +1,9 @@
 //! Cross-process tests live in `tests/`; this library finds the workspace's binaries and
 //! holds the small process helpers the tests share.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// Directory of the workspace's binaries for the profile the tests were built with
@@ -57,6 +58,57 @@ pub fn wait(child: &mut Child, name: &str, limit: Duration) -> i32 {
     }
 }
 
+/// Run a command to completion with its output captured, as [`Command::output`], but ask it to
+/// stop (SIGTERM, then SIGKILL 20 s later) and fail the test once `limit` has passed: a hang
+/// then fails one test with what the command had printed, instead of stalling the whole run.
+pub fn output_within(cmd: &mut Command, limit: Duration) -> Output {
+    let what = format!("{cmd:?}");
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{what}: {e}"));
+    let read_all = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            if let Some(mut p) = pipe {
+                let _ = p.read_to_end(&mut buf);
+            }
+            buf
+        })
+    };
+    let out = read_all(child.stdout.take().map(|p| Box::new(p) as _));
+    let err = read_all(child.stderr.take().map(|p| Box::new(p) as _));
+    let start = Instant::now();
+    let mut timed_out = false;
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            break status;
+        }
+        if !timed_out && start.elapsed() > limit {
+            timed_out = true;
+            signal(&child, libc::SIGTERM);
+        }
+        if timed_out && start.elapsed() > limit + Duration::from_secs(20) {
+            let _ = child.kill();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let stdout = out.join().unwrap_or_default();
+    let stderr = err.join().unwrap_or_default();
+    assert!(
+        !timed_out,
+        "{what} did not finish within {limit:?}; it printed:\n{}",
+        String::from_utf8_lossy(&stderr)
+    );
+    Output {
+        status,
+        stdout,
+        stderr,
+    }
+}
+
 /// Send a signal to a child.
 pub fn signal(child: &Child, sig: i32) {
     // SAFETY: kill on our own child's pid.
@@ -76,4 +128,26 @@ pub fn json(path: &Path) -> serde_json::Value {
 /// A path as `&str` for an argument list.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
+}
+
+#[cfg(test)]
+mod unit {
+    use super::*;
+
+    #[test]
+    fn output_within_returns_what_the_command_printed() {
+        let o = output_within(
+            Command::new("sh").args(["-c", "echo out; echo err >&2"]),
+            Duration::from_secs(30),
+        );
+        assert!(o.status.success());
+        assert_eq!(o.stdout, b"out\n");
+        assert_eq!(o.stderr, b"err\n");
+    }
+
+    #[test]
+    #[should_panic(expected = "did not finish within")]
+    fn output_within_stops_a_hung_command_and_fails() {
+        output_within(Command::new("sleep").arg("30"), Duration::from_millis(200));
+    }
 }

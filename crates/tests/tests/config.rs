@@ -88,10 +88,10 @@ fn check_config_lists_every_problem_with_key_and_line() {
     );
 
     // A process refuses a config with an error and names the problem.
-    let o = Command::new(bin_dir().join("adhesion-monitor"))
-        .args(["run", "--config", s(&bad)])
-        .output()
-        .unwrap();
+    let o = tests::output_within(
+        Command::new(bin_dir().join("adhesion-monitor")).args(["run", "--config", s(&bad)]),
+        Duration::from_secs(60),
+    );
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("key `vehicle.rate_hz`"), "{err}");

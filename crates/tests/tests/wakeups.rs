@@ -1,0 +1,91 @@
+//! A frame that arrives with no wake-up is still estimated. A notify reaches only the
+//! listeners that exist when it is sent, so a publisher that starts the moment it sees a
+//! subscriber can lose its first wake-ups; a replay (which blocks on a full buffer) then
+//! waited forever. This test publishes frames with no notifier at all: the estimator must
+//! find them on its heartbeat tick and finish at the end-of-stream frame.
+
+use std::time::Duration;
+
+use iceoryx2::port::update_connections::UpdateConnections as _;
+use iceoryx2::prelude::*;
+use shm_types::{FRAME_END_OF_STREAM, SensorFrame, Stream, monotonic_ns, service_name, settings};
+use tests::{json, s, spawn, wait};
+use vehicle_model::sensors::Frame;
+use vehicle_model::{Scenario, Simulation, VehicleParams};
+
+#[test]
+fn frames_published_without_a_wake_up_are_estimated() {
+    let d = tests::tmp_dir("wakeups", "silent");
+    let vehicle = format!("wakeups-{}", std::process::id());
+    let summary = d.join("est.json");
+    let mut est = spawn(
+        "estimator",
+        &[
+            "run",
+            "--vehicle-id",
+            &vehicle,
+            "--exit-on-eos",
+            "--summary-json",
+            s(&summary),
+        ],
+        None,
+    );
+
+    // The frames service exactly as the pipeline opens it, but a publisher only: no event
+    // service, so nothing ever wakes the estimator's WaitSet.
+    let node = NodeBuilder::new().create::<ipc::Service>().expect("node");
+    let cfg = settings(Stream::Frames);
+    let name = ServiceName::new(&service_name(&vehicle, Stream::Frames)).expect("name");
+    let service = node
+        .service_builder(&name)
+        .publish_subscribe::<SensorFrame>()
+        .enable_safe_overflow(false)
+        .subscriber_max_buffer_size(cfg.subscriber_buffer)
+        .history_size(0)
+        .max_publishers(cfg.max_publishers)
+        .max_subscribers(cfg.max_subscribers)
+        .max_nodes(cfg.max_nodes)
+        .open_or_create()
+        .expect("frames service");
+    let publisher = service.publisher_builder().create().expect("publisher");
+    let start = std::time::Instant::now();
+    while service.dynamic_config().number_of_subscribers() == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the estimator never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    publisher.update_connections().expect("update connections");
+
+    let params = VehicleParams::ward2011();
+    let scenario = Scenario::preset("dry").expect("dry scenario");
+    let epoch = monotonic_ns();
+    let mut last = None;
+    let mut sent = 0;
+    for step in Simulation::new(&params, &scenario, 0.05).expect("simulation") {
+        let frame = Frame::new(
+            step.seq,
+            step.t,
+            step.speed,
+            step.position,
+            step.channel_values(),
+        );
+        let wire = SensorFrame::from_frame(&frame, scenario.sensors.set, epoch);
+        publisher.send_copy(wire).expect("send");
+        sent += 1;
+        last = Some(wire);
+    }
+    let mut eos = last.expect("some frames");
+    eos.flags = FRAME_END_OF_STREAM;
+    publisher.send_copy(eos).expect("send end of stream");
+
+    assert_eq!(
+        wait(&mut est, "estimator", Duration::from_secs(20)),
+        0,
+        "the estimator must find the frames without a wake-up and end at end of stream"
+    );
+    let v = json(&summary);
+    assert_eq!(v["frames_received"], sent, "{v}");
+    assert_eq!(v["frames_estimated"], sent, "{v}");
+}
