@@ -7,7 +7,9 @@
 //! HUBER and LATFRAC (`min_lateral_fraction`). For each run it prints the largest evidence
 //! before the first transition (dry, wet: the whole run), and for each threshold the delay
 //! from the dry → low transition to the evidence reaching it (switching) or how often the
-//! evidence crossed it (dry, wet).
+//! evidence crossed it (dry, wet). `SPATIAL=<m>` replaces the pooled CUSUM by the evidence
+//! kept per track position (see [`one_spatial`]), with bins kept `m` metres behind the rear
+//! wheelset.
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -128,10 +130,14 @@ fn main() {
     }
     let threshes = list("THRESH").unwrap_or(vec![AlertConfig::default().evidence_threshold]);
     let p = VehicleParams::ward2011();
+    let spatial = list("SPATIAL");
     for c in configs {
         let res: Vec<String> = runs
             .par_iter()
-            .map(|(k, rows)| one(&p, c, &threshes, *k, rows))
+            .map(|(k, rows)| match &spatial {
+                Some(memory) => one_spatial(&p, c, &threshes, memory[0], *k, rows),
+                None => one(&p, c, &threshes, *k, rows),
+            })
             .collect();
         println!(
             "lag {} sigf {} sigx {:e} k {} drift {} step {} rel {}",
@@ -196,6 +202,95 @@ fn one(
                 {
                     reach[j] = Some(((t - t0) * 1000.0).round() / 1000.0);
                 }
+            }
+        }
+    }
+    if name == "switching" {
+        format!("{name} {track:?} {seed}: max before {max_before:.2}; low reach {reach:?}")
+    } else {
+        format!("{name} {track:?} {seed}: max {max_before:.2}; crossings {crossings:?}")
+    }
+}
+
+/// As [`one`], with the evidence kept per track position instead of pooled in time: each
+/// wheelset's evidence step (less its share of the drift) goes to the 0.2 m bin of track
+/// where that wheelset is, and the statistic is the largest sum over the bins ahead of any
+/// start x0 (a GLR over where a patch begins). A wheelset still behind x0, on dry rail,
+/// then counts for nothing. Bins more than `memory` m behind the rear wheelset are dropped.
+fn one_spatial(
+    p: &VehicleParams,
+    c: ClassifierConfig,
+    threshes: &[f64],
+    memory: f64,
+    (name, track, seed): (&str, TrackLevel, u64),
+    rows: &[[f64; W]],
+) -> String {
+    const BIN: f64 = 0.2;
+    let cl = AdhesionClassifier::new(p, c, 1000.0);
+    let offsets: [f64; 4] =
+        std::array::from_fn(|w| p.body_x(vehicle_model::body::Wheelset::ALL[w].body()));
+    let rear = offsets.iter().cloned().fold(f64::INFINITY, f64::min);
+    let drift = c.evidence_drift_per_s / 1000.0 / 4.0;
+    let mut bins: std::collections::BTreeMap<i64, f64> = Default::default();
+    let mut x = 0.0;
+    let mut enter = None;
+    let mut max_before = 0.0f64;
+    let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
+    let mut crossings = vec![0usize; threshes.len()];
+    let mut above = vec![false; threshes.len()];
+    for (i, r) in rows.iter().enumerate() {
+        let t = r[0];
+        x += r[1] / 1000.0;
+        if name == "switching" && enter.is_none() && r[15] < 0.549 {
+            enter = Some(t);
+        }
+        let inp = EstimateInput {
+            seq: i as u64,
+            t,
+            speed: r[1],
+            position: f64::NAN,
+            health: r[2] as u32,
+            force: [r[3], r[4], r[5], r[6]],
+            moment: [r[7], r[8], r[9], r[10]],
+            creepage: [r[11], r[12], r[13], r[14]],
+        };
+        if inp.health & classifier::UNUSABLE != 0 {
+            continue;
+        }
+        let steps = cl.sample_evidence(&inp);
+        for w in 0..4 {
+            let b = ((x + offsets[w]) / BIN).floor() as i64;
+            *bins.entry(b).or_insert(0.0) += steps[w] - drift;
+        }
+        let oldest = ((x + rear - memory) / BIN).floor() as i64;
+        while let Some((&k, _)) = bins.first_key_value() {
+            if k >= oldest {
+                break;
+            }
+            bins.pop_first();
+        }
+        if i % 10 != 0 {
+            continue;
+        }
+        let mut suffix = 0.0f64;
+        let mut ev = 0.0f64;
+        for v in bins.values().rev() {
+            suffix += v;
+            ev = ev.max(suffix);
+        }
+        if enter.is_none() {
+            max_before = max_before.max(ev);
+        }
+        for (j, h) in threshes.iter().enumerate() {
+            if ev >= *h && !above[j] {
+                crossings[j] += 1;
+            }
+            above[j] = ev >= *h;
+            if let Some(t0) = enter
+                && reach[j].is_none()
+                && ev >= *h
+            {
+                reach[j] = Some(((t - t0) * 1000.0).round() / 1000.0);
             }
         }
     }
