@@ -123,13 +123,15 @@ pub fn iceoryx2_receive(name: &str, spin: bool, hist: &mut Histogram<u64>) -> Re
     let node = NodeBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow!("{e:?}"))?;
+    // The listener before the subscriber, as in `shm_types::ipc::Inlet::open`: the publisher
+    // starts once it sees the subscriber, and a notify reaches only existing listeners.
+    let listener = event(&node, name)?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow!("{e:?}"))?;
     let subscriber = service(&node, name)?
         .subscriber_builder()
         .buffer_size(4096)
-        .create()
-        .map_err(|e| anyhow!("{e:?}"))?;
-    let listener = event(&node, name)?
-        .listener_builder()
         .create()
         .map_err(|e| anyhow!("{e:?}"))?;
     let mut received = 0u64;
