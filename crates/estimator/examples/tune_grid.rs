@@ -9,7 +9,7 @@ fn run(p: &VehicleParams, tun: &Tuning, level: AdhesionLevel, dur: f64, seed: u6
     let mut est = vec![vec![]; 8];
     let mut tru = vec![vec![]; 8];
     for s in sim {
-        let f = sensors::Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values());
+        let f = s.frame();
         let e = kf.step(&f);
         if s.t >= 2.0 {
             for w in 0..4 {

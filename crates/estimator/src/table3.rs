@@ -2,7 +2,6 @@
 //! lumped force and moment (R², eq 57).
 
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
-use vehicle_model::sensors::Frame;
 use vehicle_model::{
     AdhesionLevel, ModelError, NoiseSigmas, Sample, Scenario, SensorSet, Simulation, VehicleParams,
 };
@@ -78,7 +77,7 @@ pub fn simulate_and_estimate(
     let mut samples = Vec::with_capacity(sim.size_hint().0);
     let mut estimates = Vec::with_capacity(sim.size_hint().0);
     for s in sim {
-        let frame = Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values());
+        let frame = s.frame();
         estimates.push(filter.step(&frame));
         samples.push(s);
     }

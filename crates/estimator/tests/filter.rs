@@ -24,10 +24,7 @@ fn frames(level: AdhesionLevel, seconds: f64) -> (Vec<Frame>, Vec<Sample>) {
     let samples: Vec<Sample> = Simulation::new(&VehicleParams::ward2011(), &s, seconds)
         .unwrap()
         .collect();
-    let frames = samples
-        .iter()
-        .map(|s| Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values()))
-        .collect();
+    let frames = samples.iter().map(|s| s.frame()).collect();
     (frames, samples)
 }
 

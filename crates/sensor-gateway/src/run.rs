@@ -219,7 +219,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
         let frame = match &mut source {
             Source::Sim(sim, _) => match sim.next() {
-                Some(s) => Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values()),
+                Some(s) => s.frame(),
                 None => break,
             },
             Source::File(r) => match r.next_frame() {

@@ -3,13 +3,7 @@
 use std::io::Write;
 
 use run_files::{FrameWriter, TruthWriter};
-use vehicle_model::sensors::Frame;
-use vehicle_model::{Sample, Scenario, Simulation, VehicleParams};
-
-/// The sensor frame of a simulated sample.
-pub fn frame_of(s: &Sample) -> Frame {
-    Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values())
-}
+use vehicle_model::{Scenario, Simulation, VehicleParams};
 
 /// Simulate `duration` s of `scenario`, writing frames (and optionally truth). `progress` is
 /// called with the number of frames written so far, every 1000 frames.
@@ -26,7 +20,7 @@ pub fn simulate_to(
     let mut tw = truth.map(TruthWriter::new).transpose()?;
     let mut n = 0u64;
     for s in sim {
-        fw.write(&frame_of(&s))?;
+        fw.write(&s.frame())?;
         if let Some(t) = tw.as_mut() {
             t.write(&s)?;
         }

@@ -10,7 +10,6 @@ use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
 use shm_types::{FRAME_END_OF_STREAM, SensorFrame, Stream, monotonic_ns, service_name, settings};
 use tests::{json, s, spawn, wait};
-use vehicle_model::sensors::Frame;
 use vehicle_model::{Scenario, Simulation, VehicleParams};
 
 #[test]
@@ -64,14 +63,7 @@ fn frames_published_without_a_wake_up_are_estimated() {
     let mut last = None;
     let mut sent = 0;
     for step in Simulation::new(&params, &scenario, 0.05).expect("simulation") {
-        let frame = Frame::new(
-            step.seq,
-            step.t,
-            step.speed,
-            step.position,
-            step.channel_values(),
-        );
-        let wire = SensorFrame::from_frame(&frame, scenario.sensors.set, epoch);
+        let wire = SensorFrame::from_frame(&step.frame(), scenario.sensors.set, epoch);
         publisher.send_copy(wire).expect("send");
         sent += 1;
         last = Some(wire);

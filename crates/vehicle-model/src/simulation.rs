@@ -13,7 +13,7 @@ use crate::error::ModelError;
 use crate::params::VehicleParams;
 use crate::polach::PolachParams;
 use crate::scenario::Scenario;
-use crate::sensors::{MAX_CHANNELS, SensorSet};
+use crate::sensors::{Frame, MAX_CHANNELS, SensorSet};
 use crate::track::{TrackAlignment, TrackTable};
 
 /// What really happened at one sample instant.
@@ -58,6 +58,17 @@ impl Sample {
     /// The used channel values.
     pub fn channel_values(&self) -> &[f64] {
         &self.channels[..self.sensors.n_channels()]
+    }
+
+    /// The sensor frame of this sample, as a recorded file or the gateway carries it.
+    pub fn frame(&self) -> Frame {
+        Frame::new(
+            self.seq,
+            self.t,
+            self.speed,
+            self.position,
+            self.channel_values(),
+        )
     }
 }
 

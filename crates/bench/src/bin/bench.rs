@@ -479,13 +479,7 @@ fn throughput(frames: u64, live_rates: &[f64], step_duration: f64, out: &Output)
         scenario.sensors.set,
     )?;
     for s in Simulation::new(&params, &scenario, duration - 1.0 / scenario.rate)? {
-        w.write(&Frame::new(
-            s.seq,
-            s.t,
-            s.speed,
-            s.position,
-            s.channel_values(),
-        ))?;
+        w.write(&s.frame())?;
     }
     w.finish()?;
     let r = pipeline_report(
@@ -549,7 +543,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         scenario.sensors.set = set;
         let t0 = Instant::now();
         let frames: Vec<Frame> = Simulation::new(&params, &scenario, seconds)?
-            .map(|s| Frame::new(s.seq, s.t, s.speed, s.position, s.channel_values()))
+            .map(|s| s.frame())
             .collect();
         sim_x.push(seconds / t0.elapsed().as_secs_f64());
         let design = FilterDesign::new(
