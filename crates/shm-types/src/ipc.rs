@@ -65,6 +65,23 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
         .map_err(|e| err(&format!("opening service {name}"), e))
 }
 
+/// The publish–subscribe service of a stream, opened with the settings every process of
+/// the pipeline uses, but without its wake-up event service: for a test that needs a
+/// publisher that notifies nobody. The pipeline itself opens streams with [`Outlet`] and
+/// [`Inlet`].
+pub fn stream_service<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    stream: Stream,
+    subscriber_buffer: Option<usize>,
+) -> Result<PortFactory<ipc::Service, T, ()>, IpcError> {
+    pubsub::<T>(
+        node,
+        &service_name(vehicle, stream),
+        sized(stream, subscriber_buffer),
+    )
+}
+
 fn event(
     node: &Node<ipc::Service>,
     name: &str,

@@ -8,7 +8,8 @@ use std::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
-use shm_types::{FRAME_END_OF_STREAM, SensorFrame, Stream, monotonic_ns, service_name, settings};
+use shm_types::ipc::{create_node, stream_service};
+use shm_types::{FRAME_END_OF_STREAM, SensorFrame, Stream, monotonic_ns};
 use tests::{json, s, spawn, wait};
 use vehicle_model::{Scenario, Simulation, VehicleParams};
 
@@ -30,21 +31,10 @@ fn frames_published_without_a_wake_up_are_estimated() {
         None,
     );
 
-    // The frames service exactly as the pipeline opens it, but a publisher only: no event
-    // service, so nothing ever wakes the estimator's WaitSet.
-    let node = NodeBuilder::new().create::<ipc::Service>().expect("node");
-    let cfg = settings(Stream::Frames);
-    let name = ServiceName::new(&service_name(&vehicle, Stream::Frames)).expect("name");
-    let service = node
-        .service_builder(&name)
-        .publish_subscribe::<SensorFrame>()
-        .enable_safe_overflow(false)
-        .subscriber_max_buffer_size(cfg.subscriber_buffer)
-        .history_size(0)
-        .max_publishers(cfg.max_publishers)
-        .max_subscribers(cfg.max_subscribers)
-        .max_nodes(cfg.max_nodes)
-        .open_or_create()
+    // The frames service as the pipeline opens it, but a publisher only: no event service,
+    // so nothing ever wakes the estimator's WaitSet.
+    let node = create_node("wakeups-test").expect("node");
+    let service = stream_service::<SensorFrame>(&node, &vehicle, Stream::Frames, None)
         .expect("frames service");
     let publisher = service.publisher_builder().create().expect("publisher");
     let start = std::time::Instant::now();
