@@ -3,7 +3,8 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Directory of the workspace's binaries for the profile the tests were built with
@@ -43,24 +44,48 @@ pub fn spawn(name: &str, args: &[&str], stdout: Option<&Path>) -> Child {
     c.spawn().unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-/// Wait for a child's exit code; kill it and fail the test after `limit`.
-pub fn wait(child: &mut Child, name: &str, limit: Duration) -> i32 {
+/// Wait for a child to exit. Past `limit` it is asked to stop (SIGTERM, so it can release
+/// its shared memory) and killed 20 s later. Returns the exit status and whether the limit
+/// was hit.
+fn wait_or_stop(child: &mut Child, limit: Duration) -> (ExitStatus, bool) {
     let start = Instant::now();
+    let mut timed_out = false;
     loop {
-        if let Some(s) = child.try_wait().expect("try_wait") {
-            return s.code().unwrap_or(-1);
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            return (status, timed_out);
         }
-        if start.elapsed() > limit {
+        if !timed_out && start.elapsed() > limit {
+            timed_out = true;
+            signal(child, libc::SIGTERM);
+        }
+        if timed_out && start.elapsed() > limit + Duration::from_secs(20) {
             let _ = child.kill();
-            panic!("{name} did not finish within {limit:?}");
         }
         std::thread::sleep(Duration::from_millis(20));
     }
 }
 
-/// Run a command to completion with its output captured, as [`Command::output`], but ask it to
-/// stop (SIGTERM, then SIGKILL 20 s later) and fail the test once `limit` has passed: a hang
-/// then fails one test with what the command had printed, instead of stalling the whole run.
+/// Wait for a child's exit code; stop it and fail the test after `limit`.
+pub fn wait(child: &mut Child, name: &str, limit: Duration) -> i32 {
+    let (status, timed_out) = wait_or_stop(child, limit);
+    assert!(!timed_out, "{name} did not finish within {limit:?}");
+    status.code().unwrap_or(-1)
+}
+
+/// Read a pipe to its end on a thread of its own.
+fn read_on_thread(pipe: Option<impl Read + Send + 'static>) -> JoinHandle<Vec<u8>> {
+    std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        if let Some(mut p) = pipe {
+            let _ = p.read_to_end(&mut buf);
+        }
+        buf
+    })
+}
+
+/// Run a command to completion with its output captured, as [`Command::output`], but stop it
+/// and fail the test once `limit` has passed (as [`wait`]): a hang then fails one test with
+/// what the command had printed, instead of stalling the whole run.
 pub fn output_within(cmd: &mut Command, limit: Duration) -> Output {
     let what = format!("{cmd:?}");
     let mut child = cmd
@@ -69,32 +94,9 @@ pub fn output_within(cmd: &mut Command, limit: Duration) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap_or_else(|e| panic!("{what}: {e}"));
-    let read_all = |pipe: Option<Box<dyn Read + Send>>| {
-        std::thread::spawn(move || {
-            let mut buf = Vec::new();
-            if let Some(mut p) = pipe {
-                let _ = p.read_to_end(&mut buf);
-            }
-            buf
-        })
-    };
-    let out = read_all(child.stdout.take().map(|p| Box::new(p) as _));
-    let err = read_all(child.stderr.take().map(|p| Box::new(p) as _));
-    let start = Instant::now();
-    let mut timed_out = false;
-    let status = loop {
-        if let Some(status) = child.try_wait().expect("try_wait") {
-            break status;
-        }
-        if !timed_out && start.elapsed() > limit {
-            timed_out = true;
-            signal(&child, libc::SIGTERM);
-        }
-        if timed_out && start.elapsed() > limit + Duration::from_secs(20) {
-            let _ = child.kill();
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let out = read_on_thread(child.stdout.take());
+    let err = read_on_thread(child.stderr.take());
+    let (status, timed_out) = wait_or_stop(&mut child, limit);
     let stdout = out.join().unwrap_or_default();
     let stderr = err.join().unwrap_or_default();
     assert!(
