@@ -8,7 +8,7 @@
 //! before the first transition (dry, wet: the whole run), and for each threshold the delay
 //! from the dry → low transition to the evidence reaching it (switching) or how often the
 //! evidence crossed it (dry, wet). `SPATIAL=<m>` replaces the pooled CUSUM by the evidence
-//! kept per track position (see [`one_spatial`]), with bins kept `m` metres behind the rear
+//! kept per track position (see [`SpatialEvidence`]), with bins kept `m` metres behind the rear
 //! wheelset.
 use adhesion_monitor::*;
 use estimator::Tuning;
@@ -130,13 +130,23 @@ fn main() {
     }
     let threshes = list("THRESH").unwrap_or(vec![AlertConfig::default().evidence_threshold]);
     let p = VehicleParams::ward2011();
-    let spatial = list("SPATIAL");
+    let spatial: Option<f64> = std::env::var("SPATIAL")
+        .ok()
+        .map(|v| v.parse().expect("SPATIAL: metres of track kept"));
     for c in configs {
         let res: Vec<String> = runs
             .par_iter()
-            .map(|(k, rows)| match &spatial {
-                Some(memory) => one_spatial(&p, c, &threshes, memory[0], *k, rows),
-                None => one(&p, c, &threshes, *k, rows),
+            .map(|(k, rows)| match spatial {
+                Some(memory) => {
+                    let mut ev = SpatialEvidence::new(&p, c, memory);
+                    one(&threshes, *k, rows, |inp| ev.push(inp))
+                }
+                None => {
+                    let mut cl = AdhesionClassifier::new(&p, c, 1000.0);
+                    one(&threshes, *k, rows, |inp| {
+                        cl.push(inp).map(|d| d.low_evidence)
+                    })
+                }
             })
             .collect();
         println!(
@@ -157,15 +167,14 @@ fn main() {
 
 /// Max evidence before the first transition (dry/wet: the whole run), and for each
 /// threshold the delay from the first transition to the first time the evidence reaches it
-/// (switching) or the number of separate crossings (dry/wet).
+/// (switching) or the number of separate crossings (dry/wet). `evidence` is fed every
+/// estimate and returns the low-adhesion evidence whenever it decides.
 fn one(
-    p: &VehicleParams,
-    c: ClassifierConfig,
     threshes: &[f64],
     (name, track, seed): (&str, TrackLevel, u64),
     rows: &[[f64; W]],
+    mut evidence: impl FnMut(&EstimateInput) -> Option<f64>,
 ) -> String {
-    let mut cl = AdhesionClassifier::new(p, c, 1000.0);
     let mut enter = None;
     let mut max_before = 0.0f64;
     let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
@@ -186,98 +195,7 @@ fn one(
             moment: [r[7], r[8], r[9], r[10]],
             creepage: [r[11], r[12], r[13], r[14]],
         };
-        if let Some(d) = cl.push(&inp) {
-            let ev = d.low_evidence;
-            if enter.is_none() {
-                max_before = max_before.max(ev);
-            }
-            for (j, h) in threshes.iter().enumerate() {
-                if ev >= *h && !above[j] {
-                    crossings[j] += 1;
-                }
-                above[j] = ev >= *h;
-                if let Some(t0) = enter
-                    && reach[j].is_none()
-                    && ev >= *h
-                {
-                    reach[j] = Some(((t - t0) * 1000.0).round() / 1000.0);
-                }
-            }
-        }
-    }
-    if name == "switching" {
-        format!("{name} {track:?} {seed}: max before {max_before:.2}; low reach {reach:?}")
-    } else {
-        format!("{name} {track:?} {seed}: max {max_before:.2}; crossings {crossings:?}")
-    }
-}
-
-/// As [`one`], with the evidence kept per track position instead of pooled in time: each
-/// wheelset's evidence step (less its share of the drift) goes to the 0.2 m bin of track
-/// where that wheelset is, and the statistic is the largest sum over the bins ahead of any
-/// start x0 (a GLR over where a patch begins). A wheelset still behind x0, on dry rail,
-/// then counts for nothing. Bins more than `memory` m behind the rear wheelset are dropped.
-fn one_spatial(
-    p: &VehicleParams,
-    c: ClassifierConfig,
-    threshes: &[f64],
-    memory: f64,
-    (name, track, seed): (&str, TrackLevel, u64),
-    rows: &[[f64; W]],
-) -> String {
-    const BIN: f64 = 0.2;
-    let cl = AdhesionClassifier::new(p, c, 1000.0);
-    let offsets: [f64; 4] =
-        std::array::from_fn(|w| p.body_x(vehicle_model::body::Wheelset::ALL[w].body()));
-    let rear = offsets.iter().cloned().fold(f64::INFINITY, f64::min);
-    let drift = c.evidence_drift_per_s / 1000.0 / 4.0;
-    let mut bins: std::collections::BTreeMap<i64, f64> = Default::default();
-    let mut x = 0.0;
-    let mut enter = None;
-    let mut max_before = 0.0f64;
-    let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
-    let mut crossings = vec![0usize; threshes.len()];
-    let mut above = vec![false; threshes.len()];
-    for (i, r) in rows.iter().enumerate() {
-        let t = r[0];
-        x += r[1] / 1000.0;
-        if name == "switching" && enter.is_none() && r[15] < 0.549 {
-            enter = Some(t);
-        }
-        let inp = EstimateInput {
-            seq: i as u64,
-            t,
-            speed: r[1],
-            position: f64::NAN,
-            health: r[2] as u32,
-            force: [r[3], r[4], r[5], r[6]],
-            moment: [r[7], r[8], r[9], r[10]],
-            creepage: [r[11], r[12], r[13], r[14]],
-        };
-        if inp.health & classifier::UNUSABLE != 0 {
-            continue;
-        }
-        let steps = cl.sample_evidence(&inp);
-        for w in 0..4 {
-            let b = ((x + offsets[w]) / BIN).floor() as i64;
-            *bins.entry(b).or_insert(0.0) += steps[w] - drift;
-        }
-        let oldest = ((x + rear - memory) / BIN).floor() as i64;
-        while let Some((&k, _)) = bins.first_key_value() {
-            if k >= oldest {
-                break;
-            }
-            bins.pop_first();
-        }
-        if i % 10 != 0 {
-            continue;
-        }
-        let mut suffix = 0.0f64;
-        let mut ev = 0.0f64;
-        for v in bins.values().rev() {
-            suffix += v;
-            ev = ev.max(suffix);
-        }
+        let Some(ev) = evidence(&inp) else { continue };
         if enter.is_none() {
             max_before = max_before.max(ev);
         }
@@ -298,5 +216,68 @@ fn one_spatial(
         format!("{name} {track:?} {seed}: max before {max_before:.2}; low reach {reach:?}")
     } else {
         format!("{name} {track:?} {seed}: max {max_before:.2}; crossings {crossings:?}")
+    }
+}
+
+/// The evidence kept per track position instead of pooled in time: each wheelset's evidence
+/// step (less its share of the drift) goes to the 0.2 m bin of track where that wheelset is,
+/// and the statistic is the largest sum over the bins ahead of any start x0 (a GLR over where
+/// a patch begins). A wheelset still behind x0, on dry rail, then counts for nothing. Bins
+/// more than `memory` m behind the rear wheelset are dropped. Decides every 10 estimates.
+struct SpatialEvidence {
+    classifier: AdhesionClassifier,
+    /// Along-track offset of each wheelset from the body centre (m).
+    offsets: [f64; 4],
+    /// How far behind the rear wheelset bins are kept (m).
+    keep_behind: f64,
+    /// Drift per wheelset sample.
+    drift: f64,
+    bins: std::collections::BTreeMap<i64, f64>,
+    /// Body-centre position from the integrated speed (m).
+    x: f64,
+    n: u64,
+}
+
+impl SpatialEvidence {
+    const BIN: f64 = 0.2;
+
+    fn new(p: &VehicleParams, c: ClassifierConfig, memory: f64) -> Self {
+        let offsets = std::array::from_fn(|w| p.body_x(body::Wheelset::ALL[w].body()));
+        let rear = offsets.iter().copied().fold(f64::INFINITY, f64::min);
+        SpatialEvidence {
+            classifier: AdhesionClassifier::new(p, c, 1000.0),
+            offsets,
+            keep_behind: memory - rear,
+            drift: c.evidence_drift_per_s / 1000.0 / 4.0,
+            bins: Default::default(),
+            x: 0.0,
+            n: 0,
+        }
+    }
+
+    fn push(&mut self, inp: &EstimateInput) -> Option<f64> {
+        self.x += inp.speed / 1000.0;
+        let decides = self.n.is_multiple_of(10);
+        self.n += 1;
+        if inp.health & classifier::UNUSABLE != 0 {
+            return None;
+        }
+        let steps = self.classifier.sample_evidence(inp);
+        for (step, offset) in steps.iter().zip(self.offsets) {
+            let b = ((self.x + offset) / Self::BIN).floor() as i64;
+            *self.bins.entry(b).or_insert(0.0) += step - self.drift;
+        }
+        let oldest = ((self.x - self.keep_behind) / Self::BIN).floor() as i64;
+        self.bins = self.bins.split_off(&oldest);
+        if !decides {
+            return None;
+        }
+        let mut suffix = 0.0f64;
+        let mut ev = 0.0f64;
+        for v in self.bins.values().rev() {
+            suffix += v;
+            ev = ev.max(suffix);
+        }
+        Some(ev)
     }
 }
