@@ -208,7 +208,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inlet<T> {
         // The listener first: a publisher starts sending as soon as it sees the subscriber,
         // and a notify reaches only the listeners that exist when it is sent. Opened the
         // other way round, a replay could fill the whole buffer in the gap (at ~300 000
-        // frames/s, a VM stall of 14 ms is enough), then block with every wake-up gone: a deadlock.
+        // frames/s it takes 14 ms; a 50 ms stall there hung 5 runs of 5), then block with
+        // every wake-up gone: a deadlock.
         let listener = event(node, &name, s)?
             .listener_builder()
             .create()
