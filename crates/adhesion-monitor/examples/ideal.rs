@@ -57,6 +57,8 @@ fn main() {
                     force: tr.force,
                     moment: tr.moment,
                     creepage: tr.creepage_y,
+                    creepage_x: [f64::NAN; 4],
+                    creepage_x_sd: [f64::NAN; 4],
                     health: 0,
                 };
                 ours +=

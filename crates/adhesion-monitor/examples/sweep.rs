@@ -1,7 +1,7 @@
 //! Exploration: simulate once, sweep classifier settings many times.
 //!
 //! `sweep cache <seeds>` writes the estimates and truth adhesion of the dry, wet (600 s) and
-//! switching runs to /tmp/runs (about 2 GB for nine seeds). `sweep <seeds>` replays them
+//! switching runs to /tmp/runs (about 2.7 GB for nine seeds). `sweep <seeds>` replays them
 //! through the classifier for every combination of the comma-separated env lists LAG
 //! (`force_lag_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH, with the single values CAP,
 //! HUBER and LATFRAC (`min_lateral_fraction`). For each run it prints the largest evidence
@@ -9,7 +9,8 @@
 //! from the dry → low transition to the evidence reaching it (switching) or how often the
 //! evidence crossed it (dry, wet). `SPATIAL=<m>` replaces the pooled CUSUM by the evidence
 //! kept per track position (see [`SpatialEvidence`]), with bins kept `m` metres behind the rear
-//! wheelset.
+//! wheelset. `KNOWNX`, `SENSOR` or `ALIGN` give the classifier the longitudinal creepage ξ_x
+//! from outside instead of letting it infer ξ_x from the force direction (see [`XiX`]).
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -17,7 +18,7 @@ use rayon::prelude::*;
 use std::io::{Read, Write};
 use vehicle_model::*;
 
-const W: usize = 23;
+const W: usize = 35;
 
 fn path(name: &str, track: TrackLevel, seed: u64) -> String {
     format!("/tmp/runs/{name}_{track:?}_{seed}.bin")
@@ -49,6 +50,13 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
         row.extend(e.creepage);
         row.extend(smp.truth.adhesion.map(|a| a.mu0));
         row.extend(smp.truth.adhesion.map(|a| a.b));
+        row.extend(smp.truth.creepage_x);
+        row.extend(track_free_creepage_x(&p, &e.states, e.speed));
+        // The yaw-rate part of the ξ_x error: l0 (ψ̇_est − ψ̇_true) / V.
+        row.extend(std::array::from_fn::<f64, 4, _>(|w| {
+            let i = body::Wheelset::ALL[w].body().state_psidot();
+            p.geometry.half_contact_distance * (e.states[i] - smp.truth.state[i]) / e.speed
+        }));
         assert_eq!(row.len(), W);
         for v in row {
             buf.extend(v.to_le_bytes());
@@ -59,6 +67,17 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
         .unwrap()
         .write_all(&buf)
         .unwrap();
+}
+
+/// ξ_x as it would be on a perfectly aligned track, from the estimated states:
+/// l0 ψ̇_w / V + λ y_w / r0 per wheelset.
+fn track_free_creepage_x(p: &VehicleParams, states: &[f64], speed: f64) -> [f64; 4] {
+    let g = &p.geometry;
+    std::array::from_fn(|w| {
+        let b = body::Wheelset::ALL[w].body();
+        g.half_contact_distance * states[b.state_psidot()] / speed
+            + g.conicity * states[b.state_y()] / g.rolling_radius
+    })
 }
 
 fn load(name: &str, track: TrackLevel, seed: u64) -> Vec<[f64; W]> {
@@ -175,6 +194,7 @@ fn one(
     rows: &[[f64; W]],
     mut evidence: impl FnMut(&EstimateInput) -> Option<f64>,
 ) -> String {
+    let mut xi_x = XiX::from_env().map(|source| XiXRun::new(source, seed, track));
     let mut enter = None;
     let mut max_before = 0.0f64;
     let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
@@ -194,7 +214,13 @@ fn one(
             force: [r[3], r[4], r[5], r[6]],
             moment: [r[7], r[8], r[9], r[10]],
             creepage: [r[11], r[12], r[13], r[14]],
+            creepage_x: [f64::NAN; 4],
+            creepage_x_sd: [f64::NAN; 4],
         };
+        let mut inp = inp;
+        if let Some(x) = xi_x.as_mut() {
+            (inp.creepage_x, inp.creepage_x_sd) = x.give(r);
+        }
         let Some(ev) = evidence(&inp) else { continue };
         if enter.is_none() {
             max_before = max_before.max(ev);
@@ -211,6 +237,9 @@ fn one(
                 reach[j] = Some(((t - t0) * 1000.0).round() / 1000.0);
             }
         }
+    }
+    if let Some(x) = &xi_x {
+        eprintln!("{name} {track:?} {seed}: {}", x.errors());
     }
     if name == "switching" {
         format!("{name} {track:?} {seed}: max before {max_before:.2}; low reach {reach:?}")
@@ -279,5 +308,193 @@ impl SpatialEvidence {
             ev = ev.max(suffix);
         }
         Some(ev)
+    }
+}
+
+/// Where the longitudinal creepage ξ_x given to the classifier comes from (default: none,
+/// the classifier infers it from the force direction). Chosen by the environment:
+/// - `KNOWNX=<sd>`: the true ξ_x, the classifier told its σ is `sd` (an upper bound);
+/// - `SENSOR=<σ>` (`SENSOR_SD=<sd>`, default 1.4e-5): a rail-relative lateral displacement y_r
+///   measured per wheelset with white noise σ (m), ξ_x = l0 ψ̇_est / V + λ y_r / r0, ψ̇_est the
+///   filter's estimate;
+/// - `ALIGN=<h>`: the track alignment estimated from the wheelsets' own force directions
+///   ([`TrackAlignment`], a local line fit over ±h m).
+#[derive(Clone, Copy)]
+enum XiX {
+    Known { sd: f64 },
+    Sensor { sigma: f64, sd: f64 },
+    Align { half_width: f64 },
+}
+
+impl XiX {
+    fn from_env() -> Option<XiX> {
+        let var = |n: &str| {
+            std::env::var(n)
+                .ok()
+                .map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{n}: a number")))
+        };
+        if let Some(sd) = var("KNOWNX") {
+            Some(XiX::Known { sd })
+        } else if let Some(sigma) = var("SENSOR") {
+            let sd = var("SENSOR_SD").unwrap_or(1.4e-5);
+            Some(XiX::Sensor { sigma, sd })
+        } else {
+            var("ALIGN").map(|half_width| XiX::Align { half_width })
+        }
+    }
+}
+
+/// One run's ξ_x source, with the error tallies of what it gives and of the direction-inferred
+/// ξ_x (where the classifier would use it) against the truth.
+struct XiXRun {
+    source: XiX,
+    rng: rand_chacha::ChaCha8Rng,
+    geometry: vehicle_model::params::Geometry,
+    alignment: Option<TrackAlignment>,
+    given: [(f64, usize); 4],
+    inferred: [(f64, usize); 4],
+}
+
+impl XiXRun {
+    fn new(source: XiX, seed: u64, track: TrackLevel) -> Self {
+        use rand::SeedableRng;
+        let p = VehicleParams::ward2011();
+        let stream = seed * 2 + u64::from(track == TrackLevel::High);
+        XiXRun {
+            source,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(stream),
+            alignment: match source {
+                XiX::Align { half_width } => Some(TrackAlignment::new(&p, half_width)),
+                _ => None,
+            },
+            geometry: p.geometry,
+            given: [(0.0, 0); 4],
+            inferred: [(0.0, 0); 4],
+        }
+    }
+
+    /// ξ_x and its σ for each wheelset of one cached row (NaN where not given).
+    fn give(&mut self, r: &[f64; W]) -> ([f64; 4], [f64; 4]) {
+        let truth: [f64; 4] = std::array::from_fn(|w| r[23 + w]);
+        let g = &self.geometry;
+        let (x, sd) = match self.source {
+            XiX::Known { sd } => (truth, [sd; 4]),
+            XiX::Sensor { sigma, sd } => {
+                use rand_distr::Distribution;
+                let noise = rand_distr::Normal::new(0.0, sigma).expect("a finite σ");
+                let rng = &mut self.rng;
+                let x = std::array::from_fn(|w| {
+                    truth[w] + r[31 + w] + g.conicity * noise.sample(rng) / g.rolling_radius
+                });
+                (x, [sd; 4])
+            }
+            XiX::Align { .. } => self.alignment.as_mut().expect("made with Align").push(r),
+        };
+        let min_lateral_fraction = ClassifierConfig::default().min_lateral_fraction;
+        for w in 0..4 {
+            if x[w].is_finite() {
+                self.given[w].0 += (x[w] - truth[w]).powi(2);
+                self.given[w].1 += 1;
+            }
+            let (f, ml) = (r[3 + w], r[7 + w] / g.half_contact_distance);
+            let inferred = r[11 + w] * ml / f;
+            if inferred.is_finite() && f.abs() >= min_lateral_fraction * f.hypot(ml) {
+                self.inferred[w].0 += (inferred - truth[w]).powi(2);
+                self.inferred[w].1 += 1;
+            }
+        }
+        (x, sd)
+    }
+
+    fn errors(&self) -> String {
+        let rms = |t: &[(f64, usize); 4]| t.map(|(e, n)| format!("{:.2e}", (e / n as f64).sqrt()));
+        format!(
+            "ξ_x error rms per wheelset: given {:?}, inferred from the force direction {:?}",
+            rms(&self.given),
+            rms(&self.inferred)
+        )
+    }
+}
+
+/// The track alignment estimated from every wheelset that has passed (`ALIGN`). For each
+/// wheelset, z = ξ_x,free − ξ_x,inferred = λ y_t / r0 + error (ξ_x,free = l0 ψ̇ / V + λ y_w / r0
+/// from the estimated states, ξ_x,inferred from the force direction), weighted by 1/σ² with
+/// σ = σ_ξ |M/l0| / |F|, goes to the 5 cm bin of track where the wheelset is. Each wheelset's
+/// ξ_x is then ξ_x,free − z at its position from a weighted line fit over the bins within ±h,
+/// before its own current sample is added: the leading wheelset extrapolates its own past,
+/// the others also use what the wheelsets ahead saw at the same place.
+struct TrackAlignment {
+    offsets: [f64; 4],
+    half_width: f64,
+    l0: f64,
+    sigma_creepage: f64,
+    per_independent: f64,
+    bins: std::collections::BTreeMap<i64, (f64, f64)>,
+    x: f64,
+}
+
+impl TrackAlignment {
+    const BIN: f64 = 0.05;
+
+    fn new(p: &VehicleParams, half_width: f64) -> Self {
+        let c = ClassifierConfig::default();
+        TrackAlignment {
+            offsets: std::array::from_fn(|w| p.body_x(body::Wheelset::ALL[w].body())),
+            half_width,
+            l0: p.geometry.half_contact_distance,
+            sigma_creepage: c.sigma_creepage,
+            per_independent: c.samples_per_independent,
+            bins: Default::default(),
+            x: 0.0,
+        }
+    }
+
+    fn push(&mut self, r: &[f64; W]) -> ([f64; 4], [f64; 4]) {
+        self.x += r[1] / 1000.0;
+        let mut x = [f64::NAN; 4];
+        let mut sd = [f64::NAN; 4];
+        for w in 0..4 {
+            let xw = self.x + self.offsets[w];
+            let lo = ((xw - self.half_width) / Self::BIN).floor() as i64;
+            let hi = ((xw + self.half_width) / Self::BIN).floor() as i64;
+            // Weighted least-squares line z = a + b (x − x_w) over the bins; a is z at x_w.
+            let (mut s0, mut s1, mut s2, mut t0, mut t1) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for (&b, v) in self.bins.range(lo..=hi) {
+                let d = (b as f64 + 0.5) * Self::BIN - xw;
+                let (wz, wt) = *v;
+                s0 += wt;
+                s1 += wt * d;
+                s2 += wt * d * d;
+                t0 += wz;
+                t1 += wz * d;
+            }
+            let det = s0 * s2 - s1 * s1;
+            if s0 > 0.0 && det > 1e-12 * s0 * s0 * self.half_width.powi(2) {
+                let a = (t0 * s2 - t1 * s1) / det;
+                x[w] = r[27 + w] - a;
+                // Variance of the intercept of a weighted line fit, inflated for correlation.
+                sd[w] = (self.per_independent * s2 / det).sqrt();
+            }
+        }
+        if r[2] as u32 & classifier::UNUSABLE == 0 {
+            for w in 0..4 {
+                let (f, ml, xi_y) = (r[3 + w], r[7 + w] / self.l0, r[11 + w]);
+                let mag = f.hypot(ml);
+                if !(mag > 300.0 && f.abs() > 0.1 * mag) {
+                    continue;
+                }
+                let inferred = xi_y * ml / f;
+                let sigma = self.sigma_creepage * ml.abs() / f.abs();
+                let z = r[27 + w] - inferred;
+                let weight = 1.0 / (sigma * sigma).max(1e-12);
+                let b = ((self.x + self.offsets[w]) / Self::BIN).floor() as i64;
+                let e = self.bins.entry(b).or_insert((0.0, 0.0));
+                e.0 += weight * z;
+                e.1 += weight;
+            }
+        }
+        let oldest = ((self.x - 12.0 - self.half_width) / Self::BIN).floor() as i64;
+        self.bins = self.bins.split_off(&oldest);
+        (x, sd)
     }
 }

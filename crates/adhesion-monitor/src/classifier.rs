@@ -6,7 +6,9 @@
 //! lateral creepage ξ_y the combined creepage s = |ξ_y|·|(F, M/l0)|/|F| follows without
 //! knowing the track, and each level predicts the magnitude 2 F_level(s). A sample is
 //! used when the force is not nearly perpendicular to the lateral direction (the creepage
-//! direction is then well conditioned).
+//! direction is then well conditioned). When an input carries ξ_x itself
+//! ([`EstimateInput::creepage_x`]), the creepage vector is taken from it instead, and every
+//! sample above the smallest creepage is used.
 //!
 //! Both coordinates of a sample are uncertain: |F| by σ_F² + (r·|F|)² (estimation error and a
 //! relative model error: the gravitational terms of the lumped force are not modelled here),
@@ -119,6 +121,13 @@ pub struct EstimateInput {
     pub moment: [f64; N_WHEELSETS],
     /// Lateral creepages ẏ/V − ψ.
     pub creepage: [f64; N_WHEELSETS],
+    /// Longitudinal creepages ξ_x when known from outside, NaN when not: ξ_x is then
+    /// inferred from the direction of (F, M/l0). The shipped sensor sets do not give ξ_x
+    /// (it holds λ y_r / r0, the displacement relative to the rail); the `sweep` example
+    /// uses this to study what knowing it, or a rail-relative sensor, would give.
+    pub creepage_x: [f64; N_WHEELSETS],
+    /// Standard deviation of `creepage_x` (dimensionless).
+    pub creepage_x_sd: [f64; N_WHEELSETS],
     /// Estimator health flags.
     pub health: u32,
 }
@@ -133,6 +142,8 @@ impl From<&Estimate> for EstimateInput {
             force: e.force,
             moment: e.moment,
             creepage: e.creepage,
+            creepage_x: [f64::NAN; N_WHEELSETS],
+            creepage_x_sd: [f64::NAN; N_WHEELSETS],
             health: e.health,
         }
     }
@@ -272,21 +283,29 @@ impl AdhesionClassifier {
         let ml = m / self.half_contact_distance;
         let mag = f.hypot(ml);
         let mut out = SampleFit::default();
-        if !(mag.is_finite() && xi_y.is_finite())
-            || f.abs() < self.config.min_lateral_fraction * mag
-        {
-            return out;
-        }
-        let s = xi_y.abs() * mag / f.abs();
-        if s.is_nan() || s < self.config.min_creepage {
-            return out;
-        }
-        let xi_x = xi_y * ml / f;
         let c = &self.config;
+        if !(mag.is_finite() && xi_y.is_finite()) {
+            return out;
+        }
+        let known_x = e.creepage_x[w];
+        let (xi_x, s, sigma_s) = if known_x.is_finite() {
+            // ξ_x known: the creepage vector is measured, the force gives only its magnitude.
+            let s = known_x.hypot(xi_y);
+            let sigma_s = (known_x * e.creepage_x_sd[w]).hypot(xi_y * c.sigma_creepage) / s;
+            (known_x, s, sigma_s)
+        } else {
+            if f.abs() < c.min_lateral_fraction * mag {
+                return out;
+            }
+            let s = xi_y.abs() * mag / f.abs();
+            (xi_y * ml / f, s, c.sigma_creepage * mag / f.abs())
+        };
+        if !sigma_s.is_finite() || s.is_nan() || s < c.min_creepage {
+            return out;
+        }
         // Errors in both variables: the normalised distance from the measured point (s, |F|)
         // to each level's curve, minimised along the curve (orthogonal distance regression).
         let sigma_f = (c.sigma_force.powi(2) + (c.relative_error * mag).powi(2)).sqrt();
-        let sigma_s = c.sigma_creepage * mag / f.abs();
         let (ux, uy) = (xi_x / s, xi_y / s);
         out.evidence = true;
         out.informative = mag >= c.min_force;
@@ -495,6 +514,8 @@ mod tests {
             force: [i as f64; N_WHEELSETS],
             moment: [0.0; N_WHEELSETS],
             creepage: [i as f64 * 1e-6; N_WHEELSETS],
+            creepage_x: [f64::NAN; N_WHEELSETS],
+            creepage_x_sd: [f64::NAN; N_WHEELSETS],
             health,
         }
     }
@@ -523,6 +544,59 @@ mod tests {
             assert!(d.push(&input(i, 0)).creepage[0].is_nan());
         }
         assert_eq!(d.push(&input(14, 0)).creepage, input(11, 0).creepage);
+    }
+
+    /// One estimate whose every wheelset carries the exact lumped creep force of `level` at
+    /// the creepages (ξ_x, ξ_y); `known_x` says whether ξ_x is given to the classifier.
+    fn on_curve(
+        params: &VehicleParams,
+        level: AdhesionLevel,
+        (xi_x, xi_y): (f64, f64),
+        known_x: bool,
+    ) -> EstimateInput {
+        let patch = ContactPatch::new(params);
+        let l0 = params.geometry.half_contact_distance;
+        let per_creepage = 2.0 * patch.force_per_creepage(xi_x, xi_y, 20.0, &level.params());
+        EstimateInput {
+            seq: 0,
+            t: 0.0,
+            speed: 20.0,
+            position: f64::NAN,
+            force: [-per_creepage * xi_y; N_WHEELSETS],
+            moment: [-per_creepage * xi_x * l0; N_WHEELSETS],
+            creepage: [xi_y; N_WHEELSETS],
+            creepage_x: [if known_x { xi_x } else { f64::NAN }; N_WHEELSETS],
+            creepage_x_sd: [1e-5; N_WHEELSETS],
+            health: 0,
+        }
+    }
+
+    #[test]
+    fn a_known_longitudinal_creepage_is_used_where_the_force_direction_is_not() {
+        let params = VehicleParams::ward2011();
+        let classifier = AdhesionClassifier::new(&params, ClassifierConfig::default(), 1000.0);
+        // Mostly lateral creepage: both paths see the sample, and both find it on the curve
+        // of its level (the smallest loss), since the force direction is exact here.
+        for known in [false, true] {
+            let e = on_curve(&params, AdhesionLevel::Low, (3e-4, 2e-3), known);
+            let losses = classifier.sample_losses(&e)[0].expect("a lateral sample is used");
+            let best = argmax(&losses.map(|l| -l));
+            assert_eq!(AdhesionLevel::ALL[best], AdhesionLevel::Low, "{losses:?}");
+            assert!(
+                classifier.sample_evidence(&e)[0] > 0.0,
+                "low is evidence of low"
+            );
+        }
+        // Mostly longitudinal creepage: the direction is ill-conditioned, so the inferring
+        // path skips the sample; with ξ_x known it is used, and reads as low.
+        let inferred = on_curve(&params, AdhesionLevel::Low, (2e-3, 3e-4), false);
+        assert!(classifier.sample_losses(&inferred)[0].is_none());
+        let known = on_curve(&params, AdhesionLevel::Low, (2e-3, 3e-4), true);
+        assert!(classifier.sample_losses(&known)[0].is_some());
+        assert!(classifier.sample_evidence(&known)[0] > 0.0);
+        // And a dry sample at the same creepages is evidence against low.
+        let dry = on_curve(&params, AdhesionLevel::Dry, (2e-3, 3e-4), true);
+        assert!(classifier.sample_evidence(&dry)[0] < 0.0);
     }
 
     #[test]

@@ -348,6 +348,8 @@ impl State {
             force: e.force,
             moment: e.moment,
             creepage: e.creepage,
+            creepage_x: [f64::NAN; 4],
+            creepage_x_sd: [f64::NAN; 4],
             health: e.health,
         };
         let (_, alert) = self.monitor.push(&input);
