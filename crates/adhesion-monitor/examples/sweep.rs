@@ -434,7 +434,15 @@ struct TrackAlignment {
 }
 
 impl TrackAlignment {
+    /// Length of a bin of track (m).
     const BIN: f64 = 0.05;
+    /// Smallest force magnitude |(F, M/l0)| of a sample used (N).
+    const MIN_FORCE: f64 = 300.0;
+    /// Smallest |F| / |(F, M/l0)| of a sample used (the direction's conditioning).
+    const MIN_LATERAL_FRACTION: f64 = 0.1;
+    /// Bins further behind the body centre than this are dropped (m); the rear wheelset is
+    /// 9.25 m behind it.
+    const KEEP_BEHIND: f64 = 12.0;
 
     fn new(p: &VehicleParams, half_width: f64) -> Self {
         let c = ClassifierConfig::default();
@@ -480,7 +488,7 @@ impl TrackAlignment {
             for w in 0..4 {
                 let (f, ml, xi_y) = (r[3 + w], r[7 + w] / self.l0, r[11 + w]);
                 let mag = f.hypot(ml);
-                if !(mag > 300.0 && f.abs() > 0.1 * mag) {
+                if !(mag > Self::MIN_FORCE && f.abs() > Self::MIN_LATERAL_FRACTION * mag) {
                     continue;
                 }
                 let inferred = xi_y * ml / f;
@@ -493,7 +501,7 @@ impl TrackAlignment {
                 e.1 += weight;
             }
         }
-        let oldest = ((self.x - 12.0 - self.half_width) / Self::BIN).floor() as i64;
+        let oldest = ((self.x - Self::KEEP_BEHIND - self.half_width) / Self::BIN).floor() as i64;
         self.bins = self.bins.split_off(&oldest);
         (x, sd)
     }
