@@ -16,6 +16,7 @@ use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
 use rayon::prelude::*;
 use std::io::{Read, Write};
+use vehicle_model::contact::{ContactModel, WheelsetMotion};
 use vehicle_model::*;
 
 const W: usize = 35;
@@ -42,6 +43,7 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
     s.track.level = track;
     let dur = if name == "switching" { 40.0 } else { 600.0 };
     let r = simulate_and_estimate(&p, &p, &s, dur, &Tuning::tuned_default()).unwrap();
+    let contact = ContactModel::new(&p);
     let mut buf = Vec::with_capacity(r.estimates.len() * W * 8);
     for (e, smp) in r.estimates.iter().zip(&r.samples) {
         let mut row = vec![e.t, e.speed, e.health as f64];
@@ -51,10 +53,15 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
         row.extend(smp.truth.adhesion.map(|a| a.mu0));
         row.extend(smp.truth.adhesion.map(|a| a.b));
         row.extend(smp.truth.creepage_x);
-        row.extend(track_free_creepage_x(&p, &e.states, e.speed));
+        // ξ_x as it would be on a perfectly aligned track, from the estimated states.
+        row.extend(Wheelset::ALL.map(|w| {
+            contact
+                .creepages(&WheelsetMotion::of_state(&e.states, w), e.speed)
+                .0
+        }));
         // The yaw-rate part of the ξ_x error: l0 (ψ̇_est − ψ̇_true) / V.
-        row.extend(std::array::from_fn::<f64, 4, _>(|w| {
-            let i = body::Wheelset::ALL[w].body().state_psidot();
+        row.extend(Wheelset::ALL.map(|w| {
+            let i = w.body().state_psidot();
             p.geometry.half_contact_distance * (e.states[i] - smp.truth.state[i]) / e.speed
         }));
         assert_eq!(row.len(), W);
@@ -67,17 +74,6 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
         .unwrap()
         .write_all(&buf)
         .unwrap();
-}
-
-/// ξ_x as it would be on a perfectly aligned track, from the estimated states:
-/// l0 ψ̇_w / V + λ y_w / r0 per wheelset.
-fn track_free_creepage_x(p: &VehicleParams, states: &[f64], speed: f64) -> [f64; 4] {
-    let g = &p.geometry;
-    std::array::from_fn(|w| {
-        let b = body::Wheelset::ALL[w].body();
-        g.half_contact_distance * states[b.state_psidot()] / speed
-            + g.conicity * states[b.state_y()] / g.rolling_radius
-    })
 }
 
 fn load(name: &str, track: TrackLevel, seed: u64) -> Vec<[f64; W]> {
@@ -271,7 +267,7 @@ impl SpatialEvidence {
     const BIN: f64 = 0.2;
 
     fn new(p: &VehicleParams, c: ClassifierConfig, memory: f64) -> Self {
-        let offsets = std::array::from_fn(|w| p.body_x(body::Wheelset::ALL[w].body()));
+        let offsets = p.wheelset_x();
         let rear = offsets.iter().copied().fold(f64::INFINITY, f64::min);
         SpatialEvidence {
             classifier: AdhesionClassifier::new(p, c, 1000.0),
@@ -447,7 +443,7 @@ impl TrackAlignment {
     fn new(p: &VehicleParams, half_width: f64) -> Self {
         let c = ClassifierConfig::default();
         TrackAlignment {
-            offsets: std::array::from_fn(|w| p.body_x(body::Wheelset::ALL[w].body())),
+            offsets: p.wheelset_x(),
             half_width,
             l0: p.geometry.half_contact_distance,
             sigma_creepage: c.sigma_creepage,

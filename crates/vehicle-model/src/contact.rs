@@ -1,6 +1,7 @@
 //! Wheel–rail forces of one wheelset (truth model only, MODEL.md §4): Polach creep forces
 //! lumped over both wheels, gravitational stiffness and the flange spring.
 
+use crate::body::Wheelset;
 use crate::params::VehicleParams;
 use crate::polach::{ContactPatch, PolachParams};
 
@@ -19,6 +20,23 @@ pub struct WheelsetMotion {
     pub track_y: f64,
     /// dy_t/dx: track alignment slope at the wheelset (rad).
     pub track_slope: f64,
+}
+
+impl WheelsetMotion {
+    /// The motion of wheelset `w` in the mechanical states `x` (eq 55 order, SI), on a
+    /// perfectly aligned track (`track_y` and `track_slope` 0).
+    #[inline]
+    pub fn of_state(x: &[f64], w: Wheelset) -> Self {
+        let b = w.body();
+        WheelsetMotion {
+            y: x[b.state_y()],
+            ydot: x[b.state_ydot()],
+            psi: x[b.state_psi()],
+            psidot: x[b.state_psidot()],
+            track_y: 0.0,
+            track_slope: 0.0,
+        }
+    }
 }
 
 /// The forces on one wheelset and the creepages that produced them.

@@ -37,7 +37,7 @@ impl VehicleDynamics {
             suspension: SuspensionModel::new(params),
             inverse_mass: mass.map(|m| 1.0 / m),
             contact: ContactModel::new(params),
-            wheelset_x: Wheelset::ALL.map(|w| params.body_x(w.body())),
+            wheelset_x: params.wheelset_x(),
             speed,
         }
     }
@@ -67,16 +67,12 @@ impl VehicleDynamics {
         env: &Environment,
     ) -> [WheelsetContact; N_WHEELSETS] {
         Wheelset::ALL.map(|w| {
-            let b = w.body();
             let pos = self.wheelset_position(w, t);
             let (track_y, track_slope) = env.track.at(pos);
             let motion = WheelsetMotion {
-                y: x[b.state_y()],
-                ydot: x[b.state_ydot()],
-                psi: x[b.state_psi()],
-                psidot: x[b.state_psidot()],
                 track_y,
                 track_slope,
+                ..WheelsetMotion::of_state(x, w)
             };
             self.contact
                 .evaluate(&motion, self.speed, &env.adhesion.at(pos))

@@ -276,6 +276,12 @@ impl VehicleParams {
             self.geometry.semi_wheelbase,
         )
     }
+
+    /// Longitudinal position of each wheelset relative to the vehicle body centre (m),
+    /// positive ahead, in eq 55 order.
+    pub fn wheelset_x(&self) -> [f64; crate::N_WHEELSETS] {
+        crate::Wheelset::ALL.map(|w| self.body_x(w.body()))
+    }
 }
 
 #[cfg(test)]
