@@ -57,8 +57,7 @@ fn main() {
                     force: tr.force,
                     moment: tr.moment,
                     creepage: tr.creepage_y,
-                    creepage_x: [f64::NAN; 4],
-                    creepage_x_sd: [f64::NAN; 4],
+                    creepage_x: None,
                     health: 0,
                 };
                 ours +=

@@ -210,13 +210,8 @@ fn one(
             force: [r[3], r[4], r[5], r[6]],
             moment: [r[7], r[8], r[9], r[10]],
             creepage: [r[11], r[12], r[13], r[14]],
-            creepage_x: [f64::NAN; 4],
-            creepage_x_sd: [f64::NAN; 4],
+            creepage_x: xi_x.as_mut().map(|x| x.give(r)),
         };
-        let mut inp = inp;
-        if let Some(x) = xi_x.as_mut() {
-            (inp.creepage_x, inp.creepage_x_sd) = x.give(r);
-        }
         let Some(ev) = evidence(&inp) else { continue };
         if enter.is_none() {
             max_before = max_before.max(ev);
@@ -370,7 +365,7 @@ impl XiXRun {
     }
 
     /// ξ_x and its σ for each wheelset of one cached row (NaN where not given).
-    fn give(&mut self, r: &[f64; W]) -> ([f64; 4], [f64; 4]) {
+    fn give(&mut self, r: &[f64; W]) -> KnownCreepageX {
         let truth: [f64; 4] = std::array::from_fn(|w| r[23 + w]);
         let g = &self.geometry;
         let (x, sd) = match self.source {
@@ -399,7 +394,7 @@ impl XiXRun {
                 self.inferred[w].1 += 1;
             }
         }
-        (x, sd)
+        KnownCreepageX { value: x, sd }
     }
 
     fn errors(&self) -> String {

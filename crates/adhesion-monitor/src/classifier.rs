@@ -104,6 +104,15 @@ pub const UNUSABLE: u32 = estimator::estimate::health::CONVERGING
     | estimator::estimate::health::RESTART
     | estimator::estimate::health::CREEPAGE_UNMEASURED;
 
+/// Longitudinal creepages ξ_x known from outside the estimator, with their uncertainty.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KnownCreepageX {
+    /// ξ_x per wheelset (dimensionless); NaN for a wheelset whose ξ_x is not known.
+    pub value: [f64; N_WHEELSETS],
+    /// Standard deviation of `value` (dimensionless).
+    pub sd: [f64; N_WHEELSETS],
+}
+
 /// What the classifier needs of an estimate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EstimateInput {
@@ -121,13 +130,11 @@ pub struct EstimateInput {
     pub moment: [f64; N_WHEELSETS],
     /// Lateral creepages ẏ/V − ψ.
     pub creepage: [f64; N_WHEELSETS],
-    /// Longitudinal creepages ξ_x when known from outside, NaN when not: ξ_x is then
-    /// inferred from the direction of (F, M/l0). The shipped sensor sets do not give ξ_x
-    /// (it holds λ y_r / r0, the displacement relative to the rail); the `sweep` example
-    /// uses this to study what knowing it, or a rail-relative sensor, would give.
-    pub creepage_x: [f64; N_WHEELSETS],
-    /// Standard deviation of `creepage_x` (dimensionless).
-    pub creepage_x_sd: [f64; N_WHEELSETS],
+    /// Longitudinal creepages ξ_x when known from outside; `None` (or a NaN wheelset) when
+    /// not: ξ_x is then inferred from the direction of (F, M/l0). The shipped sensor sets do
+    /// not give ξ_x (it holds λ y_r / r0, the displacement relative to the rail); the `sweep`
+    /// example uses this to study what knowing it, or a rail-relative sensor, would give.
+    pub creepage_x: Option<KnownCreepageX>,
     /// Estimator health flags.
     pub health: u32,
 }
@@ -142,8 +149,7 @@ impl From<&Estimate> for EstimateInput {
             force: e.force,
             moment: e.moment,
             creepage: e.creepage,
-            creepage_x: [f64::NAN; N_WHEELSETS],
-            creepage_x_sd: [f64::NAN; N_WHEELSETS],
+            creepage_x: None,
             health: e.health,
         }
     }
@@ -287,11 +293,14 @@ impl AdhesionClassifier {
         if !(mag.is_finite() && xi_y.is_finite()) {
             return out;
         }
-        let known_x = e.creepage_x[w];
-        let (xi_x, s, sigma_s) = if known_x.is_finite() {
+        let known = e
+            .creepage_x
+            .map(|k| (k.value[w], k.sd[w]))
+            .filter(|(x, _)| x.is_finite());
+        let (xi_x, s, sigma_s) = if let Some((known_x, sd)) = known {
             // ξ_x known: the creepage vector is measured, the force gives only its magnitude.
             let s = known_x.hypot(xi_y);
-            let sigma_s = (known_x * e.creepage_x_sd[w]).hypot(xi_y * c.sigma_creepage) / s;
+            let sigma_s = (known_x * sd).hypot(xi_y * c.sigma_creepage) / s;
             (known_x, s, sigma_s)
         } else {
             if f.abs() < c.min_lateral_fraction * mag {
@@ -514,8 +523,7 @@ mod tests {
             force: [i as f64; N_WHEELSETS],
             moment: [0.0; N_WHEELSETS],
             creepage: [i as f64 * 1e-6; N_WHEELSETS],
-            creepage_x: [f64::NAN; N_WHEELSETS],
-            creepage_x_sd: [f64::NAN; N_WHEELSETS],
+            creepage_x: None,
             health,
         }
     }
@@ -565,8 +573,10 @@ mod tests {
             force: [-per_creepage * xi_y; N_WHEELSETS],
             moment: [-per_creepage * xi_x * l0; N_WHEELSETS],
             creepage: [xi_y; N_WHEELSETS],
-            creepage_x: [if known_x { xi_x } else { f64::NAN }; N_WHEELSETS],
-            creepage_x_sd: [1e-5; N_WHEELSETS],
+            creepage_x: known_x.then_some(KnownCreepageX {
+                value: [xi_x; N_WHEELSETS],
+                sd: [1e-5; N_WHEELSETS],
+            }),
             health: 0,
         }
     }

@@ -11,5 +11,7 @@ pub mod evaluate;
 pub mod monitor;
 
 pub use alerts::{AlertConfig, AlertEvent, AlertLogic, AlertState};
-pub use classifier::{AdhesionClassifier, ClassifierConfig, EstimateInput, WindowDecision};
+pub use classifier::{
+    AdhesionClassifier, ClassifierConfig, EstimateInput, KnownCreepageX, WindowDecision,
+};
 pub use monitor::{EstimateColumns, Monitor};

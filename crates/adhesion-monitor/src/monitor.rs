@@ -95,8 +95,7 @@ impl EstimateColumns {
             force: self.force.map(|i| row[i]),
             moment: self.moment.map(|i| row[i]),
             creepage: self.creepage.map(|i| row[i]),
-            creepage_x: [f64::NAN; 4],
-            creepage_x_sd: [f64::NAN; 4],
+            creepage_x: None,
             health: self.health.map_or(0, |i| row[i] as u32),
         }
     }

@@ -348,8 +348,7 @@ impl State {
             force: e.force,
             moment: e.moment,
             creepage: e.creepage,
-            creepage_x: [f64::NAN; 4],
-            creepage_x_sd: [f64::NAN; 4],
+            creepage_x: None,
             health: e.health,
         };
         let (_, alert) = self.monitor.push(&input);
