@@ -19,6 +19,33 @@ use std::io::{Read, Write};
 use vehicle_model::contact::{ContactModel, WheelsetMotion};
 use vehicle_model::*;
 
+/// Columns of a cached row: scalars, then blocks of one value per wheelset (eq 55 order).
+mod col {
+    pub const T: usize = 0;
+    pub const SPEED: usize = 1;
+    pub const HEALTH: usize = 2;
+    /// Estimated lumped force F (N).
+    pub const F: usize = 3;
+    /// Estimated lumped moment M (N m).
+    pub const M: usize = 7;
+    /// Estimated lateral creepage ξ_y.
+    pub const XI_Y: usize = 11;
+    /// True μ0 at the wheelset (the true Polach B follows at 19).
+    pub const MU0: usize = 15;
+    /// True ξ_x.
+    pub const XI_X: usize = 23;
+    /// ξ_x on a perfectly aligned track, from the estimated states.
+    pub const XI_X_FREE: usize = 27;
+    /// The yaw-rate part of the ξ_x error, l0 (ψ̇_est − ψ̇_true) / V.
+    pub const PSIDOT_ERROR: usize = 31;
+
+    /// The four wheelsets' values of the block starting at `start`.
+    pub fn per(r: &[f64], start: usize) -> [f64; 4] {
+        std::array::from_fn(|w| r[start + w])
+    }
+}
+
+/// Values in a cached row.
 const W: usize = 35;
 
 fn path(name: &str, track: TrackLevel, seed: u64) -> String {
@@ -148,19 +175,24 @@ fn main() {
     let spatial: Option<f64> = std::env::var("SPATIAL")
         .ok()
         .map(|v| v.parse().expect("SPATIAL: metres of track kept"));
+    let xi_x = XiX::from_env();
     for c in configs {
         let res: Vec<String> = runs
             .par_iter()
-            .map(|(k, rows)| match spatial {
-                Some(memory) => {
-                    let mut ev = SpatialEvidence::new(&p, c, memory);
-                    one(&threshes, *k, rows, |inp| ev.push(inp))
-                }
-                None => {
-                    let mut cl = AdhesionClassifier::new(&p, c, 1000.0);
-                    one(&threshes, *k, rows, |inp| {
-                        cl.push(inp).map(|d| d.low_evidence)
-                    })
+            .map(|(k, rows)| {
+                let (_, track, seed) = *k;
+                let xi_x = xi_x.map(|source| XiXRun::new(source, &p, seed, track));
+                match spatial {
+                    Some(memory) => {
+                        let mut ev = SpatialEvidence::new(&p, c, memory);
+                        one(&threshes, *k, rows, xi_x, |inp| ev.push(inp))
+                    }
+                    None => {
+                        let mut cl = AdhesionClassifier::new(&p, c, 1000.0);
+                        one(&threshes, *k, rows, xi_x, |inp| {
+                            cl.push(inp).map(|d| d.low_evidence)
+                        })
+                    }
                 }
             })
             .collect();
@@ -182,34 +214,35 @@ fn main() {
 
 /// Max evidence before the first transition (dry/wet: the whole run), and for each
 /// threshold the delay from the first transition to the first time the evidence reaches it
-/// (switching) or the number of separate crossings (dry/wet). `evidence` is fed every
-/// estimate and returns the low-adhesion evidence whenever it decides.
+/// (switching) or the number of separate crossings (dry/wet). `xi_x`, when given, supplies
+/// each estimate's ξ_x; `evidence` is fed every estimate and returns the low-adhesion
+/// evidence whenever it decides.
 fn one(
     threshes: &[f64],
     (name, track, seed): (&str, TrackLevel, u64),
     rows: &[[f64; W]],
+    mut xi_x: Option<XiXRun>,
     mut evidence: impl FnMut(&EstimateInput) -> Option<f64>,
 ) -> String {
-    let mut xi_x = XiX::from_env().map(|source| XiXRun::new(source, seed, track));
     let mut enter = None;
     let mut max_before = 0.0f64;
     let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
     let mut crossings = vec![0usize; threshes.len()];
     let mut above = vec![false; threshes.len()];
     for (i, r) in rows.iter().enumerate() {
-        let t = r[0];
-        if name == "switching" && enter.is_none() && r[15] < 0.549 {
+        let t = r[col::T];
+        if name == "switching" && enter.is_none() && r[col::MU0] < 0.549 {
             enter = Some(t);
         }
         let inp = EstimateInput {
             seq: i as u64,
             t,
-            speed: r[1],
+            speed: r[col::SPEED],
             position: f64::NAN,
-            health: r[2] as u32,
-            force: [r[3], r[4], r[5], r[6]],
-            moment: [r[7], r[8], r[9], r[10]],
-            creepage: [r[11], r[12], r[13], r[14]],
+            health: r[col::HEALTH] as u32,
+            force: col::per(r, col::F),
+            moment: col::per(r, col::M),
+            creepage: col::per(r, col::XI_Y),
             creepage_x: xi_x.as_mut().map(|x| x.give(r)),
         };
         let Some(ev) = evidence(&inp) else { continue };
@@ -309,7 +342,7 @@ impl SpatialEvidence {
 ///   measured per wheelset with white noise σ (m), ξ_x = l0 ψ̇_est / V + λ y_r / r0, ψ̇_est the
 ///   filter's estimate;
 /// - `ALIGN=<h>`: the track alignment estimated from the wheelsets' own force directions
-///   ([`TrackAlignment`], a local line fit over ±h m).
+///   ([`AlignmentEstimate`], a local line fit over ±h m).
 #[derive(Clone, Copy)]
 enum XiX {
     Known { sd: f64 },
@@ -335,30 +368,46 @@ impl XiX {
     }
 }
 
-/// One run's ξ_x source, with the error tallies of what it gives and of the direction-inferred
-/// ξ_x (where the classifier would use it) against the truth.
+/// One run's ξ_x source with its state, and the error tallies of what it gives and of the
+/// direction-inferred ξ_x (where the classifier would use it) against the truth.
 struct XiXRun {
-    source: XiX,
-    rng: rand_chacha::ChaCha8Rng,
+    source: XiXState,
     geometry: vehicle_model::params::Geometry,
-    alignment: Option<TrackAlignment>,
+    min_lateral_fraction: f64,
     given: [(f64, usize); 4],
     inferred: [(f64, usize); 4],
 }
 
+enum XiXState {
+    Known {
+        sd: f64,
+    },
+    Sensor {
+        noise: rand_distr::Normal<f64>,
+        rng: Box<rand_chacha::ChaCha8Rng>,
+        sd: f64,
+    },
+    Align(AlignmentEstimate),
+}
+
 impl XiXRun {
-    fn new(source: XiX, seed: u64, track: TrackLevel) -> Self {
+    fn new(source: XiX, p: &VehicleParams, seed: u64, track: TrackLevel) -> Self {
         use rand::SeedableRng;
-        let p = VehicleParams::ward2011();
-        let stream = seed * 2 + u64::from(track == TrackLevel::High);
+        let source = match source {
+            XiX::Known { sd } => XiXState::Known { sd },
+            XiX::Sensor { sigma, sd } => XiXState::Sensor {
+                noise: rand_distr::Normal::new(0.0, sigma).expect("a finite σ"),
+                rng: Box::new(rand_chacha::ChaCha8Rng::seed_from_u64(
+                    seed * 2 + u64::from(track == TrackLevel::High),
+                )),
+                sd,
+            },
+            XiX::Align { half_width } => XiXState::Align(AlignmentEstimate::new(p, half_width)),
+        };
         XiXRun {
             source,
-            rng: rand_chacha::ChaCha8Rng::seed_from_u64(stream),
-            alignment: match source {
-                XiX::Align { half_width } => Some(TrackAlignment::new(&p, half_width)),
-                _ => None,
-            },
-            geometry: p.geometry,
+            geometry: p.geometry.clone(),
+            min_lateral_fraction: ClassifierConfig::default().min_lateral_fraction,
             given: [(0.0, 0); 4],
             inferred: [(0.0, 0); 4],
         }
@@ -366,30 +415,29 @@ impl XiXRun {
 
     /// ξ_x and its σ for each wheelset of one cached row (NaN where not given).
     fn give(&mut self, r: &[f64; W]) -> KnownCreepageX {
-        let truth: [f64; 4] = std::array::from_fn(|w| r[23 + w]);
+        let truth = col::per(r, col::XI_X);
         let g = &self.geometry;
-        let (x, sd) = match self.source {
-            XiX::Known { sd } => (truth, [sd; 4]),
-            XiX::Sensor { sigma, sd } => {
+        let (x, sd) = match &mut self.source {
+            XiXState::Known { sd } => (truth, [*sd; 4]),
+            XiXState::Sensor { noise, rng, sd } => {
                 use rand_distr::Distribution;
-                let noise = rand_distr::Normal::new(0.0, sigma).expect("a finite σ");
-                let rng = &mut self.rng;
                 let x = std::array::from_fn(|w| {
-                    truth[w] + r[31 + w] + g.conicity * noise.sample(rng) / g.rolling_radius
+                    truth[w]
+                        + r[col::PSIDOT_ERROR + w]
+                        + g.conicity * noise.sample(rng.as_mut()) / g.rolling_radius
                 });
-                (x, [sd; 4])
+                (x, [*sd; 4])
             }
-            XiX::Align { .. } => self.alignment.as_mut().expect("made with Align").push(r),
+            XiXState::Align(alignment) => alignment.push(r),
         };
-        let min_lateral_fraction = ClassifierConfig::default().min_lateral_fraction;
         for w in 0..4 {
             if x[w].is_finite() {
                 self.given[w].0 += (x[w] - truth[w]).powi(2);
                 self.given[w].1 += 1;
             }
-            let (f, ml) = (r[3 + w], r[7 + w] / g.half_contact_distance);
-            let inferred = r[11 + w] * ml / f;
-            if inferred.is_finite() && f.abs() >= min_lateral_fraction * f.hypot(ml) {
+            let (f, ml) = (r[col::F + w], r[col::M + w] / g.half_contact_distance);
+            let inferred = r[col::XI_Y + w] * ml / f;
+            if inferred.is_finite() && f.abs() >= self.min_lateral_fraction * f.hypot(ml) {
                 self.inferred[w].0 += (inferred - truth[w]).powi(2);
                 self.inferred[w].1 += 1;
             }
@@ -414,7 +462,7 @@ impl XiXRun {
 /// ξ_x is then ξ_x,free − z at its position from a weighted line fit over the bins within ±h,
 /// before its own current sample is added: the leading wheelset extrapolates its own past,
 /// the others also use what the wheelsets ahead saw at the same place.
-struct TrackAlignment {
+struct AlignmentEstimate {
     offsets: [f64; 4],
     half_width: f64,
     l0: f64,
@@ -424,7 +472,7 @@ struct TrackAlignment {
     x: f64,
 }
 
-impl TrackAlignment {
+impl AlignmentEstimate {
     /// Length of a bin of track (m).
     const BIN: f64 = 0.05;
     /// Smallest force magnitude |(F, M/l0)| of a sample used (N).
@@ -437,7 +485,7 @@ impl TrackAlignment {
 
     fn new(p: &VehicleParams, half_width: f64) -> Self {
         let c = ClassifierConfig::default();
-        TrackAlignment {
+        AlignmentEstimate {
             offsets: p.wheelset_x(),
             half_width,
             l0: p.geometry.half_contact_distance,
@@ -449,7 +497,7 @@ impl TrackAlignment {
     }
 
     fn push(&mut self, r: &[f64; W]) -> ([f64; 4], [f64; 4]) {
-        self.x += r[1] / 1000.0;
+        self.x += r[col::SPEED] / 1000.0;
         let mut x = [f64::NAN; 4];
         let mut sd = [f64::NAN; 4];
         for w in 0..4 {
@@ -470,21 +518,21 @@ impl TrackAlignment {
             let det = s0 * s2 - s1 * s1;
             if s0 > 0.0 && det > 1e-12 * s0 * s0 * self.half_width.powi(2) {
                 let a = (t0 * s2 - t1 * s1) / det;
-                x[w] = r[27 + w] - a;
+                x[w] = r[col::XI_X_FREE + w] - a;
                 // Variance of the intercept of a weighted line fit, inflated for correlation.
                 sd[w] = (self.per_independent * s2 / det).sqrt();
             }
         }
-        if r[2] as u32 & classifier::UNUSABLE == 0 {
+        if r[col::HEALTH] as u32 & classifier::UNUSABLE == 0 {
             for w in 0..4 {
-                let (f, ml, xi_y) = (r[3 + w], r[7 + w] / self.l0, r[11 + w]);
+                let (f, ml, xi_y) = (r[col::F + w], r[col::M + w] / self.l0, r[col::XI_Y + w]);
                 let mag = f.hypot(ml);
                 if !(mag > Self::MIN_FORCE && f.abs() > Self::MIN_LATERAL_FRACTION * mag) {
                     continue;
                 }
                 let inferred = xi_y * ml / f;
                 let sigma = self.sigma_creepage * ml.abs() / f.abs();
-                let z = r[27 + w] - inferred;
+                let z = r[col::XI_X_FREE + w] - inferred;
                 let weight = 1.0 / (sigma * sigma).max(1e-12);
                 let b = ((self.x + self.offsets[w]) / Self::BIN).floor() as i64;
                 let e = self.bins.entry(b).or_insert((0.0, 0.0));
