@@ -552,6 +552,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             "latency": stages,
             "cpu_s": cpu_s,
             "peak_rss_kib": os::peak_rss_kib(),
+            "run_s": (monotonic_ns() - st.start_ns) as f64 / 1e9,
         });
         std::fs::write(path, v.to_string())
             .with_context(|| format!("{}: cannot write", path.display()))?;

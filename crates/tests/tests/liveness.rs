@@ -99,7 +99,13 @@ fn killing_and_restarting_the_gateway_raises_and_clears_sensor_stale() {
     let v = "live-gw";
     let mut mon = spawn(
         "adhesion-monitor",
-        &["run", "--vehicle-id", v],
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--summary-json",
+            s(&d.join("mon.json")),
+        ],
         Some(&d.join("m.out")),
     );
     let mut est = spawn(
@@ -164,15 +170,22 @@ fn killing_and_restarting_the_gateway_raises_and_clears_sensor_stale() {
     );
     // Heartbeats keep the estimator alive while the sensor is down. This VM can deschedule a
     // process for tens of milliseconds, so a brief ESTIMATOR_STALE (the default threshold is
-    // 50 ms) may come and go; none may last.
+    // 50 ms) may come and go; none may last 0.5 s. A stall just before the monitor stops can
+    // leave a last raise without its clear: it then must have been raised less than 0.5 s
+    // before the monitor's exit (`run_s`, on the same clock as the alerts' `t_s`).
+    let mon_summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("mon.json")).unwrap()).unwrap();
+    let exit_s = mon_summary["run_s"].as_f64().expect("run_s in the summary");
     let est_events = timed_events(&d.join("m.out"), "ESTIMATOR_STALE");
     for pair in est_events.chunks(2) {
+        let (raised, until) = match pair {
+            [r, c] if c.0 == "cleared" => (r, c.1),
+            [r] => (r, exit_s),
+            _ => (&pair[0], f64::INFINITY),
+        };
         assert!(
-            pair.len() == 2
-                && pair[0].0 == "raised"
-                && pair[1].0 == "cleared"
-                && pair[1].1 - pair[0].1 < 0.5,
-            "ESTIMATOR_STALE lasted: {est_events:?}"
+            raised.0 == "raised" && until - raised.1 < 0.5,
+            "ESTIMATOR_STALE lasted (monitor exit at {exit_s} s): {est_events:?}"
         );
     }
     let est: serde_json::Value =
