@@ -116,16 +116,19 @@ impl AlertIds {
 mod tests {
     use super::*;
 
-    fn tmp(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("alert-ids-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d.join("ids")
+    /// A scratch directory (removed when dropped) and the ids file in it.
+    fn tmp() -> (tempfile::TempDir, PathBuf) {
+        let d = tempfile::Builder::new()
+            .prefix("alert-ids-")
+            .tempdir()
+            .unwrap();
+        let path = d.path().join("ids");
+        (d, path)
     }
 
     #[test]
     fn ids_never_repeat_over_restarts() {
-        let path = tmp("restart");
+        let (_dir, path) = tmp();
         let mut seen = Vec::new();
         for _ in 0..3 {
             let mut ids = AlertIds::open(Some(&path)).unwrap();
@@ -146,7 +149,7 @@ mod tests {
 
     #[test]
     fn a_damaged_file_is_an_error_naming_it() {
-        let path = tmp("damaged");
+        let (_dir, path) = tmp();
         std::fs::write(&path, "next = twelve\n").unwrap();
         let e = format!("{:#}", AlertIds::open(Some(&path)).err().unwrap());
         assert!(e.contains("ids:1: key `next`"), "{e}");

@@ -3,6 +3,8 @@
 use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
 
+use tempfile::TempDir;
+
 fn bin(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_adhesion-monitor")).with_file_name(name)
 }
@@ -14,48 +16,58 @@ fn run(exe: &str, args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mon-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+/// A scratch directory of one test under `target/tmp`, removed when the test ends.
+fn scratch() -> TempDir {
+    tempfile::Builder::new()
+        .prefix("mon-cli-")
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .expect("scratch directory")
 }
 
-fn estimates() -> PathBuf {
-    let (f, t, e) = (tmp("frames.csv"), tmp("truth.csv"), tmp("est.csv"));
-    if !e.exists() {
-        let o = run(
-            "sensor-gateway",
-            &[
-                "simulate",
-                "--scenario",
-                "switching",
-                "--duration",
-                "14",
-                "--frames",
-                f.to_str().unwrap(),
-                "--truth",
-                t.to_str().unwrap(),
-            ],
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let o = run(
-            "estimator",
-            &[
-                "offline",
-                "--frames",
-                f.to_str().unwrap(),
-                "--out",
-                e.to_str().unwrap(),
-            ],
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    }
+fn tmp(dir: &TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
+}
+
+/// Estimates (and frames, truth) of `duration` seconds of the switching scenario, in `dir`.
+fn estimates(dir: &TempDir, duration: &str) -> PathBuf {
+    let (f, t, e) = (
+        tmp(dir, "frames.csv"),
+        tmp(dir, "truth.csv"),
+        tmp(dir, "est.csv"),
+    );
+    let o = run(
+        "sensor-gateway",
+        &[
+            "simulate",
+            "--scenario",
+            "switching",
+            "--duration",
+            duration,
+            "--frames",
+            f.to_str().unwrap(),
+            "--truth",
+            t.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(
+        "estimator",
+        &[
+            "offline",
+            "--frames",
+            f.to_str().unwrap(),
+            "--out",
+            e.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     e
 }
 
 #[test]
 fn alerts_are_identical_from_a_file_and_from_stdin() {
-    let est = estimates();
+    let d = scratch();
+    let est = estimates(&d, "14");
     let from_file = run(
         "adhesion-monitor",
         &["offline", "--estimates", est.to_str().unwrap()],
@@ -94,7 +106,7 @@ fn alerts_are_identical_from_a_file_and_from_stdin() {
         &[
             "evaluate",
             "--truth",
-            tmp("truth.csv").to_str().unwrap(),
+            tmp(&d, "truth.csv").to_str().unwrap(),
             "--estimates",
             est.to_str().unwrap(),
             "--json",
@@ -108,7 +120,8 @@ fn alerts_are_identical_from_a_file_and_from_stdin() {
 
 #[test]
 fn malformed_estimates_give_file_line_and_column() {
-    let est = std::fs::read_to_string(estimates()).unwrap();
+    let d = scratch();
+    let est = std::fs::read_to_string(estimates(&d, "1")).unwrap();
     let lines: Vec<&str> = est.lines().collect();
     let mut bad_number: Vec<String> = lines[4].split(',').map(String::from).collect();
     bad_number[3] = "x1".into();
@@ -150,7 +163,7 @@ fn malformed_estimates_give_file_line_and_column() {
         ),
     ];
     for (name, content, needle) in cases {
-        let path = tmp(&format!("bad-{name}.csv"));
+        let path = tmp(&d, &format!("bad-{name}.csv"));
         std::fs::write(&path, content).unwrap();
         let o = run(
             "adhesion-monitor",

@@ -50,7 +50,11 @@ fn ordered_percentiles(v: &Value) {
 #[test]
 fn latency_reports_every_transport() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let plot = std::env::temp_dir().join(format!("bench-lat-{}.svg", std::process::id()));
+    let scratch = tempfile::Builder::new()
+        .prefix("bench-cli-")
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .expect("scratch directory");
+    let plot = scratch.path().join("latency.svg");
     let v = bench(&[
         "latency",
         "--rate",
@@ -66,7 +70,7 @@ fn latency_reports_every_transport() {
         assert!(number(&v[t], "cpu_us_per_msg") > 0.0);
         assert!(v[t]["lost"].as_u64().is_some());
     }
-    assert!(std::fs::read_to_string(plot).unwrap().starts_with("<svg"));
+    assert!(std::fs::read_to_string(&plot).unwrap().starts_with("<svg"));
 }
 
 #[test]

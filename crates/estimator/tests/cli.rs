@@ -1,7 +1,9 @@
 //! The `estimator` command line with real files, stdin and malformed input.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+
+use tempfile::TempDir;
 
 fn bin(name: &str) -> PathBuf {
     // Binaries of other workspace crates sit next to this one's.
@@ -16,32 +18,33 @@ fn run(exe: &str, args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("est-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+/// A scratch directory of one test under `target/tmp`, removed when the test ends.
+fn scratch() -> TempDir {
+    tempfile::Builder::new()
+        .prefix("est-cli-")
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .expect("scratch directory")
 }
 
-fn simulate(duration: &str) -> (PathBuf, PathBuf) {
-    let f = tmp(&format!("frames-{duration}.csv"));
-    let t = tmp(&format!("truth-{duration}.csv"));
-    if !f.exists() {
-        let o = run(
-            "sensor-gateway",
-            &[
-                "simulate",
-                "--scenario",
-                "wet",
-                "--duration",
-                duration,
-                "--frames",
-                f.to_str().unwrap(),
-                "--truth",
-                t.to_str().unwrap(),
-            ],
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    }
+/// Frames and truth of a simulated wet run of `duration` seconds, in `dir`.
+fn simulate(dir: &Path, duration: &str) -> (PathBuf, PathBuf) {
+    let f = dir.join("frames.csv");
+    let t = dir.join("truth.csv");
+    let o = run(
+        "sensor-gateway",
+        &[
+            "simulate",
+            "--scenario",
+            "wet",
+            "--duration",
+            duration,
+            "--frames",
+            f.to_str().unwrap(),
+            "--truth",
+            t.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     (f, t)
 }
 
@@ -50,8 +53,9 @@ fn offline_from_a_file_and_from_stdin_are_byte_identical() {
     if !bin("sensor-gateway").exists() {
         panic!("build the workspace first: sensor-gateway binary missing");
     }
-    let (frames, truth) = simulate("6");
-    let out = tmp("est-file.csv");
+    let d = scratch();
+    let (frames, truth) = simulate(d.path(), "6");
+    let out = d.path().join("est-file.csv");
     let o = run(
         "estimator",
         &[
@@ -125,7 +129,8 @@ fn pipe_from_the_simulator_works() {
 
 #[test]
 fn malformed_frames_give_file_line_and_column() {
-    let (frames, _) = simulate("6");
+    let d = scratch();
+    let (frames, _) = simulate(d.path(), "6");
     let text = std::fs::read_to_string(&frames).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let header = lines[0];
@@ -183,7 +188,7 @@ fn malformed_frames_give_file_line_and_column() {
         ("empty".into(), String::new(), "empty file"),
     ];
     for (name, content, needle) in cases {
-        let path = tmp(&format!("bad-{name}.csv"));
+        let path = d.path().join(format!("bad-{name}.csv"));
         std::fs::write(&path, content).unwrap();
         let o = run(
             "estimator",
@@ -192,7 +197,7 @@ fn malformed_frames_give_file_line_and_column() {
                 "--frames",
                 path.to_str().unwrap(),
                 "--out",
-                tmp("bad-out.csv").to_str().unwrap(),
+                d.path().join("bad-out.csv").to_str().unwrap(),
             ],
         );
         let err = String::from_utf8_lossy(&o.stderr);
@@ -217,7 +222,8 @@ fn table3_json_and_export_model_are_well_formed() {
             assert!(v[level][c].as_f64().unwrap().is_finite(), "{level} {c}");
         }
     }
-    let out = tmp("model.json");
+    let d = scratch();
+    let out = d.path().join("model.json");
     let o = run(
         "estimator",
         &["export-model", "--out", out.to_str().unwrap()],

@@ -3,6 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use tempfile::TempDir;
+
 fn gateway(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_sensor-gateway"))
         .args(args)
@@ -10,10 +12,16 @@ fn gateway(args: &[&str]) -> Output {
         .expect("sensor-gateway runs")
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sg-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+/// A scratch directory of one test under `target/tmp`, removed when the test ends.
+fn scratch() -> TempDir {
+    tempfile::Builder::new()
+        .prefix("sg-cli-")
+        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+        .expect("scratch directory")
+}
+
+fn tmp(dir: &TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
 }
 
 fn stderr(o: &Output) -> String {
@@ -39,13 +47,14 @@ fn simulate(seed: &str, frames: &Path, truth: &Path) {
 
 #[test]
 fn same_seed_gives_byte_identical_files_and_another_seed_differs() {
+    let d = scratch();
     let (f1, t1, f2, t2, f3, t3) = (
-        tmp("f1.csv"),
-        tmp("t1.csv"),
-        tmp("f2.csv"),
-        tmp("t2.csv"),
-        tmp("f3.csv"),
-        tmp("t3.csv"),
+        tmp(&d, "f1.csv"),
+        tmp(&d, "t1.csv"),
+        tmp(&d, "f2.csv"),
+        tmp(&d, "t2.csv"),
+        tmp(&d, "f3.csv"),
+        tmp(&d, "t3.csv"),
     );
     simulate("7", &f1, &t1);
     simulate("7", &f2, &t2);
@@ -61,7 +70,8 @@ fn same_seed_gives_byte_identical_files_and_another_seed_differs() {
 
 #[test]
 fn frames_to_stdout_match_the_file() {
-    let f = tmp("stdout-ref.csv");
+    let d = scratch();
+    let f = tmp(&d, "stdout-ref.csv");
     let o = gateway(&[
         "simulate",
         "--scenario",
@@ -100,6 +110,7 @@ fn frames_to_stdout_match_the_file() {
 
 #[test]
 fn bad_scenario_files_and_arguments_give_one_line_errors() {
+    let d = scratch();
     let cases: Vec<(String, &str)> = vec![
         ("rate = -3.0".into(), "key `rate`"),
         ("rate = \"fast\"".into(), "rate"),
@@ -109,7 +120,7 @@ fn bad_scenario_files_and_arguments_give_one_line_errors() {
         let text = format!(
             "name = \"x\"\nvehicle = \"ward2011\"\nseed = 1\n{line}\nmax_step = 2.5e-4\nduration = 1.0\n[track]\nlevel = \"low\"\n[adhesion]\ninitial = \"dry\"\n[sensors]\nset = \"full-state\"\n"
         );
-        let path = tmp(&format!("bad{i}.toml"));
+        let path = tmp(&d, &format!("bad{i}.toml"));
         std::fs::write(&path, text).unwrap();
         let o = gateway(&[
             "simulate",
@@ -128,10 +139,10 @@ fn bad_scenario_files_and_arguments_give_one_line_errors() {
         assert!(!err.contains("panicked"));
     }
     // A vehicle parameter file with a bad value, named by the scenario.
-    let params = tmp("veh.toml");
+    let params = tmp(&d, "veh.toml");
     let good = String::from_utf8(gateway(&["params"]).stdout).unwrap();
     std::fs::write(&params, good.replace("k_y1 = 40000000.0", "k_y1 = -1.0")).unwrap();
-    let scen = tmp("uses-veh.toml");
+    let scen = tmp(&d, "uses-veh.toml");
     std::fs::write(
         &scen,
         "name = \"x\"\nvehicle = \"veh.toml\"\nseed = 1\nrate = 1000.0\nmax_step = 2.5e-4\nduration = 1.0\n[track]\nlevel = \"low\"\n[adhesion]\ninitial = \"dry\"\n[sensors]\nset = \"full-state\"\n",
@@ -193,10 +204,11 @@ fn bad_scenario_files_and_arguments_give_one_line_errors() {
 
 #[test]
 fn params_preset_round_trips_and_eigen_reports_json() {
+    let d = scratch();
     let o = gateway(&["params", "--preset", "ward2011"]);
     let text = String::from_utf8(o.stdout).unwrap();
     assert!(text.contains("m_v = 22000.0") && text.contains("m_w = 1250.0"));
-    let path = tmp("ward.toml");
+    let path = tmp(&d, "ward.toml");
     std::fs::write(&path, &text).unwrap();
     let o = gateway(&[
         "critical-speed",
@@ -223,7 +235,8 @@ fn params_preset_round_trips_and_eigen_reports_json() {
 
 #[test]
 fn creep_curves_csv_has_the_four_levels() {
-    let svg = tmp("creep.svg");
+    let d = scratch();
+    let svg = tmp(&d, "creep.svg");
     let o = gateway(&["creep-curves", "--plot", svg.to_str().unwrap()]);
     assert!(o.status.success());
     let text = String::from_utf8(o.stdout).unwrap();

@@ -27,11 +27,42 @@ pub fn bin_dir() -> PathBuf {
     dir
 }
 
-/// A fresh temporary directory for one test: `<tmp>/<prefix>-<pid>-<test>`.
-pub fn tmp_dir(prefix: &str, test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("{prefix}-{}-{test}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temporary directory");
-    d
+/// A fresh scratch directory for one test, `target/tmp/<prefix>-<test>-<random>`: removed
+/// when the test passes, kept when it fails (its path is printed), so a failed cross-process
+/// run can be looked at and a passing one leaves nothing behind.
+pub struct TestDir(Option<tempfile::TempDir>);
+
+impl TestDir {
+    pub fn new(prefix: &str, test: &str) -> Self {
+        // target/<profile>/deps/<test binary> → target/tmp, where Cargo puts test scratch data.
+        let root = bin_dir().parent().expect("target directory").join("tmp");
+        std::fs::create_dir_all(&root).expect("target/tmp");
+        let dir = tempfile::Builder::new()
+            .prefix(&format!("{prefix}-{test}-"))
+            .tempdir_in(&root)
+            .expect("scratch directory");
+        TestDir(Some(dir))
+    }
+}
+
+impl std::ops::Deref for TestDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.as_ref().expect("present until dropped").path()
+    }
+}
+
+impl Drop for TestDir {
+    fn drop(&mut self) {
+        if std::thread::panicking()
+            && let Some(dir) = self.0.take()
+        {
+            eprintln!(
+                "test failed: its files are kept in {}",
+                dir.keep().display()
+            );
+        }
+    }
 }
 
 /// Start one of the workspace's binaries, stdout to `stdout` when given.

@@ -3,14 +3,10 @@
 //! `--on-bad-row stop`, counted skips under `skip`, and never a panic.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::Path;
 use std::process::Command;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("badinput-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
+use tests::TestDir;
 
 fn header() -> String {
     let bodies = ["FF", "FR", "BF", "RF", "RR", "BR", "V"];
@@ -35,13 +31,16 @@ fn good_rows(n: u64) -> Vec<String> {
     (0..n).map(row).collect()
 }
 
-fn offline(content: &[u8], policy: &str) -> (i32, String, String) {
-    let path = tmp(&format!("in-{}.csv", content.len()));
+/// `estimator offline` on `content`, in `dir`: exit code, stderr and the estimates written.
+fn offline(dir: &Path, content: &[u8], policy: &str) -> (i32, String, String) {
+    let path = dir.join("in.csv");
     std::fs::File::create(&path)
         .unwrap()
         .write_all(content)
         .unwrap();
-    let out = tmp("out.csv");
+    let out = dir.join("out.csv");
+    // An earlier case's output must not pass for this one's.
+    let _ = std::fs::remove_file(&out);
     let o = Command::new(tests::bin_dir().join("estimator"))
         .args([
             "offline",
@@ -72,6 +71,7 @@ fn file(lines: &[String]) -> Vec<u8> {
 
 #[test]
 fn every_bad_input_case_is_reported_or_counted() {
+    let d = TestDir::new("badinput", "cases");
     let mut rows = good_rows(10);
     // (name, rows with one bad row at index 5, expected message fragment)
     let mut text = rows.clone();
@@ -105,10 +105,10 @@ fn every_bad_input_case_is_reported_or_counted() {
         ),
     ];
     for (name, content, needle) in &cases {
-        let (code, err, _) = offline(content, "stop");
+        let (code, err, _) = offline(&d, content, "stop");
         assert_eq!(code, 1, "{name}: {err}");
         assert!(err.contains(needle), "{name}: {err}");
-        let (code, err, written) = offline(content, "skip");
+        let (code, err, written) = offline(&d, content, "skip");
         assert_eq!(code, 0, "{name} with skip: {err}");
         assert!(err.contains("skipped 1 bad row"), "{name} with skip: {err}");
         assert_eq!(
@@ -143,7 +143,7 @@ fn every_bad_input_case_is_reported_or_counted() {
     ];
     for (name, content, needle) in &fatal {
         for policy in ["stop", "skip"] {
-            let (code, err, _) = offline(content, policy);
+            let (code, err, _) = offline(&d, content, policy);
             assert_eq!(code, 1, "{name} ({policy}): {err}");
             assert!(err.contains(needle), "{name} ({policy}): {err}");
         }
@@ -152,7 +152,7 @@ fn every_bad_input_case_is_reported_or_counted() {
     rows[5] = rows[5]
         .replacen(",0.00001,", ",NaN,", 1)
         .replacen(",0.00002,", ",inf,", 1);
-    let (code, err, written) = offline(&file(&rows), "stop");
+    let (code, err, written) = offline(&d, &file(&rows), "stop");
     assert_eq!(code, 0, "{err}");
     assert_eq!(written.lines().count(), 11);
     let health: u32 = written
@@ -168,7 +168,7 @@ fn every_bad_input_case_is_reported_or_counted() {
     // A truncated last line (no newline, too few fields).
     let mut truncated = file(&good_rows(6));
     truncated.extend_from_slice(b"0.006,6,0.1,0.2");
-    let (code, err, _) = offline(&truncated, "stop");
+    let (code, err, _) = offline(&d, &truncated, "stop");
     assert_eq!(code, 1);
     assert!(
         err.contains(":8: expected 32 fields, found 4 (truncated last line?)"),
@@ -180,10 +180,10 @@ fn every_bad_input_case_is_reported_or_counted() {
     huge.extend_from_slice(b"\n");
     huge.extend_from_slice(row(3).as_bytes());
     huge.extend_from_slice(b"\n");
-    let (code, err, _) = offline(&huge, "stop");
+    let (code, err, _) = offline(&d, &huge, "stop");
     assert_eq!(code, 1);
     assert!(err.contains(":5: line longer than 65536 bytes"), "{err}");
-    let (code, err, written) = offline(&huge, "skip");
+    let (code, err, written) = offline(&d, &huge, "skip");
     assert_eq!(code, 0, "{err}");
     assert_eq!(written.lines().count(), 1 + 4);
 }

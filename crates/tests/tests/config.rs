@@ -2,19 +2,14 @@
 //! with its key and line; `--config` drives all three processes, flags override it; alert ids
 //! continue over a SIGKILL and restart of the monitor.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use tests::{bin_dir, json, s, signal, spawn, wait};
+use tests::{TestDir, bin_dir, json, s, signal, spawn, wait};
 
-fn tmp(test: &str) -> PathBuf {
-    let d = tests::tmp_dir("config", test);
-    // Left over from an earlier run of this test with the same pid would confuse it.
-    for f in ["alerts.jsonl", "alert-ids"] {
-        let _ = std::fs::remove_file(d.join(f));
-    }
-    d
+fn tmp(test: &str) -> TestDir {
+    TestDir::new("config", test)
 }
 
 fn check_config(binary: &str, config: &Path) -> (i32, String) {

@@ -1,16 +1,16 @@
 //! Crash recovery: SIGKILL a process and restart it; the monitor raises and clears the
 //! liveness alerts and the others carry on. Runs one at a time (shared iceoryx2 root).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use tests::{s, signal, spawn, wait};
+use tests::{TestDir, s, signal, spawn, wait};
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
-fn tmp(test: &str) -> PathBuf {
-    tests::tmp_dir("live", test)
+fn tmp(test: &str) -> TestDir {
+    TestDir::new("live", test)
 }
 
 /// States of one kind of alert in the monitor's output, in order.

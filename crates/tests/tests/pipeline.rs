@@ -7,12 +7,12 @@ use std::process::Command;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use tests::{json, s, signal, spawn, wait};
+use tests::{TestDir, json, s, signal, spawn, wait};
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
-fn tmp(test: &str) -> PathBuf {
-    tests::tmp_dir("xproc", test)
+fn tmp(test: &str) -> TestDir {
+    TestDir::new("xproc", test)
 }
 
 fn bin(name: &str) -> PathBuf {

@@ -15,7 +15,7 @@ use vehicle_model::{Scenario, Simulation, VehicleParams};
 
 #[test]
 fn frames_published_without_a_wake_up_are_estimated() {
-    let d = tests::tmp_dir("wakeups", "silent");
+    let d = tests::TestDir::new("wakeups", "silent");
     let vehicle = format!("wakeups-{}", std::process::id());
     let summary = d.join("est.json");
     let mut est = spawn(

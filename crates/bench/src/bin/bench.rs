@@ -250,8 +250,12 @@ fn latency(rate: f64, duration: f64, payload: usize, spin_only: bool, out: &Outp
         bail!("--rate and --duration must be > 0");
     }
     let exe = std::env::current_exe()?;
-    let dir = std::env::temp_dir().join(format!("bench-latency-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
+    // Scratch for the peers' histograms and the Unix socket, removed at the end.
+    let scratch = tempfile::Builder::new()
+        .prefix("bench-latency-")
+        .tempdir()
+        .context("a scratch directory")?;
+    let dir = scratch.path();
     let mut report = serde_json::Map::new();
     let mut hists: Vec<(String, Histogram<u64>)> = Vec::new();
     let transports: Vec<&str> = if spin_only {
@@ -467,9 +471,11 @@ fn pipeline(
 
 fn throughput(frames: u64, live_rates: &[f64], step_duration: f64, out: &Output) -> Result<()> {
     // Replay: a frames file at max pace (backpressure, so nothing can be lost).
-    let dir = std::env::temp_dir().join(format!("bench-throughput-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let file = dir.join("frames.csv");
+    let scratch = tempfile::Builder::new()
+        .prefix("bench-throughput-")
+        .tempdir()
+        .context("a scratch directory")?;
+    let file = scratch.path().join("frames.csv");
     let params = VehicleParams::ward2011();
     let mut scenario = Scenario::preset("dry")?;
     let duration = frames as f64 / scenario.rate;
@@ -494,7 +500,7 @@ fn throughput(frames: u64, live_rates: &[f64], step_duration: f64, out: &Output)
         + r["estimates"]["missing"].as_u64().unwrap_or(0);
     let wall = r["wall_s"].as_f64().unwrap_or(f64::NAN);
     let replay_fps = received as f64 / wall;
-    let _ = std::fs::remove_file(&file);
+    drop(scratch);
     // Live: the simulator in real time at each rate; zero loss = nothing dropped or missing.
     let mut live = Vec::new();
     let mut best = 0.0f64;
