@@ -10,13 +10,7 @@ use std::time::{Duration, Instant};
 /// Directory of the workspace's binaries for the profile the tests were built with
 /// (`cargo test --workspace` builds them all).
 pub fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    // target/<profile>/deps/<test> → target/<profile>
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target directory")
-        .to_path_buf();
+    let dir = profile_dir();
     for b in ["sensor-gateway", "estimator", "adhesion-monitor"] {
         assert!(
             dir.join(b).is_file(),
@@ -27,6 +21,15 @@ pub fn bin_dir() -> PathBuf {
     dir
 }
 
+/// `target/<profile>`, from this test executable's path `target/<profile>/deps/<test>`.
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.parent()
+        .and_then(|d| d.parent())
+        .expect("target directory")
+        .to_path_buf()
+}
+
 /// A fresh scratch directory for one test, `target/tmp/<prefix>-<test>-<random>`: removed
 /// when the test passes, kept when it fails (its path is printed), so a failed cross-process
 /// run can be looked at and a passing one leaves nothing behind.
@@ -34,8 +37,11 @@ pub struct TestDir(Option<tempfile::TempDir>);
 
 impl TestDir {
     pub fn new(prefix: &str, test: &str) -> Self {
-        // target/<profile>/deps/<test binary> → target/tmp, where Cargo puts test scratch data.
-        let root = bin_dir().parent().expect("target directory").join("tmp");
+        // target/tmp, where Cargo puts the scratch data of tests.
+        let root = profile_dir()
+            .parent()
+            .expect("target directory")
+            .join("tmp");
         std::fs::create_dir_all(&root).expect("target/tmp");
         let dir = tempfile::Builder::new()
             .prefix(&format!("{prefix}-{test}-"))
@@ -182,5 +188,34 @@ mod unit {
     #[should_panic(expected = "did not finish within")]
     fn output_within_stops_a_hung_command_and_fails() {
         output_within(Command::new("sleep").arg("30"), Duration::from_millis(200));
+    }
+}
+
+#[cfg(test)]
+mod test_dir {
+    use super::TestDir;
+
+    #[test]
+    fn a_passing_test_leaves_nothing_and_a_failing_one_keeps_its_files() {
+        let passed = std::thread::spawn(|| {
+            let d = TestDir::new("testdir", "passes");
+            std::fs::write(d.join("out.txt"), "x").unwrap();
+            d.to_path_buf()
+        })
+        .join()
+        .unwrap();
+        assert!(!passed.exists(), "{} left behind", passed.display());
+        let (tx, rx) = std::sync::mpsc::channel();
+        let failed = std::thread::spawn(move || {
+            let d = TestDir::new("testdir", "fails");
+            std::fs::write(d.join("out.txt"), "x").unwrap();
+            tx.send(d.to_path_buf()).unwrap();
+            panic!("the test fails");
+        })
+        .join();
+        assert!(failed.is_err());
+        let kept = rx.recv().unwrap();
+        assert_eq!(std::fs::read_to_string(kept.join("out.txt")).unwrap(), "x");
+        std::fs::remove_dir_all(&kept).unwrap();
     }
 }
