@@ -3,7 +3,7 @@
 //! `sweep cache <seeds>` writes the estimates and truth adhesion of the dry, wet (600 s) and
 //! switching runs to /tmp/runs (about 2.7 GB for nine seeds). `sweep <seeds>` replays them
 //! through the classifier for every combination of the comma-separated env lists LAG
-//! (`force_lag_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH, with the single values CAP,
+//! (`force_lag_s`), HOP (`hop_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH, with the single values CAP,
 //! HUBER and LATFRAC (`min_lateral_fraction`). For each run it prints the largest evidence
 //! before the first transition (dry, wet: the whole run), and for each threshold the delay
 //! from the dry → low transition to the evidence reaching it (switching) or how often the
@@ -143,7 +143,8 @@ fn main() {
         .collect();
     // Every combination of the lists given; a setting whose variable is unset keeps its default.
     type Set = fn(&mut ClassifierConfig, f64);
-    let knobs: [(&str, Set); 10] = [
+    let knobs: [(&str, Set); 11] = [
+        ("HOP", |c, v| c.hop_s = v),
         ("LAG", |c, v| c.force_lag_s = v),
         ("SIGF", |c, v| c.sigma_force = v),
         ("SIGX", |c, v| c.sigma_creepage = v),
