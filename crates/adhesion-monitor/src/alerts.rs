@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use vehicle_model::AdhesionLevel;
 
 use crate::classifier::{WindowDecision, low_wheelsets};
+use vehicle_model::body::N_WHEELSETS;
 
 /// Settings of the alert logic.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -14,6 +15,9 @@ pub struct AlertConfig {
     pub raise_after_s: f64,
     /// The condition must be dry or wet this long before the alert is cleared (s).
     pub clear_after_s: f64,
+    /// While the alert is active, a new level (low ↔ very low) must hold this long before the
+    /// alert is updated to it (s), so that a condition near the boundary does not flap.
+    pub update_after_s: f64,
     /// Probability of low or very low adhesion above which a decision counts as low, and
     /// 1 − this, below which it counts as not low (dry or wet); in between it counts neither
     /// way. Dry and wet are hard to tell apart, so the alert asks the binary question.
@@ -31,6 +35,7 @@ impl Default for AlertConfig {
         AlertConfig {
             raise_after_s: 0.2,
             clear_after_s: 1.5,
+            update_after_s: 0.1,
             min_confidence: 0.8,
             single_wheelset_confidence: 0.99,
             evidence_threshold: 8.0,
@@ -63,7 +68,8 @@ pub struct AlertEvent {
     pub level: String,
     /// Probability of low adhesion (raised, updated) or of not-low adhesion (cleared), 0–1.
     pub confidence: f64,
-    /// Wheelsets whose own fit is low or very low.
+    /// Wheelsets that point to low adhesion: their own window fit is low or very low, or
+    /// their own evidence holds at least a quarter of the evidence threshold.
     pub wheelsets: Vec<String>,
     /// Time of the triggering estimate (s).
     pub t_s: f64,
@@ -80,6 +86,8 @@ pub struct AlertLogic {
     active: Option<AdhesionLevel>,
     low_since: Option<f64>,
     ok_since: Option<f64>,
+    /// A level other than the active one, and since when it has held.
+    new_level_since: Option<(AdhesionLevel, f64)>,
     next_id: u64,
 }
 
@@ -91,6 +99,7 @@ impl AlertLogic {
             active: None,
             low_since: None,
             ok_since: None,
+            new_level_since: None,
             next_id: 1,
         }
     }
@@ -115,7 +124,10 @@ impl AlertLogic {
             id,
             level: level.name().into(),
             confidence,
-            wheelsets: low_wheelsets(d).into_iter().map(String::from).collect(),
+            wheelsets: low_wheelsets(d, self.config.evidence_threshold / N_WHEELSETS as f64)
+                .into_iter()
+                .map(String::from)
+                .collect(),
             t_s: d.t,
             position_m: d.position,
             seq: d.seq,
@@ -152,12 +164,28 @@ impl AlertLogic {
                     Some(self.event(AlertState::Raised, level, confidence, d))
                 }
                 Some(active) if active != level => {
-                    self.active = Some(level);
-                    Some(self.event(AlertState::Updated, level, confidence, d))
+                    let since = match self.new_level_since {
+                        Some((l, since)) if l == level => since,
+                        _ => {
+                            self.new_level_since = Some((level, d.t));
+                            d.t
+                        }
+                    };
+                    if d.t - since >= self.config.update_after_s - 1e-9 {
+                        self.active = Some(level);
+                        self.new_level_since = None;
+                        Some(self.event(AlertState::Updated, level, confidence, d))
+                    } else {
+                        None
+                    }
                 }
-                _ => None,
+                _ => {
+                    self.new_level_since = None;
+                    None
+                }
             }
         } else if p_low <= 1.0 - self.config.min_confidence {
+            self.new_level_since = None;
             let level = if p[1] > p[0] {
                 AdhesionLevel::Wet
             } else {
@@ -172,7 +200,89 @@ impl AlertLogic {
                 None
             }
         } else {
+            self.new_level_since = None;
             None
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A decision at `t` with probabilities (dry, wet, low, very low), no evidence.
+    fn decision(t: f64, p: [f64; 4]) -> WindowDecision {
+        let k = (0..4).fold(0, |k, i| if p[i] > p[k] { i } else { k });
+        WindowDecision {
+            seq: (t * 1000.0).round() as u64,
+            t,
+            position: 20.0 * t,
+            level: Some(AdhesionLevel::ALL[k]),
+            confidence: p[k],
+            probabilities: p,
+            per_wheelset: [None; N_WHEELSETS],
+            per_wheelset_p_low: [0.0; N_WHEELSETS],
+            informative: 100,
+            low_evidence: 0.0,
+            wheelset_evidence: [0.0; N_WHEELSETS],
+        }
+    }
+
+    const LOW: [f64; 4] = [0.0, 0.0, 0.9, 0.1];
+    const VERY_LOW: [f64; 4] = [0.0, 0.0, 0.1, 0.9];
+
+    #[test]
+    fn a_level_flapping_faster_than_update_after_does_not_update_and_one_that_holds_does() {
+        let mut logic = AlertLogic::new(AlertConfig::default());
+        let mut events = Vec::new();
+        let mut t = 0.0;
+        let mut step = |logic: &mut AlertLogic, p| {
+            t += 0.01;
+            events.extend(logic.push(&decision(t, p)));
+        };
+        for _ in 0..30 {
+            step(&mut logic, LOW);
+        }
+        // Very low for 50 ms, low for 50 ms, five times over: shorter than update_after_s.
+        for _ in 0..5 {
+            for _ in 0..5 {
+                step(&mut logic, VERY_LOW);
+            }
+            for _ in 0..5 {
+                step(&mut logic, LOW);
+            }
+        }
+        for _ in 0..30 {
+            step(&mut logic, VERY_LOW);
+        }
+        let states: Vec<_> = events.iter().map(|e| (e.state, e.level.as_str())).collect();
+        assert_eq!(
+            states,
+            [
+                (AlertState::Raised, "low"),
+                (AlertState::Updated, "very_low")
+            ]
+        );
+        // The update comes once very low has held for update_after_s (0.1 s) after the
+        // flapping ended at 0.8 s.
+        let updated = events[1].t_s;
+        assert!((updated - 0.9).abs() < 0.015, "updated at {updated} s");
+    }
+
+    #[test]
+    fn an_alert_raised_by_evidence_alone_names_the_wheelsets_it_came_from() {
+        let mut logic = AlertLogic::new(AlertConfig::default());
+        // The window reads dry, but the pooled evidence has crossed the threshold, mostly
+        // from the front bogie's rear wheelset (FR).
+        let mut d = decision(1.0, [0.9, 0.1, 0.0, 0.0]);
+        d.low_evidence = 9.0;
+        d.wheelset_evidence = [1.0, 3.5, 0.0, 0.0];
+        let e = logic.push(&d).expect("raised by the evidence");
+        assert_eq!(e.state, AlertState::Raised);
+        assert_eq!(e.wheelsets, ["FR"]);
+        // A wheelset whose own window reads low is named as well.
+        let mut logic = AlertLogic::new(AlertConfig::default());
+        d.per_wheelset[0] = Some(AdhesionLevel::VeryLow);
+        assert_eq!(logic.push(&d).expect("raised").wheelsets, ["FF", "FR"]);
     }
 }

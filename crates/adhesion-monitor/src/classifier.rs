@@ -180,6 +180,10 @@ pub struct WindowDecision {
     /// tempered log-likelihood ratio of every informative sample since the evidence last fell
     /// to zero, pooled over the wheelsets (not limited to the window).
     pub low_evidence: f64,
+    /// Each wheelset's own evidence: the same CUSUM over that wheelset's samples alone, with a
+    /// quarter of the drift and of the ceiling. It says which wheelsets the pooled evidence came
+    /// from (an alert's wheelsets); it raises nothing.
+    pub wheelset_evidence: [f64; N_WHEELSETS],
 }
 
 #[derive(Clone, Copy, Default)]
@@ -206,6 +210,7 @@ pub struct AdhesionClassifier {
     last_t: Option<f64>,
     position: f64,
     low_evidence: f64,
+    wheelset_evidence: [f64; N_WHEELSETS],
     evidence_drift: f64,
     creepage_delay: CreepageDelay,
 }
@@ -269,6 +274,7 @@ impl AdhesionClassifier {
             last_t: None,
             position: 0.0,
             low_evidence: 0.0,
+            wheelset_evidence: [0.0; N_WHEELSETS],
             evidence_drift: config.evidence_drift_per_s / rate,
             creepage_delay: CreepageDelay::new(
                 (config.force_lag_s * rate).round().max(0.0) as usize
@@ -413,11 +419,17 @@ impl AdhesionClassifier {
         Some(self.decide(e))
     }
 
-    /// Page's CUSUM: add each informative sample's evidence step, less the drift.
+    /// Page's CUSUM: add each informative sample's evidence step, less the drift; and each
+    /// wheelset's own, less its share of the drift, under its share of the ceiling.
     fn accumulate_evidence(&mut self, fits: &[SampleFit; N_WHEELSETS]) {
-        let step: f64 = fits.iter().map(|f| self.evidence_step(f)).sum();
-        self.low_evidence =
-            (self.low_evidence + step - self.evidence_drift).clamp(0.0, self.config.evidence_cap);
+        let steps = fits.map(|f| self.evidence_step(&f));
+        let cap = self.config.evidence_cap;
+        let n = N_WHEELSETS as f64;
+        for (s, step) in self.wheelset_evidence.iter_mut().zip(steps) {
+            *s = (*s + step - self.evidence_drift / n).clamp(0.0, cap / n);
+        }
+        let step: f64 = steps.iter().sum();
+        self.low_evidence = (self.low_evidence + step - self.evidence_drift).clamp(0.0, cap);
     }
 
     fn probabilities(&self, sums: &[f64; 4]) -> [f64; 4] {
@@ -462,6 +474,7 @@ impl AdhesionClassifier {
             per_wheelset_p_low,
             informative,
             low_evidence: self.low_evidence,
+            wheelset_evidence: self.wheelset_evidence,
         }
     }
 }
@@ -500,12 +513,15 @@ fn argmax(p: &[f64; 4]) -> usize {
     k
 }
 
-/// Wheelset names of a decision whose own level is low or very low.
-pub fn low_wheelsets(d: &WindowDecision) -> Vec<&'static str> {
+/// Wheelset names of a decision that point to low adhesion: those whose own window level is
+/// low or very low, and those whose own evidence has reached `min_evidence`.
+pub fn low_wheelsets(d: &WindowDecision, min_evidence: f64) -> Vec<&'static str> {
     Wheelset::ALL
         .iter()
-        .zip(&d.per_wheelset)
-        .filter(|(_, l)| matches!(l, Some(AdhesionLevel::Low | AdhesionLevel::VeryLow)))
+        .zip(d.per_wheelset.iter().zip(&d.wheelset_evidence))
+        .filter(|(_, (l, s))| {
+            matches!(l, Some(AdhesionLevel::Low | AdhesionLevel::VeryLow)) || **s >= min_evidence
+        })
         .map(|(w, _)| w.name())
         .collect()
 }

@@ -123,6 +123,7 @@ impl Settings {
             alert: AlertConfig {
                 raise_after_s: t.raise_after_s,
                 clear_after_s: t.clear_after_s,
+                update_after_s: t.update_after_s,
                 min_confidence: t.min_confidence,
                 single_wheelset_confidence: t.single_wheelset_confidence,
                 evidence_threshold: t.evidence_threshold,

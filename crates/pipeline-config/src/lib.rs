@@ -157,6 +157,8 @@ pub struct AlertThresholds {
     pub raise_after_s: f64,
     /// Dry or wet this long before clearing (s).
     pub clear_after_s: f64,
+    /// A new level (low ↔ very low) holds this long before an active alert is updated (s).
+    pub update_after_s: f64,
     /// Probability of low adhesion counted as low (and 1 − it as not low).
     pub min_confidence: f64,
     /// One wheelset alone counts as low at this probability.
@@ -170,6 +172,7 @@ impl Default for AlertThresholds {
         AlertThresholds {
             raise_after_s: 0.2,
             clear_after_s: 1.5,
+            update_after_s: 0.1,
             min_confidence: 0.8,
             single_wheelset_confidence: 0.99,
             evidence_threshold: 8.0,

@@ -312,6 +312,7 @@ const MONITOR: &[&str] = &[
 const ALERT: &[&str] = &[
     "raise_after_s",
     "clear_after_s",
+    "update_after_s",
     "min_confidence",
     "single_wheelset_confidence",
     "evidence_threshold",
@@ -480,6 +481,9 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     }
     if let Some(x) = r.number(a, path, "clear_after_s", 0.0, 600.0) {
         c.monitor.alert.clear_after_s = x;
+    }
+    if let Some(x) = r.number(a, path, "update_after_s", 0.0, 60.0) {
+        c.monitor.alert.update_after_s = x;
     }
     if let Some(x) = r.number(a, path, "min_confidence", 0.5, 1.0) {
         c.monitor.alert.min_confidence = x;

@@ -81,6 +81,7 @@ summary_json = "m.json"
 [monitor.alert]
 raise_after_s = 0.1
 clear_after_s = 2
+update_after_s = 0.3
 min_confidence = 0.9
 single_wheelset_confidence = 0.95
 evidence_threshold = 12
@@ -151,7 +152,7 @@ evidence_threshold = 12
         ),
         (0.1, 2.0, 0.9, 0.95)
     );
-    assert_eq!(a.evidence_threshold, 12.0);
+    assert_eq!((a.evidence_threshold, a.update_after_s), (12.0, 0.3));
 }
 
 #[test]
