@@ -127,7 +127,8 @@ pub struct AdhesionAlert {
     pub position: f64,
     /// Confidence (0–1).
     pub confidence: f64,
-    /// Bit w set for each wheelset (FF, FR, RF, RR) whose own fit is low.
+    /// Bit w set for each wheelset (FF, FR, RF, RR) that points to low adhesion (its own
+    /// window fit or its own evidence; see `adhesion_monitor::AlertEvent::wheelsets`).
     pub wheelsets: u32,
     /// Reserved, zero.
     pub reserved: u32,
