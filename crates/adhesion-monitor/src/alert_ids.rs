@@ -116,19 +116,16 @@ impl AlertIds {
 mod tests {
     use super::*;
 
-    /// A scratch directory (removed when dropped) and the ids file in it.
-    fn tmp() -> (tempfile::TempDir, PathBuf) {
-        let d = tempfile::Builder::new()
-            .prefix("alert-ids-")
-            .tempdir()
-            .unwrap();
-        let path = d.path().join("ids");
+    /// A scratch directory (removed when the test passes) and the ids file in it.
+    fn tmp(test: &str) -> (::tests::TestDir, PathBuf) {
+        let d = ::tests::TestDir::new("alert-ids", test);
+        let path = d.join("ids");
         (d, path)
     }
 
     #[test]
     fn ids_never_repeat_over_restarts() {
-        let (_dir, path) = tmp();
+        let (_dir, path) = tmp("restart");
         let mut seen = Vec::new();
         for _ in 0..3 {
             let mut ids = AlertIds::open(Some(&path)).unwrap();
@@ -149,7 +146,7 @@ mod tests {
 
     #[test]
     fn a_damaged_file_is_an_error_naming_it() {
-        let (_dir, path) = tmp();
+        let (_dir, path) = tmp("damaged");
         std::fs::write(&path, "next = twelve\n").unwrap();
         let e = format!("{:#}", AlertIds::open(Some(&path)).err().unwrap());
         assert!(e.contains("ids:1: key `next`"), "{e}");

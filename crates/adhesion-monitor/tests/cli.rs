@@ -1,9 +1,9 @@
 //! The `adhesion-monitor` command line: file vs stdin, malformed input.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use tempfile::TempDir;
+use tests::TestDir;
 
 fn bin(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_adhesion-monitor")).with_file_name(name)
@@ -16,24 +16,12 @@ fn run(exe: &str, args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
-/// A scratch directory of one test under `target/tmp`, removed when the test ends.
-fn scratch() -> TempDir {
-    tempfile::Builder::new()
-        .prefix("mon-cli-")
-        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
-        .expect("scratch directory")
-}
-
-fn tmp(dir: &TempDir, name: &str) -> PathBuf {
-    dir.path().join(name)
-}
-
 /// Estimates (and frames, truth) of `duration` seconds of the switching scenario, in `dir`.
-fn estimates(dir: &TempDir, duration: &str) -> PathBuf {
+fn estimates(dir: &Path, duration: &str) -> PathBuf {
     let (f, t, e) = (
-        tmp(dir, "frames.csv"),
-        tmp(dir, "truth.csv"),
-        tmp(dir, "est.csv"),
+        dir.join("frames.csv"),
+        dir.join("truth.csv"),
+        dir.join("est.csv"),
     );
     let o = run(
         "sensor-gateway",
@@ -66,7 +54,7 @@ fn estimates(dir: &TempDir, duration: &str) -> PathBuf {
 
 #[test]
 fn alerts_are_identical_from_a_file_and_from_stdin() {
-    let d = scratch();
+    let d = TestDir::new("mon-cli", "file-vs-stdin");
     let est = estimates(&d, "14");
     let from_file = run(
         "adhesion-monitor",
@@ -106,7 +94,7 @@ fn alerts_are_identical_from_a_file_and_from_stdin() {
         &[
             "evaluate",
             "--truth",
-            tmp(&d, "truth.csv").to_str().unwrap(),
+            d.join("truth.csv").to_str().unwrap(),
             "--estimates",
             est.to_str().unwrap(),
             "--json",
@@ -120,7 +108,7 @@ fn alerts_are_identical_from_a_file_and_from_stdin() {
 
 #[test]
 fn malformed_estimates_give_file_line_and_column() {
-    let d = scratch();
+    let d = TestDir::new("mon-cli", "malformed");
     let est = std::fs::read_to_string(estimates(&d, "1")).unwrap();
     let lines: Vec<&str> = est.lines().collect();
     let mut bad_number: Vec<String> = lines[4].split(',').map(String::from).collect();
@@ -163,7 +151,7 @@ fn malformed_estimates_give_file_line_and_column() {
         ),
     ];
     for (name, content, needle) in cases {
-        let path = tmp(&d, &format!("bad-{name}.csv"));
+        let path = d.join(format!("bad-{name}.csv"));
         std::fs::write(&path, content).unwrap();
         let o = run(
             "adhesion-monitor",

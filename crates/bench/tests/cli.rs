@@ -50,11 +50,8 @@ fn ordered_percentiles(v: &Value) {
 #[test]
 fn latency_reports_every_transport() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let scratch = tempfile::Builder::new()
-        .prefix("bench-cli-")
-        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
-        .expect("scratch directory");
-    let plot = scratch.path().join("latency.svg");
+    let d = tests::TestDir::new("bench-cli", "latency");
+    let plot = d.join("latency.svg");
     let v = bench(&[
         "latency",
         "--rate",

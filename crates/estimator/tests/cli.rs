@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use tempfile::TempDir;
+use tests::TestDir;
 
 fn bin(name: &str) -> PathBuf {
     // Binaries of other workspace crates sit next to this one's.
@@ -16,14 +16,6 @@ fn run(exe: &str, args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("binary runs")
-}
-
-/// A scratch directory of one test under `target/tmp`, removed when the test ends.
-fn scratch() -> TempDir {
-    tempfile::Builder::new()
-        .prefix("est-cli-")
-        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
-        .expect("scratch directory")
 }
 
 /// Frames and truth of a simulated wet run of `duration` seconds, in `dir`.
@@ -53,9 +45,9 @@ fn offline_from_a_file_and_from_stdin_are_byte_identical() {
     if !bin("sensor-gateway").exists() {
         panic!("build the workspace first: sensor-gateway binary missing");
     }
-    let d = scratch();
-    let (frames, truth) = simulate(d.path(), "6");
-    let out = d.path().join("est-file.csv");
+    let d = TestDir::new("est-cli", "file-vs-stdin");
+    let (frames, truth) = simulate(&d, "6");
+    let out = d.join("est-file.csv");
     let o = run(
         "estimator",
         &[
@@ -129,8 +121,8 @@ fn pipe_from_the_simulator_works() {
 
 #[test]
 fn malformed_frames_give_file_line_and_column() {
-    let d = scratch();
-    let (frames, _) = simulate(d.path(), "6");
+    let d = TestDir::new("est-cli", "malformed");
+    let (frames, _) = simulate(&d, "6");
     let text = std::fs::read_to_string(&frames).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let header = lines[0];
@@ -188,7 +180,7 @@ fn malformed_frames_give_file_line_and_column() {
         ("empty".into(), String::new(), "empty file"),
     ];
     for (name, content, needle) in cases {
-        let path = d.path().join(format!("bad-{name}.csv"));
+        let path = d.join(format!("bad-{name}.csv"));
         std::fs::write(&path, content).unwrap();
         let o = run(
             "estimator",
@@ -197,7 +189,7 @@ fn malformed_frames_give_file_line_and_column() {
                 "--frames",
                 path.to_str().unwrap(),
                 "--out",
-                d.path().join("bad-out.csv").to_str().unwrap(),
+                d.join("bad-out.csv").to_str().unwrap(),
             ],
         );
         let err = String::from_utf8_lossy(&o.stderr);
@@ -222,8 +214,8 @@ fn table3_json_and_export_model_are_well_formed() {
             assert!(v[level][c].as_f64().unwrap().is_finite(), "{level} {c}");
         }
     }
-    let d = scratch();
-    let out = d.path().join("model.json");
+    let d = TestDir::new("est-cli", "export-model");
+    let out = d.join("model.json");
     let o = run(
         "estimator",
         &["export-model", "--out", out.to_str().unwrap()],

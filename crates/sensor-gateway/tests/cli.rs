@@ -3,25 +3,13 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use tempfile::TempDir;
+use tests::TestDir;
 
 fn gateway(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_sensor-gateway"))
         .args(args)
         .output()
         .expect("sensor-gateway runs")
-}
-
-/// A scratch directory of one test under `target/tmp`, removed when the test ends.
-fn scratch() -> TempDir {
-    tempfile::Builder::new()
-        .prefix("sg-cli-")
-        .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
-        .expect("scratch directory")
-}
-
-fn tmp(dir: &TempDir, name: &str) -> PathBuf {
-    dir.path().join(name)
 }
 
 fn stderr(o: &Output) -> String {
@@ -47,14 +35,14 @@ fn simulate(seed: &str, frames: &Path, truth: &Path) {
 
 #[test]
 fn same_seed_gives_byte_identical_files_and_another_seed_differs() {
-    let d = scratch();
+    let d = TestDir::new("sg-cli", "seeds");
     let (f1, t1, f2, t2, f3, t3) = (
-        tmp(&d, "f1.csv"),
-        tmp(&d, "t1.csv"),
-        tmp(&d, "f2.csv"),
-        tmp(&d, "t2.csv"),
-        tmp(&d, "f3.csv"),
-        tmp(&d, "t3.csv"),
+        d.join("f1.csv"),
+        d.join("t1.csv"),
+        d.join("f2.csv"),
+        d.join("t2.csv"),
+        d.join("f3.csv"),
+        d.join("t3.csv"),
     );
     simulate("7", &f1, &t1);
     simulate("7", &f2, &t2);
@@ -70,8 +58,8 @@ fn same_seed_gives_byte_identical_files_and_another_seed_differs() {
 
 #[test]
 fn frames_to_stdout_match_the_file() {
-    let d = scratch();
-    let f = tmp(&d, "stdout-ref.csv");
+    let d = TestDir::new("sg-cli", "stdout");
+    let f = d.join("stdout-ref.csv");
     let o = gateway(&[
         "simulate",
         "--scenario",
@@ -110,7 +98,7 @@ fn frames_to_stdout_match_the_file() {
 
 #[test]
 fn bad_scenario_files_and_arguments_give_one_line_errors() {
-    let d = scratch();
+    let d = TestDir::new("sg-cli", "bad-scenario");
     let cases: Vec<(String, &str)> = vec![
         ("rate = -3.0".into(), "key `rate`"),
         ("rate = \"fast\"".into(), "rate"),
@@ -120,7 +108,7 @@ fn bad_scenario_files_and_arguments_give_one_line_errors() {
         let text = format!(
             "name = \"x\"\nvehicle = \"ward2011\"\nseed = 1\n{line}\nmax_step = 2.5e-4\nduration = 1.0\n[track]\nlevel = \"low\"\n[adhesion]\ninitial = \"dry\"\n[sensors]\nset = \"full-state\"\n"
         );
-        let path = tmp(&d, &format!("bad{i}.toml"));
+        let path = d.join(format!("bad{i}.toml"));
         std::fs::write(&path, text).unwrap();
         let o = gateway(&[
             "simulate",
@@ -139,10 +127,10 @@ fn bad_scenario_files_and_arguments_give_one_line_errors() {
         assert!(!err.contains("panicked"));
     }
     // A vehicle parameter file with a bad value, named by the scenario.
-    let params = tmp(&d, "veh.toml");
+    let params = d.join("veh.toml");
     let good = String::from_utf8(gateway(&["params"]).stdout).unwrap();
     std::fs::write(&params, good.replace("k_y1 = 40000000.0", "k_y1 = -1.0")).unwrap();
-    let scen = tmp(&d, "uses-veh.toml");
+    let scen = d.join("uses-veh.toml");
     std::fs::write(
         &scen,
         "name = \"x\"\nvehicle = \"veh.toml\"\nseed = 1\nrate = 1000.0\nmax_step = 2.5e-4\nduration = 1.0\n[track]\nlevel = \"low\"\n[adhesion]\ninitial = \"dry\"\n[sensors]\nset = \"full-state\"\n",
@@ -204,11 +192,11 @@ fn bad_scenario_files_and_arguments_give_one_line_errors() {
 
 #[test]
 fn params_preset_round_trips_and_eigen_reports_json() {
-    let d = scratch();
+    let d = TestDir::new("sg-cli", "params");
     let o = gateway(&["params", "--preset", "ward2011"]);
     let text = String::from_utf8(o.stdout).unwrap();
     assert!(text.contains("m_v = 22000.0") && text.contains("m_w = 1250.0"));
-    let path = tmp(&d, "ward.toml");
+    let path = d.join("ward.toml");
     std::fs::write(&path, &text).unwrap();
     let o = gateway(&[
         "critical-speed",
@@ -235,8 +223,8 @@ fn params_preset_round_trips_and_eigen_reports_json() {
 
 #[test]
 fn creep_curves_csv_has_the_four_levels() {
-    let d = scratch();
-    let svg = tmp(&d, "creep.svg");
+    let d = TestDir::new("sg-cli", "creep-curves");
+    let svg = d.join("creep.svg");
     let o = gateway(&["creep-curves", "--plot", svg.to_str().unwrap()]);
     assert!(o.status.success());
     let text = String::from_utf8(o.stdout).unwrap();

@@ -33,7 +33,7 @@ fn profile_dir() -> PathBuf {
 /// A fresh scratch directory for one test, `target/tmp/<prefix>-<test>-<random>`: removed
 /// when the test passes, kept when it fails (its path is printed), so a failed cross-process
 /// run can be looked at and a passing one leaves nothing behind.
-pub struct TestDir(Option<tempfile::TempDir>);
+pub struct TestDir(tempfile::TempDir);
 
 impl TestDir {
     pub fn new(prefix: &str, test: &str) -> Self {
@@ -47,25 +47,25 @@ impl TestDir {
             .prefix(&format!("{prefix}-{test}-"))
             .tempdir_in(&root)
             .expect("scratch directory");
-        TestDir(Some(dir))
+        TestDir(dir)
     }
 }
 
 impl std::ops::Deref for TestDir {
     type Target = Path;
     fn deref(&self) -> &Path {
-        self.0.as_ref().expect("present until dropped").path()
+        self.0.path()
     }
 }
 
 impl Drop for TestDir {
     fn drop(&mut self) {
-        if std::thread::panicking()
-            && let Some(dir) = self.0.take()
-        {
+        // The TempDir's own drop, which follows, removes the directory unless told not to.
+        if std::thread::panicking() {
+            self.0.disable_cleanup(true);
             eprintln!(
                 "test failed: its files are kept in {}",
-                dir.keep().display()
+                self.0.path().display()
             );
         }
     }
