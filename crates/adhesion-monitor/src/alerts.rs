@@ -86,8 +86,9 @@ pub struct AlertLogic {
     active: Option<AdhesionLevel>,
     low_since: Option<f64>,
     ok_since: Option<f64>,
-    /// A level other than the active one, and since when it has held.
-    new_level_since: Option<(AdhesionLevel, f64)>,
+    /// Since when the level has differed from the active one (the other of low and very
+    /// low), without a break.
+    new_level_since: Option<f64>,
     next_id: u64,
 }
 
@@ -142,6 +143,8 @@ impl AlertLogic {
         if d.level.is_none() && !evidence {
             return None;
         }
+        // Kept only by a decision that still differs from the active level.
+        let new_level_since = self.new_level_since.take();
         let p = &d.probabilities;
         let p_low = p[2] + p[3];
         let one_wheelset = d.per_wheelset_p_low.iter().copied().fold(0.0, f64::max);
@@ -164,13 +167,7 @@ impl AlertLogic {
                     Some(self.event(AlertState::Raised, level, confidence, d))
                 }
                 Some(active) if active != level => {
-                    let since = match self.new_level_since {
-                        Some((l, since)) if l == level => since,
-                        _ => {
-                            self.new_level_since = Some((level, d.t));
-                            d.t
-                        }
-                    };
+                    let since = *self.new_level_since.insert(new_level_since.unwrap_or(d.t));
                     if d.t - since >= self.config.update_after_s - 1e-9 {
                         self.active = Some(level);
                         self.new_level_since = None;
@@ -179,13 +176,9 @@ impl AlertLogic {
                         None
                     }
                 }
-                _ => {
-                    self.new_level_since = None;
-                    None
-                }
+                _ => None,
             }
         } else if p_low <= 1.0 - self.config.min_confidence {
-            self.new_level_since = None;
             let level = if p[1] > p[0] {
                 AdhesionLevel::Wet
             } else {
@@ -200,7 +193,6 @@ impl AlertLogic {
                 None
             }
         } else {
-            self.new_level_since = None;
             None
         }
     }
@@ -209,10 +201,11 @@ impl AlertLogic {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::classifier::argmax;
 
     /// A decision at `t` with probabilities (dry, wet, low, very low), no evidence.
     fn decision(t: f64, p: [f64; 4]) -> WindowDecision {
-        let k = (0..4).fold(0, |k, i| if p[i] > p[k] { i } else { k });
+        let k = argmax(&p);
         WindowDecision {
             seq: (t * 1000.0).round() as u64,
             t,

@@ -503,7 +503,8 @@ fn golden_min(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
     fc.min(fd)
 }
 
-fn argmax(p: &[f64; 4]) -> usize {
+/// Index of the largest of four probabilities (the first on a tie).
+pub(crate) fn argmax(p: &[f64; 4]) -> usize {
     let mut k = 0;
     for i in 1..4 {
         if p[i] > p[k] {
