@@ -1,9 +1,13 @@
 //! Exploration: how the full-state estimates' errors are timed. Prints, per wheelset, the rms
 //! error of the force, moment and creepage estimates against the truth `lag` ms earlier, for
 //! lags 0–7 ms: the lag that minimises an error is how far that estimate trails the truth.
-//! `cargo run --release -p adhesion-monitor --example errstats -- [scenario = dry] [seed = 1]`.
-use estimator::Tuning;
-use estimator::table3::simulate_and_estimate;
+//! Then how much fixed-lag smoothing ([`estimator::smoother`]) of 0–60 frames reduces the
+//! errors, over all wheelsets, with the smallest R² (eq 57) of F and of M.
+//! `cargo run --release -p adhesion-monitor --example errstats -- [scenario = dry] [seed = 1]`
+//! (60 s, the first 3 s skipped).
+use estimator::smoother::{FixedLagSmoother, SmoothedEstimate};
+use estimator::table3::{RunRecord, simulate_and_estimate};
+use estimator::{FilterDesign, Tuning};
 use vehicle_model::*;
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
@@ -33,5 +37,56 @@ fn main() {
                 rms(pairs().map(|(e, t)| e.creepage[w] - t.truth.creepage_y[w])),
             );
         }
+    }
+    smoothing(&run, &p, &s, name, seed);
+}
+
+/// The errors of the smoothed estimates, for several lags.
+fn smoothing(run: &RunRecord, p: &VehicleParams, s: &Scenario, name: &str, seed: u64) {
+    let design = FilterDesign::new(
+        p,
+        &Tuning::tuned_default(),
+        s.sensors.set,
+        &s.sensors.noise,
+        1.0 / s.rate,
+    );
+    let skip = 3000;
+    println!("fixed-lag smoothing, {name} seed {seed}: rms error over all wheelsets, after 3 s");
+    for lag in [0usize, 2, 5, 10, 15, 20, 30, 40, 60] {
+        let mut sm = FixedLagSmoother::new(&design, lag).expect("DARE");
+        let mut out: Vec<_> = run
+            .samples
+            .iter()
+            .zip(&run.estimates)
+            .filter_map(|(_, e)| sm.push(e))
+            .collect();
+        out.extend(sm.flush());
+        let pairs = || {
+            out.iter()
+                .zip(&run.samples)
+                .skip(skip)
+                .take(run.samples.len() - skip - lag)
+        };
+        let err = |f: &dyn Fn(&SmoothedEstimate, &Truth, usize) -> f64| {
+            rms(pairs().flat_map(|(o, x)| (0..4).map(move |w| f(o, &x.truth, w))))
+        };
+        // The smallest R² (eq 57) over the wheelsets, of F and of M.
+        let r2 = |f: &dyn Fn(&SmoothedEstimate, &Truth, usize) -> (f64, f64)| {
+            (0..4)
+                .map(|w| {
+                    let (e, t): (Vec<f64>, Vec<f64>) =
+                        pairs().map(|(o, x)| f(o, &x.truth, w)).unzip();
+                    estimator::score::fit(&e, &t).r2
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        println!(
+            "  lag {lag:2}: F {:5.1} N, M {:5.1} N m, ξ_y {:.2e}; R² ≥ {:.2} % (F), {:.2} % (M)",
+            err(&|o, t, w| o.force[w] - t.force[w]),
+            err(&|o, t, w| o.moment[w] - t.moment[w]),
+            err(&|o, t, w| o.creepage[w] - t.creepage_y[w]),
+            100.0 * r2(&|o, t, w| (o.force[w], t.force[w])),
+            100.0 * r2(&|o, t, w| (o.moment[w], t.moment[w])),
+        );
     }
 }

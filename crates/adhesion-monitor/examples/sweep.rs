@@ -11,6 +11,10 @@
 //! kept per track position (see [`SpatialEvidence`]), with bins kept `m` metres behind the rear
 //! wheelset. `KNOWNX`, `SENSOR` or `ALIGN` give the classifier the longitudinal creepage ξ_x
 //! from outside instead of letting it infer ξ_x from the force direction (see [`XiX`]).
+//! `RUNS=<dir>` keeps the cache elsewhere. `SMOOTH=<N>` makes `sweep cache` store, in the row
+//! of frame k, the force, moment and creepage of frame k − N smoothed by
+//! [`estimator::smoother::FixedLagSmoother`] (known at frame k, so delays include the lag).
+//! `TRACE=1` prints the evidence every 50 ms for 3 s after the transition of the low-level track.
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -48,8 +52,13 @@ mod col {
 /// Values in a cached row.
 const W: usize = 35;
 
+/// The cache directory: `RUNS`, default /tmp/runs.
+fn dir() -> String {
+    std::env::var("RUNS").unwrap_or("/tmp/runs".into())
+}
+
 fn path(name: &str, track: TrackLevel, seed: u64) -> String {
-    format!("/tmp/runs/{name}_{track:?}_{seed}.bin")
+    format!("{}/{name}_{track:?}_{seed}.bin", dir())
 }
 
 fn cases(seeds: &[u64]) -> Vec<(&'static str, TrackLevel, u64)> {
@@ -71,12 +80,41 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
     let dur = if name == "switching" { 40.0 } else { 600.0 };
     let r = simulate_and_estimate(&p, &p, &s, dur, &Tuning::tuned_default()).unwrap();
     let contact = ContactModel::new(&p);
+    let smoothed = std::env::var("SMOOTH").ok().map(|v| {
+        let lag: usize = v.parse().expect("SMOOTH: lag in frames");
+        let design = estimator::FilterDesign::new(
+            &p,
+            &Tuning::tuned_default(),
+            s.sensors.set,
+            &s.sensors.noise,
+            1.0 / s.rate,
+        );
+        let mut sm = estimator::smoother::FixedLagSmoother::new(&design, lag).expect("DARE");
+        let out: Vec<_> = r
+            .samples
+            .iter()
+            .zip(&r.estimates)
+            .filter_map(|(_, e)| sm.push(e))
+            .collect();
+        (lag, out)
+    });
     let mut buf = Vec::with_capacity(r.estimates.len() * W * 8);
-    for (e, smp) in r.estimates.iter().zip(&r.samples) {
+    for (k, (e, smp)) in r.estimates.iter().zip(&r.samples).enumerate() {
         let mut row = vec![e.t, e.speed, e.health as f64];
-        row.extend(e.force);
-        row.extend(e.moment);
-        row.extend(e.creepage);
+        match &smoothed {
+            // At frame k, the smoothed estimate of frame k − lag: what is known at k.
+            Some((lag, sm)) if k >= *lag => {
+                let o = &sm[k - lag];
+                row.extend(o.force);
+                row.extend(o.moment);
+                row.extend(o.creepage);
+            }
+            _ => {
+                row.extend(e.force);
+                row.extend(e.moment);
+                row.extend(e.creepage);
+            }
+        }
         row.extend(smp.truth.adhesion.map(|a| a.mu0));
         row.extend(smp.truth.adhesion.map(|a| a.b));
         row.extend(smp.truth.creepage_x);
@@ -96,7 +134,7 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
             buf.extend(v.to_le_bytes());
         }
     }
-    std::fs::create_dir_all("/tmp/runs").unwrap();
+    std::fs::create_dir_all(dir()).unwrap();
     std::fs::File::create(path(name, track, seed))
         .unwrap()
         .write_all(&buf)
@@ -247,6 +285,13 @@ fn one(
             creepage_x: xi_x.as_mut().map(|x| x.give(r)),
         };
         let Some(ev) = evidence(&inp) else { continue };
+        if let (Ok(_), Some(t0)) = (std::env::var("TRACE"), enter)
+            && track == TrackLevel::Low
+            && (t - t0) <= 3.0
+            && ((t - t0) * 1000.0).round() as i64 % 50 == 0
+        {
+            eprintln!("trace {seed} {:.2} {ev:.2}", t - t0);
+        }
         if enter.is_none() {
             max_before = max_before.max(ev);
         }

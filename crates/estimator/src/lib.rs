@@ -7,7 +7,8 @@
 //! - [`riccati`]: the discrete algebraic Riccati equation (independent steady state);
 //! - [`filter`]: the per-frame recursion on faer;
 //! - [`estimate`]: the output and its CSV form;
-//! - [`score`]: R² (eq 57) of estimates against truth.
+//! - [`score`]: R² (eq 57) of estimates against truth;
+//! - [`smoother`]: fixed-lag smoothing of the estimates (not yet used by the pipeline).
 
 pub mod design;
 pub mod estimate;
@@ -15,6 +16,7 @@ pub mod filter;
 pub mod observability;
 pub mod riccati;
 pub mod score;
+pub mod smoother;
 pub mod table3;
 pub mod tuning;
 
