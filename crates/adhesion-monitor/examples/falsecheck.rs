@@ -1,7 +1,10 @@
 //! Exploration: false alerts in 10 minutes of dry and wet running and alert delays on the
 //! switching scenario, over several seeds, with classifier settings from the environment
-//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT; INERTIAL for the inertial sensor set, with
-//! JUDGE_UNMEASURED to judge its creepage anyway). Run with
+//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT, SIGF, SIGX, REL; INERTIAL for the inertial sensor
+//! set, with JUDGE_UNMEASURED to judge its creepage anyway). `SMOOTH=<N>` feeds the monitor, at
+//! each frame k, the force, moment and creepage of frame k − N from
+//! [`estimator::smoother::FixedLagSmoother`] (an estimate it passes on unsmoothed is not used).
+//! Run with
 //! `cargo run --release -p adhesion-monitor --example falsecheck -- 1,2,3,4,5,6`.
 use adhesion_monitor::*;
 use estimator::Tuning;
@@ -64,6 +67,25 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     if let Some(v) = env("DRIFT") {
         c.evidence_drift_per_s = v;
     }
+    if let Some(v) = env("SIGF") {
+        c.sigma_force = v;
+    }
+    if let Some(v) = env("SIGX") {
+        c.sigma_creepage = v;
+    }
+    if let Some(v) = env("REL") {
+        c.relative_error = v;
+    }
+    let mut smoother = env("SMOOTH").map(|lag| {
+        let design = estimator::FilterDesign::new(
+            &p,
+            &tuning,
+            s.sensors.set,
+            &s.sensors.noise,
+            1.0 / s.rate,
+        );
+        estimator::smoother::FixedLagSmoother::new(&design, lag as usize).expect("smoother")
+    });
     let mut a = AlertConfig::default();
     if let Some(v) = env("THRESH") {
         a.evidence_threshold = v;
@@ -77,6 +99,17 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
             enter = Some(e.t);
         }
         let mut input = EstimateInput::from(e);
+        if let Some(sm) = &mut smoother {
+            match sm.push(e) {
+                Some(o) if o.smoothed => {
+                    input.force = o.force;
+                    input.moment = o.moment;
+                    input.creepage = o.creepage;
+                }
+                // Not smoothed (or not yet out): not used, but the frame still counts.
+                _ => input.health |= estimator::estimate::health::CONVERGING,
+            }
+        }
         if std::env::var("JUDGE_UNMEASURED").is_ok() {
             // What the classifier would do with the inertial creepage if it were used.
             input.health &= !estimator::estimate::health::CREEPAGE_UNMEASURED;
