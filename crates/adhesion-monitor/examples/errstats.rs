@@ -5,9 +5,9 @@
 //! errors, over all wheelsets, with the smallest R² (eq 57) of F and of M.
 //! `cargo run --release -p adhesion-monitor --example errstats -- [scenario = dry] [seed = 1]`
 //! (60 s, the first 3 s skipped).
+use estimator::Tuning;
 use estimator::smoother::{FixedLagSmoother, SmoothedEstimate};
 use estimator::table3::{RunRecord, simulate_and_estimate};
-use estimator::{FilterDesign, Tuning};
 use vehicle_model::*;
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
@@ -38,29 +38,17 @@ fn main() {
             );
         }
     }
-    smoothing(&run, &p, &s, name, seed);
+    smoothing(&run, name, seed);
 }
 
 /// The errors of the smoothed estimates, for several lags.
-fn smoothing(run: &RunRecord, p: &VehicleParams, s: &Scenario, name: &str, seed: u64) {
-    let design = FilterDesign::new(
-        p,
-        &Tuning::tuned_default(),
-        s.sensors.set,
-        &s.sensors.noise,
-        1.0 / s.rate,
-    );
+fn smoothing(run: &RunRecord, name: &str, seed: u64) {
     let skip = 3000;
     println!("fixed-lag smoothing, {name} seed {seed}: rms error over all wheelsets, after 3 s");
     for lag in [0usize, 2, 5, 10, 15, 20, 30, 40, 60] {
-        let mut sm = FixedLagSmoother::new(&design, lag).expect("DARE");
-        let mut out: Vec<_> = run
-            .samples
-            .iter()
-            .zip(&run.estimates)
-            .filter_map(|(_, e)| sm.push(e))
-            .collect();
-        out.extend(sm.flush());
+        let out = FixedLagSmoother::new(&run.design, lag)
+            .expect("DARE")
+            .smooth_run(&run.estimates);
         let pairs = || {
             out.iter()
                 .zip(&run.samples)

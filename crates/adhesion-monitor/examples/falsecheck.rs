@@ -77,14 +77,7 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
         c.relative_error = v;
     }
     let mut smoother = env("SMOOTH").map(|lag| {
-        let design = estimator::FilterDesign::new(
-            &p,
-            &tuning,
-            s.sensors.set,
-            &s.sensors.noise,
-            1.0 / s.rate,
-        );
-        estimator::smoother::FixedLagSmoother::new(&design, lag as usize).expect("smoother")
+        estimator::smoother::FixedLagSmoother::new(&r.design, lag as usize).expect("smoother")
     });
     let mut a = AlertConfig::default();
     if let Some(v) = env("THRESH") {

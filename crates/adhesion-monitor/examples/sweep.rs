@@ -14,7 +14,6 @@
 //! `RUNS=<dir>` keeps the cache elsewhere. `SMOOTH=<N>` makes `sweep cache` store, in the row
 //! of frame k, the force, moment and creepage of frame k − N smoothed by
 //! [`estimator::smoother::FixedLagSmoother`] (known at frame k, so delays include the lag).
-//! `TRACE=1` prints the evidence every 50 ms for 3 s after the transition of the low-level track.
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -82,21 +81,10 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
     let contact = ContactModel::new(&p);
     let smoothed = std::env::var("SMOOTH").ok().map(|v| {
         let lag: usize = v.parse().expect("SMOOTH: lag in frames");
-        let design = estimator::FilterDesign::new(
-            &p,
-            &Tuning::tuned_default(),
-            s.sensors.set,
-            &s.sensors.noise,
-            1.0 / s.rate,
-        );
-        let mut sm = estimator::smoother::FixedLagSmoother::new(&design, lag).expect("DARE");
-        let out: Vec<_> = r
-            .samples
-            .iter()
-            .zip(&r.estimates)
-            .filter_map(|(_, e)| sm.push(e))
-            .collect();
-        (lag, out)
+        let smoothed = estimator::smoother::FixedLagSmoother::new(&r.design, lag)
+            .expect("DARE")
+            .smooth_run(&r.estimates);
+        (lag, smoothed)
     });
     let mut buf = Vec::with_capacity(r.estimates.len() * W * 8);
     for (k, (e, smp)) in r.estimates.iter().zip(&r.samples).enumerate() {
@@ -285,13 +273,6 @@ fn one(
             creepage_x: xi_x.as_mut().map(|x| x.give(r)),
         };
         let Some(ev) = evidence(&inp) else { continue };
-        if let (Ok(_), Some(t0)) = (std::env::var("TRACE"), enter)
-            && track == TrackLevel::Low
-            && (t - t0) <= 3.0
-            && ((t - t0) * 1000.0).round() as i64 % 50 == 0
-        {
-            eprintln!("trace {seed} {:.2} {ev:.2}", t - t0);
-        }
         if enter.is_none() {
             max_before = max_before.max(ev);
         }

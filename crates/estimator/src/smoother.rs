@@ -166,11 +166,6 @@ impl FixedLagSmoother {
         })
     }
 
-    /// The lag N (frames).
-    pub fn lag(&self) -> usize {
-        self.lag
-    }
-
     /// Take the filter's next estimate; returns the estimate of the frame N pushes earlier,
     /// once there is one.
     pub fn push(&mut self, estimate: &Estimate) -> Option<SmoothedEstimate> {
@@ -210,6 +205,13 @@ impl FixedLagSmoother {
         let out = self.output();
         self.window.pop_front();
         Some(out)
+    }
+
+    /// Smooth a whole run: one output per estimate, in order, the last N unsmoothed.
+    pub fn smooth_run(&mut self, estimates: &[Estimate]) -> Vec<SmoothedEstimate> {
+        let mut out: Vec<_> = estimates.iter().filter_map(|e| self.push(e)).collect();
+        out.extend(self.flush());
+        out
     }
 
     /// The estimates still waiting at the end of a run, passed on unsmoothed (their N
@@ -275,26 +277,19 @@ impl FixedLagSmoother {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::table3::simulate_and_estimate;
     use crate::{KalmanFilter, Tuning};
     use nalgebra::DVector;
-    use vehicle_model::{Scenario, Simulation, VehicleParams};
+    use vehicle_model::{Scenario, VehicleParams};
 
-    /// `seconds` of the dry scenario (seed 1): frames, truth and the filter's estimates.
+    /// `seconds` of the dry scenario (seed 1): the filter's design, frames with truth, and
+    /// its estimates.
     fn dry_run(seconds: f64) -> (FilterDesign, Vec<vehicle_model::Sample>, Vec<Estimate>) {
         let p = VehicleParams::ward2011();
         let mut s = Scenario::preset("dry").expect("preset");
         s.seed = 1;
-        let design = FilterDesign::new(
-            &p,
-            &Tuning::tuned_default(),
-            s.sensors.set,
-            &s.sensors.noise,
-            1.0 / s.rate,
-        );
-        let mut filter = KalmanFilter::new(&design);
-        let samples: Vec<_> = Simulation::new(&p, &s, seconds).expect("run").collect();
-        let estimates = samples.iter().map(|x| filter.step(&x.frame())).collect();
-        (design, samples, estimates)
+        let r = simulate_and_estimate(&p, &p, &s, seconds, &Tuning::tuned_default()).expect("run");
+        (r.design, r.samples, r.estimates)
     }
 
     fn smooth_all(
@@ -302,10 +297,9 @@ mod tests {
         lag: usize,
         estimates: &[Estimate],
     ) -> Vec<SmoothedEstimate> {
-        let mut sm = FixedLagSmoother::new(design, lag).expect("DARE");
-        let mut out: Vec<_> = estimates.iter().filter_map(|e| sm.push(e)).collect();
-        out.extend(sm.flush());
-        out
+        FixedLagSmoother::new(design, lag)
+            .expect("DARE")
+            .smooth_run(estimates)
     }
 
     fn rms(v: impl Iterator<Item = f64>) -> f64 {

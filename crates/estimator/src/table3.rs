@@ -35,6 +35,8 @@ pub struct RunRecord {
     pub samples: Vec<Sample>,
     /// The estimate of each sample.
     pub estimates: Vec<Estimate>,
+    /// The filter design that made them (for a smoother or a check of the same filter).
+    pub design: FilterDesign,
 }
 
 impl RunRecord {
@@ -81,7 +83,11 @@ pub fn simulate_and_estimate(
         estimates.push(filter.step(&frame));
         samples.push(s);
     }
-    Ok(RunRecord { samples, estimates })
+    Ok(RunRecord {
+        samples,
+        estimates,
+        design,
+    })
 }
 
 /// The Table 3 experiment at the four levels: constant-adhesion runs of `duration` s.
