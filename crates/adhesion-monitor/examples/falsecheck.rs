@@ -58,23 +58,19 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     let tuning = Tuning::for_sensors(s.sensors.set);
     let r = simulate_and_estimate(&p, &p, &s, dur, &tuning).unwrap();
     let mut c = ClassifierConfig::default();
-    if let Some(v) = env("MIN_FORCE") {
-        c.min_force = v;
-    }
-    if let Some(v) = env("MIN_CREEPAGE") {
-        c.min_creepage = v;
-    }
-    if let Some(v) = env("DRIFT") {
-        c.evidence_drift_per_s = v;
-    }
-    if let Some(v) = env("SIGF") {
-        c.sigma_force = v;
-    }
-    if let Some(v) = env("SIGX") {
-        c.sigma_creepage = v;
-    }
-    if let Some(v) = env("REL") {
-        c.relative_error = v;
+    type Set = fn(&mut ClassifierConfig, f64);
+    let knobs: [(&str, Set); 6] = [
+        ("MIN_FORCE", |c, v| c.min_force = v),
+        ("MIN_CREEPAGE", |c, v| c.min_creepage = v),
+        ("DRIFT", |c, v| c.evidence_drift_per_s = v),
+        ("SIGF", |c, v| c.sigma_force = v),
+        ("SIGX", |c, v| c.sigma_creepage = v),
+        ("REL", |c, v| c.relative_error = v),
+    ];
+    for (var, set) in knobs {
+        if let Some(v) = env(var) {
+            set(&mut c, v);
+        }
     }
     let mut smoother = env("SMOOTH").map(|lag| {
         estimator::smoother::FixedLagSmoother::new(&r.design, lag as usize).expect("smoother")
