@@ -341,8 +341,9 @@ mod tests {
         let m = design.h.nrows();
         let mut worst = 0.0f64;
         let mut typical = 0.0f64;
-        // From 4 s on: at 1 s the filter's gain still differs from the steady one by 0.16 in
-        // these units, at 2 s by 1.7e-3.
+        // From 4 s on. While the filter's gain is still settling towards the steady one, the
+        // two differ by up to 0.16 in these units from 1 s on, and by up to 1.7e-3 from 2 s on
+        // (measured on an 8 s run).
         for k in 4000..estimates.len() {
             let prior = sm.predict(&sm.scaled_posterior(&estimates[k - 1]));
             let posterior = sm.scaled_posterior(&estimates[k]);
@@ -437,7 +438,7 @@ mod tests {
 
     #[test]
     fn a_long_lag_converges_to_the_rts_smoother() {
-        // Measured: 6.9 N and 6.1 N m at 60 frames, 0.065 N and 0.068 N m at 240, against
+        // Measured: 6.9 N and 5.9 N m at 60 frames, 0.065 N and 0.066 N m at 240, against
         // errors from the truth of about 45 N and 17 N m.
         let (f60, m60) = difference_from_rts(60);
         let (f240, m240) = difference_from_rts(240);
