@@ -1,8 +1,10 @@
-//! Once running, a filter step allocates nothing (counting global allocator).
+//! Once running, a filter step and a smoother push allocate nothing (counting global
+//! allocator). One test, so that no other test allocates while it counts.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use estimator::smoother::FixedLagSmoother;
 use estimator::{FilterDesign, KalmanFilter, Tuning};
 use vehicle_model::sensors::Frame;
 use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
@@ -28,7 +30,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
-fn filter_step_does_not_allocate() {
+fn filter_step_and_smoother_push_do_not_allocate() {
     for set in SensorSet::ALL {
         let d = FilterDesign::new(
             &VehicleParams::ward2011(),
@@ -38,11 +40,18 @@ fn filter_step_does_not_allocate() {
             1e-3,
         );
         let mut f = KalmanFilter::new(&d);
+        // The inertial set without the anchors of its own tuning has no steady state (absolute
+        // position unobservable), so no smoother.
+        let mut smoother = FixedLagSmoother::new(&d, 15).ok();
+        assert_eq!(smoother.is_some(), set == SensorSet::FullState);
         let values = vec![1e-4; set.n_channels()];
         let mut frame = Frame::new(0, 0.0, 20.0, 0.0, &values);
         for k in 0..10 {
             frame.seq = k;
-            f.step(&frame);
+            let estimate = f.step(&frame);
+            if let Some(sm) = &mut smoother {
+                sm.push(&estimate);
+            }
         }
         let before = ALLOCATIONS.load(Ordering::SeqCst);
         for k in 10..2010 {
@@ -52,13 +61,16 @@ fn filter_step_does_not_allocate() {
             } else {
                 (1 << set.n_channels()) - 1
             };
-            std::hint::black_box(f.step(&frame));
+            let estimate = f.step(&frame);
+            if let Some(sm) = &mut smoother {
+                std::hint::black_box(sm.push(&estimate));
+            }
         }
         let after = ALLOCATIONS.load(Ordering::SeqCst);
         assert_eq!(
             after - before,
             0,
-            "{} allocations in 2000 steps ({})",
+            "{} allocations in 2000 steps and pushes ({})",
             after - before,
             set.name()
         );
