@@ -19,8 +19,11 @@
 //! wire and in the estimates file).
 //!
 //! The gains are those of the steady state. An estimate is therefore smoothed only when the
-//! N + 1 frames from k on were consecutive, complete updates of a converged filter;
-//! otherwise the filter's own estimate of frame k is passed on, marked unsmoothed. Either
+//! N + 1 frames from k on were consecutive, complete updates of a converged filter, each
+//! correction lying in the range of the steady gain K (to within [`MAX_OFF_RANGE`]: this
+//! also catches a filter of another design, and one whose gain is still settling after a
+//! start or a gap); otherwise the filter's own estimate of frame k is passed on, marked
+//! unsmoothed. Either
 //! way every estimate pushed comes out once, N pushes later (or from [`FixedLagSmoother::flush`]).
 //!
 //! Pure and deterministic: no I/O, no clocks, no allocation per frame.
@@ -53,6 +56,10 @@ const NOT_STEADY: u32 = health::CONVERGING
     | health::INVALID_CHANNELS
     | health::PREDICT_ONLY
     | health::RESTART;
+
+/// Largest relative part of a correction off the range of the steady gain for the frame to
+/// count as made by this design (see [`FixedLagSmoother::off_gain_frames`]).
+pub const MAX_OFF_RANGE: f64 = 1e-3;
 
 /// Smoothed rows: F, M, ẏ and ψ of each wheelset.
 const OUT: usize = 4 * N_WHEELSETS;
@@ -103,6 +110,11 @@ pub struct FixedLagSmoother {
     /// `gains`; kept for the test that checks it).
     #[cfg(test)]
     innovation_of_correction: Vec<f64>,
+    /// I − K K⁺ (36 × 36, row-major): the part of a correction that the steady gain cannot
+    /// have made.
+    off_range: Vec<f64>,
+    /// Frames whose correction was not in the range of the steady gain.
+    off_gain: u64,
     /// State index of each smoothed row.
     out_states: [usize; OUT],
     /// The frames not yet output, oldest first (at most lag + 1).
@@ -130,7 +142,9 @@ impl FixedLagSmoother {
         let k_plus = svd
             .pseudo_inverse(0.0)
             .map_err(|_| SmootherError::SingularGain)?;
-        let closed_loop = &design.phi * (DMatrix::<f64>::identity(N_STATES, N_STATES) - &k * h);
+        let identity = DMatrix::<f64>::identity(N_STATES, N_STATES);
+        let off_range = &identity - &k * &k_plus;
+        let closed_loop = &design.phi * (identity - &k * h);
         let mut out_states = [0; OUT];
         for w in Wheelset::ALL {
             let i = w.index();
@@ -160,6 +174,10 @@ impl FixedLagSmoother {
             innovation_of_correction: (0..m * N_STATES)
                 .map(|e| k_plus[(e / N_STATES, e % N_STATES)])
                 .collect(),
+            off_range: (0..N_STATES * N_STATES)
+                .map(|e| off_range[(e / N_STATES, e % N_STATES)])
+                .collect(),
+            off_gain: 0,
             out_states,
             window: VecDeque::with_capacity(lag + 1),
             previous: None,
@@ -195,7 +213,10 @@ impl FixedLagSmoother {
             for (o, &i) in slot.prior.iter_mut().zip(&self.out_states) {
                 *o = prior[i];
             }
-            slot.steady = true;
+            slot.steady = self.off_range_fraction(&slot.correction) <= MAX_OFF_RANGE;
+            if !slot.steady {
+                self.off_gain += 1;
+            }
         }
         self.previous = Some((estimate.seq, posterior));
         self.window.push_back(slot);
@@ -252,6 +273,32 @@ impl FixedLagSmoother {
         }
     }
 
+    /// How many frames so far had a correction that the steady gain of this design cannot
+    /// have made (relative part off its range above [`MAX_OFF_RANGE`]), and so were not
+    /// smoothed, nor the windows holding them. A few such frames follow a start or a gap,
+    /// while the filter's gain settles; nearly all of them do when the estimates come from a
+    /// filter of another design (tuning, parameters, sensor noise or rate).
+    pub fn off_gain_frames(&self) -> u64 {
+        self.off_gain
+    }
+
+    /// |(I − K K⁺) d| / |d|: 0 for a correction K ν made by the steady gain.
+    fn off_range_fraction(&self, d: &[f64; N_STATES]) -> f64 {
+        let norm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            return 0.0;
+        }
+        let off = (0..N_STATES)
+            .map(|i| {
+                let row = &self.off_range[i * N_STATES..(i + 1) * N_STATES];
+                let r: f64 = row.iter().zip(d).map(|(a, b)| a * b).sum();
+                r * r
+            })
+            .sum::<f64>()
+            .sqrt();
+        off / norm
+    }
+
     /// Φ x (scaled).
     fn predict(&self, x: &[f64; N_STATES]) -> [f64; N_STATES] {
         std::array::from_fn(|i| {
@@ -305,6 +352,41 @@ mod tests {
     fn rms(v: impl Iterator<Item = f64>) -> f64 {
         let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
         (s / n as f64).sqrt()
+    }
+
+    #[test]
+    fn estimates_of_another_design_are_passed_on_unsmoothed() {
+        // The smoother of the default tuning, fed its own filter's estimates and then the
+        // paper tuning's. Measured on this 8 s run: the part of a correction off the steady
+        // gain's range is at most 1.8e-6 from 1 s on for the matching design (1e-14 from 4 s
+        // on), and 0.14–0.74 for the paper tuning's at every time.
+        let (design, _, own) = dry_run(8.0);
+        let p = VehicleParams::ward2011();
+        let mut s = Scenario::preset("dry").expect("preset");
+        s.seed = 1;
+        let other = simulate_and_estimate(&p, &p, &s, 8.0, &Tuning::paper()).expect("run");
+        let mut smoother = FixedLagSmoother::new(&design, 15).expect("DARE");
+        let out = smoother.smooth_run(&own);
+        // The filter's own gain settles within its first second (73 frames off, all in the
+        // first 0.2 s, on this run); from then on every full window is smoothed.
+        assert!(smoother.off_gain_frames() < 1000);
+        let last = own.len() as u64 - 1;
+        assert!(
+            out.iter()
+                .filter(|o| o.seq >= 1000 && o.seq + 15 <= last)
+                .all(|o| o.smoothed)
+        );
+        let mut smoother = FixedLagSmoother::new(&design, 15).expect("DARE");
+        let out = smoother.smooth_run(&other.estimates);
+        let checked = other
+            .estimates
+            .iter()
+            .skip(1)
+            .filter(|e| e.health & NOT_STEADY == 0)
+            .count() as u64;
+        assert!(checked > 6000, "{checked}");
+        assert_eq!(smoother.off_gain_frames(), checked);
+        assert!(out.iter().all(|o| !o.smoothed));
     }
 
     #[test]
@@ -474,12 +556,19 @@ mod tests {
         for o in &out {
             let e = filtered[&o.seq];
             // Frame `lost + 1` follows a gap: every window holding it is passed on
-            // unsmoothed, as are the last `lag` frames (no successors); the rest of the
-            // converged run is smoothed.
-            let unsmoothed =
+            // unsmoothed, as are the last `lag` frames (no successors). For a few frames after
+            // the gap the filter's gain is not yet the steady one (off its range by more than
+            // 1e-3 up to frame lost + 10 on this run), and windows holding those are passed on
+            // too; from 50 frames after the gap the converged run is smoothed again.
+            let must_not =
                 (o.seq + lag as u64 >= lost && o.seq <= lost + 1) || o.seq + (lag as u64) > last;
-            if o.seq > 2000 {
-                assert_eq!(o.smoothed, !unsmoothed, "frame {}", o.seq);
+            let must = o.seq > 2000 && !must_not && (o.seq + lag as u64) < lost
+                || o.seq > lost + 50 && o.seq + (lag as u64) <= last;
+            if must_not {
+                assert!(!o.smoothed, "frame {}", o.seq);
+            }
+            if must {
+                assert!(o.smoothed, "frame {}", o.seq);
             }
             if !o.smoothed {
                 assert_eq!(
