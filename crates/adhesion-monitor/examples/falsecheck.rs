@@ -1,10 +1,10 @@
 //! Exploration: false alerts in 10 minutes of dry and wet running and alert delays on the
 //! switching scenario, over several seeds, with classifier settings from the environment
 //! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT, SIGF, SIGX, REL; INERTIAL for the inertial sensor
-//! set, with JUDGE_UNMEASURED to judge its creepage anyway). `SMOOTH=<N>` feeds the monitor, at
-//! each frame k, the force, moment and creepage of frame k − N from
-//! [`estimator::smoother::FixedLagSmoother`] (an estimate it passes on unsmoothed is not used).
-//! Run with
+//! set, with JUDGE_UNMEASURED to judge its creepage anyway). The monitor is the shipped one:
+//! it smooths over 15 frames with the settings for smoothed estimates; `SMOOTH=<N>` smooths
+//! over N frames instead, `SMOOTH=0` classifies the filter's own estimates with the settings
+//! for those (the monitor before smoothing). Run with
 //! `cargo run --release -p adhesion-monitor --example falsecheck -- 1,2,3,4,5,6`.
 use adhesion_monitor::*;
 use estimator::Tuning;
@@ -57,7 +57,8 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     }
     let tuning = Tuning::for_sensors(s.sensors.set);
     let r = simulate_and_estimate(&p, &p, &s, dur, &tuning).unwrap();
-    let mut c = ClassifierConfig::default();
+    let lag = env("SMOOTH").map_or(15, |v| v as usize);
+    let mut c = ClassifierConfig::for_smoothing_lag(lag);
     type Set = fn(&mut ClassifierConfig, f64);
     let knobs: [(&str, Set); 6] = [
         ("MIN_FORCE", |c, v| c.min_force = v),
@@ -72,14 +73,17 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
             set(&mut c, v);
         }
     }
-    let mut smoother = env("SMOOTH").map(|lag| {
-        estimator::smoother::FixedLagSmoother::new(&r.design, lag as usize).expect("smoother")
-    });
-    let mut a = AlertConfig::default();
+    let lag = if s.sensors.set == SensorSet::FullState {
+        lag
+    } else {
+        0
+    };
+    let smoother = smoother_for(&p, &tuning, s.sensors.set, 1000.0, lag).expect("smoother");
+    let mut a = AlertConfig::for_smoothing_lag(lag);
     if let Some(v) = env("THRESH") {
         a.evidence_threshold = v;
     }
-    let mut m = Monitor::new(&p, c, a, 1000.0);
+    let mut m = Monitor::new(&p, c, a, 1000.0).with_smoother(smoother);
     let mut raised = Vec::new();
     let mut max_evidence = 0.0f64;
     let mut enter = None;
@@ -87,23 +91,12 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
         if name == "switching" && enter.is_none() && smp.truth.adhesion[0].mu0 < 0.549 {
             enter = Some(e.t);
         }
-        let mut input = EstimateInput::from(e);
-        if let Some(sm) = &mut smoother {
-            match sm.push(e) {
-                Some(o) if o.smoothed => {
-                    input.force = o.force;
-                    input.moment = o.moment;
-                    input.creepage = o.creepage;
-                }
-                // Not smoothed (or not yet out): not used, but the frame still counts.
-                _ => input.health |= estimator::estimate::health::CONVERGING,
-            }
-        }
+        let mut e = *e;
         if std::env::var("JUDGE_UNMEASURED").is_ok() {
             // What the classifier would do with the inertial creepage if it were used.
-            input.health &= !estimator::estimate::health::CREEPAGE_UNMEASURED;
+            e.health &= !estimator::estimate::health::CREEPAGE_UNMEASURED;
         }
-        let (d, ev) = m.push(&input);
+        let (d, ev) = m.push_estimate(&e);
         if let Some(d) = d
             && enter.is_none()
         {
@@ -115,16 +108,21 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
             raised.push((ev.t_s, ev.confidence));
         }
     }
+    let n = m.smoothing_counts();
+    let smoothing = format!(
+        "{} estimates not smoothed, {} frames off gain",
+        n.not_smoothed, n.off_gain
+    );
     match enter {
         Some(t0) => {
             let first = raised.iter().find(|(t, _)| *t >= t0).map(|(t, _)| t - t0);
             let early = raised.iter().filter(|(t, _)| *t < t0).count();
             format!(
-                "{name} {track:?} seed {seed}: low alerted after {first:.3?} s, {early} before; max evidence before {max_evidence:.2}"
+                "{name} {track:?} seed {seed}: low alerted after {first:.3?} s, {early} before; max evidence before {max_evidence:.2}; {smoothing}"
             )
         }
         None => format!(
-            "{name} {track:?} seed {seed}: {} raised {:?}; max evidence {max_evidence:.2}",
+            "{name} {track:?} seed {seed}: {} raised {:?}; max evidence {max_evidence:.2}; {smoothing}",
             raised.len(),
             raised
                 .iter()

@@ -30,6 +30,18 @@ pub struct AlertConfig {
     pub evidence_threshold: f64,
 }
 
+impl AlertConfig {
+    /// The shipped settings for estimates smoothed over `lag` frames (evidence threshold 7),
+    /// or for the filter's own estimates when `lag` is 0 (8, [`AlertConfig::default`]).
+    pub fn for_smoothing_lag(lag: usize) -> Self {
+        AlertConfig {
+            evidence_threshold: if lag == 0 { 8.0 } else { 7.0 },
+            ..Self::default()
+        }
+    }
+}
+
+/// Settings for the filter's own estimates (no smoothing).
 impl Default for AlertConfig {
     fn default() -> Self {
         AlertConfig {

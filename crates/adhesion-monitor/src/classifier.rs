@@ -73,6 +73,34 @@ pub struct ClassifierConfig {
     pub evidence_cap: f64,
 }
 
+impl ClassifierConfig {
+    /// The shipped settings for estimates smoothed over `lag` frames, or for the filter's own
+    /// estimates when `lag` is 0 ([`ClassifierConfig::default`]).
+    pub fn for_smoothing_lag(lag: usize) -> Self {
+        if lag == 0 {
+            Self::default()
+        } else {
+            Self::smoothed()
+        }
+    }
+
+    /// Settings for estimates from the fixed-lag smoother (15 frames): its errors are about
+    /// half the filter's for the force (49 N rms against 105 N) and a quarter for the moment,
+    /// so σ_F is 60 N, the relative error 2 %, σ_ξ 8e-6, and the evidence drifts by 6 per
+    /// second. Chosen on seeds 1–3 of the switching and the 10-minute dry and wet runs,
+    /// checked on 1–9, held out on 10–12 (README, "The adhesion monitor").
+    pub fn smoothed() -> Self {
+        ClassifierConfig {
+            sigma_force: 60.0,
+            sigma_creepage: 8e-6,
+            relative_error: 0.02,
+            evidence_drift_per_s: 6.0,
+            ..Self::default()
+        }
+    }
+}
+
+/// Settings for the filter's own estimates (no smoothing).
 impl Default for ClassifierConfig {
     fn default() -> Self {
         ClassifierConfig {
@@ -95,14 +123,22 @@ impl Default for ClassifierConfig {
     }
 }
 
+/// Health flag set by the monitor (not the estimator) on an input that should have been
+/// smoothed and was not: the smoother's window is still filling, or it passed the filter's
+/// own estimate on (see [`crate::Monitor::push_estimate`]). The classifier's settings for
+/// smoothed estimates are too tight for those.
+pub const NOT_SMOOTHED: u32 = 1 << 16;
+
 /// Estimates with these health flags are not used: the filter is settling after a start,
-/// a reset or a source restart, the estimate is a prediction without measurements, or its
-/// creepage is not measured (inertial sensors).
+/// a reset or a source restart, the estimate is a prediction without measurements, its
+/// creepage is not measured (inertial sensors), or it was not smoothed when it should have
+/// been.
 pub const UNUSABLE: u32 = estimator::estimate::health::CONVERGING
     | estimator::estimate::health::RESET
     | estimator::estimate::health::PREDICT_ONLY
     | estimator::estimate::health::RESTART
-    | estimator::estimate::health::CREEPAGE_UNMEASURED;
+    | estimator::estimate::health::CREEPAGE_UNMEASURED
+    | NOT_SMOOTHED;
 
 /// Longitudinal creepages ξ_x known from outside the estimator, with their uncertainty.
 #[derive(Clone, Copy, Debug, PartialEq)]

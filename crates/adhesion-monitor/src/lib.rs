@@ -1,6 +1,7 @@
 //! The adhesion monitor: from lumped creep-force estimates to the adhesion condition along the
 //! track and `LOW_ADHESION` alerts. Pure and deterministic (no I/O, no clocks).
 //!
+//! - [`monitor`]: the fixed-lag smoother, the classifier and the alerts in one;
 //! - [`classifier`]: bank of Polach models over a sliding window, with a confidence;
 //! - [`alerts`]: raise/clear logic with hysteresis;
 //! - [`evaluate`]: accuracy, detection delay and false alerts against a truth file.
@@ -14,4 +15,4 @@ pub use alerts::{AlertConfig, AlertEvent, AlertLogic, AlertState};
 pub use classifier::{
     AdhesionClassifier, ClassifierConfig, EstimateInput, KnownCreepageX, WindowDecision,
 };
-pub use monitor::{EstimateColumns, Monitor};
+pub use monitor::{EstimateColumns, Monitor, SMOOTHING_LAG_FRAMES, SmoothingCounts, smoother_for};

@@ -5,13 +5,15 @@ use std::process::ExitCode;
 
 use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
 use adhesion_monitor::{
-    AlertConfig, AlertEvent, ClassifierConfig, EstimateColumns, Monitor, WindowDecision,
+    AlertConfig, AlertEvent, ClassifierConfig, EstimateColumns, Monitor, SMOOTHING_LAG_FRAMES,
+    WindowDecision, smoother_for,
 };
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
+use estimator::Tuning;
 use run_files::{Problem, Table, TableReader, create_output, open_input};
 use sensor_gateway::inputs::load_params;
-use vehicle_model::Wheelset;
+use vehicle_model::{SensorSet, Wheelset};
 
 mod alert_ids;
 mod run;
@@ -50,9 +52,8 @@ enum Command {
         /// Also write every window's level and confidence as CSV.
         #[arg(long)]
         levels: Option<String>,
-        /// Vehicle parameters: preset name or TOML file.
-        #[arg(long, default_value = "ward2011")]
-        params: String,
+        #[command(flatten)]
+        model: ModelArgs,
     },
     /// Compare the alerts and levels from estimates against a truth file.
     Evaluate {
@@ -62,13 +63,29 @@ enum Command {
         /// Estimates CSV from `estimator offline`.
         #[arg(long)]
         estimates: String,
-        /// Vehicle parameters: preset name or TOML file.
-        #[arg(long, default_value = "ward2011")]
-        params: String,
+        #[command(flatten)]
+        model: ModelArgs,
         /// Print JSON.
         #[arg(long)]
         json: bool,
     },
+}
+
+/// The vehicle model of the Polach bank, and the filter design the smoother rebuilds: give
+/// the same `--params` and `--tuning` as to `estimator offline`.
+#[derive(clap::Args, Clone)]
+struct ModelArgs {
+    /// Vehicle parameters: preset name or TOML file.
+    #[arg(long, default_value = "ward2011")]
+    params: String,
+    /// Smooth the estimates over this many frames before classifying them (fixed-lag
+    /// smoother, 0: classify the filter's own estimates, with the settings for those).
+    #[arg(long, default_value_t = SMOOTHING_LAG_FRAMES as u16, value_parser = clap::value_parser!(u16).range(0..=200))]
+    smoothing_lag: u16,
+    /// The estimator's tuning, for the smoother: `auto`, `paper`, `default`, `inertial`, or a
+    /// tuning TOML file.
+    #[arg(long, default_value = "auto")]
+    tuning: String,
 }
 
 fn main() -> ExitCode {
@@ -97,25 +114,25 @@ fn run(cli: Cli) -> Result<()> {
             estimates,
             out,
             levels,
-            params,
-        } => offline(&estimates, &out, levels.as_deref(), &params),
+            model,
+        } => offline(&estimates, &out, levels.as_deref(), &model),
         Command::Evaluate {
             truth,
             estimates,
-            params,
+            model,
             json,
-        } => evaluate_cmd(&truth, &estimates, &params, json),
+        } => evaluate_cmd(&truth, &estimates, &model, json),
     }
 }
 
 /// Run the monitor over an estimates file; calls back with every decision and alert.
 fn monitor_file(
     path: &str,
-    params: &str,
+    model: &ModelArgs,
     mut on_decision: impl FnMut(&WindowDecision) -> Result<()>,
     mut on_alert: impl FnMut(&AlertEvent) -> Result<()>,
 ) -> Result<ClassifierConfig> {
-    let params = load_params(params)?;
+    let params = load_params(&model.params)?;
     let (input, name) = open_input(path).with_context(|| format!("{path}: cannot open"))?;
     let mut reader = TableReader::new(input, &name)?;
     let cols = EstimateColumns::from_header(reader.columns())
@@ -144,15 +161,44 @@ fn monitor_file(
     } else {
         1000.0
     };
-    let config = ClassifierConfig::default();
-    let mut monitor = Monitor::new(&params, config, AlertConfig::default(), rate);
+    let unmeasured = |row: &[f64]| {
+        cols.input(row, 0.0).health & estimator::estimate::health::CREEPAGE_UNMEASURED != 0
+    };
+    // The sensor set as the estimator's `auto` tuning tells it; an inertial filter has no
+    // steady state to smooth from, and its creepage is not judged anyway.
+    let sensors = if unmeasured(&rows[0]) {
+        SensorSet::Inertial
+    } else {
+        SensorSet::FullState
+    };
+    let lag = match sensors {
+        SensorSet::FullState => usize::from(model.smoothing_lag),
+        SensorSet::Inertial => 0,
+    };
+    if lag > 0
+        && let Some(c) = cols.missing_state(reader.columns())
+    {
+        bail!(
+            "{name}:1: missing column `{c}`: the smoother needs the 28 mechanical states (or give --smoothing-lag 0)"
+        );
+    }
+    let tuning = match model.tuning.as_str() {
+        "auto" => Tuning::for_sensors(sensors),
+        spec => Tuning::load(spec).map_err(|e| anyhow::anyhow!("--tuning: {e}"))?,
+    };
+    let smoother = smoother_for(&params, &tuning, sensors, rate, lag)
+        .with_context(|| format!("the smoother of the {} tuning", model.tuning))?;
+    let config = ClassifierConfig::for_smoothing_lag(lag);
+    let mut monitor = Monitor::new(&params, config, AlertConfig::for_smoothing_lag(lag), rate)
+        .with_smoother(smoother);
     let mut unassessable = 0u64;
+    let mut estimates = 0u64;
     let mut handle = |row: &[f64]| -> Result<()> {
-        let input = cols.input(row, params.nominal_speed);
-        if input.health & estimator::estimate::health::CREEPAGE_UNMEASURED != 0 {
+        if unmeasured(row) {
             unassessable += 1;
         }
-        let (d, a) = monitor.push(&input);
+        estimates += 1;
+        let (d, a) = monitor.push_estimate(&cols.estimate(row, params.nominal_speed));
         if let Some(d) = d {
             on_decision(&d)?;
         }
@@ -187,10 +233,23 @@ fn monitor_file(
             "adhesion-monitor: warning: {name}: {unassessable} estimates come from a sensor set that measures no yaw relative to the track (inertial); adhesion was not judged from them"
         );
     }
+    let counts = monitor.smoothing_counts();
+    if lag > 0 {
+        eprintln!(
+            "adhesion-monitor: {name}: {estimates} estimates, smoothed over {lag} frames: {} classified, {} not smoothed and not classified (the start, gaps, resets, frames off the gain); {} frames off the filter design's steady gain",
+            counts.smoothed, counts.not_smoothed, counts.off_gain
+        );
+        if 2 * counts.off_gain > estimates {
+            eprintln!(
+                "adhesion-monitor: warning: {name}: most estimates are not those of the filter design given (--params {}, --tuning {}, {rate} Hz), so they were not smoothed and adhesion was not judged from them: give the estimator's",
+                model.params, model.tuning
+            );
+        }
+    }
     Ok(config)
 }
 
-fn offline(estimates: &str, out: &str, levels: Option<&str>, params: &str) -> Result<()> {
+fn offline(estimates: &str, out: &str, levels: Option<&str>, model: &ModelArgs) -> Result<()> {
     let mut alerts = create_output(out).with_context(|| format!("{out}: cannot create"))?;
     let mut level_out = match levels {
         Some(p) => {
@@ -205,7 +264,7 @@ fn offline(estimates: &str, out: &str, levels: Option<&str>, params: &str) -> Re
     };
     monitor_file(
         estimates,
-        params,
+        model,
         |d| {
             if let Some(w) = level_out.as_mut() {
                 let p = d.probabilities;
@@ -239,7 +298,7 @@ fn offline(estimates: &str, out: &str, levels: Option<&str>, params: &str) -> Re
     Ok(())
 }
 
-fn evaluate_cmd(truth: &str, estimates: &str, params: &str, json: bool) -> Result<()> {
+fn evaluate_cmd(truth: &str, estimates: &str, model: &ModelArgs, json: bool) -> Result<()> {
     let (r, name) = open_input(truth).with_context(|| format!("{truth}: cannot open"))?;
     let table = Table::read(r, &name)?;
     let col = |c: &str| {
@@ -267,7 +326,7 @@ fn evaluate_cmd(truth: &str, estimates: &str, params: &str, json: bool) -> Resul
     let mut alerts = Vec::new();
     let config = monitor_file(
         estimates,
-        params,
+        model,
         |d| {
             decisions.push(*d);
             Ok(())

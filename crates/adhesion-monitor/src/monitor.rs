@@ -1,20 +1,64 @@
-//! The monitor: classifier and alert logic in one, fed one estimate at a time; and the mapping
-//! from an estimates-file row to its input.
+//! The monitor: smoother, classifier and alert logic in one, fed one estimate at a time; and
+//! the mapping from an estimates-file row to its estimate.
 
-use vehicle_model::VehicleParams;
-use vehicle_model::body::Wheelset;
+use estimator::estimate::health::CREEPAGE_UNMEASURED;
+use estimator::estimate::{Counters, Estimate};
+use estimator::smoother::{FixedLagSmoother, SmootherError};
+use estimator::{FilterDesign, Tuning};
+use vehicle_model::body::{N_MECH, Wheelset, mechanical_state_names};
+use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
 
 use crate::alerts::{AlertConfig, AlertEvent, AlertLogic};
-use crate::classifier::{AdhesionClassifier, ClassifierConfig, EstimateInput, WindowDecision};
+use crate::classifier::{
+    AdhesionClassifier, ClassifierConfig, EstimateInput, NOT_SMOOTHED, WindowDecision,
+};
 
-/// Classifier plus alert state machine.
+/// The shipped smoothing lag (frames, 15 ms at 1 kHz): the smoothed force error is then
+/// 49 N rms against the filter's 105 N (README, "The estimator").
+pub const SMOOTHING_LAG_FRAMES: usize = 15;
+
+/// Smoother (optional), classifier and alert state machine.
 pub struct Monitor {
+    smoother: Option<FixedLagSmoother>,
     classifier: AdhesionClassifier,
     alerts: AlertLogic,
+    counts: SmoothingCounts,
+}
+
+/// What the smoother did with the estimates pushed so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SmoothingCounts {
+    /// Estimates whose frame k − N came out smoothed and was classified.
+    pub smoothed: u64,
+    /// Estimates for which frame k − N came out unsmoothed (a start, a gap, a reset, a gain
+    /// not yet steady, or estimates of another filter design), or the smoother's window was
+    /// still filling: not classified.
+    pub not_smoothed: u64,
+    /// Frames whose correction the configured filter design cannot have made
+    /// ([`FixedLagSmoother::off_gain_frames`]): a few after a start or a gap; nearly all
+    /// when the estimator runs another design (tuning, parameters, rate).
+    pub off_gain: u64,
+}
+
+/// The smoother of `lag` frames for the estimator's filter: the design is built as the
+/// estimator builds it (parameters, tuning, sensor set, the default sensor noise, the frame
+/// period `1/rate`), so the two must be given the same. `None` when `lag` is 0.
+pub fn smoother_for(
+    params: &VehicleParams,
+    tuning: &Tuning,
+    sensors: SensorSet,
+    rate: f64,
+    lag: usize,
+) -> Result<Option<FixedLagSmoother>, SmootherError> {
+    if lag == 0 {
+        return Ok(None);
+    }
+    let design = FilterDesign::new(params, tuning, sensors, &NoiseSigmas::default(), 1.0 / rate);
+    FixedLagSmoother::new(&design, lag).map(Some)
 }
 
 impl Monitor {
-    /// A monitor for estimates arriving at `rate` (Hz).
+    /// A monitor for estimates arriving at `rate` (Hz), classified as they come.
     pub fn new(
         params: &VehicleParams,
         classifier: ClassifierConfig,
@@ -22,12 +66,51 @@ impl Monitor {
         rate: f64,
     ) -> Self {
         Monitor {
+            smoother: None,
             classifier: AdhesionClassifier::new(params, classifier, rate),
             alerts: AlertLogic::new(alerts),
+            counts: SmoothingCounts::default(),
         }
     }
 
-    /// Take one estimate: the window decision (every hop) and the alert event it caused.
+    /// The same, with `smoother` in front of the classifier in
+    /// [`push_estimate`](Self::push_estimate).
+    pub fn with_smoother(mut self, smoother: Option<FixedLagSmoother>) -> Self {
+        self.smoother = smoother;
+        self
+    }
+
+    /// Take one estimate of the filter. Without a smoother it is classified as it is. With
+    /// one of N frames, the classifier sees at frame k the smoothed force, moment and
+    /// creepage of frame k − N, the first moment they are known, with frame k's seq, time,
+    /// speed, position and health: decisions and alerts are stamped with the frame at which
+    /// they were made, so their delays include the N frames. When frame k − N comes out
+    /// unsmoothed, or not yet, the input is marked [`NOT_SMOOTHED`] and not used (it still
+    /// moves the window on). An estimate whose creepage is not measured (inertial sensors)
+    /// is not judged at all, and goes to the classifier as it is, uncounted.
+    pub fn push_estimate(&mut self, e: &Estimate) -> (Option<WindowDecision>, Option<AlertEvent>) {
+        let mut input = EstimateInput::from(e);
+        let judged = e.health & CREEPAGE_UNMEASURED == 0;
+        if let Some(smoother) = self.smoother.as_mut().filter(|_| judged) {
+            match smoother.push(e) {
+                Some(o) if o.smoothed => {
+                    input.force = o.force;
+                    input.moment = o.moment;
+                    input.creepage = o.creepage;
+                    self.counts.smoothed += 1;
+                }
+                _ => {
+                    input.health |= NOT_SMOOTHED;
+                    self.counts.not_smoothed += 1;
+                }
+            }
+            self.counts.off_gain = smoother.off_gain_frames();
+        }
+        self.push(&input)
+    }
+
+    /// Take one input as it is (no smoothing): the window decision (every hop) and the alert
+    /// event it caused.
     pub fn push(&mut self, e: &EstimateInput) -> (Option<WindowDecision>, Option<AlertEvent>) {
         match self.classifier.push(e) {
             Some(d) => {
@@ -42,6 +125,11 @@ impl Monitor {
     pub fn classifier_config(&self) -> &ClassifierConfig {
         self.classifier.config()
     }
+
+    /// What the smoother did so far (all zero without one).
+    pub fn smoothing_counts(&self) -> SmoothingCounts {
+        self.counts
+    }
 }
 
 /// Where the monitor's inputs are in an estimates file.
@@ -55,6 +143,8 @@ pub struct EstimateColumns {
     speed: Option<usize>,
     position: Option<usize>,
     health: Option<usize>,
+    /// The 28 mechanical states, when the file has them all.
+    states: Option<[usize; N_MECH]>,
 }
 
 impl EstimateColumns {
@@ -78,7 +168,45 @@ impl EstimateColumns {
             speed: find("speed"),
             position: find("position"),
             health: find("health"),
+            states: mechanical_state_names()
+                .iter()
+                .map(|n| find(n))
+                .collect::<Option<Vec<usize>>>()
+                .map(|v| std::array::from_fn(|i| v[i])),
         })
+    }
+
+    /// The first mechanical-state column the file lacks (smoothing needs them all).
+    pub fn missing_state(&self, columns: &[String]) -> Option<String> {
+        self.states.is_none().then(|| {
+            mechanical_state_names()
+                .into_iter()
+                .find(|n| !columns.contains(n))
+                .unwrap_or_default()
+        })
+    }
+
+    /// The estimate of one row (its standard deviations and counters are not read); the
+    /// mechanical states are NaN when the file has none. `nominal_speed` (m/s) when the file
+    /// has no speed.
+    pub fn estimate(&self, row: &[f64], nominal_speed: f64) -> Estimate {
+        let i = self.input(row, nominal_speed);
+        Estimate {
+            seq: i.seq,
+            t: i.t,
+            speed: i.speed,
+            position: i.position,
+            force: i.force,
+            moment: i.moment,
+            force_sd: [f64::NAN; 4],
+            moment_sd: [f64::NAN; 4],
+            creepage: i.creepage,
+            states: self
+                .states
+                .map_or([f64::NAN; N_MECH], |c| c.map(|j| row[j])),
+            health: i.health,
+            counters: Counters::default(),
+        }
     }
 
     /// The input of one row; `nominal_speed` (m/s) when the file has no speed.

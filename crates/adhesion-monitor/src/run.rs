@@ -6,9 +6,10 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
 
 use adhesion_monitor::{
-    AlertConfig, AlertEvent, AlertState, ClassifierConfig, EstimateInput, Monitor,
+    AlertConfig, AlertEvent, AlertState, ClassifierConfig, Monitor, smoother_for,
 };
 use anyhow::{Context, Result, anyhow, bail};
+use estimator::estimate::{Counters, Estimate};
 use sensor_gateway::inputs::load_params;
 
 use crate::alert_ids::AlertIds;
@@ -74,6 +75,14 @@ pub struct RunArgs {
     /// [`monitor.sensor_stale_ms`; default 100].
     #[arg(long)]
     pub sensor_stale_ms: Option<u64>,
+    /// Smooth the estimates over this many frames before classifying them (0: classify the
+    /// filter's own estimates) [`monitor.smoothing_lag_frames`; default 15].
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=200))]
+    pub smoothing_lag: Option<u16>,
+    /// The estimator's tuning, which the smoother rebuilds: `auto`, `paper`, `default`,
+    /// `inertial` or a tuning TOML file [`estimator.tuning`; default auto].
+    #[arg(long)]
+    pub tuning: Option<String>,
 }
 
 /// What `run` does: the flags over the config over the defaults.
@@ -91,6 +100,8 @@ struct Settings {
     estimator_stale_ms: u64,
     sensor_stale_ms: u64,
     alert: AlertConfig,
+    smoothing_lag: usize,
+    tuning: estimator::Tuning,
     estimates_buffer: Option<usize>,
     alerts_buffer: Option<usize>,
 }
@@ -107,6 +118,16 @@ impl Settings {
             bail!("--rate: must be > 0 Hz, got {rate}");
         }
         let t = c.monitor.alert;
+        let smoothing_lag = a
+            .smoothing_lag
+            .map_or(c.monitor.smoothing_lag_frames, usize::from);
+        // Smoothing is for the full-state filter: an inertial one has no steady state, and
+        // its creepage is not judged anyway.
+        let tuning = match a.tuning.unwrap_or(c.estimator.tuning).as_str() {
+            "auto" => estimator::Tuning::for_sensors(vehicle_model::SensorSet::FullState),
+            spec => estimator::Tuning::load(spec).map_err(|e| anyhow!("--tuning: {e}"))?,
+        };
+        let defaults = AlertConfig::for_smoothing_lag(smoothing_lag);
         Ok(Settings {
             vehicle_id: a.vehicle_id.unwrap_or(c.vehicle_id),
             alerts: a.alerts.or(c.monitor.alerts),
@@ -126,8 +147,10 @@ impl Settings {
                 update_after_s: t.update_after_s,
                 min_confidence: t.min_confidence,
                 single_wheelset_confidence: t.single_wheelset_confidence,
-                evidence_threshold: t.evidence_threshold,
+                evidence_threshold: t.evidence_threshold.unwrap_or(defaults.evidence_threshold),
             },
+            smoothing_lag,
+            tuning,
             estimates_buffer: configured.then_some(c.buffers.estimates),
             alerts_buffer: configured.then_some(c.buffers.alerts),
         })
@@ -210,6 +233,31 @@ fn wire_alert(a: &AlertEvent, decision_ns: u64) -> AdhesionAlert {
     }
 }
 
+/// The filter's estimate as it came over the wire (its standard deviations and counters
+/// as sent; sequence restarts are not counted on the wire).
+fn estimate_of(e: &ForceEstimate) -> Estimate {
+    Estimate {
+        seq: e.seq,
+        t: e.t,
+        speed: e.speed,
+        position: e.position,
+        force: e.force,
+        moment: e.moment,
+        force_sd: e.force_sd,
+        moment_sd: e.moment_sd,
+        creepage: e.creepage,
+        states: e.states,
+        health: e.health,
+        counters: Counters {
+            frames: e.frames_received,
+            gap_frames: e.frames_missing,
+            invalid_channels: e.channels_rejected,
+            resets: e.resets,
+            restarts: 0,
+        },
+    }
+}
+
 /// Everything the estimate handler updates.
 struct State {
     monitor: Monitor,
@@ -232,6 +280,8 @@ struct State {
     ids: AlertIds,
     /// Estimates whose creepage is not measured (inertial sensors): no adhesion judgement.
     unassessable: u64,
+    /// Whether the warning that the estimates come from another filter design was given.
+    off_gain_warned: bool,
 }
 
 impl State {
@@ -341,18 +391,15 @@ impl State {
             self.missing += e.seq - seq - 1;
         }
         self.last_seq = Some((e.estimator_epoch, e.seq));
-        let input = EstimateInput {
-            seq: e.seq,
-            t: e.t,
-            speed: e.speed,
-            position: e.position,
-            force: e.force,
-            moment: e.moment,
-            creepage: e.creepage,
-            creepage_x: None,
-            health: e.health,
-        };
-        let (_, alert) = self.monitor.push(&input);
+        let (_, alert) = self.monitor.push_estimate(&estimate_of(e));
+        let off_gain = self.monitor.smoothing_counts().off_gain;
+        if !self.off_gain_warned && off_gain > 1000 && 2 * off_gain > self.received {
+            self.off_gain_warned = true;
+            eprintln!(
+                "adhesion-monitor: warning: {off_gain} of {} estimates are not those of the filter design configured (vehicle.params, estimator.tuning, vehicle.rate_hz): they are not smoothed and adhesion is not judged from them; give the monitor the estimator's config",
+                self.received
+            );
+        }
         let decided = monotonic_ns();
         let us = |a: u64, b: u64| b.saturating_sub(a).div_ceil(1000).max(1);
         let samples = [
@@ -403,7 +450,16 @@ pub fn run(a: RunArgs) -> Result<()> {
         Inlet::open(&node, &a.vehicle_id, Stream::Estimates, a.estimates_buffer)?;
     let outlet: Outlet<AdhesionAlert> =
         Outlet::open(&node, &a.vehicle_id, Stream::Alerts, a.alerts_buffer, false)?;
-    let monitor = Monitor::new(params, ClassifierConfig::default(), a.alert, a.rate);
+    let smoother = smoother_for(
+        params,
+        &a.tuning,
+        vehicle_model::SensorSet::FullState,
+        a.rate,
+        a.smoothing_lag,
+    )
+    .context("the smoother of the estimator's filter")?;
+    let classifier = ClassifierConfig::for_smoothing_lag(a.smoothing_lag);
+    let monitor = Monitor::new(params, classifier, a.alert, a.rate).with_smoother(smoother);
     let alerts_file = match &a.alerts {
         Some(p) => Some(
             std::fs::OpenOptions::new()
@@ -452,6 +508,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         heartbeats: 0,
         ids,
         unassessable: 0,
+        off_gain_warned: false,
     };
     let started = Instant::now();
     let mut interval_start = Duration::ZERO;
@@ -537,6 +594,13 @@ pub fn run(a: RunArgs) -> Result<()> {
     eprintln!(
         "adhesion-monitor: received {received} estimates, {missing} missing, {alerts_raised} LOW_ADHESION alerts raised; CPU {cpu_s:.2} s"
     );
+    let smoothing = st.monitor.smoothing_counts();
+    if a.smoothing_lag > 0 {
+        eprintln!(
+            "adhesion-monitor: smoothed over {} frames: {} estimates classified, {} not smoothed and not classified (the start, gaps, resets, frames off the gain); {} frames off the filter design's steady gain",
+            a.smoothing_lag, smoothing.smoothed, smoothing.not_smoothed, smoothing.off_gain
+        );
+    }
     if let Some(path) = &a.summary_json {
         let mut stages = serde_json::Map::new();
         for ((_, tag), h) in STAGES.iter().zip(totals) {
@@ -550,6 +614,10 @@ pub fn run(a: RunArgs) -> Result<()> {
             "liveness_events": st.liveness_events,
             "heartbeats": st.heartbeats,
             "estimates_unassessable": st.unassessable,
+            "smoothing_lag_frames": a.smoothing_lag,
+            "estimates_smoothed": smoothing.smoothed,
+            "estimates_not_smoothed": smoothing.not_smoothed,
+            "frames_off_gain": smoothing.off_gain,
             "latency": stages,
             "cpu_s": cpu_s,
             "peak_rss_kib": os::peak_rss_kib(),

@@ -107,6 +107,46 @@ fn alerts_are_identical_from_a_file_and_from_stdin() {
 }
 
 #[test]
+fn estimates_of_another_tuning_are_not_smoothed_and_say_so() {
+    // The estimates come from the default tuning; told `--tuning paper`, the smoother finds
+    // no correction its gain could have made, so nothing is classified, and it says so.
+    let d = TestDir::new("mon-cli", "other-tuning");
+    let est = estimates(&d, "14");
+    let o = run(
+        "adhesion-monitor",
+        &[
+            "offline",
+            "--estimates",
+            est.to_str().unwrap(),
+            "--tuning",
+            "paper",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(o.stdout.is_empty(), "no alert expected");
+    assert!(
+        err.contains("14001 estimates, smoothed over 15 frames: 0 classified")
+            && err.contains("most estimates are not those of the filter design given"),
+        "{err}"
+    );
+    // Without smoothing the same estimates are classified (and alert).
+    let o = run(
+        "adhesion-monitor",
+        &[
+            "offline",
+            "--estimates",
+            est.to_str().unwrap(),
+            "--smoothing-lag",
+            "0",
+        ],
+    );
+    assert!(o.status.success());
+    assert!(!o.stdout.is_empty());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("smoothed over"));
+}
+
+#[test]
 fn malformed_estimates_give_file_line_and_column() {
     let d = TestDir::new("mon-cli", "malformed");
     let est = std::fs::read_to_string(estimates(&d, "1")).unwrap();
@@ -140,6 +180,11 @@ fn malformed_estimates_give_file_line_and_column() {
             "missing",
             format!("{}\n{}\n", lines[0].replace("xi_y_RF", "xi_RF"), lines[1]),
             ":1: missing column `xi_y_RF`",
+        ),
+        (
+            "no-states",
+            format!("{}\n{}\n", lines[0].replace("psi_BF", "yaw_BF"), lines[1]),
+            ":1: missing column `psi_BF`: the smoother needs the 28 mechanical states",
         ),
         (
             "backwards",

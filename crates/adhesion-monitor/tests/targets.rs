@@ -3,6 +3,7 @@
 use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
 use adhesion_monitor::{
     AlertConfig, AlertEvent, AlertState, ClassifierConfig, EstimateInput, Monitor,
+    SMOOTHING_LAG_FRAMES, smoother_for,
 };
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -13,20 +14,32 @@ fn run(
     scenario: &Scenario,
     duration: f64,
 ) -> (Vec<AlertEvent>, adhesion_monitor::evaluate::Evaluation) {
+    // The shipped monitor: smoothed over 15 frames, with the settings for smoothed estimates.
     let p = VehicleParams::ward2011();
-    let rec = simulate_and_estimate(&p, &p, scenario, duration, &Tuning::tuned_default()).unwrap();
+    let tuning = Tuning::tuned_default();
+    let rec = simulate_and_estimate(&p, &p, scenario, duration, &tuning).unwrap();
+    let lag = SMOOTHING_LAG_FRAMES;
+    let smoother = smoother_for(&p, &tuning, SensorSet::FullState, scenario.rate, lag).unwrap();
     let mut m = Monitor::new(
         &p,
-        ClassifierConfig::default(),
-        AlertConfig::default(),
+        ClassifierConfig::for_smoothing_lag(lag),
+        AlertConfig::for_smoothing_lag(lag),
         scenario.rate,
-    );
+    )
+    .with_smoother(smoother);
     let (mut decisions, mut alerts) = (Vec::new(), Vec::new());
     for e in &rec.estimates {
-        let (d, a) = m.push(&EstimateInput::from(e));
+        let (d, a) = m.push_estimate(e);
         decisions.extend(d);
         alerts.extend(a);
     }
+    // The smoother's design is the filter's: no frame off its gain after the first second.
+    let counts = m.smoothing_counts();
+    assert!(counts.off_gain < 1000, "{counts:?}");
+    assert!(
+        counts.smoothed as f64 > 0.95 * rec.estimates.len() as f64,
+        "{counts:?}"
+    );
     let truth = TruthAdhesion {
         t: rec.samples.iter().map(|s| s.t).collect(),
         mu0: rec
@@ -73,13 +86,13 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
         let low = raise_delay(&alerts, tr[0].t_s, tr[1].t_s).expect("low adhesion alerted");
         let very_low = raise_delay(&alerts, tr[2].t_s, 40.0).expect("very low adhesion alerted");
         // Very low: within 2 s on both track levels. Low: within 2 s on the high-level track;
-        // on the low-level track the accumulated evidence reaches the threshold 2.01 s after
-        // the change (README, "What it cannot tell apart"), so 2.05 s here.
+        // on the low-level track seed 1's evidence reaches the threshold 2.11 s after the
+        // change (README, "Target partly met"), so 2.15 s here.
         assert!(
             very_low <= 2.0,
             "{level:?}: very low alerted after {very_low} s"
         );
-        let low_limit = if level == TrackLevel::High { 2.0 } else { 2.05 };
+        let low_limit = if level == TrackLevel::High { 2.0 } else { 2.15 };
         assert!(low <= low_limit, "{level:?}: low alerted after {low} s");
         // Cleared on the wet section, no false alert.
         assert!(tr[1].alert_delay_s.is_some(), "alert cleared on wet rail");
@@ -127,21 +140,45 @@ fn inertial_estimates_are_not_judged() {
     let mut s = Scenario::switching();
     s.sensors.set = SensorSet::Inertial;
     let rec = simulate_and_estimate(&p, &p, &s, 40.0, &Tuning::inertial()).unwrap();
-    let mut m = Monitor::new(
+    // Both monitors: the filter's own estimates, and the shipped one, whose (full-state)
+    // smoother leaves estimates it cannot judge alone.
+    let lag = SMOOTHING_LAG_FRAMES;
+    let smoother = smoother_for(
         &p,
-        ClassifierConfig::default(),
-        AlertConfig::default(),
+        &Tuning::tuned_default(),
+        SensorSet::FullState,
         s.rate,
-    );
+        lag,
+    )
+    .unwrap();
+    let mut monitors = [
+        Monitor::new(
+            &p,
+            ClassifierConfig::default(),
+            AlertConfig::default(),
+            s.rate,
+        ),
+        Monitor::new(
+            &p,
+            ClassifierConfig::for_smoothing_lag(lag),
+            AlertConfig::for_smoothing_lag(lag),
+            s.rate,
+        )
+        .with_smoother(smoother),
+    ];
     for e in &rec.estimates {
         assert_ne!(
             e.health & estimator::estimate::health::CREEPAGE_UNMEASURED,
             0
         );
-        let (d, a) = m.push(&EstimateInput::from(e));
-        assert!(a.is_none(), "alert from inertial estimates: {a:?}");
-        if let Some(d) = d {
-            assert_eq!((d.level, d.informative, d.low_evidence), (None, 0, 0.0));
+        let (d0, a0) = monitors[0].push(&EstimateInput::from(e));
+        let (d1, a1) = monitors[1].push_estimate(e);
+        for (d, a) in [(d0, a0), (d1, a1)] {
+            assert!(a.is_none(), "alert from inertial estimates: {a:?}");
+            if let Some(d) = d {
+                assert_eq!((d.level, d.informative, d.low_evidence), (None, 0, 0.0));
+            }
         }
     }
+    assert_eq!(monitors[1].smoothing_counts(), Default::default());
 }

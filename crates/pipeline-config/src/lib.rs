@@ -163,8 +163,9 @@ pub struct AlertThresholds {
     pub min_confidence: f64,
     /// One wheelset alone counts as low at this probability.
     pub single_wheelset_confidence: f64,
-    /// Accumulated low-adhesion evidence (tempered log-likelihood) that raises at once.
-    pub evidence_threshold: f64,
+    /// Accumulated low-adhesion evidence (tempered log-likelihood) that raises at once;
+    /// `None`: the monitor's default for its smoothing lag (7 smoothed, 8 not).
+    pub evidence_threshold: Option<f64>,
 }
 
 impl Default for AlertThresholds {
@@ -175,7 +176,7 @@ impl Default for AlertThresholds {
             update_after_s: 0.1,
             min_confidence: 0.8,
             single_wheelset_confidence: 0.99,
-            evidence_threshold: 8.0,
+            evidence_threshold: None,
         }
     }
 }
@@ -197,6 +198,8 @@ pub struct MonitorConfig {
     pub estimator_stale_ms: u64,
     /// `SENSOR_STALE` after this long without an estimate of a new frame (ms).
     pub sensor_stale_ms: u64,
+    /// Frames of fixed-lag smoothing before classification (0: the filter's own estimates).
+    pub smoothing_lag_frames: usize,
     /// `LOW_ADHESION` thresholds.
     pub alert: AlertThresholds,
     /// Final counters and latency percentiles as JSON.
@@ -213,6 +216,7 @@ impl Default for MonitorConfig {
             summary_every_s: 10.0,
             estimator_stale_ms: 50,
             sensor_stale_ms: 100,
+            smoothing_lag_frames: 15,
             alert: AlertThresholds::default(),
             summary_json: None,
         }

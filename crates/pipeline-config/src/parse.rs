@@ -306,6 +306,7 @@ const MONITOR: &[&str] = &[
     "summary_every_s",
     "estimator_stale_ms",
     "sensor_stale_ms",
+    "smoothing_lag_frames",
     "alert",
     "summary_json",
 ];
@@ -474,6 +475,9 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     if let Some(ms) = r.integer(m, "monitor", "sensor_stale_ms", 1, 600_000) {
         c.monitor.sensor_stale_ms = ms as u64;
     }
+    if let Some(n) = r.integer(m, "monitor", "smoothing_lag_frames", 0, 200) {
+        c.monitor.smoothing_lag_frames = n as usize;
+    }
     let a = r.section(m, "monitor", "alert", ALERT);
     let path = "monitor.alert";
     if let Some(x) = r.number(a, path, "raise_after_s", 0.0, 60.0) {
@@ -491,9 +495,7 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     if let Some(x) = r.number(a, path, "single_wheelset_confidence", 0.5, 1.0) {
         c.monitor.alert.single_wheelset_confidence = x;
     }
-    if let Some(x) = r.number(a, path, "evidence_threshold", 1.0, 1000.0) {
-        c.monitor.alert.evidence_threshold = x;
-    }
+    c.monitor.alert.evidence_threshold = r.number(a, path, "evidence_threshold", 1.0, 1000.0);
 
     cross_checks(&c, &mut r);
     (c, r)

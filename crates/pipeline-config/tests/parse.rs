@@ -77,6 +77,7 @@ alert_ids = "ids"
 summary_every_s = 2
 estimator_stale_ms = 40
 sensor_stale_ms = 70
+smoothing_lag_frames = 10
 summary_json = "m.json"
 [monitor.alert]
 raise_after_s = 0.1
@@ -142,6 +143,7 @@ evidence_threshold = 12
             && m.alert_ids.is_some()
             && m.summary_json.is_some()
     );
+    assert_eq!(m.smoothing_lag_frames, 10);
     let a = m.alert;
     assert_eq!(
         (
@@ -152,7 +154,7 @@ evidence_threshold = 12
         ),
         (0.1, 2.0, 0.9, 0.95)
     );
-    assert_eq!((a.evidence_threshold, a.update_after_s), (12.0, 0.3));
+    assert_eq!((a.evidence_threshold, a.update_after_s), (Some(12.0), 0.3));
 }
 
 #[test]
@@ -308,6 +310,7 @@ const KEYS: &[&str] = &[
     "estimator.heartbeat_ms",
     "monitor.alerts",
     "monitor.estimator_stale_ms",
+    "monitor.smoothing_lag_frames",
     "monitor.alert.min_confidence",
     "monitor.alert.raise_after_s",
     "nonsense.key",
