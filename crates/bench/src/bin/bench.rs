@@ -6,6 +6,9 @@ use std::path::PathBuf;
 use std::process::{Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
+use adhesion_monitor::{
+    AlertConfig, ClassifierConfig, Monitor, SMOOTHING_LAG_FRAMES, smoother_for,
+};
 use anyhow::{Context, Result, anyhow, bail};
 use bench::launch::{PipelineOptions, run_pipeline};
 use bench::transport::{self, TRANSPORTS, histogram};
@@ -101,7 +104,8 @@ enum Cmd {
         #[command(flatten)]
         out: Output,
     },
-    /// Per-frame cost of the filter step for each sensor set, and the simulator's speed.
+    /// Per-frame cost of the filter step for each sensor set, of the monitor's push (with the
+    /// shipped smoother and without), and the simulator's speed.
     Filter {
         /// Seconds of simulated frames per sensor set.
         #[arg(long, default_value_t = 20.0)]
@@ -561,11 +565,13 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         );
         let mut f = KalmanFilter::new(&design);
         let mut h = histogram();
+        let mut estimates = Vec::with_capacity(frames.len());
         let start = Instant::now();
         for fr in &frames {
             let t = Instant::now();
-            std::hint::black_box(f.step(fr));
+            let e = std::hint::black_box(f.step(fr));
             h.saturating_record(t.elapsed().as_nanos() as u64);
+            estimates.push(e);
         }
         let fps = frames.len() as f64 / start.elapsed().as_secs_f64();
         report.insert(
@@ -573,6 +579,32 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             json!({"median_us": us(h.value_at_quantile(0.5)), "p99_us": us(h.value_at_quantile(0.99)), "max_us": us(h.max()), "offline_frames_per_s": fps}),
         );
         hists.push((set.name().to_string(), h));
+        if set == SensorSet::FullState {
+            // The monitor's work per estimate, as the running monitor does it: with the
+            // shipped smoother in front of the classifier, and without.
+            for lag in [SMOOTHING_LAG_FRAMES, 0] {
+                let name = format!("monitor-lag-{lag}");
+                let smoother = smoother_for(&params, &Tuning::for_sensors(set), set, 1e3, lag)?;
+                let mut m = Monitor::new(
+                    &params,
+                    ClassifierConfig::for_smoothing_lag(lag),
+                    AlertConfig::for_smoothing_lag(lag),
+                    1e3,
+                )
+                .with_smoother(smoother);
+                let mut h = histogram();
+                for e in &estimates {
+                    let t = Instant::now();
+                    std::hint::black_box(m.push_estimate(e));
+                    h.saturating_record(t.elapsed().as_nanos() as u64);
+                }
+                report.insert(
+                    name.clone(),
+                    json!({"median_us": us(h.value_at_quantile(0.5)), "p99_us": us(h.value_at_quantile(0.99)), "max_us": us(h.max())}),
+                );
+                hists.push((name, h));
+            }
+        }
     }
     sim_x.sort_by(f64::total_cmp);
     report.insert("simulator_x_realtime".into(), json!(sim_x[sim_x.len() / 2]));
@@ -581,13 +613,21 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
     finish(out, "filter step", &report, &refs, || {
         for (name, _) in &refs {
             let r = &report[name];
-            println!(
-                "filter step {name:>10}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs, offline {:.0} frames/s",
+            let what = if name.starts_with("monitor") {
+                "monitor push"
+            } else {
+                "filter step"
+            };
+            print!(
+                "{what} {name:>13}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs",
                 r["median_us"].as_f64().unwrap_or(0.0),
                 r["p99_us"].as_f64().unwrap_or(0.0),
                 r["max_us"].as_f64().unwrap_or(0.0),
-                r["offline_frames_per_s"].as_f64().unwrap_or(0.0)
             );
+            match r["offline_frames_per_s"].as_f64() {
+                Some(fps) => println!(", offline {fps:.0} frames/s"),
+                None => println!(),
+            }
         }
         println!(
             "simulator: {:.0}× real time (switching, 1 kHz frames, RK4 0.25 ms)",

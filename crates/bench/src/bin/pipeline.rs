@@ -105,6 +105,15 @@ fn run(a: Args) -> Result<()> {
         v(&e["missing"]),
         v(&report["alerts_raised"])
     );
+    match v(&e["smoothing_lag_frames"]) {
+        0 => println!("smoothing: off (the filter's own estimates are classified)"),
+        lag => println!(
+            "smoothing over {lag} frames: {} estimates classified smoothed, {} not smoothed and not classified (the start, gaps, resets, frames off the gain); {} frames off the filter design's steady gain",
+            v(&e["smoothed"]),
+            v(&e["not_smoothed"]),
+            v(&e["frames_off_gain"])
+        ),
+    }
     let liveness = report["liveness_events"].as_u64().unwrap_or(0);
     if liveness > 0 {
         println!(
