@@ -26,7 +26,7 @@ pub fn state_scale() -> [f64; N_STATES] {
     s
 }
 
-/// A measurement row in scaled, whitened units: z/σ = Σ coef · x̃[index] + unit noise.
+/// A measurement row in scaled, whitened units: z/σ = Σ coef · x̃\[index\] + unit noise.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SparseRow {
     /// (state index, coefficient) of the non-zero entries.

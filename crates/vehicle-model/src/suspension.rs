@@ -15,7 +15,7 @@ use crate::params::VehicleParams;
 /// A 14×14 matrix over the coordinates q.
 pub type DofMatrix = SMatrix<f64, N_DOF, N_DOF>;
 
-/// One spring/damper: deflection d = Σ coef·q[index] (at most three terms).
+/// One spring/damper: deflection d = Σ coef·q\[index\] (at most three terms).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Element {
     /// What the element is, for reports.
