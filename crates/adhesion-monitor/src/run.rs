@@ -23,7 +23,7 @@ use shm_types::{
     AdhesionAlert, ESTIMATE_END_OF_STREAM, ESTIMATE_HEARTBEAT, ForceEstimate, Stream, WIRE_VERSION,
     monotonic_ns, os,
 };
-use vehicle_model::{AdhesionLevel, VehicleParams};
+use vehicle_model::{AdhesionLevel, SensorSet, VehicleParams};
 
 /// Options of `adhesion-monitor run`. Each flag overrides its key of `--config`; without
 /// either, the defaults of `deploy/creepforce.toml` apply.
@@ -76,7 +76,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub sensor_stale_ms: Option<u64>,
     /// Smooth the estimates over this many frames before classifying them (0: classify the
-    /// filter's own estimates) [`monitor.smoothing_lag_frames`; default 15].
+    /// filter's own estimates) [`monitor.smoothing_lag_frames`; default 15; always 0 when
+    /// `vehicle.sensors` is inertial].
     #[arg(long, value_parser = clap::value_parser!(u16).range(0..=200))]
     pub smoothing_lag: Option<u16>,
     /// The estimator's tuning, which the smoother rebuilds: `auto`, `paper`, `default`,
@@ -118,13 +119,17 @@ impl Settings {
             bail!("--rate: must be > 0 Hz, got {rate}");
         }
         let t = c.monitor.alert;
-        let smoothing_lag = a
-            .smoothing_lag
-            .map_or(c.monitor.smoothing_lag_frames, usize::from);
         // Smoothing is for the full-state filter: an inertial one has no steady state, and
         // its creepage is not judged anyway.
+        let sensors = SensorSet::from_name(&c.vehicle.sensors).context("vehicle.sensors")?;
+        let smoothing_lag = match sensors {
+            SensorSet::FullState => a
+                .smoothing_lag
+                .map_or(c.monitor.smoothing_lag_frames, usize::from),
+            SensorSet::Inertial => 0,
+        };
         let tuning = match a.tuning.unwrap_or(c.estimator.tuning).as_str() {
-            "auto" => estimator::Tuning::for_sensors(vehicle_model::SensorSet::FullState),
+            "auto" => estimator::Tuning::for_sensors(sensors),
             spec => estimator::Tuning::load(spec).map_err(|e| anyhow!("--tuning: {e}"))?,
         };
         let defaults = AlertConfig::for_smoothing_lag(smoothing_lag);
@@ -453,7 +458,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let smoother = smoother_for(
         params,
         &a.tuning,
-        vehicle_model::SensorSet::FullState,
+        SensorSet::FullState,
         a.rate,
         a.smoothing_lag,
     )
