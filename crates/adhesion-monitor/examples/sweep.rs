@@ -9,7 +9,8 @@
 //! from the dry → low transition to the evidence reaching it (switching) or how often the
 //! evidence crossed it (dry, wet). `SPATIAL=<m>` replaces the pooled CUSUM by the evidence
 //! kept per track position (see [`SpatialEvidence`]), with bins kept `m` metres behind the rear
-//! wheelset. `KNOWNX`, `SENSOR` or `ALIGN` give the classifier the longitudinal creepage ξ_x
+//! wheelset. `PERWHEEL=1` replaces it by the sum of one CUSUM per wheelset (see
+//! [`PerWheelsetEvidence`]). `KNOWNX`, `SENSOR` or `ALIGN` give the classifier the longitudinal creepage ξ_x
 //! from outside instead of letting it infer ξ_x from the force direction (see [`XiX`]).
 //! `RUNS=<dir>` keeps the cache elsewhere. `SMOOTH=<N>` makes `sweep cache` store, in the row
 //! of frame k, the force, moment and creepage of frame k − N smoothed by
@@ -202,6 +203,7 @@ fn main() {
     let spatial: Option<f64> = std::env::var("SPATIAL")
         .ok()
         .map(|v| v.parse().expect("SPATIAL: metres of track kept"));
+    let per_wheelset = std::env::var("PERWHEEL").is_ok();
     let xi_x = XiX::from_env();
     for c in configs {
         let res: Vec<String> = runs
@@ -212,6 +214,10 @@ fn main() {
                 match spatial {
                     Some(memory) => {
                         let mut ev = SpatialEvidence::new(&p, c, memory);
+                        one(&threshes, *k, rows, xi_x, |inp| ev.push(inp))
+                    }
+                    None if per_wheelset => {
+                        let mut ev = PerWheelsetEvidence::new(&p, c);
                         one(&threshes, *k, rows, xi_x, |inp| ev.push(inp))
                     }
                     None => {
@@ -359,6 +365,41 @@ impl SpatialEvidence {
             ev = ev.max(suffix);
         }
         Some(ev)
+    }
+}
+
+/// One CUSUM per wheelset, each with a quarter of the drift, and the statistic their sum: a
+/// wheelset on dry rail then stays at 0 instead of cancelling the evidence of the one on a
+/// patch. Decides every 10 estimates.
+struct PerWheelsetEvidence {
+    classifier: AdhesionClassifier,
+    drift: f64,
+    cap: f64,
+    evidence: [f64; 4],
+    n: u64,
+}
+
+impl PerWheelsetEvidence {
+    fn new(p: &VehicleParams, c: ClassifierConfig) -> Self {
+        PerWheelsetEvidence {
+            classifier: AdhesionClassifier::new(p, c, 1000.0),
+            drift: c.evidence_drift_per_s / 1000.0 / 4.0,
+            cap: c.evidence_cap,
+            evidence: [0.0; 4],
+            n: 0,
+        }
+    }
+
+    fn push(&mut self, inp: &EstimateInput) -> Option<f64> {
+        let decides = self.n.is_multiple_of(10);
+        self.n += 1;
+        if inp.health & classifier::UNUSABLE == 0 {
+            let steps = self.classifier.sample_evidence(inp);
+            for (s, step) in self.evidence.iter_mut().zip(steps) {
+                *s = (*s + step - self.drift).clamp(0.0, self.cap);
+            }
+        }
+        decides.then(|| self.evidence.iter().sum())
     }
 }
 
