@@ -165,18 +165,12 @@ impl FixedLagSmoother {
         }
         Ok(FixedLagSmoother {
             lag,
-            phi: (0..N_STATES * N_STATES)
-                .map(|e| design.phi[(e / N_STATES, e % N_STATES)])
-                .collect(),
+            phi: row_major(&design.phi),
             scale: design.scale,
             gains,
             #[cfg(test)]
-            innovation_of_correction: (0..m * N_STATES)
-                .map(|e| k_plus[(e / N_STATES, e % N_STATES)])
-                .collect(),
-            off_range: (0..N_STATES * N_STATES)
-                .map(|e| off_range[(e / N_STATES, e % N_STATES)])
-                .collect(),
+            innovation_of_correction: row_major(&k_plus),
+            off_range: row_major(&off_range),
             off_gain: 0,
             out_states,
             window: VecDeque::with_capacity(lag + 1),
@@ -250,13 +244,9 @@ impl FixedLagSmoother {
         }
         let mut x = first.prior;
         for (j, slot) in self.window.iter().enumerate() {
-            for (r, v) in x.iter_mut().enumerate() {
-                let g = &self.gains[(j * OUT + r) * N_STATES..(j * OUT + r + 1) * N_STATES];
-                *v += g
-                    .iter()
-                    .zip(&slot.correction)
-                    .map(|(a, b)| a * b)
-                    .sum::<f64>();
+            let gain = &self.gains[j * OUT * N_STATES..(j + 1) * OUT * N_STATES];
+            for (v, g) in x.iter_mut().zip(mat_vec(gain, &slot.correction)) {
+                *v += g;
             }
         }
         for (v, &i) in x.iter_mut().zip(&self.out_states) {
@@ -288,23 +278,22 @@ impl FixedLagSmoother {
         if norm == 0.0 {
             return 0.0;
         }
-        let off = (0..N_STATES)
-            .map(|i| {
-                let row = &self.off_range[i * N_STATES..(i + 1) * N_STATES];
-                let r: f64 = row.iter().zip(d).map(|(a, b)| a * b).sum();
-                r * r
-            })
-            .sum::<f64>()
-            .sqrt();
-        off / norm
+        let off = mat_vec(&self.off_range, d).map(|r| r * r).sum::<f64>();
+        off.sqrt() / norm
     }
 
     /// Φ x (scaled).
     fn predict(&self, x: &[f64; N_STATES]) -> [f64; N_STATES] {
-        std::array::from_fn(|i| {
-            let row = &self.phi[i * N_STATES..(i + 1) * N_STATES];
-            row.iter().zip(x).map(|(a, b)| a * b).sum()
-        })
+        let mut y = [0.0; N_STATES];
+        for (v, r) in y.iter_mut().zip(mat_vec(&self.phi, x)) {
+            *v = r;
+        }
+        y
+    }
+
+    /// Frames of lag N.
+    pub fn lag(&self) -> usize {
+        self.lag
     }
 
     fn scaled_posterior(&self, e: &Estimate) -> [f64; N_STATES] {
@@ -319,6 +308,18 @@ impl FixedLagSmoother {
         }
         x
     }
+}
+
+/// A matrix with 36 columns as one row-major buffer.
+fn row_major(m: &nalgebra::DMatrix<f64>) -> Vec<f64> {
+    // nalgebra stores columns; the transpose's columns are the rows.
+    m.transpose().as_slice().to_vec()
+}
+
+/// A · x for `a` row-major with 36 columns: one value per row.
+fn mat_vec<'a>(a: &'a [f64], x: &'a [f64; N_STATES]) -> impl Iterator<Item = f64> + 'a {
+    a.chunks_exact(N_STATES)
+        .map(move |row| row.iter().zip(x).map(|(a, b)| a * b).sum())
 }
 
 #[cfg(test)]
