@@ -19,6 +19,7 @@ pub mod score;
 pub mod smoother;
 pub mod table3;
 pub mod tuning;
+pub mod wire;
 
 pub use design::FilterDesign;
 pub use estimate::{Counters, Estimate, health};

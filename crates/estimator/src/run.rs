@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow};
 use estimator::estimate::{estimate_columns, push_csv_row};
-use estimator::{Estimate, FilterDesign, KalmanFilter, Tuning};
+use estimator::{FilterDesign, KalmanFilter, Tuning};
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use sensor_gateway::inputs::load_params;
@@ -148,33 +148,6 @@ struct Worker {
     last_seq: u64,
 }
 
-fn wire_estimate(e: &Estimate, frame: &SensorFrame, receive_ns: u64, epoch: u64) -> ForceEstimate {
-    ForceEstimate {
-        version: WIRE_VERSION,
-        health: e.health,
-        seq: e.seq,
-        t: e.t,
-        frame_publish_ns: frame.publish_ns,
-        receive_ns,
-        publish_ns: 0,
-        speed: e.speed,
-        position: e.position,
-        force: e.force,
-        moment: e.moment,
-        force_sd: e.force_sd,
-        moment_sd: e.moment_sd,
-        creepage: e.creepage,
-        states: e.states,
-        frames_received: e.counters.frames,
-        frames_missing: e.counters.gap_frames,
-        channels_rejected: e.counters.invalid_channels,
-        resets: e.counters.resets,
-        flags: 0,
-        reserved: 0,
-        estimator_epoch: epoch,
-    }
-}
-
 impl Worker {
     /// Publish a heartbeat when nothing was published for `period`.
     fn heartbeat_if_quiet(&mut self, period: std::time::Duration) -> Result<()> {
@@ -234,7 +207,7 @@ impl Worker {
         let e = filter.step(&f);
         self.counters.frames_estimated += 1;
         self.counters.frames_missing = e.counters.gap_frames;
-        let mut wire = wire_estimate(&e, frame, receive_ns, self.epoch);
+        let mut wire = estimator::wire::to_wire(&e, frame.publish_ns, receive_ns, self.epoch);
         wire.publish_ns = monotonic_ns();
         self.last_publish = std::time::Instant::now();
         self.last_seq = e.seq;
