@@ -10,7 +10,8 @@ use adhesion_monitor::{
 };
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use estimator::Tuning;
+use estimator::smoother::FixedLagSmoother;
+use estimator::{Estimate, Tuning};
 use run_files::{Problem, Table, TableReader, create_output, open_input};
 use sensor_gateway::inputs::load_params;
 use vehicle_model::{SensorSet, Wheelset};
@@ -161,20 +162,23 @@ fn monitor_file(
     } else {
         1000.0
     };
-    let unmeasured = |row: &[f64]| {
-        cols.input(row, 0.0).health & estimator::estimate::health::CREEPAGE_UNMEASURED != 0
-    };
-    // The sensor set as the estimator's `auto` tuning tells it; an inertial filter has no
-    // steady state to smooth from, and its creepage is not judged anyway.
-    let sensors = if unmeasured(&rows[0]) {
+    let unmeasured =
+        |e: &Estimate| e.health & estimator::estimate::health::CREEPAGE_UNMEASURED != 0;
+    let first = cols.estimate(&rows[0], params.nominal_speed);
+    // The sensor set as the estimator's `auto` tuning tells it.
+    let sensors = if unmeasured(&first) {
         SensorSet::Inertial
     } else {
         SensorSet::FullState
     };
-    let lag = match sensors {
-        SensorSet::FullState => usize::from(model.smoothing_lag),
-        SensorSet::Inertial => 0,
+    let tuning = match model.tuning.as_str() {
+        "auto" => Tuning::for_sensors(sensors),
+        spec => Tuning::load(spec).map_err(|e| anyhow::anyhow!("--tuning: {e}"))?,
     };
+    let configured_lag = usize::from(model.smoothing_lag);
+    let smoother = smoother_for(&params, &tuning, sensors, rate, configured_lag)
+        .with_context(|| format!("the smoother of the {} tuning", model.tuning))?;
+    let lag = smoother.as_ref().map_or(0, FixedLagSmoother::lag);
     if lag > 0
         && let Some(c) = cols.missing_state(reader.columns())
     {
@@ -182,23 +186,17 @@ fn monitor_file(
             "{name}:1: missing column `{c}`: the smoother needs the 28 mechanical states (or give --smoothing-lag 0)"
         );
     }
-    let tuning = match model.tuning.as_str() {
-        "auto" => Tuning::for_sensors(sensors),
-        spec => Tuning::load(spec).map_err(|e| anyhow::anyhow!("--tuning: {e}"))?,
-    };
-    let smoother = smoother_for(&params, &tuning, sensors, rate, lag)
-        .with_context(|| format!("the smoother of the {} tuning", model.tuning))?;
     let config = ClassifierConfig::for_smoothing_lag(lag);
     let mut monitor = Monitor::new(&params, config, AlertConfig::for_smoothing_lag(lag), rate)
         .with_smoother(smoother);
     let mut unassessable = 0u64;
     let mut estimates = 0u64;
-    let mut handle = |row: &[f64]| -> Result<()> {
-        if unmeasured(row) {
+    let mut handle = |e: &Estimate| -> Result<()> {
+        if unmeasured(e) {
             unassessable += 1;
         }
         estimates += 1;
-        let (d, a) = monitor.push_estimate(&cols.estimate(row, params.nominal_speed));
+        let (d, a) = monitor.push_estimate(e);
         if let Some(d) = d {
             on_decision(&d)?;
         }
@@ -207,26 +205,28 @@ fn monitor_file(
         }
         Ok(())
     };
+    let mut last_t = f64::NEG_INFINITY;
     for r in &rows {
-        handle(r)?;
+        let e = cols.estimate(r, params.nominal_speed);
+        last_t = e.t;
+        handle(&e)?;
     }
-    let mut last_t = cols.input(rows.last().expect("non-empty"), 0.0).t;
     while let Some(r) = reader.next_row() {
         let (line, values) = r?;
-        let t = cols.input(values, 0.0).t;
-        if t.is_nan() || t <= last_t {
+        let e = cols.estimate(values, params.nominal_speed);
+        if e.t.is_nan() || e.t <= last_t {
             return Err(run_files::FileError::at_line(
                 &name,
                 line,
                 Problem::TimeNotIncreasing {
-                    t,
+                    t: e.t,
                     previous: last_t,
                 },
             )
             .into());
         }
-        last_t = t;
-        handle(values)?;
+        last_t = e.t;
+        handle(&e)?;
     }
     if unassessable > 0 {
         eprintln!(

@@ -22,6 +22,7 @@ pub struct Monitor {
     smoother: Option<FixedLagSmoother>,
     classifier: AdhesionClassifier,
     alerts: AlertLogic,
+    /// Smoothed and not smoothed, counted here; `off_gain` is the smoother's own count.
     counts: SmoothingCounts,
 }
 
@@ -42,7 +43,9 @@ pub struct SmoothingCounts {
 
 /// The smoother of `lag` frames for the estimator's filter: the design is built as the
 /// estimator builds it (parameters, tuning, sensor set, the default sensor noise, the frame
-/// period `1/rate`), so the two must be given the same. `None` when `lag` is 0.
+/// period `1/rate`), so the two must be given the same. `None` when `lag` is 0, and for the
+/// inertial sensor set: its filter has no steady state to smooth from, and its creepage is
+/// not judged anyway.
 pub fn smoother_for(
     params: &VehicleParams,
     tuning: &Tuning,
@@ -50,7 +53,7 @@ pub fn smoother_for(
     rate: f64,
     lag: usize,
 ) -> Result<Option<FixedLagSmoother>, SmootherError> {
-    if lag == 0 {
+    if lag == 0 || sensors == SensorSet::Inertial {
         return Ok(None);
     }
     let design = FilterDesign::new(params, tuning, sensors, &NoiseSigmas::default(), 1.0 / rate);
@@ -104,7 +107,6 @@ impl Monitor {
                     self.counts.not_smoothed += 1;
                 }
             }
-            self.counts.off_gain = smoother.off_gain_frames();
         }
         self.push(&input)
     }
@@ -128,7 +130,18 @@ impl Monitor {
 
     /// What the smoother did so far (all zero without one).
     pub fn smoothing_counts(&self) -> SmoothingCounts {
-        self.counts
+        SmoothingCounts {
+            off_gain: self
+                .smoother
+                .as_ref()
+                .map_or(0, FixedLagSmoother::off_gain_frames),
+            ..self.counts
+        }
+    }
+
+    /// The smoother's lag (frames); 0 without one.
+    pub fn smoothing_lag(&self) -> usize {
+        self.smoother.as_ref().map_or(0, FixedLagSmoother::lag)
     }
 }
 

@@ -9,7 +9,7 @@ use adhesion_monitor::{
     AlertConfig, AlertEvent, AlertState, ClassifierConfig, Monitor, smoother_for,
 };
 use anyhow::{Context, Result, anyhow, bail};
-use estimator::estimate::{Counters, Estimate};
+use estimator::smoother::FixedLagSmoother;
 use sensor_gateway::inputs::load_params;
 
 use crate::alert_ids::AlertIds;
@@ -101,8 +101,10 @@ struct Settings {
     estimator_stale_ms: u64,
     sensor_stale_ms: u64,
     alert: AlertConfig,
+    /// The smoother of the estimator's filter, when smoothing.
+    smoother: Option<FixedLagSmoother>,
+    /// Its lag (frames); 0 without one.
     smoothing_lag: usize,
-    tuning: estimator::Tuning,
     estimates_buffer: Option<usize>,
     alerts_buffer: Option<usize>,
 }
@@ -119,19 +121,17 @@ impl Settings {
             bail!("--rate: must be > 0 Hz, got {rate}");
         }
         let t = c.monitor.alert;
-        // Smoothing is for the full-state filter: an inertial one has no steady state, and
-        // its creepage is not judged anyway.
         let sensors = SensorSet::from_name(&c.vehicle.sensors).context("vehicle.sensors")?;
-        let smoothing_lag = match sensors {
-            SensorSet::FullState => a
-                .smoothing_lag
-                .map_or(c.monitor.smoothing_lag_frames, usize::from),
-            SensorSet::Inertial => 0,
-        };
         let tuning = match a.tuning.unwrap_or(c.estimator.tuning).as_str() {
             "auto" => estimator::Tuning::for_sensors(sensors),
             spec => estimator::Tuning::load(spec).map_err(|e| anyhow!("--tuning: {e}"))?,
         };
+        let configured_lag = a
+            .smoothing_lag
+            .map_or(c.monitor.smoothing_lag_frames, usize::from);
+        let smoother = smoother_for(&params, &tuning, sensors, rate, configured_lag)
+            .context("the smoother of the estimator's filter")?;
+        let smoothing_lag = smoother.as_ref().map_or(0, FixedLagSmoother::lag);
         let defaults = AlertConfig::for_smoothing_lag(smoothing_lag);
         Ok(Settings {
             vehicle_id: a.vehicle_id.unwrap_or(c.vehicle_id),
@@ -154,8 +154,8 @@ impl Settings {
                 single_wheelset_confidence: t.single_wheelset_confidence,
                 evidence_threshold: t.evidence_threshold.unwrap_or(defaults.evidence_threshold),
             },
+            smoother,
             smoothing_lag,
-            tuning,
             estimates_buffer: configured.then_some(c.buffers.estimates),
             alerts_buffer: configured.then_some(c.buffers.alerts),
         })
@@ -235,31 +235,6 @@ fn wire_alert(a: &AlertEvent, decision_ns: u64) -> AdhesionAlert {
         wheelsets,
         reserved: 0,
         decision_ns,
-    }
-}
-
-/// The filter's estimate as it came over the wire (its standard deviations and counters
-/// as sent; sequence restarts are not counted on the wire).
-fn estimate_of(e: &ForceEstimate) -> Estimate {
-    Estimate {
-        seq: e.seq,
-        t: e.t,
-        speed: e.speed,
-        position: e.position,
-        force: e.force,
-        moment: e.moment,
-        force_sd: e.force_sd,
-        moment_sd: e.moment_sd,
-        creepage: e.creepage,
-        states: e.states,
-        health: e.health,
-        counters: Counters {
-            frames: e.frames_received,
-            gap_frames: e.frames_missing,
-            invalid_channels: e.channels_rejected,
-            resets: e.resets,
-            restarts: 0,
-        },
     }
 }
 
@@ -396,7 +371,7 @@ impl State {
             self.missing += e.seq - seq - 1;
         }
         self.last_seq = Some((e.estimator_epoch, e.seq));
-        let (_, alert) = self.monitor.push_estimate(&estimate_of(e));
+        let (_, alert) = self.monitor.push_estimate(&estimator::wire::from_wire(e));
         let off_gain = self.monitor.smoothing_counts().off_gain;
         if !self.off_gain_warned && off_gain > 1000 && 2 * off_gain > self.received {
             self.off_gain_warned = true;
@@ -442,7 +417,7 @@ impl State {
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
-    let a = Settings::new(a)?;
+    let mut a = Settings::new(a)?;
     let params = &a.params;
     let ids = AlertIds::open(a.alert_ids.as_deref())?;
     if let Some(cpu) = a.cpu
@@ -455,16 +430,9 @@ pub fn run(a: RunArgs) -> Result<()> {
         Inlet::open(&node, &a.vehicle_id, Stream::Estimates, a.estimates_buffer)?;
     let outlet: Outlet<AdhesionAlert> =
         Outlet::open(&node, &a.vehicle_id, Stream::Alerts, a.alerts_buffer, false)?;
-    let smoother = smoother_for(
-        params,
-        &a.tuning,
-        SensorSet::FullState,
-        a.rate,
-        a.smoothing_lag,
-    )
-    .context("the smoother of the estimator's filter")?;
     let classifier = ClassifierConfig::for_smoothing_lag(a.smoothing_lag);
-    let monitor = Monitor::new(params, classifier, a.alert, a.rate).with_smoother(smoother);
+    let monitor =
+        Monitor::new(params, classifier, a.alert, a.rate).with_smoother(a.smoother.take());
     let alerts_file = match &a.alerts {
         Some(p) => Some(
             std::fs::OpenOptions::new()
