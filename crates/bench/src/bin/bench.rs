@@ -169,6 +169,11 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// Median, p99 and largest of per-step times recorded in ns, as µs.
+fn step_times(h: &Histogram<u64>) -> Value {
+    json!({"median_us": us(h.value_at_quantile(0.5)), "p99_us": us(h.value_at_quantile(0.99)), "max_us": us(h.max())})
+}
+
 fn us(ns: u64) -> f64 {
     ns as f64 / 1000.0
 }
@@ -574,10 +579,9 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             estimates.push(e);
         }
         let fps = frames.len() as f64 / start.elapsed().as_secs_f64();
-        report.insert(
-            set.name().into(),
-            json!({"median_us": us(h.value_at_quantile(0.5)), "p99_us": us(h.value_at_quantile(0.99)), "max_us": us(h.max()), "offline_frames_per_s": fps}),
-        );
+        let mut times = step_times(&h);
+        times["offline_frames_per_s"] = json!(fps);
+        report.insert(set.name().into(), times);
         hists.push((set.name().to_string(), h));
         if set == SensorSet::FullState {
             // The monitor's work per estimate, as the running monitor does it: with the
@@ -598,10 +602,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
                     std::hint::black_box(m.push_estimate(e));
                     h.saturating_record(t.elapsed().as_nanos() as u64);
                 }
-                report.insert(
-                    name.clone(),
-                    json!({"median_us": us(h.value_at_quantile(0.5)), "p99_us": us(h.value_at_quantile(0.99)), "max_us": us(h.max())}),
-                );
+                report.insert(name.clone(), step_times(&h));
                 hists.push((name, h));
             }
         }
