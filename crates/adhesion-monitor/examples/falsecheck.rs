@@ -1,7 +1,9 @@
 //! Exploration: false alerts in 10 minutes of dry and wet running and alert delays on the
 //! switching scenario, over several seeds, with classifier settings from the environment
-//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT, SIGF, SIGX, REL; INERTIAL for the inertial sensor
-//! set, with JUDGE_UNMEASURED to judge its creepage anyway). The monitor is the shipped one:
+//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT, SIGF, SIGX, REL, BOGIE = 1 or 0 for the evidence
+//! per bogie or per vehicle, ALONG = 1 to use samples whose force points along the creepage; INERTIAL for the inertial sensor set, with JUDGE_UNMEASURED to
+//! judge its creepage anyway). The dry and wet runs are on the low-level track; `DRYWET=high`
+//! or `both` runs them on the high-level track or on both. The monitor is the shipped one:
 //! it smooths over 15 frames with the settings for smoothed estimates; `SMOOTH=<N>` smooths
 //! over N frames instead, `SMOOTH=0` classifies the filter's own estimates with the settings
 //! for those (the monitor before smoothing). Run with
@@ -27,15 +29,20 @@ fn main() {
         .collect();
     let dur = env("DURATION").unwrap_or(600.0);
     let mut cases = Vec::new();
+    // The track levels of the dry and wet runs: `DRYWET=low` (default), `high` or `both`.
+    let dry_wet_tracks = match std::env::var("DRYWET").as_deref() {
+        Ok("high") => vec![TrackLevel::High],
+        Ok("both") => vec![TrackLevel::Low, TrackLevel::High],
+        Ok("low") | Err(_) => vec![TrackLevel::Low],
+        Ok(other) => panic!("DRYWET: low, high or both, not {other}"),
+    };
     for &seed in &seeds {
-        for (name, track) in [
-            ("dry", TrackLevel::Low),
-            ("wet", TrackLevel::Low),
-            ("switching", TrackLevel::Low),
-            ("switching", TrackLevel::High),
-        ] {
-            cases.push((name, track, seed));
+        for &track in &dry_wet_tracks {
+            cases.push(("dry", track, seed));
+            cases.push(("wet", track, seed));
         }
+        cases.push(("switching", TrackLevel::Low, seed));
+        cases.push(("switching", TrackLevel::High, seed));
     }
     let lines: Vec<String> = cases
         .par_iter()
@@ -60,7 +67,15 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     let lag = env("SMOOTH").map_or(15, |v| v as usize);
     let mut c = ClassifierConfig::for_smoothing_lag(lag);
     type Set = fn(&mut ClassifierConfig, f64);
-    let knobs: [(&str, Set); 6] = [
+    let knobs: [(&str, Set); 8] = [
+        ("ALONG", |c, v| c.skip_force_along_creepage = v == 0.0),
+        ("BOGIE", |c, v| {
+            c.evidence_pooling = if v > 0.0 {
+                EvidencePooling::Bogie
+            } else {
+                EvidencePooling::Vehicle
+            }
+        }),
         ("MIN_FORCE", |c, v| c.min_force = v),
         ("MIN_CREEPAGE", |c, v| c.min_creepage = v),
         ("DRIFT", |c, v| c.evidence_drift_per_s = v),

@@ -3,7 +3,8 @@
 //! `sweep cache <seeds>` writes the estimates and truth adhesion of the dry, wet (600 s) and
 //! switching runs to /tmp/runs (about 2.7 GB for nine seeds). `sweep <seeds>` replays them
 //! through the classifier for every combination of the comma-separated env lists LAG
-//! (`force_lag_s`), HOP (`hop_s`), SIGF, SIGX, K, DRIFT, STEP, REL and THRESH, with the single values CAP,
+//! (`force_lag_s`), HOP (`hop_s`), SIGF, SIGX, K, DRIFT, STEP, REL, BOGIE (1: the evidence
+//! per bogie, 0: per vehicle, see [`EvidencePooling`]) and THRESH, with the single values CAP,
 //! HUBER and LATFRAC (`min_lateral_fraction`). For each run it prints the largest evidence
 //! before the first transition (dry, wet: the whole run), and for each threshold the delay
 //! from the dry → low transition to the evidence reaching it (switching) or how often the
@@ -170,7 +171,7 @@ fn main() {
         .collect();
     // Every combination of the lists given; a setting whose variable is unset keeps its default.
     type Set = fn(&mut ClassifierConfig, f64);
-    let knobs: [(&str, Set); 11] = [
+    let knobs: [(&str, Set); 12] = [
         ("HOP", |c, v| c.hop_s = v),
         ("LAG", |c, v| c.force_lag_s = v),
         ("SIGF", |c, v| c.sigma_force = v),
@@ -182,6 +183,13 @@ fn main() {
         ("CAP", |c, v| c.evidence_cap = v),
         ("HUBER", |c, v| c.huber = v),
         ("LATFRAC", |c, v| c.min_lateral_fraction = v),
+        ("BOGIE", |c, v| {
+            c.evidence_pooling = if v > 0.0 {
+                EvidencePooling::Bogie
+            } else {
+                EvidencePooling::Vehicle
+            }
+        }),
     ];
     let mut configs = vec![ClassifierConfig::default()];
     for (name, set) in knobs {
@@ -230,14 +238,15 @@ fn main() {
             })
             .collect();
         println!(
-            "lag {} sigf {} sigx {:e} k {} drift {} step {} rel {}",
+            "lag {} sigf {} sigx {:e} k {} drift {} step {} rel {} pooling {:?}",
             c.force_lag_s,
             c.sigma_force,
             c.sigma_creepage,
             c.samples_per_independent,
             c.evidence_drift_per_s,
             c.evidence_step_limit,
-            c.relative_error
+            c.relative_error,
+            c.evidence_pooling
         );
         for r in res {
             println!("  {r}");

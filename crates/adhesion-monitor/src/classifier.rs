@@ -6,7 +6,9 @@
 //! lateral creepage ξ_y the combined creepage s = |ξ_y|·|(F, M/l0)|/|F| follows without
 //! knowing the track, and each level predicts the magnitude 2 F_level(s). A sample is
 //! used when the force is not nearly perpendicular to the lateral direction (the creepage
-//! direction is then well conditioned). When an input carries ξ_x itself
+//! direction is then well conditioned) and, in the smoothed settings, when it opposes the
+//! lateral creepage as a creep force must (in flange contact it does not). When an input
+//! carries ξ_x itself
 //! ([`EstimateInput::creepage_x`]), the creepage vector is taken from it instead, and every
 //! sample above the smallest creepage is used.
 //!
@@ -20,6 +22,10 @@
 //! normalised residuals (robust to flange impacts), divided by the number of estimates per
 //! independent sample (estimates are correlated over the filter's ~10 Hz bandwidth); the
 //! probabilities are p_L ∝ exp(−score_L), a tempered likelihood with a uniform prior.
+//!
+//! Beside the window, the low-adhesion evidence accumulates each sample's tempered
+//! log-likelihood ratio of low against not low in Page's CUSUM, one for the vehicle or one
+//! per bogie ([`EvidencePooling`]).
 
 use estimator::Estimate;
 use serde::{Deserialize, Serialize};
@@ -59,6 +65,13 @@ pub struct ClassifierConfig {
     pub huber: f64,
     /// Smallest |F| / |(F, M/l0)| of an informative sample (direction well conditioned).
     pub min_lateral_fraction: f64,
+    /// Skip samples whose lateral force points along the lateral creepage (F ξ_y > 0). A creep
+    /// force opposes its creepage (F = −2 F(s) ξ_y / s); a lumped force along it is the flange
+    /// force (up to 12 kN in flange contact on the high-level track) or noise near ξ_y = 0.
+    /// Read as a creep force, a flange contact looks like saturation: low adhesion. Off in
+    /// the settings for the filter's own estimates, so that the figures measured with them
+    /// still reproduce; on in the shipped, smoothed settings.
+    pub skip_force_along_creepage: bool,
     /// Estimates per independent sample, for the confidence.
     pub samples_per_independent: f64,
     /// Fewest informative samples in a window to decide at all.
@@ -71,6 +84,41 @@ pub struct ClassifierConfig {
     /// Ceiling of the evidence, so that after a long low-adhesion stretch it falls within
     /// about a second once the adhesion returns.
     pub evidence_cap: f64,
+    /// How the wheelsets' evidence steps are pooled into one evidence.
+    pub evidence_pooling: EvidencePooling,
+}
+
+/// How the wheelsets' evidence steps are pooled into the low-adhesion evidence.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EvidencePooling {
+    /// One CUSUM over the samples of all four wheelsets.
+    Vehicle,
+    /// One CUSUM per bogie (wheelsets FF and FR, RF and RR), each with half the drift and
+    /// half the ceiling; the evidence is their sum. A patch of low adhesion reaches the rear
+    /// bogie about 1 s (19 m at 20 m/s) after the front one. Until then the rear bogie's
+    /// samples, still on dry rail, keep its CUSUM at zero instead of cancelling the front
+    /// bogie's evidence.
+    Bogie,
+}
+
+impl EvidencePooling {
+    /// The CUSUMs kept: 1 for the vehicle, 2 for the bogies.
+    pub const fn groups(self) -> usize {
+        match self {
+            EvidencePooling::Vehicle => 1,
+            EvidencePooling::Bogie => 2,
+        }
+    }
+
+    /// Which CUSUM a wheelset's samples go to.
+    pub const fn group(self, w: Wheelset) -> usize {
+        match (self, w) {
+            (EvidencePooling::Vehicle, _)
+            | (EvidencePooling::Bogie, Wheelset::FF | Wheelset::FR) => 0,
+            (EvidencePooling::Bogie, Wheelset::RF | Wheelset::RR) => 1,
+        }
+    }
 }
 
 impl ClassifierConfig {
@@ -86,15 +134,19 @@ impl ClassifierConfig {
 
     /// Settings for estimates from the fixed-lag smoother (15 frames): its errors are about
     /// half the filter's for the force (49 N rms against 105 N) and a quarter for the moment,
-    /// so σ_F is 60 N, the relative error 2 %, σ_ξ 8e-6, and the evidence drifts by 6 per
-    /// second. Chosen on seeds 1–3 of the switching and the 10-minute dry and wet runs,
-    /// checked on 1–9, held out on 10–12 (README, "The adhesion monitor").
+    /// so σ_F is 60 N, the relative error 2 %, σ_ξ 8e-6 (chosen on seeds 1–3 of the switching
+    /// and the 10-minute dry and wet runs, checked on 1–9, held out on 10–12). The evidence is
+    /// kept per bogie and drifts by 10 per second: of the drifts tried (7–12 per second), the
+    /// smallest that leaves the largest dry or wet evidence of twelve seeds (5.89) at least 1
+    /// below the alert threshold of 7 (README, "The adhesion monitor").
     pub fn smoothed() -> Self {
         ClassifierConfig {
             sigma_force: 60.0,
             sigma_creepage: 8e-6,
             relative_error: 0.02,
-            evidence_drift_per_s: 6.0,
+            evidence_drift_per_s: 10.0,
+            evidence_pooling: EvidencePooling::Bogie,
+            skip_force_along_creepage: true,
             ..Self::default()
         }
     }
@@ -114,11 +166,13 @@ impl Default for ClassifierConfig {
             relative_error: 0.05,
             huber: 3.0,
             min_lateral_fraction: 0.3,
+            skip_force_along_creepage: false,
             samples_per_independent: 25.0,
             min_informative: 40,
             evidence_drift_per_s: 10.0,
             evidence_step_limit: 1.0,
             evidence_cap: 16.0,
+            evidence_pooling: EvidencePooling::Vehicle,
         }
     }
 }
@@ -214,7 +268,8 @@ pub struct WindowDecision {
     pub informative: usize,
     /// Accumulated evidence for low or very low against dry or wet: Page's CUSUM of the
     /// tempered log-likelihood ratio of every informative sample since the evidence last fell
-    /// to zero, pooled over the wheelsets (not limited to the window).
+    /// to zero (not limited to the window), pooled over the vehicle or summed over the bogies
+    /// ([`EvidencePooling`]).
     pub low_evidence: f64,
     /// Each wheelset's own evidence: the same CUSUM over that wheelset's samples alone, with a
     /// quarter of the drift and of the ceiling. It says which wheelsets the pooled evidence came
@@ -245,7 +300,8 @@ pub struct AdhesionClassifier {
     next_decision_t: Option<f64>,
     last_t: Option<f64>,
     position: f64,
-    low_evidence: f64,
+    /// One CUSUM per pooling group (only the first `groups()` are used).
+    group_evidence: [f64; 2],
     wheelset_evidence: [f64; N_WHEELSETS],
     evidence_drift: f64,
     creepage_delay: CreepageDelay,
@@ -309,7 +365,7 @@ impl AdhesionClassifier {
             next_decision_t: None,
             last_t: None,
             position: 0.0,
-            low_evidence: 0.0,
+            group_evidence: [0.0; 2],
             wheelset_evidence: [0.0; N_WHEELSETS],
             evidence_drift: config.evidence_drift_per_s / rate,
             creepage_delay: CreepageDelay::new(
@@ -333,6 +389,9 @@ impl AdhesionClassifier {
         let mut out = SampleFit::default();
         let c = &self.config;
         if !(mag.is_finite() && xi_y.is_finite()) {
+            return out;
+        }
+        if c.skip_force_along_creepage && f * xi_y > 0.0 {
             return out;
         }
         let known = e
@@ -455,8 +514,8 @@ impl AdhesionClassifier {
         Some(self.decide(e))
     }
 
-    /// Page's CUSUM: add each informative sample's evidence step, less the drift; and each
-    /// wheelset's own, less its share of the drift, under its share of the ceiling.
+    /// Page's CUSUM: add each group's informative samples' evidence steps, less the group's
+    /// share of the drift, under its share of the ceiling; and each wheelset's own likewise.
     fn accumulate_evidence(&mut self, fits: &[SampleFit; N_WHEELSETS]) {
         let steps = fits.map(|f| self.evidence_step(&f));
         let cap = self.config.evidence_cap;
@@ -464,8 +523,23 @@ impl AdhesionClassifier {
         for (s, step) in self.wheelset_evidence.iter_mut().zip(steps) {
             *s = (*s + step - self.evidence_drift / n).clamp(0.0, cap / n);
         }
-        let step: f64 = steps.iter().sum();
-        self.low_evidence = (self.low_evidence + step - self.evidence_drift).clamp(0.0, cap);
+        let pooling = self.config.evidence_pooling;
+        let groups = pooling.groups();
+        let mut group_step = [0.0; 2];
+        for (w, step) in Wheelset::ALL.iter().zip(steps) {
+            group_step[pooling.group(*w)] += step;
+        }
+        let share = groups as f64;
+        for (s, step) in self.group_evidence[..groups].iter_mut().zip(group_step) {
+            *s = (*s + step - self.evidence_drift / share).clamp(0.0, cap / share);
+        }
+    }
+
+    /// The low-adhesion evidence: the sum of the groups' CUSUMs.
+    fn low_evidence(&self) -> f64 {
+        self.group_evidence[..self.config.evidence_pooling.groups()]
+            .iter()
+            .sum()
     }
 
     fn probabilities(&self, sums: &[f64; 4]) -> [f64; 4] {
@@ -509,7 +583,7 @@ impl AdhesionClassifier {
             per_wheelset,
             per_wheelset_p_low,
             informative,
-            low_evidence: self.low_evidence,
+            low_evidence: self.low_evidence(),
             wheelset_evidence: self.wheelset_evidence,
         }
     }
@@ -660,6 +734,70 @@ mod tests {
         // And a dry sample at the same creepages is evidence against low.
         let dry = on_curve(&params, AdhesionLevel::Dry, (2e-3, 3e-4), true);
         assert!(classifier.sample_evidence(&dry)[0] < 0.0);
+    }
+
+    #[test]
+    fn a_force_along_its_creepage_is_not_read_as_a_creep_force() {
+        let params = VehicleParams::ward2011();
+        // In flange contact the flange force outweighs the creep force: the lumped force
+        // points along the creepage. Here the creep force of dry rail at ξ_y = 8e-4, turned
+        // round and reduced to 3 kN by a flange force (high-level track, seed 9, 37.97 s).
+        let mut e = on_curve(&params, AdhesionLevel::Dry, (-7e-4, 8e-4), false);
+        let scale = 3000.0 / e.force[0].abs();
+        e.force = e.force.map(|f| -f * scale);
+        e.moment = e.moment.map(|m| -m * scale);
+        let shipped = ClassifierConfig::smoothed();
+        assert!(shipped.skip_force_along_creepage);
+        let unchecked = ClassifierConfig {
+            skip_force_along_creepage: false,
+            ..shipped
+        };
+        let read = |c| AdhesionClassifier::new(&params, c, 1000.0).sample_evidence(&e)[0];
+        assert!(
+            read(unchecked) > 0.5,
+            "read as a creep force, it looks like low adhesion"
+        );
+        assert_eq!(read(shipped), 0.0, "skipped");
+        // The creep force itself, opposing its creepage, is used (and reads as dry).
+        let dry = on_curve(&params, AdhesionLevel::Dry, (-7e-4, 8e-4), false);
+        let c = AdhesionClassifier::new(&params, shipped, 1000.0);
+        assert!(c.sample_evidence(&dry)[0] < 0.0);
+    }
+
+    #[test]
+    fn per_bogie_evidence_is_not_cancelled_by_the_bogie_still_on_dry_rail() {
+        let params = VehicleParams::ward2011();
+        // A patch under the front bogie only: its wheelsets read low, the rear bogie's dry.
+        let low = on_curve(&params, AdhesionLevel::Low, (3e-4, 2e-3), false);
+        let dry = on_curve(&params, AdhesionLevel::Dry, (3e-4, 2e-3), false);
+        let mut e = low;
+        for w in [Wheelset::RF, Wheelset::RR] {
+            let i = w.index();
+            (e.force[i], e.moment[i]) = (dry.force[i], dry.moment[i]);
+        }
+        let evidence_after_half_a_second = |pooling| {
+            let config = ClassifierConfig {
+                evidence_pooling: pooling,
+                ..ClassifierConfig::smoothed()
+            };
+            let mut c = AdhesionClassifier::new(&params, config, 1000.0);
+            let mut last = None;
+            for i in 0..500 {
+                let mut x = e;
+                (x.seq, x.t) = (i, i as f64 * 1e-3);
+                last = c.push(&x).or(last);
+            }
+            last.expect("decided").low_evidence
+        };
+        let vehicle = evidence_after_half_a_second(EvidencePooling::Vehicle);
+        let bogie = evidence_after_half_a_second(EvidencePooling::Bogie);
+        assert_eq!(
+            vehicle, 0.0,
+            "the rear bogie's dry samples cancel the front's"
+        );
+        let cap = ClassifierConfig::smoothed().evidence_cap;
+        // The front bogie's CUSUM alone, at its ceiling of half the vehicle's.
+        assert!((bogie - cap / 2.0).abs() < 1e-9, "{bogie}");
     }
 
     #[test]

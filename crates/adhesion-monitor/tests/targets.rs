@@ -86,13 +86,13 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
         let low = raise_delay(&alerts, tr[0].t_s, tr[1].t_s).expect("low adhesion alerted");
         let very_low = raise_delay(&alerts, tr[2].t_s, 40.0).expect("very low adhesion alerted");
         // Very low: within 2 s on both track levels. Low: within 2 s on the high-level track;
-        // on the low-level track seed 1's evidence reaches the threshold 2.11 s after the
-        // change (README, "Target partly met"), so 2.15 s here.
+        // on the low-level track seed 1's evidence reaches the threshold 2.08 s after the
+        // change (README, "Target partly met"), so 2.10 s here.
         assert!(
             very_low <= 2.0,
             "{level:?}: very low alerted after {very_low} s"
         );
-        let low_limit = if level == TrackLevel::High { 2.0 } else { 2.15 };
+        let low_limit = if level == TrackLevel::High { 2.0 } else { 2.10 };
         assert!(low <= low_limit, "{level:?}: low alerted after {low} s");
         // Cleared on the wet section, no false alert.
         assert!(tr[1].alert_delay_s.is_some(), "alert cleared on wet rail");
@@ -107,27 +107,40 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
 
 #[test]
 fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
-    let cases: Vec<(AdhesionLevel, u64)> = [AdhesionLevel::Dry, AdhesionLevel::Wet]
-        .into_iter()
-        .flat_map(|l| [1u64, 2, 3, 4, 5, 6].map(|seed| (l, seed)))
+    // Seeds 1–6 on the low-level track; 1, 2 and 9 on the high-level one, where seed 9 runs
+    // into flange contact twice (at 38 s and 414 s), which raised two false alerts on dry
+    // and two on wet rail before flange samples were skipped.
+    let tracks = [
+        (TrackLevel::Low, &[1u64, 2, 3, 4, 5, 6][..]),
+        (TrackLevel::High, &[1, 2, 9][..]),
+    ];
+    let cases: Vec<(TrackLevel, AdhesionLevel, u64)> = tracks
+        .iter()
+        .flat_map(|&(track, seeds)| {
+            [AdhesionLevel::Dry, AdhesionLevel::Wet]
+                .into_iter()
+                .flat_map(move |l| seeds.iter().map(move |&seed| (track, l, seed)))
+        })
         .collect();
-    let results: Vec<(AdhesionLevel, u64, usize)> = cases
+    assert_eq!(cases.len(), 18);
+    let results: Vec<(TrackLevel, AdhesionLevel, u64, usize)> = cases
         .par_iter()
-        .map(|&(level, seed)| {
+        .map(|&(track, level, seed)| {
             let mut s = Scenario::constant(level);
             s.seed = seed;
+            s.track.level = track;
             let (alerts, _) = run(&s, 600.0);
             let raised = alerts
                 .iter()
                 .filter(|a| a.state == AlertState::Raised)
                 .count();
-            (level, seed, raised)
+            (track, level, seed, raised)
         })
         .collect();
-    for (level, seed, raised) in results {
+    for (track, level, seed, raised) in results {
         assert_eq!(
             raised, 0,
-            "{level:?} seed {seed}: {raised} LOW_ADHESION alerts in 10 min"
+            "{level:?} seed {seed}, {track:?} track: {raised} LOW_ADHESION alerts in 10 min"
         );
     }
 }

@@ -1,0 +1,80 @@
+//! Exploration: what the classifier reads from one wheelset's samples over a stretch of dry
+//! running on the high-level track, with the flange force apart. Prints every 10th smoothed
+//! sample from t0 to t1: the true lumped force and its creep and flange parts, the smoothed
+//! estimate, the lateral creepage (true / estimated), and the sample's evidence step with the
+//! shipped settings and without `skip_force_along_creepage`, each also summed from t0.
+//! `cargo run --release -p adhesion-monitor --example flange -- <seed> <t0> <t1> [wheelset 0–3]`,
+//! for example `-- 9 37.6 38.2`, the flange contact that raised false alerts before the rule.
+use adhesion_monitor::*;
+use estimator::Tuning;
+use estimator::table3::simulate_and_estimate;
+use vehicle_model::*;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let arg = |i: usize, what: &str| -> f64 {
+        a.get(i)
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("argument {i}: {what}"))
+    };
+    let (seed, t0, t1) = (arg(1, "seed") as u64, arg(2, "t0 (s)"), arg(3, "t1 (s)"));
+    let w = a
+        .get(4)
+        .map_or(0, |s| s.parse::<usize>().expect("wheelset 0–3"));
+    let p = VehicleParams::ward2011();
+    let mut s = Scenario::preset("dry").expect("preset");
+    s.seed = seed;
+    s.track.level = TrackLevel::High;
+    let tuning = Tuning::tuned_default();
+    let r = simulate_and_estimate(&p, &p, &s, t1 + 0.1, &tuning).expect("run");
+    let lag = SMOOTHING_LAG_FRAMES;
+    let mut smoother = smoother_for(&p, &tuning, SensorSet::FullState, s.rate, lag)
+        .expect("smoother")
+        .expect("full-state sensors have one");
+    let shipped = ClassifierConfig::for_smoothing_lag(lag);
+    let unchecked = ClassifierConfig {
+        skip_force_along_creepage: false,
+        ..shipped
+    };
+    let classifiers = [shipped, unchecked].map(|c| AdhesionClassifier::new(&p, c, s.rate));
+    let mut sums = [0.0; 2];
+    println!(
+        "t; F true (creep, flange) / smoothed; xi_y true / smoothed; step shipped (sum); without the rule (sum)"
+    );
+    for e in &r.estimates {
+        let Some(x) = smoother.push(e) else { continue };
+        if x.t < t0 || x.t > t1 || !x.smoothed {
+            continue;
+        }
+        let truth = &r.samples[x.seq as usize].truth;
+        let input = EstimateInput {
+            seq: x.seq,
+            t: x.t,
+            force: x.force,
+            moment: x.moment,
+            creepage: x.creepage,
+            ..EstimateInput::from(e)
+        };
+        let steps = classifiers.each_ref().map(|c| c.sample_evidence(&input)[w]);
+        for (sum, step) in sums.iter_mut().zip(steps) {
+            *sum += step;
+        }
+        if x.seq % 10 == 0 {
+            let c = &truth.contacts[w];
+            println!(
+                "{:.2}; {:.0} ({:.0}, {:.0}) / {:.0}; {:.2e} / {:.2e}; {:+.2} ({:+.1}); {:+.2} ({:+.1})",
+                x.t,
+                truth.force[w],
+                c.creep_force,
+                c.flange_force,
+                x.force[w],
+                truth.creepage_y[w],
+                x.creepage[w],
+                steps[0],
+                sums[0],
+                steps[1],
+                sums[1]
+            );
+        }
+    }
+}
