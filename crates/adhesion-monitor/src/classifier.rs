@@ -68,9 +68,9 @@ pub struct ClassifierConfig {
     /// Skip samples whose lateral force points along the lateral creepage (F ξ_y > 0). A creep
     /// force opposes its creepage (F = −2 F(s) ξ_y / s); a lumped force along it is the flange
     /// force (up to 12 kN in flange contact on the high-level track) or noise near ξ_y = 0.
-    /// Read as a creep force, a flange contact looks like saturation: low adhesion. Off in
-    /// the settings for the filter's own estimates, so that the figures measured with them
-    /// still reproduce; on in the shipped, smoothed settings.
+    /// Read as a creep force, a flange contact looks like saturation: low adhesion. On in
+    /// both shipped settings ([`ClassifierConfig::for_smoothing_lag`]); off in `Default`, the
+    /// settings the exploration examples start from, so that their figures still reproduce.
     pub skip_force_along_creepage: bool,
     /// Estimates per independent sample, for the confidence.
     pub samples_per_independent: f64,
@@ -123,10 +123,13 @@ impl EvidencePooling {
 
 impl ClassifierConfig {
     /// The shipped settings for estimates smoothed over `lag` frames, or for the filter's own
-    /// estimates when `lag` is 0 ([`ClassifierConfig::default`]).
+    /// estimates when `lag` is 0 ([`ClassifierConfig::default`] with flange contact skipped).
     pub fn for_smoothing_lag(lag: usize) -> Self {
         if lag == 0 {
-            Self::default()
+            ClassifierConfig {
+                skip_force_along_creepage: true,
+                ..Self::default()
+            }
         } else {
             Self::smoothed()
         }
@@ -152,7 +155,8 @@ impl ClassifierConfig {
     }
 }
 
-/// Settings for the filter's own estimates (no smoothing).
+/// Settings for the filter's own estimates (no smoothing), as the exploration examples use
+/// them: one CUSUM for the vehicle, flange contact not skipped.
 impl Default for ClassifierConfig {
     fn default() -> Self {
         ClassifierConfig {
