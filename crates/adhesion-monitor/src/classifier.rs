@@ -6,7 +6,7 @@
 //! lateral creepage ξ_y the combined creepage s = |ξ_y|·|(F, M/l0)|/|F| follows without
 //! knowing the track, and each level predicts the magnitude 2 F_level(s). A sample is
 //! used when the force is not nearly perpendicular to the lateral direction (the creepage
-//! direction is then well conditioned) and, in the smoothed settings, when it opposes the
+//! direction is then well conditioned) and, in the shipped settings, when it opposes the
 //! lateral creepage as a creep force must (in flange contact it does not). When an input
 //! carries ξ_x itself
 //! ([`EstimateInput::creepage_x`]), the creepage vector is taken from it instead, and every
@@ -29,7 +29,7 @@
 
 use estimator::Estimate;
 use serde::{Deserialize, Serialize};
-use vehicle_model::body::{N_WHEELSETS, Wheelset};
+use vehicle_model::body::{Body, N_WHEELSETS, Wheelset};
 use vehicle_model::{AdhesionLevel, ContactPatch, PolachParams, VehicleParams};
 
 /// Settings of the classifier.
@@ -96,7 +96,7 @@ pub enum EvidencePooling {
     Vehicle,
     /// One CUSUM per bogie (wheelsets FF and FR, RF and RR), each with half the drift and
     /// half the ceiling; the evidence is their sum. A patch of low adhesion reaches the rear
-    /// bogie about 1 s (19 m at 20 m/s) after the front one. Until then the rear bogie's
+    /// bogie 0.8 s (16 m at 20 m/s) after the front one. Until then the rear bogie's
     /// samples, still on dry rail, keep its CUSUM at zero instead of cancelling the front
     /// bogie's evidence.
     Bogie,
@@ -111,12 +111,11 @@ impl EvidencePooling {
         }
     }
 
-    /// Which CUSUM a wheelset's samples go to.
-    pub const fn group(self, w: Wheelset) -> usize {
-        match (self, w) {
-            (EvidencePooling::Vehicle, _)
-            | (EvidencePooling::Bogie, Wheelset::FF | Wheelset::FR) => 0,
-            (EvidencePooling::Bogie, Wheelset::RF | Wheelset::RR) => 1,
+    /// Which CUSUM a wheelset's samples go to: 0, or 1 for the rear bogie's wheelsets.
+    pub fn group(self, w: Wheelset) -> usize {
+        match self {
+            EvidencePooling::Vehicle => 0,
+            EvidencePooling::Bogie => usize::from(w.bogie() == Body::BR),
         }
     }
 }

@@ -138,22 +138,18 @@ fn monitor_file(
     let mut reader = TableReader::new(input, &name)?;
     let cols = EstimateColumns::from_header(reader.columns())
         .map_err(|e| anyhow::anyhow!("{name}:1: {e}"))?;
-    let mut rows = Vec::new();
-    // The estimate rate from the first two rows.
-    while rows.len() < 2 {
+    // The first two estimates, read ahead for the estimate rate.
+    let mut first = Vec::new();
+    while first.len() < 2 {
         match reader.next_row() {
-            Some(r) => rows.push(r?.1.to_vec()),
+            Some(r) => first.push(cols.estimate(r?.1, params.nominal_speed)),
             None => break,
         }
     }
-    if rows.is_empty() {
+    if first.is_empty() {
         bail!("{name}: no estimates after the header");
     }
-    let rate = if rows.len() == 2 {
-        let (a, b) = (
-            cols.input(&rows[0], params.nominal_speed),
-            cols.input(&rows[1], params.nominal_speed),
-        );
+    let rate = if let [a, b] = first.as_slice() {
         let dt = (b.t - a.t) / (b.seq.saturating_sub(a.seq)).max(1) as f64;
         if !(dt.is_finite() && dt > 0.0) {
             bail!("{name}:3: time must increase between the first two estimates");
@@ -164,9 +160,8 @@ fn monitor_file(
     };
     let unmeasured =
         |e: &Estimate| e.health & estimator::estimate::health::CREEPAGE_UNMEASURED != 0;
-    let first = cols.estimate(&rows[0], params.nominal_speed);
     // The sensor set as the estimator's `auto` tuning tells it.
-    let sensors = if unmeasured(&first) {
+    let sensors = if unmeasured(&first[0]) {
         SensorSet::Inertial
     } else {
         SensorSet::FullState
@@ -206,10 +201,9 @@ fn monitor_file(
         Ok(())
     };
     let mut last_t = f64::NEG_INFINITY;
-    for r in &rows {
-        let e = cols.estimate(r, params.nominal_speed);
+    for e in &first {
         last_t = e.t;
-        handle(&e)?;
+        handle(e)?;
     }
     while let Some(r) = reader.next_row() {
         let (line, values) = r?;
