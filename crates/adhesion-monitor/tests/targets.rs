@@ -105,6 +105,61 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
     }
 }
 
+/// The switching run's alert delays over seeds 1–24 on both track levels (README, "Every
+/// transition, 24 seeds"; seeds 13–24 were held out from the choice of settings).
+#[test]
+fn switching_on_twenty_four_seeds() {
+    let cases: Vec<(TrackLevel, u64)> = [TrackLevel::Low, TrackLevel::High]
+        .into_iter()
+        .flat_map(|track| (1..=24).map(move |seed| (track, seed)))
+        .collect();
+    /// One run's result: track, seed, the delays to the alert after dry → low and after
+    /// wet → very low (s), and the false alerts.
+    type SwitchingResult = (TrackLevel, u64, Option<f64>, Option<f64>, usize);
+    let results: Vec<SwitchingResult> = cases
+        .par_iter()
+        .map(|&(track, seed)| {
+            let mut s = Scenario::switching();
+            s.seed = seed;
+            s.track.level = track;
+            let (alerts, report) = run(&s, 40.0);
+            let tr = &report.transitions;
+            assert_eq!(tr.len(), 3, "{track:?} seed {seed}: {tr:?}");
+            let low = raise_delay(&alerts, tr[0].t_s, tr[1].t_s);
+            let very_low = raise_delay(&alerts, tr[2].t_s, 40.0);
+            (track, seed, low, very_low, report.false_alerts)
+        })
+        .collect();
+    let mut low_level_misses = Vec::new();
+    for (track, seed, low, very_low, false_alerts) in results {
+        let low = low.unwrap_or_else(|| panic!("{track:?} seed {seed}: low not alerted"));
+        let very_low =
+            very_low.unwrap_or_else(|| panic!("{track:?} seed {seed}: very low not alerted"));
+        assert_eq!(false_alerts, 0, "{track:?} seed {seed}");
+        // Very low raises the alert within 2 s on every run (measured: at most 1.70 s).
+        assert!(
+            very_low <= 2.0,
+            "{track:?} seed {seed}: very low after {very_low} s"
+        );
+        match track {
+            // Measured: 1.02–1.57 s.
+            TrackLevel::High => assert!(low <= 2.0, "high-level seed {seed}: low after {low} s"),
+            // Measured: within 2 s on 21 of 24 seeds; seeds 1, 14 and 20 take 2.08, 2.26 and
+            // 3.37 s (seed 20's creepages stay too small after the patch, README).
+            _ => {
+                assert!(low <= 3.5, "low-level seed {seed}: low after {low} s");
+                if low > 2.0 {
+                    low_level_misses.push(seed);
+                }
+            }
+        }
+    }
+    assert!(
+        low_level_misses.len() <= 3,
+        "low-level track: low later than 2 s on seeds {low_level_misses:?}"
+    );
+}
+
 #[test]
 fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
     // Seeds 1–6 on the low-level track; 1, 2 and 9 on the high-level one, where seed 9 runs
