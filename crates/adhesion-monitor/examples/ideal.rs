@@ -8,7 +8,7 @@
 //! forces, moments and creepages, in the same units (untempered, divided by the estimates per
 //! independent sample). `cargo run --release -p adhesion-monitor --example ideal --
 //! <seeds> [σ_F = 100 N] [estimates per independent sample = 10] [σ_ξ = 1.45e-5]`.
-use adhesion_monitor::{AdhesionClassifier, ClassifierConfig, EstimateInput};
+use adhesion_monitor::{AdhesionClassifier, ClassifierConfig, EstimateInput, InferredCreepage};
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
 use vehicle_model::*;
@@ -66,14 +66,15 @@ fn main() {
                     let (mut x, y) = (tr.creepage_x[w], tr.creepage_y[w]);
                     if infer_x {
                         // As the classifier does: ξ_x from the direction of (F, M/l0).
-                        let ml = tr.moment[w] / l0;
-                        x = y * ml / tr.force[w];
-                        if !x.is_finite()
-                            || tr.force[w].abs()
-                                < config.min_lateral_fraction * tr.force[w].hypot(ml)
-                        {
+                        let Some(inferred) = InferredCreepage::from_force_direction(
+                            tr.force[w],
+                            tr.moment[w] / l0,
+                            y,
+                            config.min_lateral_fraction,
+                        ) else {
                             continue;
-                        }
+                        };
+                        x = inferred.xi_x;
                     }
                     let mag = |adh: &PolachParams| {
                         let f = 2.0 * patch.force_per_creepage(x, y, smp.speed, adh);

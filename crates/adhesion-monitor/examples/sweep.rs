@@ -512,10 +512,13 @@ impl XiXRun {
                 self.given[w].0 += (x[w] - truth[w]).powi(2);
                 self.given[w].1 += 1;
             }
-            let (f, ml) = (r[col::F + w], r[col::M + w] / g.half_contact_distance);
-            let inferred = r[col::XI_Y + w] * ml / f;
-            if inferred.is_finite() && f.abs() >= self.min_lateral_fraction * f.hypot(ml) {
-                self.inferred[w].0 += (inferred - truth[w]).powi(2);
+            if let Some(inferred) = InferredCreepage::from_force_direction(
+                r[col::F + w],
+                r[col::M + w] / g.half_contact_distance,
+                r[col::XI_Y + w],
+                self.min_lateral_fraction,
+            ) {
+                self.inferred[w].0 += (inferred.xi_x - truth[w]).powi(2);
                 self.inferred[w].1 += 1;
             }
         }
@@ -603,13 +606,16 @@ impl AlignmentEstimate {
         if r[col::HEALTH] as u32 & classifier::UNUSABLE == 0 {
             for w in 0..4 {
                 let (f, ml, xi_y) = (r[col::F + w], r[col::M + w] / self.l0, r[col::XI_Y + w]);
-                let mag = f.hypot(ml);
-                if !(mag > Self::MIN_FORCE && f.abs() > Self::MIN_LATERAL_FRACTION * mag) {
+                let Some(inferred) =
+                    InferredCreepage::from_force_direction(f, ml, xi_y, Self::MIN_LATERAL_FRACTION)
+                else {
+                    continue;
+                };
+                if f.hypot(ml) <= Self::MIN_FORCE {
                     continue;
                 }
-                let inferred = xi_y * ml / f;
                 let sigma = self.sigma_creepage * ml.abs() / f.abs();
-                let z = r[col::XI_X_FREE + w] - inferred;
+                let z = r[col::XI_X_FREE + w] - inferred.xi_x;
                 let weight = 1.0 / (sigma * sigma).max(1e-12);
                 let b = ((self.x + self.offsets[w]) / Self::BIN).floor() as i64;
                 let e = self.bins.entry(b).or_insert((0.0, 0.0));

@@ -73,7 +73,11 @@ fn main() {
         }
         if x.seq % 10 == 0 {
             let c = &truth.contacts[w];
-            let magnitude = x.force[w].hypot(x.moment[w] / l0);
+            let ml = x.moment[w] / l0;
+            // The combined creepage as the classifier infers it (NaN where it does not).
+            let inferred =
+                InferredCreepage::from_force_direction(x.force[w], ml, x.creepage[w], 0.0)
+                    .map_or(f64::NAN, |i| i.s);
             println!(
                 "{:.2}; {:.0} ({:.0}, {:.0}) / {:.0}; {:.0} / {:.0}; {:.2e} / {:.2e}; {:.2e} / {:.2e}; {:+.2} ({:+.1}); {:+.2} ({:+.1})",
                 x.t,
@@ -82,11 +86,11 @@ fn main() {
                 c.flange_force,
                 x.force[w],
                 truth.force[w].hypot(truth.moment[w] / l0),
-                magnitude,
+                x.force[w].hypot(ml),
                 truth.creepage_y[w],
                 x.creepage[w],
                 truth.creepage_x[w].hypot(truth.creepage_y[w]),
-                x.creepage[w].abs() * magnitude / x.force[w].abs(),
+                inferred,
                 steps[0],
                 sums[0],
                 steps[1],

@@ -206,6 +206,41 @@ pub struct KnownCreepageX {
     pub sd: [f64; N_WHEELSETS],
 }
 
+/// The creepage that a lumped force implies, given the lateral creepage. A creep force
+/// (F, M/l0) = −2 F(s)/s · (ξ_y, ξ_x) points along the creepage vector, so
+/// ξ_x = ξ_y (M/l0) / F and s = |ξ_y| |(F, M/l0)| / |F|. An error of ξ_y is magnified by
+/// |(F, M/l0)| / |F| in s: the more longitudinal the force, the worse.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InferredCreepage {
+    /// Longitudinal creepage ξ_x (dimensionless).
+    pub xi_x: f64,
+    /// Combined creepage s = |(ξ_x, ξ_y)| (dimensionless).
+    pub s: f64,
+}
+
+impl InferredCreepage {
+    /// From the lumped lateral force F (N), the yaw moment over the half contact distance
+    /// M/l0 (N) and the lateral creepage ξ_y. `None` when the force is nearly longitudinal,
+    /// |F| < `min_lateral_fraction` · |(F, M/l0)| (the direction is then ill-conditioned), or
+    /// when the result is not finite.
+    pub fn from_force_direction(
+        force: f64,
+        moment_per_l0: f64,
+        xi_y: f64,
+        min_lateral_fraction: f64,
+    ) -> Option<Self> {
+        let magnitude = force.hypot(moment_per_l0);
+        if force.abs() < min_lateral_fraction * magnitude {
+            return None;
+        }
+        let inferred = InferredCreepage {
+            xi_x: xi_y * moment_per_l0 / force,
+            s: xi_y.abs() * magnitude / force.abs(),
+        };
+        (inferred.xi_x.is_finite() && inferred.s.is_finite()).then_some(inferred)
+    }
+}
+
 /// What the classifier needs of an estimate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EstimateInput {
@@ -407,11 +442,13 @@ impl AdhesionClassifier {
             let sigma_s = (known_x * sd).hypot(xi_y * c.sigma_creepage) / s;
             (known_x, s, sigma_s)
         } else {
-            if f.abs() < c.min_lateral_fraction * mag {
+            let Some(inferred) =
+                InferredCreepage::from_force_direction(f, ml, xi_y, c.min_lateral_fraction)
+            else {
                 return out;
-            }
-            let s = xi_y.abs() * mag / f.abs();
-            (xi_y * ml / f, s, c.sigma_creepage * mag / f.abs())
+            };
+            let sigma_s = c.sigma_creepage * mag / f.abs();
+            (inferred.xi_x, inferred.s, sigma_s)
         };
         if !sigma_s.is_finite() || s.is_nan() || s < c.min_creepage {
             return out;
@@ -737,6 +774,26 @@ mod tests {
         // And a dry sample at the same creepages is evidence against low.
         let dry = on_curve(&params, AdhesionLevel::Dry, (2e-3, 3e-4), true);
         assert!(classifier.sample_evidence(&dry)[0] < 0.0);
+    }
+
+    #[test]
+    fn the_force_direction_gives_back_the_creepage() {
+        let params = VehicleParams::ward2011();
+        let l0 = params.geometry.half_contact_distance;
+        for (xi_x, xi_y) in [(-7e-4, 8e-4), (3e-4, -2e-3), (1e-5, 1e-4)] {
+            let e = on_curve(&params, AdhesionLevel::Low, (xi_x, xi_y), false);
+            let inferred =
+                InferredCreepage::from_force_direction(e.force[0], e.moment[0] / l0, xi_y, 0.3)
+                    .expect("lateral enough");
+            assert!((inferred.xi_x - xi_x).abs() < 1e-12 * xi_x.abs().max(1e-4));
+            assert!((inferred.s - xi_x.hypot(xi_y)).abs() < 1e-12 * inferred.s);
+        }
+        // A nearly longitudinal force (|F| = 0.1 |(F, M/l0)|) gives nothing at a fraction of 0.3.
+        let e = on_curve(&params, AdhesionLevel::Dry, (1e-3, 1e-4), false);
+        assert_eq!(
+            InferredCreepage::from_force_direction(e.force[0], e.moment[0] / l0, 1e-4, 0.3),
+            None
+        );
     }
 
     #[test]

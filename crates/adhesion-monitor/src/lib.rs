@@ -13,7 +13,7 @@ pub mod monitor;
 
 pub use alerts::{AlertConfig, AlertEvent, AlertLogic, AlertState};
 pub use classifier::{
-    AdhesionClassifier, ClassifierConfig, EstimateInput, EvidencePooling, KnownCreepageX,
-    WindowDecision,
+    AdhesionClassifier, ClassifierConfig, EstimateInput, EvidencePooling, InferredCreepage,
+    KnownCreepageX, WindowDecision,
 };
 pub use monitor::{EstimateColumns, Monitor, SMOOTHING_LAG_FRAMES, SmoothingCounts, smoother_for};
