@@ -1,13 +1,15 @@
 //! Exploration: false alerts in 10 minutes of dry and wet running and alert delays on the
 //! switching scenario, over several seeds, with classifier settings from the environment
-//! (MIN_FORCE, MIN_CREEPAGE, THRESH, DRIFT, SIGF, SIGX, REL, BOGIE = 1 or 0 for the evidence
-//! per bogie or per vehicle, ALONG = 1 to use samples whose force points along the creepage; INERTIAL for the inertial sensor set, with JUDGE_UNMEASURED to
-//! judge its creepage anyway). The dry and wet runs are on the low-level track; `DRYWET=high`
+//! (one number each, the variables of `common::CLASSIFIER_KNOBS`: DRIFT, SIGF, SIGX, REL,
+//! BOGIE, ALONG, MIN_FORCE, MIN_CREEPAGE, …), the alert threshold THRESH, and INERTIAL for
+//! the inertial sensor set, with JUDGE_UNMEASURED to judge its creepage anyway). The dry and wet runs are on the low-level track; `DRYWET=high`
 //! or `both` runs them on the high-level track or on both. The monitor is the shipped one:
 //! it smooths over 15 frames with the settings for smoothed estimates; `SMOOTH=<N>` smooths
 //! over N frames instead, `SMOOTH=0` classifies the filter's own estimates with the settings
 //! for those (the monitor before smoothing). Run with
 //! `cargo run --release -p adhesion-monitor --example falsecheck -- 1,2,3,4,5,6`.
+mod common;
+
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -66,24 +68,7 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     let r = simulate_and_estimate(&p, &p, &s, dur, &tuning).unwrap();
     let lag = env("SMOOTH").map_or(15, |v| v as usize);
     let mut c = ClassifierConfig::for_smoothing_lag(lag);
-    type Set = fn(&mut ClassifierConfig, f64);
-    let knobs: [(&str, Set); 8] = [
-        ("ALONG", |c, v| c.skip_force_along_creepage = v == 0.0),
-        ("BOGIE", |c, v| {
-            c.evidence_pooling = if v > 0.0 {
-                EvidencePooling::Bogie
-            } else {
-                EvidencePooling::Vehicle
-            }
-        }),
-        ("MIN_FORCE", |c, v| c.min_force = v),
-        ("MIN_CREEPAGE", |c, v| c.min_creepage = v),
-        ("DRIFT", |c, v| c.evidence_drift_per_s = v),
-        ("SIGF", |c, v| c.sigma_force = v),
-        ("SIGX", |c, v| c.sigma_creepage = v),
-        ("REL", |c, v| c.relative_error = v),
-    ];
-    for (var, set) in knobs {
+    for (var, set) in common::CLASSIFIER_KNOBS {
         if let Some(v) = env(var) {
             set(&mut c, v);
         }

@@ -2,10 +2,10 @@
 //!
 //! `sweep cache <seeds>` writes the estimates and truth adhesion of the dry, wet (600 s) and
 //! switching runs to /tmp/runs (about 2.7 GB for nine seeds). `sweep <seeds>` replays them
-//! through the classifier for every combination of the comma-separated env lists LAG
-//! (`force_lag_s`), HOP (`hop_s`), SIGF, SIGX, K, DRIFT, STEP, REL, BOGIE (1: the evidence
-//! per bogie, 0: per vehicle, see [`EvidencePooling`]) and THRESH, with the single values CAP,
-//! HUBER and LATFRAC (`min_lateral_fraction`). For each run it prints the largest evidence
+//! through the classifier for every combination of the comma-separated env lists of the
+//! classifier settings in `common::CLASSIFIER_KNOBS` (LAG, HOP, SIGF, SIGX, K, DRIFT, STEP,
+//! REL, CAP, HUBER, LATFRAC, BOGIE, ALONG, MIN_FORCE, MIN_CREEPAGE) and of the alert
+//! threshold THRESH. For each run it prints the largest evidence
 //! before the first transition (dry, wet: the whole run), and for each threshold the delay
 //! from the dry → low transition to the evidence reaching it (switching) or how often the
 //! evidence crossed it (dry, wet). `SPATIAL=<m>` replaces the pooled CUSUM by the evidence
@@ -16,6 +16,8 @@
 //! `RUNS=<dir>` keeps the cache elsewhere. `SMOOTH=<N>` makes `sweep cache` store, in the row
 //! of frame k, the force, moment and creepage of frame k − N smoothed by
 //! [`estimator::smoother::FixedLagSmoother`] (known at frame k, so delays include the lag).
+mod common;
+
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
@@ -170,29 +172,8 @@ fn main() {
         .map(|&(n, t, s)| ((n, t, s), load(n, t, s)))
         .collect();
     // Every combination of the lists given; a setting whose variable is unset keeps its default.
-    type Set = fn(&mut ClassifierConfig, f64);
-    let knobs: [(&str, Set); 12] = [
-        ("HOP", |c, v| c.hop_s = v),
-        ("LAG", |c, v| c.force_lag_s = v),
-        ("SIGF", |c, v| c.sigma_force = v),
-        ("SIGX", |c, v| c.sigma_creepage = v),
-        ("K", |c, v| c.samples_per_independent = v),
-        ("DRIFT", |c, v| c.evidence_drift_per_s = v),
-        ("STEP", |c, v| c.evidence_step_limit = v),
-        ("REL", |c, v| c.relative_error = v),
-        ("CAP", |c, v| c.evidence_cap = v),
-        ("HUBER", |c, v| c.huber = v),
-        ("LATFRAC", |c, v| c.min_lateral_fraction = v),
-        ("BOGIE", |c, v| {
-            c.evidence_pooling = if v > 0.0 {
-                EvidencePooling::Bogie
-            } else {
-                EvidencePooling::Vehicle
-            }
-        }),
-    ];
     let mut configs = vec![ClassifierConfig::default()];
-    for (name, set) in knobs {
+    for (name, set) in common::CLASSIFIER_KNOBS {
         if let Some(values) = list(name) {
             configs = configs
                 .iter()
