@@ -71,83 +71,66 @@ fn raise_delay(alerts: &[AlertEvent], t0: f64, t1: f64) -> Option<f64> {
         .map(|a| a.t_s - t0)
 }
 
+/// The switching run on seeds 1–24 and both track levels (README, "Every transition, 24
+/// seeds"; seeds 13–24 were held out from the choice of settings).
 #[test]
 fn switching_detects_low_adhesion_on_both_track_levels() {
-    for level in [TrackLevel::Low, TrackLevel::High] {
-        let mut s = Scenario::switching();
-        s.track.level = level;
-        let (alerts, report) = run(&s, 40.0);
-        let tr = &report.transitions;
-        assert_eq!(tr.len(), 3, "{tr:?}");
-        assert_eq!(
-            (tr[0].to.as_str(), tr[1].to.as_str(), tr[2].to.as_str()),
-            ("low", "wet", "very_low")
-        );
-        let low = raise_delay(&alerts, tr[0].t_s, tr[1].t_s).expect("low adhesion alerted");
-        let very_low = raise_delay(&alerts, tr[2].t_s, 40.0).expect("very low adhesion alerted");
-        // Very low: within 2 s on both track levels. Low: within 2 s on the high-level track;
-        // on the low-level track seed 1's evidence reaches the threshold 2.08 s after the
-        // change (README, "Target partly met"), so 2.10 s here.
-        assert!(
-            very_low <= 2.0,
-            "{level:?}: very low alerted after {very_low} s"
-        );
-        let low_limit = if level == TrackLevel::High { 2.0 } else { 2.10 };
-        assert!(low <= low_limit, "{level:?}: low alerted after {low} s");
-        // Cleared on the wet section, no false alert.
-        assert!(tr[1].alert_delay_s.is_some(), "alert cleared on wet rail");
-        assert_eq!(report.false_alerts, 0);
-        assert!(
-            report.accuracy["low"] > 0.9 && report.accuracy["very_low"] > 0.9,
-            "{:?}",
-            report.accuracy
-        );
-    }
-}
-
-/// The switching run's alert delays over seeds 1–24 on both track levels (README, "Every
-/// transition, 24 seeds"; seeds 13–24 were held out from the choice of settings).
-#[test]
-fn switching_on_twenty_four_seeds() {
     let cases: Vec<(TrackLevel, u64)> = [TrackLevel::Low, TrackLevel::High]
         .into_iter()
         .flat_map(|track| (1..=24).map(move |seed| (track, seed)))
         .collect();
-    /// One run's result: track, seed, the delays to the alert after dry → low and after
-    /// wet → very low (s), and the false alerts.
-    type SwitchingResult = (TrackLevel, u64, Option<f64>, Option<f64>, usize);
-    let results: Vec<SwitchingResult> = cases
+    // Each run's own checks; the delay after dry → low (s) comes back.
+    let low_delays: Vec<(TrackLevel, u64, f64)> = cases
         .par_iter()
         .map(|&(track, seed)| {
             let mut s = Scenario::switching();
             s.seed = seed;
             s.track.level = track;
             let (alerts, report) = run(&s, 40.0);
+            let run = format!("{track:?} track, seed {seed}");
             let tr = &report.transitions;
-            assert_eq!(tr.len(), 3, "{track:?} seed {seed}: {tr:?}");
-            let low = raise_delay(&alerts, tr[0].t_s, tr[1].t_s);
-            let very_low = raise_delay(&alerts, tr[2].t_s, 40.0);
-            (track, seed, low, very_low, report.false_alerts)
+            assert_eq!(tr.len(), 3, "{run}: {tr:?}");
+            assert_eq!(
+                (tr[0].to.as_str(), tr[1].to.as_str(), tr[2].to.as_str()),
+                ("low", "wet", "very_low"),
+                "{run}"
+            );
+            let low = raise_delay(&alerts, tr[0].t_s, tr[1].t_s)
+                .unwrap_or_else(|| panic!("{run}: low adhesion not alerted"));
+            let very_low = raise_delay(&alerts, tr[2].t_s, 40.0)
+                .unwrap_or_else(|| panic!("{run}: very low adhesion not alerted"));
+            // Very low raises the alert within 2 s on every run (measured: at most 1.70 s).
+            assert!(
+                very_low <= 2.0,
+                "{run}: very low alerted after {very_low} s"
+            );
+            // Cleared on the wet section, no false alert.
+            assert!(
+                tr[1].alert_delay_s.is_some(),
+                "{run}: not cleared on wet rail"
+            );
+            assert_eq!(report.false_alerts, 0, "{run}");
+            assert!(
+                report.accuracy["low"] > 0.9 && report.accuracy["very_low"] > 0.9,
+                "{run}: {:?}",
+                report.accuracy
+            );
+            (track, seed, low)
         })
         .collect();
     let mut low_level_misses = Vec::new();
-    for (track, seed, low, very_low, false_alerts) in results {
-        let low = low.unwrap_or_else(|| panic!("{track:?} seed {seed}: low not alerted"));
-        let very_low =
-            very_low.unwrap_or_else(|| panic!("{track:?} seed {seed}: very low not alerted"));
-        assert_eq!(false_alerts, 0, "{track:?} seed {seed}");
-        // Very low raises the alert within 2 s on every run (measured: at most 1.70 s).
-        assert!(
-            very_low <= 2.0,
-            "{track:?} seed {seed}: very low after {very_low} s"
-        );
+    for (track, seed, low) in low_delays {
         match track {
             // Measured: 1.02–1.57 s.
             TrackLevel::High => assert!(low <= 2.0, "high-level seed {seed}: low after {low} s"),
             // Measured: within 2 s on 21 of 24 seeds; seeds 1, 14 and 20 take 2.08, 2.26 and
-            // 3.37 s (seed 20's creepages stay too small after the patch, README).
+            // 3.37 s (seed 20's creepages stay too small after the patch; README, "Target
+            // partly met"), so seed 1 within 2.10 s and every seed within 3.5 s here.
             _ => {
                 assert!(low <= 3.5, "low-level seed {seed}: low after {low} s");
+                if seed == 1 {
+                    assert!(low <= 2.10, "low-level seed 1: low after {low} s");
+                }
                 if low > 2.0 {
                     low_level_misses.push(seed);
                 }
