@@ -1,6 +1,6 @@
 //! Exploration: false alerts in 10 minutes of dry and wet running and alert delays on the
 //! switching scenario, over several seeds, with classifier settings from the environment
-//! (one number each, the variables of `common::CLASSIFIER_KNOBS`: DRIFT, SIGF, SIGX, REL,
+//! (one number each, the variables of `lab::knobs::CLASSIFIER_KNOBS`: DRIFT, SIGF, SIGX, REL,
 //! BOGIE, ALONG, MIN_FORCE, MIN_CREEPAGE, …), the alert threshold THRESH, and INERTIAL for
 //! the inertial sensor set, with JUDGE_UNMEASURED to judge its creepage anyway). The dry and wet runs are on the low-level track; `DRYWET=high`
 //! or `both` runs them on the high-level track or on both. The monitor is the shipped one:
@@ -8,7 +8,7 @@
 //! over N frames instead, `SMOOTH=0` classifies the filter's own estimates with the settings
 //! for those (the monitor before smoothing). Run with
 //! `cargo run --release -p adhesion-monitor --example falsecheck -- 1,2,3,4,5,6`.
-mod common;
+
 
 use adhesion_monitor::*;
 use estimator::Tuning;
@@ -68,7 +68,7 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     let r = simulate_and_estimate(&p, &p, &s, dur, &tuning).unwrap();
     let lag = env("SMOOTH").map_or(15, |v| v as usize);
     let mut c = ClassifierConfig::for_smoothing_lag(lag);
-    for (var, set) in common::CLASSIFIER_KNOBS {
+    for (var, set) in lab::knobs::CLASSIFIER_KNOBS {
         if let Some(v) = env(var) {
             set(&mut c, v);
         }

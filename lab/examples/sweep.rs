@@ -3,7 +3,7 @@
 //! `sweep cache <seeds>` writes the estimates and truth adhesion of the dry, wet (600 s) and
 //! switching runs to /tmp/runs (about 2.7 GB for nine seeds). `sweep <seeds>` replays them
 //! through the classifier for every combination of the comma-separated env lists of the
-//! classifier settings in `common::CLASSIFIER_KNOBS` (LAG, HOP, SIGF, SIGX, K, DRIFT, STEP,
+//! classifier settings in `lab::knobs::CLASSIFIER_KNOBS` (LAG, HOP, SIGF, SIGX, K, DRIFT, STEP,
 //! REL, CAP, HUBER, LATFRAC, BOGIE, ALONG, MIN_FORCE, MIN_CREEPAGE) and of the alert
 //! threshold THRESH. For each run it prints the largest evidence
 //! before the first transition (dry, wet: the whole run), and for each threshold the delay
@@ -16,7 +16,7 @@
 //! `RUNS=<dir>` keeps the cache elsewhere. `SMOOTH=<N>` makes `sweep cache` store, in the row
 //! of frame k, the force, moment and creepage of frame k − N smoothed by
 //! [`estimator::smoother::FixedLagSmoother`] (known at frame k, so delays include the lag).
-mod common;
+
 
 use adhesion_monitor::*;
 use estimator::Tuning;
@@ -173,7 +173,7 @@ fn main() {
         .collect();
     // Every combination of the lists given; a setting whose variable is unset keeps its default.
     let mut configs = vec![ClassifierConfig::default()];
-    for (name, set) in common::CLASSIFIER_KNOBS {
+    for (name, set) in lab::knobs::CLASSIFIER_KNOBS {
         if let Some(values) = list(name) {
             configs = configs
                 .iter()
