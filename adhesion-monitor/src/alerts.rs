@@ -2,10 +2,12 @@
 //! time, cleared with hysteresis.
 
 use serde::{Deserialize, Serialize};
+pub use shm_types::AlertState;
+use shm_types::{AdhesionAlert, AlertKind, WIRE_VERSION, WheelsetMask};
 use vehicle_model::AdhesionLevel;
+use vehicle_model::body::{N_WHEELSETS, Wheelset};
 
 use crate::classifier::{WindowDecision, low_wheelsets};
-use vehicle_model::body::N_WHEELSETS;
 
 /// Settings of the alert logic.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,40 +57,108 @@ impl Default for AlertConfig {
     }
 }
 
-/// What happened to an alert.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AlertState {
-    /// The alert starts.
-    Raised,
-    /// The alert goes on, at a different level.
-    Updated,
-    /// The alert ends.
-    Cleared,
-}
-
 /// One alert event, as written to JSON lines and published.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct AlertEvent {
-    /// Alert kind: `LOW_ADHESION`.
-    pub alert: String,
+    /// Alert kind: [`AlertKind::LowAdhesion`].
+    pub kind: AlertKind,
     /// Raised, updated or cleared.
     pub state: AlertState,
     /// Monotonic number of the event within this monitor's run.
     pub id: u64,
-    /// Adhesion level (`low`, `very_low`; for `cleared` the level now in force).
-    pub level: String,
+    /// Adhesion level (low, very low; for `cleared` the level now in force).
+    pub level: shm_types::AdhesionLevel,
     /// Probability of low adhesion (raised, updated) or of not-low adhesion (cleared), 0–1.
     pub confidence: f64,
     /// Wheelsets that point to low adhesion: their own window fit is low or very low, or
     /// their own evidence holds at least a quarter of the evidence threshold.
-    pub wheelsets: Vec<String>,
+    pub wheelsets: WheelsetMask,
     /// Time of the triggering estimate (s).
     pub t_s: f64,
-    /// Along-track position (m).
+    /// Along-track position of the body centre (m).
     pub position_m: f64,
+    /// The track span the decision window covered under the named wheelsets (m): from the
+    /// rearmost named wheelset's position a window earlier to the foremost one's now. NaN
+    /// when no wheelset is named or the position is unknown.
+    pub span_m: (f64, f64),
+    /// The reported level's adhesion coefficient μ0 (Table 1), NaN when cleared.
+    pub mu: f64,
     /// Seq of the estimate that triggered the event.
     pub seq: u64,
+}
+
+impl AlertEvent {
+    /// The wire form, decided at `decision_ns` (CLOCK_MONOTONIC). The μ band is not
+    /// estimated (NaN).
+    pub fn to_wire(&self, decision_ns: u64) -> AdhesionAlert {
+        AdhesionAlert {
+            version: WIRE_VERSION,
+            kind: self.kind.to_wire(),
+            state: self.state.to_wire(),
+            level: self.level.to_wire(),
+            id: self.id,
+            seq: self.seq,
+            t: self.t_s,
+            position: self.position_m,
+            span_start_m: self.span_m.0,
+            span_end_m: self.span_m.1,
+            position_sd_m: f64::NAN,
+            confidence: self.confidence,
+            mu: self.mu,
+            mu_low: f64::NAN,
+            mu_high: f64::NAN,
+            wheelsets: self.wheelsets.bits(),
+            reserved: 0,
+            decision_ns,
+            route_checksum: 0,
+        }
+    }
+
+    /// The named wheelsets, eq 55 order.
+    pub fn wheelset_names(&self) -> Vec<&'static str> {
+        Wheelset::ALL
+            .iter()
+            .filter(|w| self.wheelsets.contains(WheelsetMask::of(w.index())))
+            .map(|w| w.name())
+            .collect()
+    }
+}
+
+/// The JSON line: `alert`, `state`, `id`, `level`, `confidence`, `wheelsets` (names),
+/// `t_s`, `position_m`, `span_start_m`, `span_end_m`, `mu` (null when unknown), `seq`.
+impl Serialize for AlertEvent {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Line<'a> {
+            alert: &'a str,
+            state: &'a str,
+            id: u64,
+            level: &'a str,
+            confidence: f64,
+            wheelsets: Vec<&'static str>,
+            t_s: f64,
+            position_m: f64,
+            span_start_m: f64,
+            span_end_m: f64,
+            mu: f64,
+            seq: u64,
+        }
+        Line {
+            alert: self.kind.name(),
+            state: self.state.name(),
+            id: self.id,
+            level: self.level.name(),
+            confidence: self.confidence,
+            wheelsets: self.wheelset_names(),
+            t_s: self.t_s,
+            position_m: self.position_m,
+            span_start_m: self.span_m.0,
+            span_end_m: self.span_m.1,
+            mu: self.mu,
+            seq: self.seq,
+        }
+        .serialize(s)
+    }
 }
 
 /// The alert state machine.
@@ -132,17 +202,20 @@ impl AlertLogic {
         let id = self.next_id;
         self.next_id += 1;
         AlertEvent {
-            alert: "LOW_ADHESION".into(),
+            kind: AlertKind::LowAdhesion,
             state,
             id,
-            level: level.name().into(),
+            level: level.into(),
             confidence,
-            wheelsets: low_wheelsets(d, self.config.evidence_threshold / N_WHEELSETS as f64)
-                .into_iter()
-                .map(String::from)
-                .collect(),
+            wheelsets: low_wheelsets(d, self.config.evidence_threshold / N_WHEELSETS as f64),
             t_s: d.t,
             position_m: d.position,
+            span_m: (f64::NAN, f64::NAN),
+            mu: if state == AlertState::Cleared {
+                f64::NAN
+            } else {
+                level.params().mu0
+            },
             seq: d.seq,
         }
     }
@@ -260,7 +333,7 @@ mod tests {
         for _ in 0..30 {
             step(&mut logic, VERY_LOW);
         }
-        let states: Vec<_> = events.iter().map(|e| (e.state, e.level.as_str())).collect();
+        let states: Vec<_> = events.iter().map(|e| (e.state, e.level.name())).collect();
         assert_eq!(
             states,
             [
@@ -284,10 +357,13 @@ mod tests {
         d.wheelset_evidence = [1.0, 3.5, 0.0, 0.0];
         let e = logic.push(&d).expect("raised by the evidence");
         assert_eq!(e.state, AlertState::Raised);
-        assert_eq!(e.wheelsets, ["FR"]);
+        assert_eq!(e.wheelset_names(), ["FR"]);
         // A wheelset whose own window reads low is named as well.
         let mut logic = AlertLogic::new(AlertConfig::default());
         d.per_wheelset[0] = Some(AdhesionLevel::VeryLow);
-        assert_eq!(logic.push(&d).expect("raised").wheelsets, ["FF", "FR"]);
+        assert_eq!(
+            logic.push(&d).expect("raised").wheelsets,
+            WheelsetMask::FF | WheelsetMask::FR
+        );
     }
 }

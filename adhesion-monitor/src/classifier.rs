@@ -27,14 +27,14 @@
 //! log-likelihood ratio of low against not low in Page's CUSUM, one for the vehicle or one
 //! per bogie ([`EvidencePooling`]).
 
-use estimator::Estimate;
+use shm_types::{EstimateHealth, ForceEstimate, SmoothingStatus};
 use serde::{Deserialize, Serialize};
 use vehicle_model::body::{Body, N_WHEELSETS, Wheelset};
 use vehicle_model::{AdhesionLevel, ContactPatch, PolachParams, VehicleParams};
 
 /// Settings of the classifier.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields)]
 pub struct ClassifierConfig {
     /// Length of the sliding window (s).
     pub window_s: f64,
@@ -121,14 +121,12 @@ impl EvidencePooling {
 }
 
 impl ClassifierConfig {
-    /// The shipped settings for estimates smoothed over `lag` frames, or for the filter's own
-    /// estimates when `lag` is 0 ([`ClassifierConfig::default`] with flange contact skipped).
+    /// The shipped settings for estimates smoothed over `lag` frames
+    /// ([`ClassifierConfig::smoothed`]), or for the filter's own estimates when `lag` is 0
+    /// ([`ClassifierConfig::unsmoothed`]).
     pub fn for_smoothing_lag(lag: usize) -> Self {
         if lag == 0 {
-            ClassifierConfig {
-                skip_force_along_creepage: true,
-                ..Self::default()
-            }
+            Self::unsmoothed()
         } else {
             Self::smoothed()
         }
@@ -149,15 +147,14 @@ impl ClassifierConfig {
             evidence_drift_per_s: 10.0,
             evidence_pooling: EvidencePooling::Bogie,
             skip_force_along_creepage: true,
-            ..Self::default()
+            ..Self::unsmoothed()
         }
     }
-}
 
-/// Settings for the filter's own estimates (no smoothing), as the exploration examples use
-/// them: one CUSUM for the vehicle, flange contact not skipped.
-impl Default for ClassifierConfig {
-    fn default() -> Self {
+    /// Settings for the filter's own estimates (no smoothing): σ_F 150 N plus 5 %, σ_ξ
+    /// 1.5e-5, one CUSUM for the vehicle drifting by 10 per second, flange contact skipped
+    /// (docs/monitor.md). The lab's exploration baseline is these without the flange rule.
+    pub fn unsmoothed() -> Self {
         ClassifierConfig {
             window_s: 1.0,
             hop_s: 0.01,
@@ -169,7 +166,7 @@ impl Default for ClassifierConfig {
             relative_error: 0.05,
             huber: 3.0,
             min_lateral_fraction: 0.3,
-            skip_force_along_creepage: false,
+            skip_force_along_creepage: true,
             samples_per_independent: 25.0,
             min_informative: 40,
             evidence_drift_per_s: 10.0,
@@ -180,22 +177,14 @@ impl Default for ClassifierConfig {
     }
 }
 
-/// Health flag set by the monitor (not the estimator) on an input that should have been
-/// smoothed and was not: the smoother's window is still filling, or it passed the filter's
-/// own estimate on (see [`crate::Monitor::push_estimate`]). The classifier's settings for
-/// smoothed estimates are too tight for those.
-pub const NOT_SMOOTHED: u32 = 1 << 16;
-
 /// Estimates with these health flags are not used: the filter is settling after a start,
-/// a reset or a source restart, the estimate is a prediction without measurements, its
-/// creepage is not measured (inertial sensors), or it was not smoothed when it should have
-/// been.
-pub const UNUSABLE: u32 = estimator::estimate::health::CONVERGING
-    | estimator::estimate::health::RESET
-    | estimator::estimate::health::PREDICT_ONLY
-    | estimator::estimate::health::RESTART
-    | estimator::estimate::health::CREEPAGE_UNMEASURED
-    | NOT_SMOOTHED;
+/// a reset or a source restart, the estimate is a prediction without measurements, or its
+/// creepage is not measured (inertial sensors).
+pub const UNUSABLE: EstimateHealth = EstimateHealth::CONVERGING
+    .union(EstimateHealth::RESET)
+    .union(EstimateHealth::PREDICT_ONLY)
+    .union(EstimateHealth::RESTART)
+    .union(EstimateHealth::CREEPAGE_UNMEASURED);
 
 /// Longitudinal creepages ξ_x known from outside the estimator, with their uncertainty.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -264,12 +253,24 @@ pub struct EstimateInput {
     /// example uses this to study what knowing it, or a rail-relative sensor, would give.
     pub creepage_x: Option<KnownCreepageX>,
     /// Estimator health flags.
-    pub health: u32,
+    pub health: EstimateHealth,
+    /// Set by the monitor (not the estimator) on an input that should have been smoothed
+    /// and was not: the smoother's window is still filling, or it passed the filter's own
+    /// estimate on (see [`crate::Monitor::push_estimate`]). The classifier's settings for
+    /// smoothed estimates are too tight for those.
+    pub not_smoothed: bool,
 }
 
-impl From<&Estimate> for EstimateInput {
-    fn from(e: &Estimate) -> Self {
-        EstimateInput {
+impl EstimateInput {
+    /// What the classifier takes from one record of the estimator: at frame k, the smoothed
+    /// force, moment and creepage of frame k − lag where the estimator smooths (marked not
+    /// smoothed when that frame came out unsmoothed, or not yet), with frame k's seq, time,
+    /// speed, position and health; the filter's own estimate of frame k where it does not
+    /// (lag 0), and where the creepage is not measured (inertial sensors: never judged).
+    pub fn from_record(e: &ForceEstimate) -> Self {
+        let health = e.health();
+        let s = &e.smoothed;
+        let mut input = EstimateInput {
             seq: e.seq,
             t: e.t,
             speed: e.speed,
@@ -278,8 +279,24 @@ impl From<&Estimate> for EstimateInput {
             moment: e.moment,
             creepage: e.creepage,
             creepage_x: None,
-            health: e.health,
+            health,
+            not_smoothed: false,
+        };
+        if s.lag > 0 && !health.contains(EstimateHealth::CREEPAGE_UNMEASURED) {
+            if s.status() == SmoothingStatus::Smoothed {
+                input.force = s.force;
+                input.moment = s.moment;
+                input.creepage = s.creepage;
+            } else {
+                input.not_smoothed = true;
+            }
         }
+        input
+    }
+
+    /// Whether the classifier may use it: healthy, and smoothed where it should be.
+    pub fn is_usable(&self) -> bool {
+        !self.health.intersects(UNUSABLE) && !self.not_smoothed
     }
 }
 
@@ -369,7 +386,7 @@ impl CreepageDelay {
         if len == 1 {
             return *e;
         }
-        if e.health & UNUSABLE != 0 {
+        if !e.is_usable() {
             self.filled = 0;
             return *e;
         }
@@ -418,7 +435,7 @@ impl AdhesionClassifier {
     }
 
     fn fit_sample(&self, e: &EstimateInput, w: usize) -> SampleFit {
-        if e.health & UNUSABLE != 0 {
+        if !e.is_usable() {
             return SampleFit::default();
         }
         let (f, m, xi_y) = (e.force[w], e.moment[w], e.creepage[w]);
@@ -666,22 +683,23 @@ pub(crate) fn argmax(p: &[f64; 4]) -> usize {
 
 /// Wheelset names of a decision that point to low adhesion: those whose own window level is
 /// low or very low, and those whose own evidence has reached `min_evidence`.
-pub fn low_wheelsets(d: &WindowDecision, min_evidence: f64) -> Vec<&'static str> {
+pub fn low_wheelsets(d: &WindowDecision, min_evidence: f64) -> shm_types::WheelsetMask {
     Wheelset::ALL
         .iter()
         .zip(d.per_wheelset.iter().zip(&d.wheelset_evidence))
         .filter(|(_, (l, s))| {
             matches!(l, Some(AdhesionLevel::Low | AdhesionLevel::VeryLow)) || **s >= min_evidence
         })
-        .map(|(w, _)| w.name())
-        .collect()
+        .fold(shm_types::WheelsetMask::empty(), |m, (w, _)| {
+            m | shm_types::WheelsetMask::of(w.index())
+        })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn input(i: u64, health: u32) -> EstimateInput {
+    fn input(i: u64, health: EstimateHealth) -> EstimateInput {
         EstimateInput {
             seq: i,
             t: i as f64 * 1e-3,
@@ -692,6 +710,7 @@ mod tests {
             creepage: [i as f64 * 1e-6; N_WHEELSETS],
             creepage_x: None,
             health,
+            not_smoothed: false,
         }
     }
 
@@ -699,7 +718,7 @@ mod tests {
     fn creepage_delay_pairs_each_force_with_the_creepage_samples_earlier() {
         let mut d = CreepageDelay::new(3);
         for i in 0..10 {
-            let out = d.push(&input(i, 0));
+            let out = d.push(&input(i, EstimateHealth::empty()));
             assert_eq!(
                 out.force, [i as f64; N_WHEELSETS],
                 "the force is not delayed"
@@ -710,15 +729,15 @@ mod tests {
                     "no creepage before the line is full"
                 );
             } else {
-                assert_eq!(out.creepage, input(i - 3, 0).creepage);
+                assert_eq!(out.creepage, input(i - 3, EstimateHealth::empty()).creepage);
             }
         }
         // An unusable estimate empties the line: no pairing across a reset.
-        d.push(&input(10, estimator::estimate::health::RESET));
+        d.push(&input(10, EstimateHealth::RESET));
         for i in 11..14 {
-            assert!(d.push(&input(i, 0)).creepage[0].is_nan());
+            assert!(d.push(&input(i, EstimateHealth::empty())).creepage[0].is_nan());
         }
-        assert_eq!(d.push(&input(14, 0)).creepage, input(11, 0).creepage);
+        assert_eq!(d.push(&input(14, EstimateHealth::empty())).creepage, input(11, EstimateHealth::empty()).creepage);
     }
 
     /// One estimate whose every wheelset carries the exact lumped creep force of `level` at
@@ -744,14 +763,22 @@ mod tests {
                 value: [xi_x; N_WHEELSETS],
                 sd: [1e-5; N_WHEELSETS],
             }),
-            health: 0,
+            health: EstimateHealth::empty(),
+            not_smoothed: false,
         }
     }
 
     #[test]
     fn a_known_longitudinal_creepage_is_used_where_the_force_direction_is_not() {
         let params = VehicleParams::ward2011();
-        let classifier = AdhesionClassifier::new(&params, ClassifierConfig::default(), 1000.0);
+        let classifier = AdhesionClassifier::new(
+            &params,
+            ClassifierConfig {
+                skip_force_along_creepage: false,
+                ..ClassifierConfig::unsmoothed()
+            },
+            1000.0,
+        );
         // Mostly lateral creepage: both paths see the sample, and both find it on the curve
         // of its level (the smallest loss), since the force direction is exact here.
         for known in [false, true] {
@@ -863,7 +890,7 @@ mod tests {
     #[test]
     fn no_delay_passes_the_input_through() {
         let mut d = CreepageDelay::new(0);
-        let e = input(5, 0);
+        let e = input(5, EstimateHealth::empty());
         let out = d.push(&e);
         assert_eq!((out.force, out.creepage), (e.force, e.creepage));
     }

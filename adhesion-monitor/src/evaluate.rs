@@ -150,7 +150,7 @@ pub fn evaluate(
             .find(|a| {
                 if is_low(to) {
                     matches!(a.state, AlertState::Raised | AlertState::Updated)
-                        && a.level == to.name()
+                        && a.level == to.into()
                 } else {
                     a.state == AlertState::Cleared
                 }

@@ -1,7 +1,8 @@
 //! The adhesion monitor: from lumped creep-force estimates to the adhesion condition along the
 //! track and `LOW_ADHESION` alerts. Pure and deterministic (no I/O, no clocks).
 //!
-//! - [`monitor`]: the fixed-lag smoother, the classifier and the alerts in one;
+//! - [`monitor`]: the classifier and the alerts in one, fed the estimator's records (the
+//!   smoothed estimate classified where the estimator smooths);
 //! - [`classifier`]: bank of Polach models over a sliding window, with a confidence;
 //! - [`alerts`]: raise/clear logic with hysteresis;
 //! - [`evaluate`]: accuracy, detection delay and false alerts against a truth file.
@@ -16,4 +17,4 @@ pub use classifier::{
     AdhesionClassifier, ClassifierConfig, EstimateInput, EvidencePooling, InferredCreepage,
     KnownCreepageX, WindowDecision,
 };
-pub use monitor::{EstimateColumns, Monitor, SMOOTHING_LAG_FRAMES, SmoothingCounts, smoother_for};
+pub use monitor::{Monitor, MonitorCounts, MonitorSettings};

@@ -5,16 +5,13 @@ use std::process::ExitCode;
 
 use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
 use adhesion_monitor::{
-    AlertConfig, AlertEvent, ClassifierConfig, EstimateColumns, Monitor, SMOOTHING_LAG_FRAMES,
-    WindowDecision, smoother_for,
+    AlertEvent, ClassifierConfig, Monitor, MonitorSettings, WindowDecision,
 };
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use estimator::smoother::FixedLagSmoother;
-use estimator::{Estimate, Tuning};
-use run_files::{Problem, Table, TableReader, create_output, open_input};
-use sensor_gateway::inputs::load_params;
-use vehicle_model::{SensorSet, Wheelset};
+use pipeline_config::load_params;
+use run_files::{EstimateReader, Table, create_output, open_input};
+use vehicle_model::Wheelset;
 
 mod alert_ids;
 mod run;
@@ -72,21 +69,12 @@ enum Command {
     },
 }
 
-/// The vehicle model of the Polach bank, and the filter design the smoother rebuilds: give
-/// the same `--params` and `--tuning` as to `estimator offline`.
+/// The vehicle model of the Polach bank.
 #[derive(clap::Args, Clone)]
 struct ModelArgs {
     /// Vehicle parameters: preset name or TOML file.
     #[arg(long, default_value = "ward2011")]
     params: String,
-    /// Smooth the estimates over this many frames before classifying them (fixed-lag
-    /// smoother, 0: classify the filter's own estimates, with the settings for those).
-    #[arg(long, default_value_t = SMOOTHING_LAG_FRAMES as u16, value_parser = clap::value_parser!(u16).range(0..=200))]
-    smoothing_lag: u16,
-    /// The estimator's tuning, for the smoother: `auto`, `paper`, `default`, `inertial`, or a
-    /// tuning TOML file.
-    #[arg(long, default_value = "auto")]
-    tuning: String,
 }
 
 fn main() -> ExitCode {
@@ -103,8 +91,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
         Command::CheckConfig { config } => {
-            let tuning = |spec: &str| estimator::Tuning::load(spec).map(|_| ());
-            let (report, ok) = sensor_gateway::inputs::check_config(&config, Some(&tuning));
+            let (report, ok) = pipeline_config::check_config(&config, None);
             println!("{report}");
             if !ok {
                 anyhow::bail!("{}: not a usable config", config.display());
@@ -135,14 +122,12 @@ fn monitor_file(
 ) -> Result<ClassifierConfig> {
     let params = load_params(&model.params)?;
     let (input, name) = open_input(path).with_context(|| format!("{path}: cannot open"))?;
-    let mut reader = TableReader::new(input, &name)?;
-    let cols = EstimateColumns::from_header(reader.columns())
-        .map_err(|e| anyhow::anyhow!("{name}:1: {e}"))?;
+    let mut reader = EstimateReader::new(input, &name)?;
     // The first two estimates, read ahead for the estimate rate.
     let mut first = Vec::new();
     while first.len() < 2 {
-        match reader.next_row() {
-            Some(r) => first.push(cols.estimate(r?.1, params.nominal_speed)),
+        match reader.next_estimate() {
+            Some(r) => first.push(r?.1),
             None => break,
         }
     }
@@ -150,47 +135,12 @@ fn monitor_file(
         bail!("{name}: no estimates after the header");
     }
     let rate = if let [a, b] = first.as_slice() {
-        let dt = (b.t - a.t) / (b.seq.saturating_sub(a.seq)).max(1) as f64;
-        if !(dt.is_finite() && dt > 0.0) {
-            bail!("{name}:3: time must increase between the first two estimates");
-        }
-        1.0 / dt
+        1.0 / ((b.t - a.t) / (b.seq.saturating_sub(a.seq)).max(1) as f64)
     } else {
         1000.0
     };
-    let unmeasured =
-        |e: &Estimate| e.health & estimator::estimate::health::CREEPAGE_UNMEASURED != 0;
-    // The sensor set as the estimator's `auto` tuning tells it.
-    let sensors = if unmeasured(&first[0]) {
-        SensorSet::Inertial
-    } else {
-        SensorSet::FullState
-    };
-    let tuning = match model.tuning.as_str() {
-        "auto" => Tuning::for_sensors(sensors),
-        spec => Tuning::load(spec).map_err(|e| anyhow::anyhow!("--tuning: {e}"))?,
-    };
-    let configured_lag = usize::from(model.smoothing_lag);
-    let smoother = smoother_for(&params, &tuning, sensors, rate, configured_lag)
-        .with_context(|| format!("the smoother of the {} tuning", model.tuning))?;
-    let lag = smoother.as_ref().map_or(0, FixedLagSmoother::lag);
-    if lag > 0
-        && let Some(c) = cols.missing_state(reader.columns())
-    {
-        bail!(
-            "{name}:1: missing column `{c}`: the smoother needs the 28 mechanical states (or give --smoothing-lag 0)"
-        );
-    }
-    let config = ClassifierConfig::for_smoothing_lag(lag);
-    let mut monitor = Monitor::new(&params, config, AlertConfig::for_smoothing_lag(lag), rate)
-        .with_smoother(smoother);
-    let mut unassessable = 0u64;
-    let mut estimates = 0u64;
-    let mut handle = |e: &Estimate| -> Result<()> {
-        if unmeasured(e) {
-            unassessable += 1;
-        }
-        estimates += 1;
+    let mut monitor = Monitor::new(&params, rate, MonitorSettings::shipped());
+    let mut handle = |e: &shm_types::ForceEstimate| -> Result<()> {
         let (d, a) = monitor.push_estimate(e);
         if let Some(d) = d {
             on_decision(&d)?;
@@ -200,47 +150,36 @@ fn monitor_file(
         }
         Ok(())
     };
-    let mut last_t = f64::NEG_INFINITY;
+    let mut estimates = 0u64;
     for e in &first {
-        last_t = e.t;
+        estimates += 1;
         handle(e)?;
     }
-    while let Some(r) = reader.next_row() {
-        let (line, values) = r?;
-        let e = cols.estimate(values, params.nominal_speed);
-        if e.t.is_nan() || e.t <= last_t {
-            return Err(run_files::FileError::at_line(
-                &name,
-                line,
-                Problem::TimeNotIncreasing {
-                    t: e.t,
-                    previous: last_t,
-                },
-            )
-            .into());
-        }
-        last_t = e.t;
-        handle(&e)?;
+    while let Some(r) = reader.next_estimate() {
+        estimates += 1;
+        handle(&r?.1)?;
     }
-    if unassessable > 0 {
+    let counts = monitor.counts();
+    if counts.unassessable > 0 {
         eprintln!(
-            "adhesion-monitor: warning: {name}: {unassessable} estimates come from a sensor set that measures no yaw relative to the track (inertial); adhesion was not judged from them"
+            "adhesion-monitor: warning: {name}: {} estimates come from a sensor set that measures no yaw relative to the track (inertial); adhesion was not judged from them",
+            counts.unassessable
         );
     }
-    let counts = monitor.smoothing_counts();
+    let lag = monitor.smoothing_lag();
     if lag > 0 {
         eprintln!(
-            "adhesion-monitor: {name}: {estimates} estimates, smoothed over {lag} frames: {} classified, {} not smoothed and not classified (the start, gaps, resets, frames off the gain); {} frames off the filter design's steady gain",
-            counts.smoothed, counts.not_smoothed, counts.off_gain
+            "adhesion-monitor: {name}: {estimates} estimates, smoothed over {lag} frames by the estimator: {} classified smoothed, {} not (the start, gaps, resets, a gain not yet steady)",
+            counts.smoothed, counts.not_smoothed
         );
-        if 2 * counts.off_gain > estimates {
-            eprintln!(
-                "adhesion-monitor: warning: {name}: most estimates are not those of the filter design given (--params {}, --tuning {}, {rate} Hz), so they were not smoothed and adhesion was not judged from them: give the estimator's",
-                model.params, model.tuning
-            );
-        }
     }
-    Ok(config)
+    if counts.other_lag > 0 {
+        eprintln!(
+            "adhesion-monitor: warning: {name}: {} estimates were smoothed over another lag than the first {lag} frames and were not classified",
+            counts.other_lag
+        );
+    }
+    Ok(monitor.classifier_config())
 }
 
 fn offline(estimates: &str, out: &str, levels: Option<&str>, model: &ModelArgs) -> Result<()> {

@@ -1,243 +1,194 @@
-//! The monitor: smoother, classifier and alert logic in one, fed one estimate at a time; and
-//! the mapping from an estimates-file row to its estimate.
+//! The monitor: classifier and alert logic fed one estimate at a time, as the estimator
+//! publishes it. Each estimate of frame k carries the smoothed estimate of frame k − lag
+//! beside the filter's own; the monitor classifies the smoothed one, with the settings for
+//! that lag, and the filter's own when the estimator smooths nothing (lag 0, or inertial
+//! sensors). It never rebuilds the estimator's filter: what the estimator did travels with
+//! every estimate.
 
-use estimator::estimate::health::CREEPAGE_UNMEASURED;
-use estimator::estimate::{Counters, Estimate};
-use estimator::smoother::{FixedLagSmoother, SmootherError};
-use estimator::{FilterDesign, Tuning};
-use vehicle_model::body::{N_MECH, Wheelset, mechanical_state_names};
-use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
+use shm_types::{EstimateHealth, ForceEstimate};
+use vehicle_model::VehicleParams;
+use vehicle_model::body::{N_WHEELSETS, Wheelset, body_x};
 
 use crate::alerts::{AlertConfig, AlertEvent, AlertLogic};
-use crate::classifier::{
-    AdhesionClassifier, ClassifierConfig, EstimateInput, NOT_SMOOTHED, WindowDecision,
-};
+use crate::classifier::{AdhesionClassifier, ClassifierConfig, EstimateInput, WindowDecision};
 
-/// The shipped smoothing lag (frames, 15 ms at 1 kHz): the smoothed force error is then
-/// 49 N rms against the filter's 105 N (README, "The estimator").
-pub const SMOOTHING_LAG_FRAMES: usize = 15;
-
-/// Smoother (optional), classifier and alert state machine.
-pub struct Monitor {
-    smoother: Option<FixedLagSmoother>,
-    classifier: AdhesionClassifier,
-    alerts: AlertLogic,
-    /// Smoothed and not smoothed, counted here; `off_gain` is the smoother's own count.
-    counts: SmoothingCounts,
+/// What the monitor is set up with; the classifier's settings follow the smoothing lag of
+/// the estimates ([`ClassifierConfig::for_smoothing_lag`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonitorSettings {
+    /// The alert logic's timing and confidences; its evidence threshold is replaced by the
+    /// lag's ([`AlertConfig::for_smoothing_lag`]) unless `evidence_threshold` is given.
+    pub alert: AlertConfig,
+    /// An evidence threshold that holds whatever the lag.
+    pub evidence_threshold: Option<f64>,
 }
 
-/// What the smoother did with the estimates pushed so far.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct SmoothingCounts {
-    /// Estimates whose frame k − N came out smoothed and was classified.
-    pub smoothed: u64,
-    /// Estimates for which frame k − N came out unsmoothed (a start, a gap, a reset, a gain
-    /// not yet steady, or estimates of another filter design), or the smoother's window was
-    /// still filling: not classified.
-    pub not_smoothed: u64,
-    /// Frames whose correction the configured filter design cannot have made
-    /// ([`FixedLagSmoother::off_gain_frames`]): a few after a start or a gap; nearly all
-    /// when the estimator runs another design (tuning, parameters, rate).
-    pub off_gain: u64,
-}
-
-/// The smoother of `lag` frames for the estimator's filter: the design is built as the
-/// estimator builds it (parameters, tuning, sensor set, the default sensor noise, the frame
-/// period `1/rate`), so the two must be given the same. `None` when `lag` is 0, and for the
-/// inertial sensor set: its filter has no steady state to smooth from, and its creepage is
-/// not judged anyway.
-pub fn smoother_for(
-    params: &VehicleParams,
-    tuning: &Tuning,
-    sensors: SensorSet,
-    rate: f64,
-    lag: usize,
-) -> Result<Option<FixedLagSmoother>, SmootherError> {
-    if lag == 0 || sensors == SensorSet::Inertial {
-        return Ok(None);
-    }
-    let design = FilterDesign::new(params, tuning, sensors, &NoiseSigmas::default(), 1.0 / rate);
-    FixedLagSmoother::new(&design, lag).map(Some)
-}
-
-impl Monitor {
-    /// A monitor for estimates arriving at `rate` (Hz), classified as they come.
-    pub fn new(
-        params: &VehicleParams,
-        classifier: ClassifierConfig,
-        alerts: AlertConfig,
-        rate: f64,
-    ) -> Self {
-        Monitor {
-            smoother: None,
-            classifier: AdhesionClassifier::new(params, classifier, rate),
-            alerts: AlertLogic::new(alerts),
-            counts: SmoothingCounts::default(),
+impl MonitorSettings {
+    /// The shipped settings.
+    pub fn shipped() -> Self {
+        MonitorSettings {
+            alert: AlertConfig::for_smoothing_lag(0),
+            evidence_threshold: None,
         }
     }
 
-    /// The same, with `smoother` in front of the classifier in
-    /// [`push_estimate`](Self::push_estimate).
-    pub fn with_smoother(mut self, smoother: Option<FixedLagSmoother>) -> Self {
-        self.smoother = smoother;
-        self
+    /// The alert logic for estimates smoothed over `lag` frames.
+    pub fn alert_config(&self, lag: usize) -> AlertConfig {
+        AlertConfig {
+            evidence_threshold: self
+                .evidence_threshold
+                .unwrap_or(AlertConfig::for_smoothing_lag(lag).evidence_threshold),
+            ..self.alert
+        }
+    }
+}
+
+/// What happened to the estimates pushed so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct MonitorCounts {
+    /// Estimates whose smoothed frame k − lag was classified.
+    pub smoothed: u64,
+    /// Estimates of a smoothing estimator whose frame k − lag came out unsmoothed (a start,
+    /// a gap, a reset, a gain not yet steady) or not yet: not classified.
+    pub not_smoothed: u64,
+    /// Estimates whose creepage the sensor set does not measure (inertial): adhesion is not
+    /// judged from them.
+    pub unassessable: u64,
+    /// Estimates smoothed over another lag than the first ones (an estimator restarted with
+    /// another setting): not classified.
+    pub other_lag: u64,
+}
+
+/// Classifier and alert logic for one smoothing lag.
+struct Chain {
+    lag: usize,
+    classifier: AdhesionClassifier,
+    alerts: AlertLogic,
+}
+
+/// Classifier and alert state machine, fed the estimator's records.
+pub struct Monitor {
+    params: VehicleParams,
+    rate: f64,
+    settings: MonitorSettings,
+    chain: Option<Chain>,
+    counts: MonitorCounts,
+    /// Each wheelset's position ahead of the body centre (m).
+    wheelset_x: [f64; N_WHEELSETS],
+}
+
+impl Monitor {
+    /// A monitor for estimates arriving at `rate` (Hz).
+    pub fn new(params: &VehicleParams, rate: f64, settings: MonitorSettings) -> Self {
+        let g = &params.geometry;
+        Monitor {
+            params: params.clone(),
+            rate,
+            settings,
+            chain: None,
+            counts: MonitorCounts::default(),
+            wheelset_x: Wheelset::ALL
+                .map(|w| body_x(w.body(), g.bogie_semi_spacing, g.semi_wheelbase)),
+        }
     }
 
-    /// Take one estimate of the filter. Without a smoother it is classified as it is. With
-    /// one of N frames, the classifier sees at frame k the smoothed force, moment and
-    /// creepage of frame k − N, the first moment they are known, with frame k's seq, time,
-    /// speed, position and health: decisions and alerts are stamped with the frame at which
-    /// they were made, so their delays include the N frames. When frame k − N comes out
-    /// unsmoothed, or not yet, the input is marked [`NOT_SMOOTHED`] and not used (it still
-    /// moves the window on). An estimate whose creepage is not measured (inertial sensors)
-    /// is not judged at all, and goes to the classifier as it is, uncounted.
-    pub fn push_estimate(&mut self, e: &Estimate) -> (Option<WindowDecision>, Option<AlertEvent>) {
-        let mut input = EstimateInput::from(e);
-        let judged = e.health & CREEPAGE_UNMEASURED == 0;
-        if let Some(smoother) = self.smoother.as_mut().filter(|_| judged) {
-            match smoother.push(e) {
-                Some(o) if o.smoothed => {
-                    input.force = o.force;
-                    input.moment = o.moment;
-                    input.creepage = o.creepage;
-                    self.counts.smoothed += 1;
-                }
-                _ => {
-                    input.health |= NOT_SMOOTHED;
-                    self.counts.not_smoothed += 1;
-                }
+    /// Take one record of the estimator: the window decision (every hop) and the alert event
+    /// it caused. The classifier sees [`EstimateInput::from_record`]: at frame k the smoothed
+    /// estimate of frame k − lag, the first moment it is known, stamped with frame k, so
+    /// decisions and alerts carry the frame at which they were made and their delays include
+    /// the lag. An input marked not smoothed is not used (it still moves the window on).
+    pub fn push_estimate(
+        &mut self,
+        e: &ForceEstimate,
+    ) -> (Option<WindowDecision>, Option<AlertEvent>) {
+        let lag = e.smoothed.lag as usize;
+        let input = EstimateInput::from_record(e);
+        if input.health.contains(EstimateHealth::CREEPAGE_UNMEASURED) {
+            self.counts.unassessable += 1;
+        } else if input.not_smoothed {
+            self.counts.not_smoothed += 1;
+        } else if lag > 0 {
+            self.counts.smoothed += 1;
+        }
+        match &self.chain {
+            Some(c) if c.lag != lag => {
+                self.counts.other_lag += 1;
+                return (None, None);
+            }
+            Some(_) => {}
+            None => {
+                self.chain = Some(Chain {
+                    lag,
+                    classifier: AdhesionClassifier::new(
+                        &self.params,
+                        ClassifierConfig::for_smoothing_lag(lag),
+                        self.rate,
+                    ),
+                    alerts: AlertLogic::new(self.settings.alert_config(lag)),
+                })
             }
         }
         self.push(&input)
     }
 
-    /// Take one input as it is (no smoothing): the window decision (every hop) and the alert
-    /// event it caused.
+    /// Take one input as it is: the window decision (every hop) and the alert event it
+    /// caused. Before any estimate, the classifier is that of the filter's own estimates.
     pub fn push(&mut self, e: &EstimateInput) -> (Option<WindowDecision>, Option<AlertEvent>) {
-        match self.classifier.push(e) {
-            Some(d) => {
-                let ev = self.alerts.push(&d);
-                (Some(d), ev)
-            }
-            None => (None, None),
+        if self.chain.is_none() {
+            self.chain = Some(Chain {
+                lag: 0,
+                classifier: AdhesionClassifier::new(
+                    &self.params,
+                    ClassifierConfig::for_smoothing_lag(0),
+                    self.rate,
+                ),
+                alerts: AlertLogic::new(self.settings.alert_config(0)),
+            });
         }
-    }
-
-    /// The classifier settings.
-    pub fn classifier_config(&self) -> &ClassifierConfig {
-        self.classifier.config()
-    }
-
-    /// What the smoother did so far (all zero without one).
-    pub fn smoothing_counts(&self) -> SmoothingCounts {
-        SmoothingCounts {
-            off_gain: self
-                .smoother
-                .as_ref()
-                .map_or(0, FixedLagSmoother::off_gain_frames),
-            ..self.counts
-        }
-    }
-
-    /// The smoother's lag (frames); 0 without one.
-    pub fn smoothing_lag(&self) -> usize {
-        self.smoother.as_ref().map_or(0, FixedLagSmoother::lag)
-    }
-}
-
-/// Where the monitor's inputs are in an estimates file.
-#[derive(Clone, Debug)]
-pub struct EstimateColumns {
-    t: usize,
-    seq: usize,
-    force: [usize; 4],
-    moment: [usize; 4],
-    creepage: [usize; 4],
-    speed: Option<usize>,
-    position: Option<usize>,
-    health: Option<usize>,
-    /// The 28 mechanical states, when the file has them all.
-    states: Option<[usize; N_MECH]>,
-}
-
-impl EstimateColumns {
-    /// Locate the columns; the error names the first missing one.
-    pub fn from_header(columns: &[String]) -> Result<Self, String> {
-        let find = |name: &str| columns.iter().position(|c| c == name);
-        let need = |name: String| find(&name).ok_or_else(|| format!("missing column `{name}`"));
-        let per = |prefix: &str| -> Result<[usize; 4], String> {
-            let v: Vec<usize> = Wheelset::ALL
-                .iter()
-                .map(|w| need(format!("{prefix}_{}", w.name())))
-                .collect::<Result<_, _>>()?;
-            Ok([v[0], v[1], v[2], v[3]])
+        let Some(chain) = self.chain.as_mut() else {
+            return (None, None);
         };
-        Ok(EstimateColumns {
-            t: need("t".into())?,
-            seq: need("seq".into())?,
-            force: per("F")?,
-            moment: per("M")?,
-            creepage: per("xi_y")?,
-            speed: find("speed"),
-            position: find("position"),
-            health: find("health"),
-            states: mechanical_state_names()
-                .iter()
-                .map(|n| find(n))
-                .collect::<Option<Vec<usize>>>()
-                .map(|v| std::array::from_fn(|i| v[i])),
-        })
+        let Some(d) = chain.classifier.push(e) else {
+            return (None, None);
+        };
+        let window_m = chain.classifier.config().window_s * e.speed;
+        let event = chain.alerts.push(&d).map(|mut a| {
+            a.span_m = self.span(&a, window_m);
+            a
+        });
+        (Some(d), event)
     }
 
-    /// The first mechanical-state column the file lacks (smoothing needs them all).
-    pub fn missing_state(&self, columns: &[String]) -> Option<String> {
-        self.states.is_none().then(|| {
-            mechanical_state_names()
-                .into_iter()
-                .find(|n| !columns.contains(n))
-                .unwrap_or_default()
-        })
-    }
-
-    /// The estimate of one row (its standard deviations and counters are not read); the
-    /// mechanical states are NaN when the file has none. `nominal_speed` (m/s) when the file
-    /// has no speed.
-    pub fn estimate(&self, row: &[f64], nominal_speed: f64) -> Estimate {
-        let i = self.input(row, nominal_speed);
-        Estimate {
-            seq: i.seq,
-            t: i.t,
-            speed: i.speed,
-            position: i.position,
-            force: i.force,
-            moment: i.moment,
-            force_sd: [f64::NAN; 4],
-            moment_sd: [f64::NAN; 4],
-            creepage: i.creepage,
-            states: self
-                .states
-                .map_or([f64::NAN; N_MECH], |c| c.map(|j| row[j])),
-            health: i.health,
-            counters: Counters::default(),
+    /// The track span under the named wheelsets over the last window (m).
+    fn span(&self, a: &AlertEvent, window_m: f64) -> (f64, f64) {
+        let named = Wheelset::ALL
+            .iter()
+            .filter(|w| a.wheelsets.contains(shm_types::WheelsetMask::of(w.index())))
+            .map(|w| self.wheelset_x[w.index()]);
+        let (lo, hi) = named.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        });
+        if lo > hi || !a.position_m.is_finite() || !window_m.is_finite() {
+            return (f64::NAN, f64::NAN);
         }
+        (a.position_m + lo - window_m, a.position_m + hi)
     }
 
-    /// The input of one row; `nominal_speed` (m/s) when the file has no speed.
-    pub fn input(&self, row: &[f64], nominal_speed: f64) -> EstimateInput {
-        EstimateInput {
-            seq: row[self.seq] as u64,
-            t: row[self.t],
-            speed: self
-                .speed
-                .map(|i| row[i])
-                .filter(|v| v.is_finite() && *v > 0.5)
-                .unwrap_or(nominal_speed),
-            position: self.position.map_or(f64::NAN, |i| row[i]),
-            force: self.force.map(|i| row[i]),
-            moment: self.moment.map(|i| row[i]),
-            creepage: self.creepage.map(|i| row[i]),
-            creepage_x: None,
-            health: self.health.map_or(0, |i| row[i] as u32),
-        }
+    /// The classifier settings in use (those for lag 0 before the first estimate).
+    pub fn classifier_config(&self) -> ClassifierConfig {
+        self.chain.as_ref().map_or_else(
+            || ClassifierConfig::for_smoothing_lag(0),
+            |c| *c.classifier.config(),
+        )
+    }
+
+    /// The smoothing lag of the estimates classified (0 before the first one).
+    pub fn smoothing_lag(&self) -> usize {
+        self.chain.as_ref().map_or(0, |c| c.lag)
+    }
+
+    /// What happened to the estimates so far.
+    pub fn counts(&self) -> MonitorCounts {
+        self.counts
     }
 }

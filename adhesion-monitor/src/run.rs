@@ -5,25 +5,22 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
 
-use adhesion_monitor::{
-    AlertConfig, AlertEvent, AlertState, ClassifierConfig, Monitor, smoother_for,
-};
+use adhesion_monitor::{AlertConfig, AlertState, Monitor, MonitorSettings};
 use anyhow::{Context, Result, anyhow, bail};
-use estimator::smoother::FixedLagSmoother;
-use sensor_gateway::inputs::load_params;
+use pipeline_config::load_params;
 
 use crate::alert_ids::AlertIds;
-use estimator::estimate::health::CREEPAGE_UNMEASURED;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
-use iceoryx2::prelude::*;
-use shm_types::ipc::{Inlet, Outlet, create_node};
+use runtime::event_loop::{self, Flow};
+use runtime::ipc::{Backpressure, Inlet, Outlet, create_node};
+use runtime::{monotonic_ns, os};
 use shm_types::{
-    AdhesionAlert, ESTIMATE_END_OF_STREAM, ESTIMATE_HEARTBEAT, ForceEstimate, Stream, WIRE_VERSION,
-    monotonic_ns, os,
+    AdhesionAlert, AdhesionLevel, AlertKind, EstimateFlags, EstimateHealth, ForceEstimate, Stream,
+    WIRE_VERSION,
 };
-use vehicle_model::{AdhesionLevel, SensorSet, VehicleParams};
+use vehicle_model::VehicleParams;
 
 /// Options of `adhesion-monitor run`. Each flag overrides its key of `--config`; without
 /// either, the defaults of `deploy/creepforce.toml` apply.
@@ -75,15 +72,6 @@ pub struct RunArgs {
     /// [`monitor.sensor_stale_ms`; default 100].
     #[arg(long)]
     pub sensor_stale_ms: Option<u64>,
-    /// Smooth the estimates over this many frames before classifying them (0: classify the
-    /// filter's own estimates) [`monitor.smoothing_lag_frames`; default 15; always 0 when
-    /// `vehicle.sensors` is inertial].
-    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=200))]
-    pub smoothing_lag: Option<u16>,
-    /// The estimator's tuning, which the smoother rebuilds: `auto`, `paper`, `default`,
-    /// `inertial` or a tuning TOML file [`estimator.tuning`; default auto].
-    #[arg(long)]
-    pub tuning: Option<String>,
 }
 
 /// What `run` does: the flags over the config over the defaults.
@@ -100,11 +88,7 @@ struct Settings {
     summary_json: Option<PathBuf>,
     estimator_stale_ms: u64,
     sensor_stale_ms: u64,
-    alert: AlertConfig,
-    /// The smoother of the estimator's filter, when smoothing.
-    smoother: Option<FixedLagSmoother>,
-    /// Its lag (frames); 0 without one.
-    smoothing_lag: usize,
+    monitor: MonitorSettings,
     estimates_buffer: Option<usize>,
     alerts_buffer: Option<usize>,
 }
@@ -121,18 +105,6 @@ impl Settings {
             bail!("--rate: must be > 0 Hz, got {rate}");
         }
         let t = c.monitor.alert;
-        let sensors = SensorSet::from_name(&c.vehicle.sensors).context("vehicle.sensors")?;
-        let tuning = match a.tuning.unwrap_or(c.estimator.tuning).as_str() {
-            "auto" => estimator::Tuning::for_sensors(sensors),
-            spec => estimator::Tuning::load(spec).map_err(|e| anyhow!("--tuning: {e}"))?,
-        };
-        let configured_lag = a
-            .smoothing_lag
-            .map_or(c.monitor.smoothing_lag_frames, usize::from);
-        let smoother = smoother_for(&params, &tuning, sensors, rate, configured_lag)
-            .context("the smoother of the estimator's filter")?;
-        let smoothing_lag = smoother.as_ref().map_or(0, FixedLagSmoother::lag);
-        let defaults = AlertConfig::for_smoothing_lag(smoothing_lag);
         Ok(Settings {
             vehicle_id: a.vehicle_id.unwrap_or(c.vehicle_id),
             alerts: a.alerts.or(c.monitor.alerts),
@@ -146,16 +118,17 @@ impl Settings {
             summary_json: a.summary_json.or(c.monitor.summary_json),
             estimator_stale_ms: a.estimator_stale_ms.unwrap_or(c.monitor.estimator_stale_ms),
             sensor_stale_ms: a.sensor_stale_ms.unwrap_or(c.monitor.sensor_stale_ms),
-            alert: AlertConfig {
-                raise_after_s: t.raise_after_s,
-                clear_after_s: t.clear_after_s,
-                update_after_s: t.update_after_s,
-                min_confidence: t.min_confidence,
-                single_wheelset_confidence: t.single_wheelset_confidence,
-                evidence_threshold: t.evidence_threshold.unwrap_or(defaults.evidence_threshold),
+            monitor: MonitorSettings {
+                alert: AlertConfig {
+                    raise_after_s: t.raise_after_s,
+                    clear_after_s: t.clear_after_s,
+                    update_after_s: t.update_after_s,
+                    min_confidence: t.min_confidence,
+                    single_wheelset_confidence: t.single_wheelset_confidence,
+                    ..MonitorSettings::shipped().alert
+                },
+                evidence_threshold: t.evidence_threshold,
             },
-            smoother,
-            smoothing_lag,
             estimates_buffer: configured.then_some(c.buffers.estimates),
             alerts_buffer: configured.then_some(c.buffers.alerts),
         })
@@ -209,35 +182,6 @@ fn print_summary(title: &str, totals: &[Histogram<u64>; 4]) {
     }
 }
 
-fn wire_alert(a: &AlertEvent, decision_ns: u64) -> AdhesionAlert {
-    let level = AdhesionLevel::from_name(&a.level).map_or(0, |l| {
-        AdhesionLevel::ALL.iter().position(|x| *x == l).unwrap_or(0) as u32
-    });
-    let wheelsets = ["FF", "FR", "RF", "RR"]
-        .iter()
-        .enumerate()
-        .filter(|(_, n)| a.wheelsets.iter().any(|w| w == *n))
-        .fold(0u32, |m, (i, _)| m | (1 << i));
-    AdhesionAlert {
-        version: WIRE_VERSION,
-        kind: 1,
-        state: match a.state {
-            AlertState::Raised => 1,
-            AlertState::Updated => 2,
-            AlertState::Cleared => 3,
-        },
-        level,
-        id: a.id,
-        seq: a.seq,
-        t: a.t_s,
-        position: a.position_m,
-        confidence: a.confidence,
-        wheelsets,
-        reserved: 0,
-        decision_ns,
-    }
-}
-
 /// Everything the estimate handler updates.
 struct State {
     monitor: Monitor,
@@ -258,26 +202,27 @@ struct State {
     liveness_events: u64,
     heartbeats: u64,
     ids: AlertIds,
-    /// Estimates whose creepage is not measured (inertial sensors): no adhesion judgement.
-    unassessable: u64,
-    /// Whether the warning that the estimates come from another filter design was given.
-    off_gain_warned: bool,
 }
 
 impl State {
     /// Emit a liveness alert (ESTIMATOR_STALE or SENSOR_STALE, raised or cleared).
-    fn liveness(&mut self, kind: &str, raised: bool, now: u64) -> Result<()> {
+    fn liveness(&mut self, kind: AlertKind, raised: bool, now: u64) -> Result<()> {
         self.liveness_events += 1;
         let id = self.ids.take()?;
         let seq = self.last_seq.map_or(0, |(_, s)| s);
-        let since = if kind == "ESTIMATOR_STALE" {
+        let since = if kind == AlertKind::EstimatorStale {
             self.last_estimate_ns
         } else {
             self.last_progress_ns
         };
+        let state = if raised {
+            AlertState::Raised
+        } else {
+            AlertState::Cleared
+        };
         let line = serde_json::json!({
-            "alert": kind,
-            "state": if raised { "raised" } else { "cleared" },
+            "alert": kind.name(),
+            "state": state.name(),
             "id": id,
             "t_s": (now - self.start_ns) as f64 / 1e9,
             "last_seq": seq,
@@ -292,17 +237,24 @@ impl State {
         }
         self.outlet.send(AdhesionAlert {
             version: WIRE_VERSION,
-            kind: if kind == "ESTIMATOR_STALE" { 2 } else { 3 },
-            state: if raised { 1 } else { 3 },
-            level: 0,
+            kind: kind.to_wire(),
+            state: state.to_wire(),
+            level: AdhesionLevel::Unknown.to_wire(),
             id,
             seq,
             t: (now - self.start_ns) as f64 / 1e9,
             position: f64::NAN,
+            span_start_m: f64::NAN,
+            span_end_m: f64::NAN,
+            position_sd_m: f64::NAN,
             confidence: 1.0,
+            mu: f64::NAN,
+            mu_low: f64::NAN,
+            mu_high: f64::NAN,
             wheelsets: 0,
             reserved: 0,
             decision_ns: now,
+            route_checksum: 0,
         })?;
         Ok(())
     }
@@ -318,7 +270,7 @@ impl State {
         };
         if quiet && !self.estimator_stale {
             self.estimator_stale = true;
-            self.liveness("ESTIMATOR_STALE", true, now)?;
+            self.liveness(AlertKind::EstimatorStale, true, now)?;
         }
         if !self.estimator_stale
             && !self.sensor_stale
@@ -326,14 +278,21 @@ impl State {
             && now.saturating_sub(t) > sensor_stale_ms * 1_000_000
         {
             self.sensor_stale = true;
-            self.liveness("SENSOR_STALE", true, now)?;
+            self.liveness(AlertKind::SensorStale, true, now)?;
         }
         Ok(())
     }
 
     fn on_estimate(&mut self, e: &ForceEstimate) -> Result<()> {
         let now = monotonic_ns();
-        if e.flags & ESTIMATE_END_OF_STREAM != 0 {
+        let flags = e.flags();
+        // Backpressure follows the estimates: a lossless replay is waited for here too.
+        self.outlet.set_backpressure(if flags.contains(EstimateFlags::LOSSLESS) {
+            Backpressure::Lossless
+        } else {
+            Backpressure::Live
+        })?;
+        if flags.contains(EstimateFlags::END_OF_STREAM) {
             self.end = true;
             return Ok(());
         }
@@ -342,9 +301,9 @@ impl State {
         self.last_estimate_ns = Some(self.last_estimate_ns.unwrap_or(0).max(e.publish_ns));
         if self.estimator_stale {
             self.estimator_stale = false;
-            self.liveness("ESTIMATOR_STALE", false, now)?;
+            self.liveness(AlertKind::EstimatorStale, false, now)?;
         }
-        if e.flags & ESTIMATE_HEARTBEAT != 0 {
+        if flags.contains(EstimateFlags::HEARTBEAT) {
             self.heartbeats += 1;
             return Ok(());
         }
@@ -353,16 +312,15 @@ impl State {
         self.last_progress_ns = Some(self.last_progress_ns.unwrap_or(0).max(e.publish_ns));
         if self.sensor_stale {
             self.sensor_stale = false;
-            self.liveness("SENSOR_STALE", false, now)?;
+            self.liveness(AlertKind::SensorStale, false, now)?;
         }
         self.received += 1;
-        if e.health & CREEPAGE_UNMEASURED != 0 {
-            if self.unassessable == 0 {
+        if e.health().contains(EstimateHealth::CREEPAGE_UNMEASURED) {
+            if self.monitor.counts().unassessable == 0 {
                 eprintln!(
                     "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
                 );
             }
-            self.unassessable += 1;
         }
         if let Some((epoch, seq)) = self.last_seq
             && epoch == e.estimator_epoch
@@ -371,15 +329,7 @@ impl State {
             self.missing += e.seq - seq - 1;
         }
         self.last_seq = Some((e.estimator_epoch, e.seq));
-        let (_, alert) = self.monitor.push_estimate(&estimator::wire::from_wire(e));
-        let off_gain = self.monitor.smoothing_counts().off_gain;
-        if !self.off_gain_warned && off_gain > 1000 && 2 * off_gain > self.received {
-            self.off_gain_warned = true;
-            eprintln!(
-                "adhesion-monitor: warning: {off_gain} of {} estimates are not those of the filter design configured (vehicle.params, estimator.tuning, vehicle.rate_hz): they are not smoothed and adhesion is not judged from them; give the monitor the estimator's config",
-                self.received
-            );
-        }
+        let (_, alert) = self.monitor.push_estimate(e);
         let decided = monotonic_ns();
         let us = |a: u64, b: u64| b.saturating_sub(a).div_ceil(1000).max(1);
         let samples = [
@@ -410,29 +360,27 @@ impl State {
             if let Some(f) = self.alerts_file.as_mut() {
                 writeln!(f, "{line}")?;
             }
-            self.outlet.send(wire_alert(&ev, decided))?;
+            self.outlet.send(ev.to_wire(decided))?;
         }
         Ok(())
     }
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
-    let mut a = Settings::new(a)?;
-    let params = &a.params;
+    let a = Settings::new(a)?;
     let ids = AlertIds::open(a.alert_ids.as_deref())?;
-    if let Some(cpu) = a.cpu
-        && let Err(e) = os::pin_to_cpu(cpu)
-    {
-        eprintln!("adhesion-monitor: warning: {e}");
-    }
+    os::apply_process_settings("adhesion-monitor", a.cpu, None);
     let node = create_node("adhesion-monitor")?;
     let inlet: Inlet<ForceEstimate> =
         Inlet::open(&node, &a.vehicle_id, Stream::Estimates, a.estimates_buffer)?;
-    let outlet: Outlet<AdhesionAlert> =
-        Outlet::open(&node, &a.vehicle_id, Stream::Alerts, a.alerts_buffer, false)?;
-    let classifier = ClassifierConfig::for_smoothing_lag(a.smoothing_lag);
-    let monitor =
-        Monitor::new(params, classifier, a.alert, a.rate).with_smoother(a.smoother.take());
+    let outlet: Outlet<AdhesionAlert> = Outlet::open(
+        &node,
+        &a.vehicle_id,
+        Stream::Alerts,
+        a.alerts_buffer,
+        Backpressure::Live,
+    )?;
+    let monitor = Monitor::new(&a.params, a.rate, a.monitor);
     let alerts_file = match &a.alerts {
         Some(p) => Some(
             std::fs::OpenOptions::new()
@@ -480,30 +428,19 @@ pub fn run(a: RunArgs) -> Result<()> {
         liveness_events: 0,
         heartbeats: 0,
         ids,
-        unassessable: 0,
-        off_gain_warned: false,
     };
     let started = Instant::now();
     let mut interval_start = Duration::ZERO;
     let mut failure: Option<anyhow::Error> = None;
     let every = Duration::from_secs_f64(a.summary_every.max(0.1));
 
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
-    let guard = waitset
-        .attach_notification(inlet.listener())
-        .map_err(|e| anyhow!("WaitSet attach: {e:?}"))?;
-    let tick = waitset
-        .attach_interval(every)
-        .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
-    let live = waitset
-        .attach_interval(Duration::from_millis(10))
-        .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
-    waitset
-        .wait_and_process(|id| {
+    // Ticks: 0 the latency summary, 1 the liveness check.
+    event_loop::run(
+        inlet.listener(),
+        &[every, Duration::from_millis(10)],
+        |wake| {
             // Drain before a liveness check too, so the check sees every estimate that came.
-            if (id.has_event_from(&guard) || id.has_event_from(&live))
+            if (wake.data || wake.tick(1))
                 && let Err(e) = inlet.drain(|est| {
                     if failure.is_none()
                         && let Err(e) = st.on_estimate(est)
@@ -514,13 +451,13 @@ pub fn run(a: RunArgs) -> Result<()> {
             {
                 failure = Some(e.into());
             }
-            if id.has_event_from(&live)
+            if wake.tick(1)
                 && failure.is_none()
                 && let Err(e) = st.check_liveness(a.estimator_stale_ms, a.sensor_stale_ms)
             {
                 failure = Some(e);
             }
-            if id.has_event_from(&tick) {
+            if wake.tick(0) {
                 let now = started.elapsed();
                 if let Some(w) = log.as_mut() {
                     for ((_, tag), h) in STAGES.iter().zip(&st.interval) {
@@ -541,12 +478,12 @@ pub fn run(a: RunArgs) -> Result<()> {
                 print_summary(&format!("after {:.0} s", now.as_secs_f64()), &st.totals);
             }
             if failure.is_some() || (a.exit_on_eos && st.end) {
-                CallbackProgression::Stop
+                Flow::Stop
             } else {
-                CallbackProgression::Continue
+                Flow::Continue
             }
-        })
-        .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
+        },
+    )?;
     if let Some(e) = failure {
         return Err(e);
     }
@@ -567,11 +504,12 @@ pub fn run(a: RunArgs) -> Result<()> {
     eprintln!(
         "adhesion-monitor: received {received} estimates, {missing} missing, {alerts_raised} LOW_ADHESION alerts raised; CPU {cpu_s:.2} s"
     );
-    let smoothing = st.monitor.smoothing_counts();
-    if a.smoothing_lag > 0 {
+    let counts = st.monitor.counts();
+    let lag = st.monitor.smoothing_lag();
+    if lag > 0 {
         eprintln!(
-            "adhesion-monitor: smoothed over {} frames: {} estimates classified, {} not smoothed and not classified (the start, gaps, resets, frames off the gain); {} frames off the filter design's steady gain",
-            a.smoothing_lag, smoothing.smoothed, smoothing.not_smoothed, smoothing.off_gain
+            "adhesion-monitor: estimates smoothed over {lag} frames by the estimator: {} classified smoothed, {} not (the start, gaps, resets, a gain not yet steady)",
+            counts.smoothed, counts.not_smoothed
         );
     }
     if let Some(path) = &a.summary_json {
@@ -586,11 +524,11 @@ pub fn run(a: RunArgs) -> Result<()> {
             "alerts_raised": alerts_raised,
             "liveness_events": st.liveness_events,
             "heartbeats": st.heartbeats,
-            "estimates_unassessable": st.unassessable,
-            "smoothing_lag_frames": a.smoothing_lag,
-            "estimates_smoothed": smoothing.smoothed,
-            "estimates_not_smoothed": smoothing.not_smoothed,
-            "frames_off_gain": smoothing.off_gain,
+            "estimates_unassessable": counts.unassessable,
+            "smoothing_lag_frames": lag,
+            "estimates_smoothed": counts.smoothed,
+            "estimates_not_smoothed": counts.not_smoothed,
+            "estimates_other_lag": counts.other_lag,
             "latency": stages,
             "cpu_s": cpu_s,
             "peak_rss_kib": os::peak_rss_kib(),

@@ -107,43 +107,45 @@ fn alerts_are_identical_from_a_file_and_from_stdin() {
 }
 
 #[test]
-fn estimates_of_another_tuning_are_not_smoothed_and_say_so() {
-    // The estimates come from the default tuning; told `--tuning paper`, the smoother finds
-    // no correction its gain could have made, so nothing is classified, and it says so.
-    let d = TestDir::new("mon-cli", "other-tuning");
+fn the_monitor_classifies_what_the_estimator_smoothed_and_says_so() {
+    // The estimator smooths over 15 frames by default: the monitor classifies the smoothed
+    // estimates, all but the first ~140 (the filter converging, the window filling).
+    let d = TestDir::new("mon-cli", "smoothing");
     let est = estimates(&d, "14");
-    let o = run(
-        "adhesion-monitor",
-        &[
-            "offline",
-            "--estimates",
-            est.to_str().unwrap(),
-            "--tuning",
-            "paper",
-        ],
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
+    let o = run("adhesion-monitor", &["offline", "--estimates", s(&est)]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "{err}");
-    assert!(o.stdout.is_empty(), "no alert expected");
-    assert!(
-        err.contains("14001 estimates, smoothed over 15 frames: 0 classified")
-            && err.contains("most estimates are not those of the filter design given"),
-        "{err}"
-    );
-    // Without smoothing the same estimates are classified (and alert).
+    assert!(!o.stdout.is_empty(), "an alert in 14 s of switching");
+    let needle = "14001 estimates, smoothed over 15 frames by the estimator: ";
+    let counts = err
+        .split(needle)
+        .nth(1)
+        .unwrap_or_else(|| panic!("{err}"));
+    let smoothed: u64 = counts.split(' ').next().unwrap().parse().unwrap();
+    assert!((13_800..14_001).contains(&smoothed), "{err}");
+    // Estimates without smoothing are classified with the settings for the filter's own.
+    let raw = d.join("raw.csv");
     let o = run(
-        "adhesion-monitor",
+        "estimator",
         &[
             "offline",
-            "--estimates",
-            est.to_str().unwrap(),
+            "--frames",
+            s(&d.join("frames.csv")),
+            "--out",
+            s(&raw),
             "--smoothing-lag",
             "0",
         ],
     );
     assert!(o.status.success());
+    let o = run("adhesion-monitor", &["offline", "--estimates", s(&raw)]);
+    assert!(o.status.success());
     assert!(!o.stdout.is_empty());
     assert!(!String::from_utf8_lossy(&o.stderr).contains("smoothed over"));
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
 }
 
 #[test]
@@ -179,12 +181,16 @@ fn malformed_estimates_give_file_line_and_column() {
         (
             "missing",
             format!("{}\n{}\n", lines[0].replace("xi_y_RF", "xi_RF"), lines[1]),
-            ":1: missing column `xi_y_RF`",
+            ":1: bad header: missing column `xi_y_RF`",
         ),
         (
-            "no-states",
-            format!("{}\n{}\n", lines[0].replace("psi_BF", "yaw_BF"), lines[1]),
-            ":1: missing column `psi_BF`: the smoother needs the 28 mechanical states",
+            "half-smoothed",
+            format!(
+                "{}\n{}\n",
+                lines[0].replace("smoothed_F_RR", "smoothed_F"),
+                lines[1]
+            ),
+            ":1: bad header: missing column `smoothed_F_RR`",
         ),
         (
             "backwards",

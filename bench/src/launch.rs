@@ -364,7 +364,7 @@ pub fn run_pipeline(
             "rejected": est["frames_rejected"],
             "missing_in_sequence": est["frames_missing"],
         },
-        "estimates": { "published": est["estimates_published"], "received": mon["estimates_received"], "missing": mon["estimates_missing"], "unassessable": mon["estimates_unassessable"], "smoothing_lag_frames": mon["smoothing_lag_frames"], "smoothed": mon["estimates_smoothed"], "not_smoothed": mon["estimates_not_smoothed"], "frames_off_gain": mon["frames_off_gain"] },
+        "estimates": { "published": est["estimates_published"], "received": mon["estimates_received"], "missing": mon["estimates_missing"], "unassessable": mon["estimates_unassessable"], "smoothing_lag_frames": mon["smoothing_lag_frames"], "smoothed": mon["estimates_smoothed"], "not_smoothed": mon["estimates_not_smoothed"], "frames_off_gain": est["frames_off_gain"] },
         "alerts_raised": mon["alerts_raised"],
         "liveness_events": mon["liveness_events"],
         "latency_us": mon["latency"],

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
-use shm_types::{monotonic_ns, os};
+use runtime::{monotonic_ns, os};
 
 /// The transports measured.
 pub const TRANSPORTS: [&str; 4] = ["iceoryx2-waitset", "iceoryx2-spin", "uds", "crossbeam"];
@@ -123,7 +123,7 @@ pub fn iceoryx2_receive(name: &str, spin: bool, hist: &mut Histogram<u64>) -> Re
     let node = NodeBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow!("{e:?}"))?;
-    // The listener before the subscriber, as in `shm_types::ipc::Inlet::open`: the publisher
+    // The listener before the subscriber, as in `runtime::ipc::Inlet::open`: the publisher
     // starts once it sees the subscriber, and a notify reaches only existing listeners.
     let listener = event(&node, name)?
         .listener_builder()

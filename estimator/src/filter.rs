@@ -19,7 +19,7 @@ use vehicle_model::filter_model::{N_STATES, force_state, moment_state};
 use vehicle_model::sensors::Frame;
 
 use crate::design::{FilterDesign, SparseRow};
-use crate::estimate::{Counters, Estimate, health};
+use crate::estimate::{Counters, Estimate, EstimateHealth};
 use crate::riccati;
 
 /// How often the full Cholesky positive-definiteness check runs (frames).
@@ -74,7 +74,7 @@ impl pulp::WithSimd for Step<'_> {
 /// The running filter.
 pub struct KalmanFilter {
     /// Health flags of every estimate of this design (the sensor set's).
-    design_flags: u32,
+    design_flags: EstimateHealth,
     phi: Square,
     qd: Square,
     rows: Vec<SparseRow>,
@@ -127,8 +127,8 @@ impl KalmanFilter {
         let m = design.rows.len();
         let mut f = KalmanFilter {
             design_flags: match design.sensors {
-                vehicle_model::SensorSet::FullState => 0,
-                vehicle_model::SensorSet::Inertial => health::CREEPAGE_UNMEASURED,
+                vehicle_model::SensorSet::FullState => EstimateHealth::empty(),
+                vehicle_model::SensorSet::Inertial => EstimateHealth::CREEPAGE_UNMEASURED,
             },
             phi: Square::from_nalgebra(&design.phi),
             qd: Square::from_nalgebra(&design.qd),
@@ -251,7 +251,7 @@ impl KalmanFilter {
     /// of P is stored and written. Returns the number of channels used, or `None` if S is
     /// not positive definite (P is then broken and the caller resets).
     #[inline(always)]
-    fn update(&mut self, frame: &Frame, flags: &mut u32) -> Option<usize> {
+    fn update(&mut self, frame: &Frame, flags: &mut EstimateHealth) -> Option<usize> {
         self.selected.clear();
         for r in 0..self.rows.len() {
             if r >= self.n_channels {
@@ -264,7 +264,7 @@ impl KalmanFilter {
                 self.selected.push((r, z * self.inv_sigma[r]));
             } else {
                 self.counters.invalid_channels += 1;
-                *flags |= health::INVALID_CHANNELS;
+                *flags |= EstimateHealth::INVALID_CHANNELS;
             }
         }
         let m = self.selected.len();
@@ -383,7 +383,7 @@ impl KalmanFilter {
             Some(last) if frame.seq > last && frame.seq - last <= self.max_gap => {
                 let steps = frame.seq - last;
                 if steps > 1 {
-                    flags |= health::GAP;
+                    flags |= EstimateHealth::GAP;
                     self.counters.gap_frames += steps - 1;
                 }
                 for _ in 0..steps {
@@ -391,7 +391,7 @@ impl KalmanFilter {
                 }
             }
             Some(_) => {
-                flags |= health::RESTART;
+                flags |= EstimateHealth::RESTART;
                 self.counters.restarts += 1;
                 self.initialise();
             }
@@ -401,7 +401,7 @@ impl KalmanFilter {
         let update = self.update(frame, &mut flags);
         let used = update.unwrap_or(0);
         if used == 0 {
-            flags |= health::PREDICT_ONLY;
+            flags |= EstimateHealth::PREDICT_ONLY;
         }
         self.counters.frames += 1;
         self.frames_since_init += 1;
@@ -410,7 +410,7 @@ impl KalmanFilter {
             || !self.covariance_is_valid(full_check)
             || self.x.iter().any(|v| !v.is_finite())
         {
-            flags |= health::RESET;
+            flags |= EstimateHealth::RESET;
             self.counters.resets += 1;
             self.initialise();
         }
@@ -418,7 +418,7 @@ impl KalmanFilter {
     }
 
     #[inline(always)]
-    fn estimate(&self, frame: &Frame, mut flags: u32) -> Estimate {
+    fn estimate(&self, frame: &Frame, mut flags: EstimateHealth) -> Estimate {
         let x = self.state_si();
         let sd = |i: usize| self.p.at(i, i).max(0.0).sqrt() * self.scale[i];
         let speed = if frame.speed.is_finite() && frame.speed > 0.5 {
@@ -443,7 +443,7 @@ impl KalmanFilter {
             None => self.frames_since_init < self.converging_frames,
         };
         if converging {
-            flags |= health::CONVERGING;
+            flags |= EstimateHealth::CONVERGING;
         }
         let mut states = [0.0; N_MECH];
         states.copy_from_slice(&x[..N_MECH]);

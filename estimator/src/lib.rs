@@ -6,9 +6,12 @@
 //! - [`design`]: continuous model, scaling, exact discretisation;
 //! - [`riccati`]: the discrete algebraic Riccati equation (independent steady state);
 //! - [`filter`]: the per-frame recursion on faer;
-//! - [`estimate`]: the output and its CSV form;
+//! - [`estimate`]: the filter's output;
 //! - [`score`]: R² (eq 57) of estimates against truth;
-//! - [`smoother`]: fixed-lag smoothing of the estimates (not yet used by the pipeline).
+//! - [`smoother`]: fixed-lag smoothing of the estimates;
+//! - [`stage`]: filter, smoother and wire record per frame, the same offline and in the
+//!   pipeline;
+//! - [`wire`]: the estimate as the wire and the estimates file carry it.
 
 pub mod design;
 pub mod estimate;
@@ -17,11 +20,13 @@ pub mod observability;
 pub mod riccati;
 pub mod score;
 pub mod smoother;
+pub mod stage;
 pub mod table3;
 pub mod tuning;
 pub mod wire;
 
 pub use design::FilterDesign;
-pub use estimate::{Counters, Estimate, health};
+pub use estimate::{Counters, Estimate, EstimateHealth};
+pub use stage::{EstimatorStage, SMOOTHING_LAG_FRAMES, StageSettings};
 pub use filter::KalmanFilter;
 pub use tuning::Tuning;

@@ -8,13 +8,12 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use estimator::design::FilterDesign;
-use estimator::estimate::{estimate_columns, push_csv_row};
 use estimator::score::{SETTLE_S, fit, join_by_seq};
 use estimator::table3::{PAPER_TABLE3, RunFits, perturbed, simulate_and_estimate, table3};
-use estimator::{KalmanFilter, Tuning, riccati};
+use estimator::{EstimatorStage, SMOOTHING_LAG_FRAMES, StageSettings, Tuning, riccati};
 use run_files::plot::{LinePlot, Series};
-use run_files::{FrameReader, Table, create_output, open_input};
-use sensor_gateway::inputs::load_params;
+use run_files::{EstimateWriter, FrameReader, Table, create_output, open_input};
+use pipeline_config::load_params;
 use vehicle_model::filter_model::state_names;
 use vehicle_model::{AdhesionLevel, NoiseSigmas, Scenario, SensorSet, VehicleParams, Wheelset};
 
@@ -57,6 +56,10 @@ enum Command {
         /// Bad rows: `stop` at the first (exit 1), or `skip` them, each reported and counted.
         #[arg(long, default_value = "stop")]
         on_bad_row: String,
+        /// Also smooth every estimate over this many frames (fixed-lag smoother; 0: none).
+        /// Each row then carries the smoothed estimate of the frame this many rows earlier.
+        #[arg(long, default_value_t = SMOOTHING_LAG_FRAMES as u16, value_parser = clap::value_parser!(u16).range(0..=200))]
+        smoothing_lag: u16,
         #[command(flatten)]
         filter: FilterArgs,
     },
@@ -163,8 +166,9 @@ fn run(cli: Cli) -> Result<()> {
             frames,
             out,
             on_bad_row,
+            smoothing_lag,
             filter,
-        } => offline(&frames, &out, &on_bad_row, &filter),
+        } => offline(&frames, &out, &on_bad_row, smoothing_lag, &filter),
         Command::Score {
             estimates,
             truth,
@@ -213,7 +217,7 @@ fn run(cli: Cli) -> Result<()> {
 
 fn check_config(path: &std::path::Path) -> Result<()> {
     let tuning = |spec: &str| Tuning::load(spec).map(|_| ());
-    let (report, ok) = sensor_gateway::inputs::check_config(path, Some(&tuning));
+    let (report, ok) = pipeline_config::check_config(path, Some(&tuning));
     println!("{report}");
     if !ok {
         bail!("{}: not a usable config", path.display());
@@ -255,7 +259,13 @@ fn next_good<R: std::io::BufRead>(
     }
 }
 
-fn offline(frames: &str, out: &str, on_bad_row: &str, args: &FilterArgs) -> Result<()> {
+fn offline(
+    frames: &str,
+    out: &str,
+    on_bad_row: &str,
+    smoothing_lag: u16,
+    args: &FilterArgs,
+) -> Result<()> {
     let skip = match on_bad_row {
         "stop" => false,
         "skip" => true,
@@ -279,29 +289,38 @@ fn offline(frames: &str, out: &str, on_bad_row: &str, args: &FilterArgs) -> Resu
     if !(dt.is_finite() && dt > 0.0 && dt < 1.0) {
         bail!("{name}: cannot infer the frame period from the first two frames (dt = {dt} s)");
     }
-    let dt = (dt * 1e9).round() / 1e9;
-    let design = FilterDesign::new(&params, &tuning, sensors, &NoiseSigmas::default(), dt);
-    let mut filter = KalmanFilter::new(&design);
-    let mut w = create_output(out).with_context(|| format!("{out}: cannot create"))?;
-    writeln!(w, "{}", estimate_columns().join(","))?;
-    let mut line = String::with_capacity(2048);
-    let mut emit = |f: &vehicle_model::sensors::Frame, w: &mut dyn Write| -> Result<()> {
-        line.clear();
-        push_csv_row(&mut line, &filter.step(f));
-        w.write_all(line.as_bytes()).context("writing estimates")
+    let mut stage = EstimatorStage::new(StageSettings {
+        params,
+        tuning: Some(tuning),
+        frame_period_s: (dt * 1e9).round() / 1e9,
+        smoothing_lag: usize::from(smoothing_lag),
+    });
+    let w = create_output(out).with_context(|| format!("{out}: cannot create"))?;
+    let mut w = EstimateWriter::new(w).context("writing estimates")?;
+    let mut emit = |f: &vehicle_model::sensors::Frame| -> Result<()> {
+        let e = stage
+            .estimate(f, sensors)
+            .context("the smoother of this filter")?;
+        w.write(&e).context("writing estimates")
     };
-    emit(&first.frame, &mut w)?;
+    emit(&first.frame)?;
     if let Some(s) = second {
-        emit(&s.frame, &mut w)?;
+        emit(&s.frame)?;
         while let Some(rec) = next_good(&mut reader, skip, &mut skipped)? {
-            emit(&rec.frame, &mut w)?;
+            emit(&rec.frame)?;
         }
     }
-    w.flush()?;
+    w.finish().context("writing estimates")?;
     if skip {
         eprintln!(
             "estimator: skipped {skipped} bad row{}",
             if skipped == 1 { "" } else { "s" }
+        );
+    }
+    if stage.off_gain_frames() > 0 {
+        eprintln!(
+            "estimator: {} frames' corrections were off the smoother's steady gain (passed on unsmoothed)",
+            stage.off_gain_frames()
         );
     }
     Ok(())

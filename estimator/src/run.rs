@@ -4,17 +4,15 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow};
-use estimator::estimate::{estimate_columns, push_csv_row};
-use estimator::{FilterDesign, KalmanFilter, Tuning};
-use iceoryx2::prelude::*;
-use iceoryx2_bb_posix::signal::SignalHandler;
-use sensor_gateway::inputs::load_params;
-use shm_types::ipc::{Inlet, Outlet, create_node};
-use shm_types::{
-    ESTIMATE_END_OF_STREAM, ESTIMATE_HEARTBEAT, FRAME_END_OF_STREAM, ForceEstimate, SensorFrame,
-    Stream, WIRE_VERSION, monotonic_ns, os,
-};
-use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
+use estimator::{EstimatorStage, StageSettings, Tuning};
+use pipeline_config::load_params;
+use runtime::event_loop::{self, Flow};
+use runtime::ipc::{Backpressure, Inlet, Outlet, create_node};
+use runtime::{monotonic_ns, os};
+use run_files::EstimateWriter;
+use shm_types::{EstimateFlags, ForceEstimate, FrameFlags, SensorFrame, Stream};
+use vehicle_model::VehicleParams;
+use vehicle_model::sensors::Frame;
 
 /// Options of `estimator run`. Each flag overrides its key of `--config`; without either, the
 /// defaults of `deploy/creepforce.toml` apply.
@@ -64,6 +62,11 @@ pub struct RunArgs {
     /// default ward2011].
     #[arg(long)]
     pub params: Option<String>,
+    /// Publish beside each estimate the fixed-lag smoothed estimate of the frame this many
+    /// frames earlier (0: none; none for inertial frames) [`estimator.smoothing_lag_frames`;
+    /// default 15].
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=200))]
+    pub smoothing_lag: Option<u16>,
 }
 
 /// What `run` does: the flags over the config over the defaults.
@@ -83,6 +86,7 @@ struct Settings {
     params: VehicleParams,
     /// `None`: by the frames' sensor set.
     tuning: Option<Tuning>,
+    smoothing_lag: usize,
 }
 
 impl Settings {
@@ -117,6 +121,9 @@ impl Settings {
             estimates_buffer: configured.then_some(c.buffers.estimates),
             params,
             tuning,
+            smoothing_lag: a
+                .smoothing_lag
+                .map_or(c.estimator.smoothing_lag_frames, usize::from),
         })
     }
 }
@@ -131,15 +138,15 @@ struct Counters {
     estimates_undelivered: u64,
     source_restarts: u64,
     heartbeats: u64,
+    smoothing_lag_frames: usize,
+    frames_off_gain: u64,
+    lossless: bool,
 }
 
 struct Worker {
-    params: VehicleParams,
-    tuning: Option<Tuning>,
-    dt: f64,
-    filter: Option<(SensorSet, KalmanFilter)>,
+    stage: EstimatorStage,
     outlet: Outlet<ForceEstimate>,
-    record: Option<(Box<dyn Write>, String)>,
+    record: Option<EstimateWriter<Box<dyn Write>>>,
     counters: Counters,
     epoch: u64,
     source_epoch: Option<u64>,
@@ -149,131 +156,95 @@ struct Worker {
 }
 
 impl Worker {
+    /// Flags every estimate of the current source carries.
+    fn flags(&self) -> EstimateFlags {
+        match self.outlet.backpressure() {
+            Backpressure::Lossless => EstimateFlags::LOSSLESS,
+            Backpressure::Live => EstimateFlags::empty(),
+        }
+    }
+
+    fn send(&mut self, mut e: ForceEstimate) -> Result<()> {
+        e.estimator_epoch = self.epoch;
+        e.flags |= self.flags().bits();
+        e.publish_ns = monotonic_ns();
+        let subscribers = self.outlet.subscribers();
+        if self.outlet.send(e)? < subscribers {
+            self.counters.estimates_undelivered += 1;
+        }
+        self.last_publish = std::time::Instant::now();
+        Ok(())
+    }
+
     /// Publish a heartbeat when nothing was published for `period`.
     fn heartbeat_if_quiet(&mut self, period: std::time::Duration) -> Result<()> {
         if self.last_publish.elapsed() < period {
             return Ok(());
         }
-        let mut hb = ForceEstimate {
-            flags: ESTIMATE_HEARTBEAT,
-            ..zero_estimate(self.epoch)
-        };
-        hb.seq = self.last_seq;
+        let mut hb = ForceEstimate::signal(EstimateFlags::HEARTBEAT, self.last_seq, f64::NAN, 0);
         hb.frames_received = self.counters.frames_received;
-        hb.publish_ns = monotonic_ns();
-        self.outlet.send(hb)?;
+        self.send(hb)?;
         self.counters.heartbeats += 1;
-        self.last_publish = std::time::Instant::now();
         Ok(())
     }
 
     fn on_frame(&mut self, frame: &SensorFrame) -> Result<()> {
         let receive_ns = monotonic_ns();
-        if frame.flags & FRAME_END_OF_STREAM != 0 {
+        if frame.flags().contains(FrameFlags::END_OF_STREAM) {
             self.end_of_stream = true;
-            let mut eos = ForceEstimate {
-                flags: ESTIMATE_END_OF_STREAM,
-                ..zero_estimate(self.epoch)
-            };
-            eos.seq = frame.seq;
-            eos.t = frame.t;
-            eos.publish_ns = monotonic_ns();
-            self.outlet.send(eos)?;
-            return Ok(());
+            let eos = ForceEstimate::signal(EstimateFlags::END_OF_STREAM, frame.seq, frame.t, 0);
+            return self.send(eos);
         }
         self.counters.frames_received += 1;
-        if self.source_epoch.is_some_and(|e| e != frame.source_epoch) {
-            self.counters.source_restarts += 1;
-            eprintln!(
-                "estimator: frame source restarted (new epoch); the filter re-initialises on the sequence restart"
-            );
+        if self.source_epoch != Some(frame.source_epoch) {
+            if self.source_epoch.is_some() {
+                self.counters.source_restarts += 1;
+                eprintln!(
+                    "estimator: frame source restarted (new epoch); the filter re-initialises on the sequence restart"
+                );
+            }
+            // Backpressure follows the source: a lossless replay is waited for at every hop.
+            let lossless = frame.flags().contains(FrameFlags::LOSSLESS);
+            self.outlet.set_backpressure(if lossless {
+                Backpressure::Lossless
+            } else {
+                Backpressure::Live
+            })?;
+            self.counters.lossless = lossless;
         }
         self.source_epoch = Some(frame.source_epoch);
-        let (f, set) = frame.to_frame();
-        let Some(set) = set.filter(|_| frame.version == WIRE_VERSION) else {
+        let Ok((f, set)) = Frame::from_wire(frame) else {
             self.counters.frames_rejected += 1;
             return Ok(());
         };
-        if self.filter.as_ref().is_none_or(|(s, _)| *s != set) {
-            let tuning = self
-                .tuning
-                .clone()
-                .unwrap_or_else(|| Tuning::for_sensors(set));
-            let design =
-                FilterDesign::new(&self.params, &tuning, set, &NoiseSigmas::default(), self.dt);
-            self.filter = Some((set, KalmanFilter::new(&design)));
-        }
-        let (_, filter) = self.filter.as_mut().expect("built above");
-        let e = filter.step(&f);
+        let mut e = self
+            .stage
+            .estimate(&f, set)
+            .context("the smoother of this filter")?;
         self.counters.frames_estimated += 1;
-        self.counters.frames_missing = e.counters.gap_frames;
-        let mut wire = estimator::wire::to_wire(&e, frame.publish_ns, receive_ns, self.epoch);
-        wire.publish_ns = monotonic_ns();
-        self.last_publish = std::time::Instant::now();
+        self.counters.frames_missing = e.frames_missing;
         self.last_seq = e.seq;
-        let subscribers = self.outlet.subscribers();
-        if self.outlet.send(wire)? < subscribers {
-            self.counters.estimates_undelivered += 1;
+        if let Some(w) = self.record.as_mut() {
+            w.write(&e).context("writing --record")?;
         }
+        e.frame_publish_ns = frame.publish_ns;
+        e.receive_ns = receive_ns;
+        self.send(e)?;
         self.counters.estimates_published += 1;
-        if let Some((w, line)) = self.record.as_mut() {
-            line.clear();
-            push_csv_row(line, &e);
-            w.write_all(line.as_bytes()).context("writing --record")?;
-        }
         Ok(())
-    }
-}
-
-fn zero_estimate(epoch: u64) -> ForceEstimate {
-    ForceEstimate {
-        version: WIRE_VERSION,
-        health: 0,
-        seq: 0,
-        t: 0.0,
-        frame_publish_ns: 0,
-        receive_ns: 0,
-        publish_ns: 0,
-        speed: f64::NAN,
-        position: f64::NAN,
-        force: [0.0; 4],
-        moment: [0.0; 4],
-        force_sd: [0.0; 4],
-        moment_sd: [0.0; 4],
-        creepage: [0.0; 4],
-        states: [0.0; 28],
-        frames_received: 0,
-        frames_missing: 0,
-        channels_rejected: 0,
-        resets: 0,
-        flags: 0,
-        reserved: 0,
-        estimator_epoch: epoch,
     }
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
     let a = Settings::new(a)?;
-    let (params, tuning) = (a.params.clone(), a.tuning.clone());
-    if let Some(cpu) = a.cpu
-        && let Err(e) = os::pin_to_cpu(cpu)
-    {
-        eprintln!("estimator: warning: {e}");
-    }
-    if let Some(prio) = a.realtime {
-        for r in [os::set_realtime(prio), os::lock_memory()] {
-            if let Err(e) = r {
-                eprintln!("estimator: warning: {e} (continuing without)");
-            }
-        }
-    }
+    os::apply_process_settings("estimator", a.cpu, a.realtime);
     let node = create_node("estimator")?;
     let outlet: Outlet<ForceEstimate> = Outlet::open(
         &node,
         &a.vehicle_id,
         Stream::Estimates,
         a.estimates_buffer,
-        false,
+        Backpressure::Live,
     )?;
     if a.wait_subscribers > 0
         && !outlet.wait_for_subscribers(
@@ -289,21 +260,25 @@ pub fn run(a: RunArgs) -> Result<()> {
     let record = match &a.record {
         Some(path) => {
             let path = path.to_string_lossy();
-            let mut w = run_files::create_output(&path)
+            let w = run_files::create_output(&path)
                 .with_context(|| format!("{path}: cannot create"))?;
-            writeln!(w, "{}", estimate_columns().join(","))?;
-            Some((w, String::with_capacity(4096)))
+            Some(EstimateWriter::new(w).with_context(|| format!("{path}: cannot write"))?)
         }
         None => None,
     };
     let mut worker = Worker {
-        params,
-        tuning,
-        dt: 1.0 / a.rate,
-        filter: None,
+        stage: EstimatorStage::new(StageSettings {
+            params: a.params.clone(),
+            tuning: a.tuning.clone(),
+            frame_period_s: 1.0 / a.rate,
+            smoothing_lag: a.smoothing_lag,
+        }),
         outlet,
         record,
-        counters: Counters::default(),
+        counters: Counters {
+            smoothing_lag_frames: a.smoothing_lag,
+            ..Counters::default()
+        },
         epoch: monotonic_ns(),
         source_epoch: None,
         end_of_stream: false,
@@ -311,72 +286,63 @@ pub fn run(a: RunArgs) -> Result<()> {
         last_seq: 0,
     };
     let heartbeat = std::time::Duration::from_millis(a.heartbeat_ms.max(1));
-    let mut beat_failure: Option<anyhow::Error> = None;
     let started = std::time::Instant::now();
     let mut failure: Option<anyhow::Error> = None;
-    let mut drain = |worker: &mut Worker| -> bool {
+    let drain = |worker: &mut Worker, failure: &mut Option<anyhow::Error>| -> bool {
         if let Err(e) = inlet.drain(|f| {
             if failure.is_none()
                 && let Err(e) = worker.on_frame(f)
             {
-                failure = Some(e);
+                *failure = Some(e);
             }
         }) {
-            failure = Some(e.into());
+            *failure = Some(e.into());
         }
         failure.is_none() && !(a.exit_on_eos && worker.end_of_stream)
     };
     if a.spin {
-        while !SignalHandler::termination_requested() && drain(&mut worker) {
-            worker.heartbeat_if_quiet(heartbeat)?;
+        while !event_loop::termination_requested() && drain(&mut worker, &mut failure) {
+            if let Err(e) = worker.heartbeat_if_quiet(heartbeat) {
+                failure = Some(e);
+                break;
+            }
             std::hint::spin_loop();
         }
     } else {
-        let waitset = WaitSetBuilder::new()
-            .create::<ipc::Service>()
-            .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
-        let guard = waitset
-            .attach_notification(inlet.listener())
-            .map_err(|e| anyhow!("WaitSet attach: {e:?}"))?;
-        let tick = waitset
-            .attach_interval(heartbeat)
-            .map_err(|e| anyhow!("WaitSet interval: {e:?}"))?;
-        waitset
-            .wait_and_process(|id| {
-                // Drain on the heartbeat tick too: a wake-up missed for any reason then costs
-                // one heartbeat period, never the run.
-                if (id.has_event_from(&guard) || id.has_event_from(&tick)) && !drain(&mut worker) {
-                    return CallbackProgression::Stop;
-                }
-                if id.has_event_from(&tick)
-                    && let Err(e) = worker.heartbeat_if_quiet(heartbeat)
-                {
-                    beat_failure = Some(e);
-                    return CallbackProgression::Stop;
-                }
-                CallbackProgression::Continue
-            })
-            .map_err(|e| anyhow!("WaitSet: {e:?}"))?;
+        event_loop::run(inlet.listener(), &[heartbeat], |wake| {
+            // Drain on the heartbeat tick too: a wake-up missed for any reason then costs
+            // one heartbeat period, never the run.
+            if wake.any() && !drain(&mut worker, &mut failure) {
+                return Flow::Stop;
+            }
+            if wake.tick(0)
+                && let Err(e) = worker.heartbeat_if_quiet(heartbeat)
+            {
+                failure = Some(e);
+                return Flow::Stop;
+            }
+            Flow::Continue
+        })?;
     }
     if let Some(e) = failure {
         return Err(e);
     }
-    if let Some(e) = beat_failure.take() {
-        return Err(e);
+    if let Some(w) = worker.record.take() {
+        w.finish().context("writing --record")?;
     }
-    if let Some((w, _)) = worker.record.as_mut() {
-        w.flush()?;
-    }
+    worker.counters.frames_off_gain = worker.stage.off_gain_frames();
     let c = &worker.counters;
     let cpu_s = os::process_cpu_us() as f64 / 1e6;
     eprintln!(
-        "estimator: received {} frames, estimated {}, missing {}, rejected {}; published {} estimates ({} not delivered to every subscriber); CPU {:.2} s in {:.1} s",
+        "estimator: received {} frames, estimated {}, missing {}, rejected {}; published {} estimates ({} not delivered to every subscriber); smoothing lag {} frames, {} frames off its gain; CPU {:.2} s in {:.1} s",
         c.frames_received,
         c.frames_estimated,
         c.frames_missing,
         c.frames_rejected,
         c.estimates_published,
         c.estimates_undelivered,
+        c.smoothing_lag_frames,
+        c.frames_off_gain,
         cpu_s,
         started.elapsed().as_secs_f64()
     );

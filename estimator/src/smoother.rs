@@ -34,7 +34,7 @@ use vehicle_model::body::{N_MECH, N_WHEELSETS, Wheelset};
 use vehicle_model::filter_model::{N_STATES, force_state, moment_state};
 
 use crate::design::FilterDesign;
-use crate::estimate::{Estimate, health};
+use crate::estimate::{Estimate, EstimateHealth};
 use crate::riccati::{self, RiccatiError};
 
 /// Why a smoother cannot be built for a design.
@@ -50,12 +50,12 @@ pub enum SmootherError {
 }
 
 /// Health flags that make a frame unusable for steady-state smoothing.
-const NOT_STEADY: u32 = health::CONVERGING
-    | health::RESET
-    | health::GAP
-    | health::INVALID_CHANNELS
-    | health::PREDICT_ONLY
-    | health::RESTART;
+const NOT_STEADY: EstimateHealth = EstimateHealth::CONVERGING
+    .union(EstimateHealth::RESET)
+    .union(EstimateHealth::GAP)
+    .union(EstimateHealth::INVALID_CHANNELS)
+    .union(EstimateHealth::PREDICT_ONLY)
+    .union(EstimateHealth::RESTART);
 
 /// Largest relative part of a correction off the range of the steady gain for the frame to
 /// count as made by this design (see [`FixedLagSmoother::off_gain_frames`]).
@@ -198,7 +198,7 @@ impl FixedLagSmoother {
         };
         if let Some((seq, previous)) = &self.previous
             && *seq + 1 == estimate.seq
-            && estimate.health & NOT_STEADY == 0
+            && !estimate.health.intersects(NOT_STEADY)
         {
             let prior = self.predict(previous);
             for ((d, x), p) in slot.correction.iter_mut().zip(&posterior).zip(&prior) {
@@ -383,7 +383,7 @@ mod tests {
             .estimates
             .iter()
             .skip(1)
-            .filter(|e| e.health & NOT_STEADY == 0)
+            .filter(|e| !e.health.intersects(NOT_STEADY))
             .count() as u64;
         assert!(checked > 6000, "{checked}");
         assert_eq!(smoother.off_gain_frames(), checked);

@@ -3,7 +3,7 @@
 use estimator::riccati::{dare_residual, steady_state_prior};
 use estimator::score::fit;
 use estimator::table3::{simulate_and_estimate, table3};
-use estimator::{FilterDesign, KalmanFilter, Tuning, health};
+use estimator::{EstimateHealth, FilterDesign, KalmanFilter, Tuning};
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use vehicle_model::sensors::Frame;
@@ -132,7 +132,7 @@ fn a_frame_of_nans_changes_nothing_but_counters() {
             let nan = Frame::new(fr.seq, fr.t, fr.speed, fr.position, &[f64::NAN; 28]);
             let e = with_nans.step(&nan);
             assert!(
-                e.health & health::PREDICT_ONLY != 0 && e.health & health::INVALID_CHANNELS != 0
+                e.health.contains(EstimateHealth::PREDICT_ONLY) && e.health.contains(EstimateHealth::INVALID_CHANNELS)
             );
             assert!(e.force.iter().all(|v| v.is_finite()));
             continue;
@@ -183,15 +183,18 @@ fn sequence_restart_reinitialises_and_flags_converging() {
     let d = design(&Tuning::tuned_default());
     let mut f = KalmanFilter::new(&d);
     let first = f.step(&frames[0]);
-    assert!(first.health & health::CONVERGING != 0);
+    assert!(first.health.contains(EstimateHealth::CONVERGING));
     let mut last = first;
     for fr in &frames[1..] {
         last = f.step(fr);
     }
-    assert_eq!(last.health & health::CONVERGING, 0, "converged after 3 s");
+    assert!(
+        !last.health.contains(EstimateHealth::CONVERGING),
+        "converged after 3 s"
+    );
     // The gateway restarts: seq starts again from 0.
     let e = f.step(&frames[0]);
-    assert!(e.health & health::RESTART != 0 && e.health & health::CONVERGING != 0);
+    assert!(e.health.contains(EstimateHealth::RESTART) && e.health.contains(EstimateHealth::CONVERGING));
     assert_eq!(f.counters().restarts, 1);
 }
 

@@ -38,14 +38,14 @@ fn inertial_set_tracks_forces_and_moments() {
 
 #[test]
 fn only_inertial_estimates_are_flagged_creepage_unmeasured() {
-    use estimator::estimate::health::CREEPAGE_UNMEASURED;
+    use estimator::EstimateHealth;
     for (set, tuning, n, flagged) in [
         (SensorSet::Inertial, Tuning::inertial(), 14, true),
         (SensorSet::FullState, Tuning::tuned_default(), 28, false),
     ] {
         let mut f = KalmanFilter::new(&design(set, &tuning, 1e-3));
         let e = f.step(&Frame::new(0, 0.0, 20.0, 0.0, &vec![0.0; n]));
-        assert_eq!(e.health & CREEPAGE_UNMEASURED != 0, flagged, "{set:?}");
+        assert_eq!(e.health.contains(EstimateHealth::CREEPAGE_UNMEASURED), flagged, "{set:?}");
     }
 }
 

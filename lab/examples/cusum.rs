@@ -1,7 +1,7 @@
 //! Exploration: a CUSUM over per-sample log-likelihood ratios (low or very low against dry
 //! or wet) instead of the sliding window. Prints, for thresholds h, the alert delay on the
 //! switching runs and the largest statistic in 10 minutes of dry and wet running.
-//! `cargo run --release -p adhesion-monitor --example cusum -- [k=25] [seconds=600]`, with
+//! `cargo run --release -p lab --example cusum -- [k=25] [seconds=600]`, with
 //! `SEEDS`, `CLAMPS`, `DRIFTS` (comma separated) and `PERWS` (per-wheelset statistics).
 use adhesion_monitor::*;
 use estimator::Tuning;
@@ -20,11 +20,11 @@ fn run(name: &str, track: TrackLevel, dur: f64, seed: u64, k: f64) -> Run {
     s.seed = seed;
     s.track.level = track;
     let r = simulate_and_estimate(&p, &p, &s, dur, &Tuning::tuned_default()).unwrap();
-    let c = AdhesionClassifier::new(&p, ClassifierConfig::default(), 1000.0);
+    let c = AdhesionClassifier::new(&p, lab::baseline(), 1000.0);
     let mut llr = Vec::new();
     let mut truth_low = Vec::new();
     for (e, smp) in r.estimates.iter().zip(&r.samples) {
-        let inp = EstimateInput::from(e);
+        let inp = lab::input_of(e);
         let l = c.sample_losses(&inp);
         let v = l.map(|o| o.map(|r| (r[0].min(r[1]) - r[2].min(r[3])) / k));
         llr.push((e.t, v));

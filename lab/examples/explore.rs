@@ -17,7 +17,7 @@ fn main() {
         TrackLevel::Low
     };
     let run = simulate_and_estimate(&p, &p, &s, dur, &Tuning::tuned_default()).unwrap();
-    let mut cfg = ClassifierConfig::default();
+    let mut cfg = lab::baseline();
     if let Some(v) = a.get(5) {
         cfg.min_creepage = v.parse().unwrap();
     }
@@ -41,7 +41,7 @@ fn main() {
     let mut al = AlertLogic::new(acfg);
     let mut hist = std::collections::BTreeMap::new();
     for (e, smp) in run.estimates.iter().zip(&run.samples) {
-        let mut inp = EstimateInput::from(e);
+        let mut inp = lab::input_of(e);
         if std::env::var("USE_TRUTH").is_ok() {
             inp.force = smp.truth.force;
             inp.moment = smp.truth.moment;

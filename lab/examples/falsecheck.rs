@@ -7,7 +7,7 @@
 //! it smooths over 15 frames with the settings for smoothed estimates; `SMOOTH=<N>` smooths
 //! over N frames instead, `SMOOTH=0` classifies the filter's own estimates with the settings
 //! for those (the monitor before smoothing). Run with
-//! `cargo run --release -p adhesion-monitor --example falsecheck -- 1,2,3,4,5,6`.
+//! `cargo run --release -p lab --example falsecheck -- 1,2,3,4,5,6`.
 
 
 use adhesion_monitor::*;
@@ -78,25 +78,29 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     } else {
         0
     };
-    let smoother = smoother_for(&p, &tuning, s.sensors.set, 1000.0, lag).expect("smoother");
     let mut a = AlertConfig::for_smoothing_lag(lag);
     if let Some(v) = env("THRESH") {
         a.evidence_threshold = v;
     }
-    let mut m = Monitor::new(&p, c, a, 1000.0).with_smoother(smoother);
+    let records = estimator::stage::records(&r.design, &r.estimates, lag).expect("smoother");
+    let mut m = lab::LabMonitor::new(&p, c, a, 1000.0);
+    let (mut not_smoothed, mut off) = (0u64, 0u64);
     let mut raised = Vec::new();
     let mut max_evidence = 0.0f64;
     let mut enter = None;
-    for (e, smp) in r.estimates.iter().zip(&r.samples) {
+    for (e, smp) in records.iter().zip(&r.samples) {
         if name == "switching" && enter.is_none() && smp.truth.adhesion[0].mu0 < 0.549 {
             enter = Some(e.t);
         }
         let mut e = *e;
         if std::env::var("JUDGE_UNMEASURED").is_ok() {
             // What the classifier would do with the inertial creepage if it were used.
-            e.health &= !estimator::estimate::health::CREEPAGE_UNMEASURED;
+            e.health &= !shm_types::EstimateHealth::CREEPAGE_UNMEASURED.bits();
         }
-        let (d, ev) = m.push_estimate(&e);
+        let input = EstimateInput::from_record(&e);
+        not_smoothed += u64::from(input.not_smoothed);
+        off += u64::from(e.smoothed.status() == shm_types::SmoothingStatus::Unsmoothed);
+        let (d, ev) = m.push(&input);
         if let Some(d) = d
             && enter.is_none()
         {
@@ -108,10 +112,8 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
             raised.push((ev.t_s, ev.confidence));
         }
     }
-    let n = m.smoothing_counts();
     let smoothing = format!(
-        "{} estimates not smoothed, {} frames off gain",
-        n.not_smoothed, n.off_gain
+        "{not_smoothed} estimates not smoothed ({off} passed on unsmoothed by the smoother)"
     );
     match enter {
         Some(t0) => {

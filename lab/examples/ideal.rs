@@ -6,9 +6,9 @@
 //! inferred from the direction of the true (F, M/l0), as the classifier does. Beside it, the
 //! classifier's own evidence steps summed over the same time (no drift) when it is fed the true
 //! forces, moments and creepages, in the same units (untempered, divided by the estimates per
-//! independent sample). `cargo run --release -p adhesion-monitor --example ideal --
+//! independent sample). `cargo run --release -p lab --example ideal --
 //! <seeds> [σ_F = 100 N] [estimates per independent sample = 10] [σ_ξ = 1.45e-5]`.
-use adhesion_monitor::{AdhesionClassifier, ClassifierConfig, EstimateInput, InferredCreepage};
+use adhesion_monitor::{AdhesionClassifier, EstimateInput, InferredCreepage};
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
 use vehicle_model::*;
@@ -26,7 +26,7 @@ fn main() {
     let infer_x = std::env::var("INFER_X").is_ok();
     let patch = ContactPatch::new(&p);
     let l0 = p.geometry.half_contact_distance;
-    let config = ClassifierConfig::default();
+    let config = lab::baseline();
     let classifier = AdhesionClassifier::new(&p, config, 1000.0);
     // Classifier steps are tempered by its estimates per independent sample; rescale to ours.
     let to_ideal_units = config.samples_per_independent / iat;
@@ -58,7 +58,8 @@ fn main() {
                     moment: tr.moment,
                     creepage: tr.creepage_y,
                     creepage_x: None,
-                    health: 0,
+                    health: shm_types::EstimateHealth::empty(),
+                    not_smoothed: false,
                 };
                 ours +=
                     classifier.sample_evidence(&truth_input).iter().sum::<f64>() * to_ideal_units;

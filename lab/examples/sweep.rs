@@ -92,7 +92,7 @@ fn cache(name: &str, track: TrackLevel, seed: u64) {
     });
     let mut buf = Vec::with_capacity(r.estimates.len() * W * 8);
     for (k, (e, smp)) in r.estimates.iter().zip(&r.samples).enumerate() {
-        let mut row = vec![e.t, e.speed, e.health as f64];
+        let mut row = vec![e.t, e.speed, e.health.bits() as f64];
         match &smoothed {
             // At frame k, the smoothed estimate of frame k − lag: what is known at k.
             Some((lag, sm)) if k >= *lag => {
@@ -172,7 +172,7 @@ fn main() {
         .map(|&(n, t, s)| ((n, t, s), load(n, t, s)))
         .collect();
     // Every combination of the lists given; a setting whose variable is unset keeps its default.
-    let mut configs = vec![ClassifierConfig::default()];
+    let mut configs = vec![lab::baseline()];
     for (name, set) in lab::knobs::CLASSIFIER_KNOBS {
         if let Some(values) = list(name) {
             configs = configs
@@ -262,7 +262,8 @@ fn one(
             t,
             speed: r[col::SPEED],
             position: f64::NAN,
-            health: r[col::HEALTH] as u32,
+            health: shm_types::EstimateHealth::from_bits_truncate(r[col::HEALTH] as u32),
+            not_smoothed: false,
             force: col::per(r, col::F),
             moment: col::per(r, col::M),
             creepage: col::per(r, col::XI_Y),
@@ -335,7 +336,7 @@ impl SpatialEvidence {
         self.x += inp.speed / 1000.0;
         let decides = self.n.is_multiple_of(10);
         self.n += 1;
-        if inp.health & classifier::UNUSABLE != 0 {
+        if inp.health.intersects(classifier::UNUSABLE) {
             return None;
         }
         let steps = self.classifier.sample_evidence(inp);
@@ -383,7 +384,7 @@ impl PerWheelsetEvidence {
     fn push(&mut self, inp: &EstimateInput) -> Option<f64> {
         let decides = self.n.is_multiple_of(10);
         self.n += 1;
-        if inp.health & classifier::UNUSABLE == 0 {
+        if !inp.health.intersects(classifier::UNUSABLE) {
             let steps = self.classifier.sample_evidence(inp);
             for (s, step) in self.evidence.iter_mut().zip(steps) {
                 *s = (*s + step - self.drift).clamp(0.0, self.cap);
@@ -465,7 +466,7 @@ impl XiXRun {
         XiXRun {
             source,
             geometry: p.geometry.clone(),
-            min_lateral_fraction: ClassifierConfig::default().min_lateral_fraction,
+            min_lateral_fraction: lab::baseline().min_lateral_fraction,
             given: [(0.0, 0); 4],
             inferred: [(0.0, 0); 4],
         }
@@ -545,7 +546,7 @@ impl AlignmentEstimate {
     const KEEP_BEHIND: f64 = 12.0;
 
     fn new(p: &VehicleParams, half_width: f64) -> Self {
-        let c = ClassifierConfig::default();
+        let c = lab::baseline();
         AlignmentEstimate {
             offsets: p.wheelset_x(),
             half_width,
@@ -584,7 +585,9 @@ impl AlignmentEstimate {
                 sd[w] = (self.per_independent * s2 / det).sqrt();
             }
         }
-        if r[col::HEALTH] as u32 & classifier::UNUSABLE == 0 {
+        if !shm_types::EstimateHealth::from_bits_truncate(r[col::HEALTH] as u32)
+            .intersects(classifier::UNUSABLE)
+        {
             for w in 0..4 {
                 let (f, ml, xi_y) = (r[col::F + w], r[col::M + w] / self.l0, r[col::XI_Y + w]);
                 let Some(inferred) =

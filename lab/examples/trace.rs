@@ -4,7 +4,7 @@
 //! smoothed), the lateral creepage ξ_y and the combined creepage s (true / the one the
 //! classifier infers from ξ_y and the force direction), and the sample's evidence step with
 //! the shipped settings and without `skip_force_along_creepage`, each also summed from t0.
-//! `cargo run --release -p adhesion-monitor --example trace -- <seed> <t0> <t1> [wheelset 0–3]`
+//! `cargo run --release -p lab --example trace -- <seed> <t0> <t1> [wheelset 0–3]`
 //! runs 10 minutes of dry rail on the high-level track, for example `-- 9 37.6 38.2`, the
 //! flange contact that raised false alerts before the rule. `SCENARIO` (`dry`, `wet`,
 //! `switching`, …) and `TRACK` (`high`, `low`) choose another run: `SCENARIO=dry TRACK=low
@@ -38,8 +38,8 @@ fn main() {
     s.track.level = track;
     let tuning = Tuning::tuned_default();
     let r = simulate_and_estimate(&p, &p, &s, t1 + 0.1, &tuning).expect("run");
-    let lag = SMOOTHING_LAG_FRAMES;
-    let mut smoother = smoother_for(&p, &tuning, SensorSet::FullState, s.rate, lag)
+    let lag = estimator::SMOOTHING_LAG_FRAMES;
+    let mut smoother = estimator::stage::smoother_for(&r.design, lag)
         .expect("smoother")
         .expect("full-state sensors have one");
     let shipped = ClassifierConfig::for_smoothing_lag(lag);
@@ -65,7 +65,7 @@ fn main() {
             force: x.force,
             moment: x.moment,
             creepage: x.creepage,
-            ..EstimateInput::from(e)
+            ..lab::input_of(e)
         };
         let steps = classifiers.each_ref().map(|c| c.sample_evidence(&input)[w]);
         for (sum, step) in sums.iter_mut().zip(steps) {

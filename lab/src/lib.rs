@@ -1,8 +1,86 @@
 //! The lab: research programs apart from the product (`cargo run --release -p lab --example
-//! NAME`). Each example's doc comment says what it measures and which page of
-//! `docs/experiments/` reports it. The product crates never depend on this one.
+//! NAME`). Each example's doc comment says what it measures; `docs/experiments/` reports the
+//! figures with the commands. The product crates never depend on this one.
 //!
 //! - [`knobs`]: classifier settings read from environment variables, shared by `sweep` and
-//!   `falsecheck`.
+//!   `falsecheck`;
+//! - [`baseline`], [`input_of`], [`LabMonitor`]: the settings and plumbing the experiments
+//!   start from, kept here so that the product's types carry only shipped settings.
 
 pub mod knobs;
+
+use adhesion_monitor::{
+    AdhesionClassifier, AlertConfig, AlertEvent, AlertLogic, ClassifierConfig, EstimateInput,
+    WindowDecision,
+};
+use estimator::Estimate;
+use shm_types::ForceEstimate;
+use vehicle_model::VehicleParams;
+
+/// The exploration baseline the sweeps start from: the settings for the filter's own
+/// estimates without the flange rule (the shipped monitor before it was found), so that the
+/// experiments' figures reproduce.
+pub fn baseline() -> ClassifierConfig {
+    ClassifierConfig {
+        skip_force_along_creepage: false,
+        ..ClassifierConfig::unsmoothed()
+    }
+}
+
+/// The classifier's input from one of the filter's own estimates (no smoothing).
+pub fn input_of(e: &Estimate) -> EstimateInput {
+    EstimateInput {
+        seq: e.seq,
+        t: e.t,
+        speed: e.speed,
+        position: e.position,
+        force: e.force,
+        moment: e.moment,
+        creepage: e.creepage,
+        creepage_x: None,
+        health: e.health,
+        not_smoothed: false,
+    }
+}
+
+/// The monitor with any classifier and alert settings: the product's
+/// [`adhesion_monitor::Monitor`] chooses them by smoothing lag, an experiment sets them.
+pub struct LabMonitor {
+    classifier: AdhesionClassifier,
+    alerts: AlertLogic,
+}
+
+impl LabMonitor {
+    /// A monitor at `rate` (Hz).
+    pub fn new(
+        params: &VehicleParams,
+        classifier: ClassifierConfig,
+        alerts: AlertConfig,
+        rate: f64,
+    ) -> Self {
+        LabMonitor {
+            classifier: AdhesionClassifier::new(params, classifier, rate),
+            alerts: AlertLogic::new(alerts),
+        }
+    }
+
+    /// Take one input.
+    pub fn push(&mut self, e: &EstimateInput) -> (Option<WindowDecision>, Option<AlertEvent>) {
+        match self.classifier.push(e) {
+            Some(d) => {
+                let ev = self.alerts.push(&d);
+                (Some(d), ev)
+            }
+            None => (None, None),
+        }
+    }
+
+    /// Take one record of the estimator, as the product's monitor does
+    /// ([`EstimateInput::from_record`]).
+    pub fn push_record(
+        &mut self,
+        e: &ForceEstimate,
+    ) -> (Option<WindowDecision>, Option<AlertEvent>) {
+        self.push(&EstimateInput::from_record(e))
+    }
+}

@@ -10,9 +10,15 @@
 //! The defaults of every key live here, in the [`Default`] impls: they are the defaults of the
 //! binaries too. `deploy/creepforce.toml` is the documented example.
 
+//!
+//! [`inputs`] loads what the config names: vehicle parameter and scenario files or presets,
+//! with errors naming the file and the key (the model crate itself reads no file).
+
+pub mod inputs;
 mod installation;
 mod parse;
 
+pub use inputs::{InputError, check_config, load_params, load_scenario};
 pub use installation::{Loader, Resolvers, online_cpus};
 pub use parse::{Problem, Severity, parse};
 
@@ -130,6 +136,9 @@ pub struct EstimatorConfig {
     pub spin: bool,
     /// Heartbeat after this long without frames (ms).
     pub heartbeat_ms: u64,
+    /// Frames of fixed-lag smoothing published beside each estimate (0: none; always none
+    /// for the inertial sensor set).
+    pub smoothing_lag_frames: usize,
     /// Record every estimate as CSV.
     pub record: Option<PathBuf>,
     /// Final counters as JSON.
@@ -144,6 +153,7 @@ impl Default for EstimatorConfig {
             realtime_priority: None,
             spin: false,
             heartbeat_ms: 10,
+            smoothing_lag_frames: 15,
             record: None,
             summary_json: None,
         }
@@ -198,8 +208,6 @@ pub struct MonitorConfig {
     pub estimator_stale_ms: u64,
     /// `SENSOR_STALE` after this long without an estimate of a new frame (ms).
     pub sensor_stale_ms: u64,
-    /// Frames of fixed-lag smoothing before classification (0: the filter's own estimates).
-    pub smoothing_lag_frames: usize,
     /// `LOW_ADHESION` thresholds.
     pub alert: AlertThresholds,
     /// Final counters and latency percentiles as JSON.
@@ -216,7 +224,6 @@ impl Default for MonitorConfig {
             summary_every_s: 10.0,
             estimator_stale_ms: 50,
             sensor_stale_ms: 100,
-            smoothing_lag_frames: 15,
             alert: AlertThresholds::default(),
             summary_json: None,
         }

@@ -295,6 +295,7 @@ const ESTIMATOR: &[&str] = &[
     "realtime_priority",
     "spin",
     "heartbeat_ms",
+    "smoothing_lag_frames",
     "record",
     "summary_json",
 ];
@@ -306,7 +307,6 @@ const MONITOR: &[&str] = &[
     "summary_every_s",
     "estimator_stale_ms",
     "sensor_stale_ms",
-    "smoothing_lag_frames",
     "alert",
     "summary_json",
 ];
@@ -457,6 +457,9 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     if let Some(ms) = r.integer(e, "estimator", "heartbeat_ms", 1, 10_000) {
         c.estimator.heartbeat_ms = ms as u64;
     }
+    if let Some(n) = r.integer(e, "estimator", "smoothing_lag_frames", 0, 200) {
+        c.estimator.smoothing_lag_frames = n as usize;
+    }
     c.estimator.record = r.path(e, "estimator", "record");
     c.estimator.summary_json = r.path(e, "estimator", "summary_json");
 
@@ -474,9 +477,6 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     }
     if let Some(ms) = r.integer(m, "monitor", "sensor_stale_ms", 1, 600_000) {
         c.monitor.sensor_stale_ms = ms as u64;
-    }
-    if let Some(n) = r.integer(m, "monitor", "smoothing_lag_frames", 0, 200) {
-        c.monitor.smoothing_lag_frames = n as usize;
     }
     let a = r.section(m, "monitor", "alert", ALERT);
     let path = "monitor.alert";

@@ -67,6 +67,7 @@ cpu = 1
 realtime_priority = 80
 spin = true
 heartbeat_ms = 5
+smoothing_lag_frames = 10
 record = "e.csv"
 summary_json = "e.json"
 [monitor]
@@ -77,7 +78,6 @@ alert_ids = "ids"
 summary_every_s = 2
 estimator_stale_ms = 40
 sensor_stale_ms = 70
-smoothing_lag_frames = 10
 summary_json = "m.json"
 [monitor.alert]
 raise_after_s = 0.1
@@ -143,7 +143,7 @@ evidence_threshold = 12
             && m.alert_ids.is_some()
             && m.summary_json.is_some()
     );
-    assert_eq!(m.smoothing_lag_frames, 10);
+    assert_eq!(c.estimator.smoothing_lag_frames, 10);
     let a = m.alert;
     assert_eq!(
         (
@@ -310,7 +310,7 @@ const KEYS: &[&str] = &[
     "estimator.heartbeat_ms",
     "monitor.alerts",
     "monitor.estimator_stale_ms",
-    "monitor.smoothing_lag_frames",
+    "estimator.smoothing_lag_frames",
     "monitor.alert.min_confidence",
     "monitor.alert.raise_after_s",
     "nonsense.key",

@@ -3,6 +3,7 @@
 //! text that parses back to the same `f64`, so a file replayed gives bit-identical numbers.
 
 pub mod error;
+pub mod estimates;
 pub mod frames;
 pub mod lines;
 pub mod number;
@@ -11,6 +12,7 @@ pub mod table;
 pub mod truth;
 
 pub use error::{FileError, Location, Problem};
+pub use estimates::{EstimateReader, EstimateWriter, estimate_columns};
 pub use frames::{FrameLayout, FrameReader, FrameRecord, FrameWriter};
 pub use table::{Table, TableReader};
 pub use truth::{TruthWriter, truth_columns};

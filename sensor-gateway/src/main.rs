@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use run_files::plot::{LinePlot, Series};
 use run_files::{Table, create_output, open_input};
-use sensor_gateway::inputs::{load_params, load_scenario};
+use pipeline_config::{load_params, load_scenario};
 use sensor_gateway::simulate::simulate_to;
 use vehicle_model::{AdhesionLevel, ContactPatch, SensorSet, TrackLevel, Wheelset, linear};
 
@@ -163,7 +163,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
         Command::CheckConfig { config } => {
-            let (report, ok) = sensor_gateway::inputs::check_config(&config, None);
+            let (report, ok) = pipeline_config::check_config(&config, None);
             println!("{report}");
             if !ok {
                 bail!("{}: not a usable config", config.display());

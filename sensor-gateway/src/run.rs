@@ -6,12 +6,13 @@ use std::time::{Duration, Instant};
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow, bail};
-use iceoryx2_bb_posix::signal::SignalHandler;
 use pipeline_config::BadRowPolicy;
 use run_files::{FrameReader, open_input};
-use sensor_gateway::inputs::load_scenario;
-use shm_types::ipc::{Outlet, create_node};
-use shm_types::{FRAME_END_OF_STREAM, SensorFrame, Stream, monotonic_ns, os};
+use pipeline_config::load_scenario;
+use runtime::event_loop::termination_requested;
+use runtime::ipc::{Backpressure, Outlet, create_node};
+use runtime::{monotonic_ns, os};
+use shm_types::{FrameFlags, SensorFrame, Stream};
 use vehicle_model::sensors::Frame;
 use vehicle_model::{SensorSet, Simulation};
 
@@ -182,19 +183,19 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
     // A live source never blocks on a slow consumer; a replay applies backpressure.
     let live = is_stdin || (live_default && factor.is_some());
-    let block_when_full = !live;
-    if let Some(cpu) = a.cpu
-        && let Err(e) = os::pin_to_cpu(cpu)
-    {
-        eprintln!("sensor-gateway: warning: {e}");
-    }
+    let (backpressure, flags) = if live {
+        (Backpressure::Live, FrameFlags::empty())
+    } else {
+        (Backpressure::Lossless, FrameFlags::LOSSLESS)
+    };
+    os::apply_process_settings("sensor-gateway", a.cpu, None);
     let node = create_node("sensor-gateway")?;
     let outlet: Outlet<SensorFrame> = Outlet::open(
         &node,
         &a.vehicle_id,
         Stream::Frames,
         a.buffer,
-        block_when_full,
+        backpressure,
     )?;
     if a.wait_subscribers > 0
         && !outlet.wait_for_subscribers(&node, a.wait_subscribers, Duration::from_secs(30))
@@ -210,10 +211,9 @@ pub fn run(a: RunArgs) -> Result<()> {
     let mut counters = Counters::default();
     let start = Instant::now();
     let mut t0: Option<f64> = None;
-    let mut last =
-        SensorFrame::from_frame(&Frame::new(0, 0.0, f64::NAN, f64::NAN, &[]), sensors, epoch);
+    let mut last = Frame::new(0, 0.0, f64::NAN, f64::NAN, &[]).to_wire(sensors, epoch, flags);
     loop {
-        if SignalHandler::termination_requested() {
+        if termination_requested() {
             counters.stopped_by_signal = true;
             break;
         }
@@ -241,7 +241,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                 std::thread::sleep(due - now);
             }
         }
-        let mut wire = SensorFrame::from_frame(&frame, sensors, epoch);
+        let mut wire = frame.to_wire(sensors, epoch, flags);
         wire.publish_ns = monotonic_ns();
         let subscribers = outlet.subscribers();
         let delivered = outlet.send(wire)?;
@@ -254,7 +254,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     // End of stream: lets the estimator (and the monitor after it) finish cleanly.
     if !counters.stopped_by_signal {
         let mut eos = last;
-        eos.flags = FRAME_END_OF_STREAM;
+        eos.flags = (flags | FrameFlags::END_OF_STREAM).bits();
         eos.publish_ns = monotonic_ns();
         outlet.send(eos)?;
     }

@@ -8,8 +8,9 @@ use std::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
-use shm_types::ipc::{create_node, stream_service};
-use shm_types::{FRAME_END_OF_STREAM, SensorFrame, Stream, monotonic_ns};
+use runtime::ipc::{create_node, stream_service};
+use runtime::monotonic_ns;
+use shm_types::{FrameFlags, SensorFrame, Stream};
 use tests::{json, s, spawn, wait};
 use vehicle_model::{Scenario, Simulation, VehicleParams};
 
@@ -53,13 +54,15 @@ fn frames_published_without_a_wake_up_are_estimated() {
     let mut last = None;
     let mut sent = 0;
     for step in Simulation::new(&params, &scenario, 0.05).expect("simulation") {
-        let wire = SensorFrame::from_frame(&step.frame(), scenario.sensors.set, epoch);
+        let wire = step
+            .frame()
+            .to_wire(scenario.sensors.set, epoch, FrameFlags::empty());
         publisher.send_copy(wire).expect("send");
         sent += 1;
         last = Some(wire);
     }
     let mut eos = last.expect("some frames");
-    eos.flags = FRAME_END_OF_STREAM;
+    eos.flags = FrameFlags::END_OF_STREAM.bits();
     publisher.send_copy(eos).expect("send end of stream");
 
     assert_eq!(

@@ -10,7 +10,8 @@
 //! - [`track`]: ERRI B176 lateral alignment (§5);
 //! - [`dynamics`], [`simulation`], [`sensors`], [`scenario`]: RK4 simulation, sensor sets and
 //!   noise (§6–7);
-//! - [`linear`]: linearised model, modes and critical speed.
+//! - [`linear`]: linearised model, modes and critical speed;
+//! - `wire` (feature `wire`): a frame to and from the shared-memory contract.
 
 pub mod adhesion;
 pub mod body;
@@ -26,6 +27,8 @@ pub mod sensors;
 pub mod simulation;
 pub mod suspension;
 pub mod track;
+#[cfg(feature = "wire")]
+pub mod wire;
 
 pub use adhesion::{Adhesion, AdhesionChange, AdhesionSchedule};
 pub use body::{Body, N_BODIES, N_DOF, N_MECH, N_WHEELSETS, Wheelset};

@@ -6,20 +6,20 @@ use std::path::PathBuf;
 use std::process::{Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
-use adhesion_monitor::{
-    AlertConfig, ClassifierConfig, Monitor, SMOOTHING_LAG_FRAMES, smoother_for,
-};
+use adhesion_monitor::{Monitor, MonitorSettings};
 use anyhow::{Context, Result, anyhow, bail};
 use bench::launch::{PipelineOptions, run_pipeline};
 use bench::transport::{self, TRANSPORTS, histogram};
 use clap::{Parser, Subcommand};
-use estimator::{FilterDesign, KalmanFilter, Tuning};
+use estimator::{
+    EstimatorStage, FilterDesign, KalmanFilter, SMOOTHING_LAG_FRAMES, StageSettings, Tuning,
+};
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer, V2Serializer};
 use run_files::plot::{LinePlot, Series};
 use serde_json::{Value, json};
-use shm_types::os;
+use runtime::os;
 use vehicle_model::sensors::Frame;
 use vehicle_model::{NoiseSigmas, Scenario, SensorSet, Simulation, VehicleParams};
 
@@ -570,13 +570,11 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         );
         let mut f = KalmanFilter::new(&design);
         let mut h = histogram();
-        let mut estimates = Vec::with_capacity(frames.len());
         let start = Instant::now();
         for fr in &frames {
             let t = Instant::now();
-            let e = std::hint::black_box(f.step(fr));
+            std::hint::black_box(f.step(fr));
             h.saturating_record(t.elapsed().as_nanos() as u64);
-            estimates.push(e);
         }
         let fps = frames.len() as f64 / start.elapsed().as_secs_f64();
         let mut times = step_times(&h);
@@ -584,24 +582,32 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         report.insert(set.name().into(), times);
         hists.push((set.name().to_string(), h));
         if set == SensorSet::FullState {
-            // The monitor's work per estimate, as the running monitor does it: with the
-            // shipped smoother in front of the classifier, and without.
+            // The estimator's whole work per frame (filter, smoother, wire record), and the
+            // monitor's per record, with the shipped smoother and without.
             for lag in [SMOOTHING_LAG_FRAMES, 0] {
-                let name = format!("monitor-lag-{lag}");
-                let smoother = smoother_for(&params, &Tuning::for_sensors(set), set, 1e3, lag)?;
-                let mut m = Monitor::new(
-                    &params,
-                    ClassifierConfig::for_smoothing_lag(lag),
-                    AlertConfig::for_smoothing_lag(lag),
-                    1e3,
-                )
-                .with_smoother(smoother);
+                let mut stage = EstimatorStage::new(StageSettings {
+                    smoothing_lag: lag,
+                    ..StageSettings::shipped()
+                });
                 let mut h = histogram();
-                for e in &estimates {
+                let mut records = Vec::with_capacity(frames.len());
+                for fr in &frames {
                     let t = Instant::now();
-                    std::hint::black_box(m.push_estimate(e));
+                    let r = std::hint::black_box(stage.estimate(fr, set)?);
+                    h.saturating_record(t.elapsed().as_nanos() as u64);
+                    records.push(r);
+                }
+                let name = format!("estimator-lag-{lag}");
+                report.insert(name.clone(), step_times(&h));
+                hists.push((name, h));
+                let mut m = Monitor::new(&params, 1e3, MonitorSettings::shipped());
+                let mut h = histogram();
+                for r in &records {
+                    let t = Instant::now();
+                    std::hint::black_box(m.push_estimate(r));
                     h.saturating_record(t.elapsed().as_nanos() as u64);
                 }
+                let name = format!("monitor-lag-{lag}");
                 report.insert(name.clone(), step_times(&h));
                 hists.push((name, h));
             }
@@ -616,6 +622,8 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             let r = &report[name];
             let what = if name.starts_with("monitor") {
                 "monitor push"
+            } else if name.starts_with("estimator") {
+                "estimator frame"
             } else {
                 "filter step"
             };

@@ -108,7 +108,7 @@ fn run(a: Args) -> Result<()> {
     match v(&e["smoothing_lag_frames"]) {
         0 => println!("smoothing: off (the filter's own estimates are classified)"),
         lag => println!(
-            "smoothing over {lag} frames: {} estimates classified smoothed, {} not smoothed and not classified (the start, gaps, resets, frames off the gain); {} frames off the filter design's steady gain",
+            "smoothing over {lag} frames (in the estimator): {} estimates classified smoothed, {} not smoothed and not classified (the start, gaps, resets, a gain not yet steady); {} frames off the smoother's steady gain",
             v(&e["smoothed"]),
             v(&e["not_smoothed"]),
             v(&e["frames_off_gain"])

@@ -89,15 +89,15 @@ pub fn load_scenario(spec: &str) -> Result<(Scenario, VehicleParams), InputError
     Ok((s, p))
 }
 
-/// `check-config`: the report of [`pipeline_config::check_report`] with the parameter and
+/// `check-config`: the report of [`crate::check_report`] with the parameter and
 /// scenario loaders of this module; `tuning` checks a tuning file (the estimator's format).
-pub fn check_config(path: &Path, tuning: Option<pipeline_config::Loader<'_>>) -> (String, bool) {
+pub fn check_config(path: &Path, tuning: Option<crate::Loader<'_>>) -> (String, bool) {
     let params = |spec: &str| load_params(spec).map(|_| ()).map_err(|e| e.to_string());
     let scenario = |spec: &str| load_scenario(spec).map(|_| ()).map_err(|e| e.to_string());
-    let resolvers = pipeline_config::Resolvers {
+    let resolvers = crate::Resolvers {
         params: &params,
         scenario: &scenario,
         tuning,
     };
-    pipeline_config::check_report(path, &resolvers)
+    crate::check_report(path, &resolvers)
 }

@@ -1,13 +1,15 @@
-//! The alert targets on simulated runs with fixed seeds (full-state sensors).
+//! The alert targets on simulated runs with fixed seeds (full-state sensors): the estimator's
+//! records (filter and 15-frame smoother, as `estimator run` publishes them) through the
+//! shipped monitor. The fast suite runs a few seeds; `cargo test -- --ignored` runs all 24
+//! seeds on both track levels and 180 minutes of dry and wet running (about 8 minutes on
+//! two cores).
 
 use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
-use adhesion_monitor::{
-    AlertConfig, AlertEvent, AlertState, ClassifierConfig, EstimateInput, Monitor,
-    SMOOTHING_LAG_FRAMES, smoother_for,
-};
-use estimator::Tuning;
+use adhesion_monitor::{AlertEvent, AlertState, Monitor, MonitorSettings};
 use estimator::table3::simulate_and_estimate;
+use estimator::{SMOOTHING_LAG_FRAMES, Tuning};
 use rayon::prelude::*;
+use shm_types::{EstimateHealth, SmoothingStatus};
 use vehicle_model::*;
 
 fn run(
@@ -18,28 +20,27 @@ fn run(
     let p = VehicleParams::ward2011();
     let tuning = Tuning::tuned_default();
     let rec = simulate_and_estimate(&p, &p, scenario, duration, &tuning).unwrap();
-    let lag = SMOOTHING_LAG_FRAMES;
-    let smoother = smoother_for(&p, &tuning, SensorSet::FullState, scenario.rate, lag).unwrap();
-    let mut m = Monitor::new(
-        &p,
-        ClassifierConfig::for_smoothing_lag(lag),
-        AlertConfig::for_smoothing_lag(lag),
-        scenario.rate,
-    )
-    .with_smoother(smoother);
+    let records =
+        estimator::stage::records(&rec.design, &rec.estimates, SMOOTHING_LAG_FRAMES).unwrap();
+    let mut m = Monitor::new(&p, scenario.rate, MonitorSettings::shipped());
     let (mut decisions, mut alerts) = (Vec::new(), Vec::new());
-    for e in &rec.estimates {
-        let (d, a) = m.push_estimate(e);
+    for r in &records {
+        let (d, a) = m.push_estimate(r);
         decisions.extend(d);
         alerts.extend(a);
     }
     // The smoother's design is the filter's: no frame off its gain after the first second.
-    let counts = m.smoothing_counts();
-    assert!(counts.off_gain < 1000, "{counts:?}");
+    let passed_on = records
+        .iter()
+        .filter(|r| r.smoothed.status() == SmoothingStatus::Unsmoothed)
+        .count();
+    assert!(passed_on < 1000, "{passed_on} frames passed on unsmoothed");
+    let counts = m.counts();
     assert!(
         counts.smoothed as f64 > 0.95 * rec.estimates.len() as f64,
         "{counts:?}"
     );
+    assert_eq!(m.smoothing_lag(), SMOOTHING_LAG_FRAMES);
     let truth = TruthAdhesion {
         t: rec.samples.iter().map(|s| s.t).collect(),
         mu0: rec
@@ -53,12 +54,7 @@ fn run(
             .map(|s| s.truth.adhesion.map(|a| a.b))
             .collect(),
     };
-    let report = evaluate(
-        &truth,
-        &decisions,
-        &alerts,
-        ClassifierConfig::default().window_s,
-    );
+    let report = evaluate(&truth, &decisions, &alerts, m.classifier_config().window_s);
     (alerts, report)
 }
 
@@ -71,13 +67,26 @@ fn raise_delay(alerts: &[AlertEvent], t0: f64, t1: f64) -> Option<f64> {
         .map(|a| a.t_s - t0)
 }
 
-/// The switching run on seeds 1–24 and both track levels (README, "Every transition, 24
-/// seeds"; seeds 13–24 were held out from the choice of settings).
+/// The switching run on seeds 1–24 and both track levels (docs/experiments/monitor.md,
+/// "Every transition, 24 seeds"; seeds 13–24 were held out from the choice of settings).
 #[test]
+#[ignore = "long suite: 48 runs of 40 s, about 2 minutes on two cores"]
 fn switching_detects_low_adhesion_on_both_track_levels() {
+    switching_on((1..=24).collect());
+}
+
+/// The same checks on seeds 1 (the in-sample miss) and 20 (the miss the ideal-observer bound
+/// shows to be physics), both track levels.
+#[test]
+fn switching_detects_low_adhesion_on_seeds_1_and_20() {
+    switching_on(vec![1, 20]);
+}
+
+fn switching_on(seeds: Vec<u64>) {
+    let n_seeds = seeds.len();
     let cases: Vec<(TrackLevel, u64)> = [TrackLevel::Low, TrackLevel::High]
         .into_iter()
-        .flat_map(|track| (1..=24).map(move |seed| (track, seed)))
+        .flat_map(|track| seeds.iter().map(move |&seed| (track, seed)))
         .collect();
     // Each run's own checks; the delay after dry → low (s) comes back.
     let low_delays: Vec<(TrackLevel, u64, f64)> = cases
@@ -137,21 +146,32 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
             }
         }
     }
+    // At most 3 of 24 seeds (1, 14, 20), and in proportion on fewer.
     assert!(
-        low_level_misses.len() <= 3,
+        low_level_misses.len() <= 3.max(n_seeds / 8),
         "low-level track: low later than 2 s on seeds {low_level_misses:?}"
     );
 }
 
+/// Seeds 1–6 on the low-level track; 1, 2 and 9 on the high-level one, where seed 9 runs
+/// into flange contact twice (at 38 s and 414 s), which raised two false alerts on dry and
+/// two on wet rail before flange samples were skipped.
 #[test]
+#[ignore = "long suite: 180 minutes of running, about 5 minutes on two cores"]
 fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
-    // Seeds 1–6 on the low-level track; 1, 2 and 9 on the high-level one, where seed 9 runs
-    // into flange contact twice (at 38 s and 414 s), which raised two false alerts on dry
-    // and two on wet rail before flange samples were skipped.
-    let tracks = [
+    no_false_alert(&[
         (TrackLevel::Low, &[1u64, 2, 3, 4, 5, 6][..]),
         (TrackLevel::High, &[1, 2, 9][..]),
-    ];
+    ]);
+}
+
+/// Seed 9 of the high-level track, with its two flange contacts, dry and wet.
+#[test]
+fn no_low_adhesion_alert_through_flange_contact() {
+    no_false_alert(&[(TrackLevel::High, &[9u64][..])]);
+}
+
+fn no_false_alert(tracks: &[(TrackLevel, &[u64])]) {
     let cases: Vec<(TrackLevel, AdhesionLevel, u64)> = tracks
         .iter()
         .flat_map(|&(track, seeds)| {
@@ -160,7 +180,6 @@ fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
                 .flat_map(move |l| seeds.iter().map(move |&seed| (track, l, seed)))
         })
         .collect();
-    assert_eq!(cases.len(), 18);
     let results: Vec<(TrackLevel, AdhesionLevel, u64, usize)> = cases
         .par_iter()
         .map(|&(track, level, seed)| {
@@ -186,50 +205,26 @@ fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
 #[test]
 fn inertial_estimates_are_not_judged() {
     // Gyros measure no yaw relative to the track, so the creepage of inertial estimates is
-    // as large as the creepage itself: the monitor must not read adhesion from it (it raised false alerts).
+    // as large as the creepage itself: the monitor must not read adhesion from it (it raised
+    // false alerts). The estimator smooths nothing for them (no steady state), so the
+    // records go to the monitor as the filter made them.
     let p = VehicleParams::ward2011();
     let mut s = Scenario::switching();
     s.sensors.set = SensorSet::Inertial;
     let rec = simulate_and_estimate(&p, &p, &s, 40.0, &Tuning::inertial()).unwrap();
-    // Both monitors: the filter's own estimates, and the shipped one, whose (full-state)
-    // smoother leaves estimates it cannot judge alone.
-    let lag = SMOOTHING_LAG_FRAMES;
-    let smoother = smoother_for(
-        &p,
-        &Tuning::tuned_default(),
-        SensorSet::FullState,
-        s.rate,
-        lag,
-    )
-    .unwrap();
-    let mut monitors = [
-        Monitor::new(
-            &p,
-            ClassifierConfig::default(),
-            AlertConfig::default(),
-            s.rate,
-        ),
-        Monitor::new(
-            &p,
-            ClassifierConfig::for_smoothing_lag(lag),
-            AlertConfig::for_smoothing_lag(lag),
-            s.rate,
-        )
-        .with_smoother(smoother),
-    ];
-    for e in &rec.estimates {
-        assert_ne!(
-            e.health & estimator::estimate::health::CREEPAGE_UNMEASURED,
-            0
-        );
-        let (d0, a0) = monitors[0].push(&EstimateInput::from(e));
-        let (d1, a1) = monitors[1].push_estimate(e);
-        for (d, a) in [(d0, a0), (d1, a1)] {
-            assert!(a.is_none(), "alert from inertial estimates: {a:?}");
-            if let Some(d) = d {
-                assert_eq!((d.level, d.informative, d.low_evidence), (None, 0, 0.0));
-            }
+    let records =
+        estimator::stage::records(&rec.design, &rec.estimates, SMOOTHING_LAG_FRAMES).unwrap();
+    let mut m = Monitor::new(&p, s.rate, MonitorSettings::shipped());
+    for r in &records {
+        assert!(r.health().contains(EstimateHealth::CREEPAGE_UNMEASURED));
+        assert_eq!(r.smoothed.status(), SmoothingStatus::Off);
+        let (d, a) = m.push_estimate(r);
+        assert!(a.is_none(), "alert from inertial estimates: {a:?}");
+        if let Some(d) = d {
+            assert_eq!((d.level, d.informative, d.low_evidence), (None, 0, 0.0));
         }
     }
-    assert_eq!(monitors[1].smoothing_counts(), Default::default());
+    let counts = m.counts();
+    assert_eq!(counts.unassessable, records.len() as u64);
+    assert_eq!(counts.smoothed + counts.not_smoothed, 0);
 }

@@ -65,3 +65,59 @@ pub fn peak_rss_kib() -> u64 {
         ru.ru_maxrss as u64
     }
 }
+
+/// CLOCK_MONOTONIC now (ns): one system-wide clock, so stamps compare across processes.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+
+/// Pin to `cpu` and, with `realtime`, switch to SCHED_FIFO at that priority and lock memory;
+/// each step that is not permitted is warned about on stderr as `process: warning: …`, and
+/// the process goes on without it.
+pub fn apply_process_settings(process: &str, cpu: Option<usize>, realtime: Option<i32>) {
+    if let Some(cpu) = cpu
+        && let Err(e) = pin_to_cpu(cpu)
+    {
+        eprintln!("{process}: warning: {e}");
+    }
+    if let Some(prio) = realtime {
+        for r in [set_realtime(prio), lock_memory()] {
+            if let Err(e) = r {
+                eprintln!("{process}: warning: {e} (continuing without)");
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn monotonic_clock_advances() {
+        let a = monotonic_ns();
+        let b = monotonic_ns();
+        assert!(a > 0 && b >= a);
+    }
+
+    #[test]
+    fn rss_and_cpu_time_are_read() {
+        assert!(peak_rss_kib() > 0);
+        let mut x = 0u64;
+        for i in 0..2_000_000u64 {
+            x = x.wrapping_add(i * i);
+        }
+        std::hint::black_box(x);
+        assert!(process_cpu_us() > 0);
+    }
+}

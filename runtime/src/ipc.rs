@@ -1,6 +1,6 @@
 //! Opening the pipeline's streams: a publish–subscribe service paired with an event service of
 //! the same name, so that a publish wakes the subscriber's WaitSet (publishing alone wakes
-//! nobody). All processes open them with the same [`crate::ServiceSettings`].
+//! nobody). All processes open them with the same [`shm_types::ServiceSettings`].
 
 use core::fmt::Debug;
 use core::time::Duration;
@@ -14,7 +14,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
-use crate::{ServiceSettings, Stream, service_name, settings};
+use shm_types::{ServiceSettings, Stream, service_name, settings};
 
 /// An IPC setup or transfer failure, with what was being done.
 #[derive(Debug, thiserror::Error)]
@@ -97,39 +97,56 @@ fn event(
         .map_err(|e| err(&format!("opening event service {name}"), e))
 }
 
+/// How a publisher treats a subscriber whose buffer is full.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backpressure {
+    /// Discard the sample for that subscriber (counted by the caller): a live source never
+    /// blocks on a slow consumer.
+    Live,
+    /// Wait until every subscriber has room: a replay loses nothing, and the wait reaches
+    /// back to its source.
+    Lossless,
+}
+
 /// The publishing end of a stream.
 pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
     service: PortFactory<ipc::Service, T, ()>,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    backpressure: Backpressure,
     name: String,
+}
+
+fn publisher<T: Debug + ZeroCopySend + 'static>(
+    service: &PortFactory<ipc::Service, T, ()>,
+    name: &str,
+    backpressure: Backpressure,
+) -> Result<Publisher<ipc::Service, T, ()>, IpcError> {
+    let strategy = match backpressure {
+        Backpressure::Lossless => BackpressureStrategy::RetryUntilDelivered,
+        Backpressure::Live => BackpressureStrategy::DiscardData,
+    };
+    service
+        .publisher_builder()
+        .backpressure_strategy(strategy)
+        .create()
+        .map_err(|e| err(&format!("creating a publisher on {name}"), e))
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Outlet<T> {
     /// Open the stream for publishing. `subscriber_buffer`: samples a subscriber holds unread
-    /// (`None`: the stream's default; every process must agree). `block_when_full`: retry
-    /// until every subscriber has room (file replay: nothing is lost) instead of discarding
-    /// (live sources never block).
+    /// (`None`: the stream's default; every process must agree).
     pub fn open(
         node: &Node<ipc::Service>,
         vehicle: &str,
         stream: Stream,
         subscriber_buffer: Option<usize>,
-        block_when_full: bool,
+        backpressure: Backpressure,
     ) -> Result<Self, IpcError> {
         let name = service_name(vehicle, stream);
         let s = sized(stream, subscriber_buffer);
         let service = pubsub::<T>(node, &name, s)?;
-        let strategy = if block_when_full {
-            BackpressureStrategy::RetryUntilDelivered
-        } else {
-            BackpressureStrategy::DiscardData
-        };
-        let publisher = service
-            .publisher_builder()
-            .backpressure_strategy(strategy)
-            .create()
-            .map_err(|e| err(&format!("creating a publisher on {name}"), e))?;
+        let publisher = publisher(&service, &name, backpressure)?;
         let notifier = event(node, &name, s)?
             .notifier_builder()
             .create()
@@ -138,8 +155,26 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outlet<T> {
             service,
             publisher,
             notifier,
+            backpressure,
             name,
         })
+    }
+
+    /// The backpressure in force.
+    pub fn backpressure(&self) -> Backpressure {
+        self.backpressure
+    }
+
+    /// Switch the backpressure (a stage downstream of a replay follows its source): the
+    /// publisher is replaced by one with the other strategy, connected to the same
+    /// subscribers. Nothing is in flight: every sample was delivered or discarded by `send`.
+    pub fn set_backpressure(&mut self, backpressure: Backpressure) -> Result<(), IpcError> {
+        if backpressure != self.backpressure {
+            self.publisher = publisher(&self.service, &self.name, backpressure)?;
+            let _ = self.publisher.update_connections();
+            self.backpressure = backpressure;
+        }
+        Ok(())
     }
 
     /// Publish a copy of `value` and wake the subscribers. Returns how many subscribers got it.

@@ -1,0 +1,167 @@
+//! The estimator's work per frame, the same offline and in the pipeline: the filter for the
+//! frame's sensor set (built on the first frame of a set), the fixed-lag smoother behind it,
+//! and the wire record of both. Pure: time stamps are the caller's.
+
+use shm_types::ForceEstimate;
+use vehicle_model::sensors::Frame;
+use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
+
+use crate::estimate::Estimate;
+use crate::smoother::{FixedLagSmoother, SmootherError};
+use crate::wire::{Smoothing, to_wire};
+use crate::{FilterDesign, KalmanFilter, Tuning};
+
+/// The shipped smoothing lag (frames, 15 ms at 1 kHz): the smoothed force error is then
+/// 49 N rms against the filter's 105 N (docs/estimator.md).
+pub const SMOOTHING_LAG_FRAMES: usize = 15;
+
+/// What the stage is built from.
+#[derive(Clone, Debug)]
+pub struct StageSettings {
+    /// The filter model's vehicle parameters.
+    pub params: VehicleParams,
+    /// The tuning; `None`: [`Tuning::for_sensors`] of each frame's sensor set.
+    pub tuning: Option<Tuning>,
+    /// Nominal frame period (s), for the discretisation.
+    pub frame_period_s: f64,
+    /// Smoother lag (frames); 0: no smoothing.
+    pub smoothing_lag: usize,
+}
+
+impl StageSettings {
+    /// The shipped settings: the `ward2011` vehicle, tuning by sensor set, 1 kHz, a 15-frame
+    /// smoother.
+    pub fn shipped() -> Self {
+        StageSettings {
+            params: VehicleParams::ward2011(),
+            tuning: None,
+            frame_period_s: 1e-3,
+            smoothing_lag: SMOOTHING_LAG_FRAMES,
+        }
+    }
+}
+
+/// The smoother of `lag` frames behind a filter of `design`; `None` when `lag` is 0, and for
+/// the inertial sensor set: its filter has no steady state to smooth from, and its creepage
+/// is not judged anyway.
+pub fn smoother_for(
+    design: &FilterDesign,
+    lag: usize,
+) -> Result<Option<FixedLagSmoother>, SmootherError> {
+    if lag == 0 || design.sensors == SensorSet::Inertial {
+        return Ok(None);
+    }
+    FixedLagSmoother::new(design, lag).map(Some)
+}
+
+/// The record of one filter estimate: the estimate and what the smoother (if any) makes of
+/// it, on the wire.
+pub fn record(smoother: Option<&mut FixedLagSmoother>, e: &Estimate) -> ForceEstimate {
+    let smoothing = match smoother {
+        None => Smoothing::Off,
+        Some(s) => match s.push(e) {
+            None => Smoothing::Filling { lag: s.lag() },
+            Some(estimate) => Smoothing::Output {
+                lag: s.lag(),
+                estimate,
+            },
+        },
+    };
+    to_wire(e, &smoothing)
+}
+
+/// The records the estimator would publish for a run of the filter's estimates of `design`,
+/// smoothed over `lag` frames ([`smoother_for`]): one per estimate, as [`EstimatorStage`]
+/// makes them frame by frame.
+pub fn records(
+    design: &FilterDesign,
+    estimates: &[Estimate],
+    lag: usize,
+) -> Result<Vec<ForceEstimate>, SmootherError> {
+    let mut smoother = smoother_for(design, lag)?;
+    Ok(estimates
+        .iter()
+        .map(|e| record(smoother.as_mut(), e))
+        .collect())
+}
+
+/// The filter and smoother for the current sensor set.
+struct Chain {
+    sensors: SensorSet,
+    filter: KalmanFilter,
+    smoother: Option<FixedLagSmoother>,
+}
+
+/// Filter, smoother and wire record, frame by frame.
+pub struct EstimatorStage {
+    settings: StageSettings,
+    chain: Option<Chain>,
+    off_gain_before: u64,
+}
+
+impl EstimatorStage {
+    /// A stage that builds its filter on the first frame.
+    pub fn new(settings: StageSettings) -> Self {
+        EstimatorStage {
+            settings,
+            chain: None,
+            off_gain_before: 0,
+        }
+    }
+
+    /// The filter design for `sensors` under these settings.
+    pub fn design(&self, sensors: SensorSet) -> FilterDesign {
+        let tuning = self
+            .settings
+            .tuning
+            .clone()
+            .unwrap_or_else(|| Tuning::for_sensors(sensors));
+        FilterDesign::new(
+            &self.settings.params,
+            &tuning,
+            sensors,
+            &NoiseSigmas::default(),
+            self.settings.frame_period_s,
+        )
+    }
+
+    /// Estimate one frame of `sensors`: the filter's estimate of it and the smoother's of
+    /// frame k − lag, as the wire record (time stamps, flags and epoch 0). A frame of another
+    /// sensor set than the last rebuilds filter and smoother.
+    pub fn estimate(
+        &mut self,
+        frame: &Frame,
+        sensors: SensorSet,
+    ) -> Result<ForceEstimate, SmootherError> {
+        if self.chain.as_ref().is_none_or(|c| c.sensors != sensors) {
+            self.off_gain_before = self.off_gain_frames();
+            let design = self.design(sensors);
+            self.chain = Some(Chain {
+                sensors,
+                filter: KalmanFilter::new(&design),
+                smoother: smoother_for(&design, self.settings.smoothing_lag)?,
+            });
+        }
+        let Some(chain) = self.chain.as_mut() else {
+            unreachable!("built above")
+        };
+        let e = chain.filter.step(frame);
+        Ok(record(chain.smoother.as_mut(), &e))
+    }
+
+    /// Frames whose correction this stage's smoother found off its design's steady gain
+    /// ([`FixedLagSmoother::off_gain_frames`]), over every sensor set seen.
+    pub fn off_gain_frames(&self) -> u64 {
+        self.off_gain_before
+            + self
+                .chain
+                .as_ref()
+                .and_then(|c| c.smoother.as_ref())
+                .map_or(0, FixedLagSmoother::off_gain_frames)
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &StageSettings {
+        &self.settings
+    }
+}
