@@ -27,8 +27,8 @@
 //! log-likelihood ratio of low against not low in Page's CUSUM, one for the vehicle or one
 //! per bogie ([`EvidencePooling`]).
 
-use shm_types::{EstimateHealth, ForceEstimate, SmoothingStatus};
 use serde::{Deserialize, Serialize};
+use shm_types::{EstimateHealth, ForceEstimate, SmoothingStatus};
 use vehicle_model::body::{Body, N_WHEELSETS, Wheelset};
 use vehicle_model::{AdhesionLevel, ContactPatch, PolachParams, VehicleParams};
 
@@ -737,7 +737,10 @@ mod tests {
         for i in 11..14 {
             assert!(d.push(&input(i, EstimateHealth::empty())).creepage[0].is_nan());
         }
-        assert_eq!(d.push(&input(14, EstimateHealth::empty())).creepage, input(11, EstimateHealth::empty()).creepage);
+        assert_eq!(
+            d.push(&input(14, EstimateHealth::empty())).creepage,
+            input(11, EstimateHealth::empty()).creepage
+        );
     }
 
     /// One estimate whose every wheelset carries the exact lumped creep force of `level` at

@@ -4,9 +4,7 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
-use adhesion_monitor::{
-    AlertEvent, ClassifierConfig, Monitor, MonitorSettings, WindowDecision,
-};
+use adhesion_monitor::{AlertEvent, ClassifierConfig, Monitor, MonitorSettings, WindowDecision};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use pipeline_config::load_params;

@@ -287,11 +287,12 @@ impl State {
         let now = monotonic_ns();
         let flags = e.flags();
         // Backpressure follows the estimates: a lossless replay is waited for here too.
-        self.outlet.set_backpressure(if flags.contains(EstimateFlags::LOSSLESS) {
-            Backpressure::Lossless
-        } else {
-            Backpressure::Live
-        })?;
+        self.outlet
+            .set_backpressure(if flags.contains(EstimateFlags::LOSSLESS) {
+                Backpressure::Lossless
+            } else {
+                Backpressure::Live
+            })?;
         if flags.contains(EstimateFlags::END_OF_STREAM) {
             self.end = true;
             return Ok(());
@@ -315,12 +316,12 @@ impl State {
             self.liveness(AlertKind::SensorStale, false, now)?;
         }
         self.received += 1;
-        if e.health().contains(EstimateHealth::CREEPAGE_UNMEASURED) {
-            if self.monitor.counts().unassessable == 0 {
-                eprintln!(
-                    "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
-                );
-            }
+        if e.health().contains(EstimateHealth::CREEPAGE_UNMEASURED)
+            && self.monitor.counts().unassessable == 0
+        {
+            eprintln!(
+                "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
+            );
         }
         if let Some((epoch, seq)) = self.last_seq
             && epoch == e.estimator_epoch

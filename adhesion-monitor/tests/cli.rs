@@ -117,10 +117,7 @@ fn the_monitor_classifies_what_the_estimator_smoothed_and_says_so() {
     assert!(o.status.success(), "{err}");
     assert!(!o.stdout.is_empty(), "an alert in 14 s of switching");
     let needle = "14001 estimates, smoothed over 15 frames by the estimator: ";
-    let counts = err
-        .split(needle)
-        .nth(1)
-        .unwrap_or_else(|| panic!("{err}"));
+    let counts = err.split(needle).nth(1).unwrap_or_else(|| panic!("{err}"));
     let smoothed: u64 = counts.split(' ').next().unwrap().parse().unwrap();
     assert!((13_800..14_001).contains(&smoothed), "{err}");
     // Estimates without smoothing are classified with the settings for the filter's own.
@@ -180,7 +177,11 @@ fn malformed_estimates_give_file_line_and_column() {
         ),
         (
             "missing",
-            format!("{}\n{}\n", lines[0].replace("xi_y_RF", "xi_RF"), lines[1]),
+            format!(
+                "{}\n{}\n",
+                lines[0].replace(",xi_y_RF,", ",xi_RF,"),
+                lines[1]
+            ),
             ":1: bad header: missing column `xi_y_RF`",
         ),
         (

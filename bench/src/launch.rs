@@ -12,16 +12,24 @@ use anyhow::{Context, Result, bail};
 /// The three binaries.
 pub const BINARIES: [&str; 3] = ["sensor-gateway", "estimator", "adhesion-monitor"];
 
+/// Set by a caller that has built the binaries itself (the tests: `cargo test --workspace`
+/// builds every binary), so that the launcher does not run cargo again.
+pub const BINARIES_BUILT_ENV: &str = "CREEPFORCE_BINARIES_BUILT";
+
 /// Find the pipeline's binaries next to the running executable. When run through cargo
 /// (`cargo run --bin pipeline` builds only the launcher), build them first with the same
-/// profile, so a fresh clone works with one command.
+/// profile, so a fresh clone works with one command; not when [`BINARIES_BUILT_ENV`] is set
+/// (a nested `cargo build -p …` resolves features for those packages alone and rebuilds
+/// them next to the test build's).
 pub fn locate_binaries() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the running executable")?;
     let dir = exe
         .parent()
         .context("executable has no directory")?
         .to_path_buf();
-    if let Ok(cargo) = std::env::var("CARGO") {
+    if let Ok(cargo) = std::env::var("CARGO")
+        && std::env::var_os(BINARIES_BUILT_ENV).is_none()
+    {
         let release = dir.file_name().is_some_and(|n| n == "release");
         let mut cmd = Command::new(cargo);
         cmd.args(["build", "-q"]);

@@ -13,7 +13,12 @@ static SERIAL: Mutex<()> = Mutex::new(());
 fn bench(args: &[&str]) -> Value {
     let exe = env!("CARGO_BIN_EXE_bench");
     // A few seconds each here; the limit only turns a hang into a failure.
-    let o = output_within(Command::new(exe).args(args), Duration::from_secs(300));
+    let o = output_within(
+        Command::new(exe)
+            .env(bench::launch::BINARIES_BUILT_ENV, "1")
+            .args(args),
+        Duration::from_secs(300),
+    );
     assert!(
         o.status.success(),
         "bench {args:?}: {}",

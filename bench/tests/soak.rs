@@ -26,16 +26,18 @@ fn ten_minutes_at_1khz_lose_nothing_and_keep_rss_flat() {
         .unwrap_or(600.0);
     let warmup = (seconds / 6.0).min(60.0);
     let o = output_within(
-        Command::new(env!("CARGO_BIN_EXE_bench")).args([
-            "pipeline",
-            "--rate",
-            "1000",
-            "--duration",
-            &seconds.to_string(),
-            "--rss-warmup",
-            &warmup.to_string(),
-            "--json",
-        ]),
+        Command::new(env!("CARGO_BIN_EXE_bench"))
+            .env(bench::launch::BINARIES_BUILT_ENV, "1")
+            .args([
+                "pipeline",
+                "--rate",
+                "1000",
+                "--duration",
+                &seconds.to_string(),
+                "--rss-warmup",
+                &warmup.to_string(),
+                "--json",
+            ]),
         Duration::from_secs_f64(seconds + 300.0),
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

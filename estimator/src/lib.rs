@@ -27,6 +27,6 @@ pub mod wire;
 
 pub use design::FilterDesign;
 pub use estimate::{Counters, Estimate, EstimateHealth};
-pub use stage::{EstimatorStage, SMOOTHING_LAG_FRAMES, StageSettings};
 pub use filter::KalmanFilter;
+pub use stage::{EstimatorStage, SMOOTHING_LAG_FRAMES, StageSettings};
 pub use tuning::Tuning;

@@ -11,9 +11,9 @@ use estimator::design::FilterDesign;
 use estimator::score::{SETTLE_S, fit, join_by_seq};
 use estimator::table3::{PAPER_TABLE3, RunFits, perturbed, simulate_and_estimate, table3};
 use estimator::{EstimatorStage, SMOOTHING_LAG_FRAMES, StageSettings, Tuning, riccati};
+use pipeline_config::load_params;
 use run_files::plot::{LinePlot, Series};
 use run_files::{EstimateWriter, FrameReader, Table, create_output, open_input};
-use pipeline_config::load_params;
 use vehicle_model::filter_model::state_names;
 use vehicle_model::{AdhesionLevel, NoiseSigmas, Scenario, SensorSet, VehicleParams, Wheelset};
 

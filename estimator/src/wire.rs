@@ -141,7 +141,10 @@ mod tests {
             w.health(),
             e.health | EstimateHealth::LONGITUDINAL_UNOBSERVED
         );
-        assert_eq!((w.seq, w.t, w.force, w.states), (e.seq, e.t, e.force, e.states));
+        assert_eq!(
+            (w.seq, w.t, w.force, w.states),
+            (e.seq, e.t, e.force, e.states)
+        );
         assert_eq!((w.frames_missing, w.channels_rejected), (3, 7));
         assert_eq!(w.smoothed.status(), SmoothingStatus::Smoothed);
         assert_eq!((w.smoothed.seq, w.smoothed.lag), (12_330, 15));
@@ -149,6 +152,9 @@ mod tests {
         let filling = to_wire(&e, &Smoothing::Filling { lag: 15 });
         assert_eq!(filling.smoothed.status(), SmoothingStatus::Filling);
         assert!(filling.smoothed.force[0].is_nan());
-        assert_eq!(to_wire(&e, &Smoothing::Off).smoothed.status(), SmoothingStatus::Off);
+        assert_eq!(
+            to_wire(&e, &Smoothing::Off).smoothed.status(),
+            SmoothingStatus::Off
+        );
     }
 }

@@ -132,7 +132,8 @@ fn a_frame_of_nans_changes_nothing_but_counters() {
             let nan = Frame::new(fr.seq, fr.t, fr.speed, fr.position, &[f64::NAN; 28]);
             let e = with_nans.step(&nan);
             assert!(
-                e.health.contains(EstimateHealth::PREDICT_ONLY) && e.health.contains(EstimateHealth::INVALID_CHANNELS)
+                e.health.contains(EstimateHealth::PREDICT_ONLY)
+                    && e.health.contains(EstimateHealth::INVALID_CHANNELS)
             );
             assert!(e.force.iter().all(|v| v.is_finite()));
             continue;
@@ -194,7 +195,9 @@ fn sequence_restart_reinitialises_and_flags_converging() {
     );
     // The gateway restarts: seq starts again from 0.
     let e = f.step(&frames[0]);
-    assert!(e.health.contains(EstimateHealth::RESTART) && e.health.contains(EstimateHealth::CONVERGING));
+    assert!(
+        e.health.contains(EstimateHealth::RESTART) && e.health.contains(EstimateHealth::CONVERGING)
+    );
     assert_eq!(f.counters().restarts, 1);
 }
 

@@ -45,7 +45,11 @@ fn only_inertial_estimates_are_flagged_creepage_unmeasured() {
     ] {
         let mut f = KalmanFilter::new(&design(set, &tuning, 1e-3));
         let e = f.step(&Frame::new(0, 0.0, 20.0, 0.0, &vec![0.0; n]));
-        assert_eq!(e.health.contains(EstimateHealth::CREEPAGE_UNMEASURED), flagged, "{set:?}");
+        assert_eq!(
+            e.health.contains(EstimateHealth::CREEPAGE_UNMEASURED),
+            flagged,
+            "{set:?}"
+        );
     }
 }
 

@@ -9,7 +9,6 @@
 //! for those (the monitor before smoothing). Run with
 //! `cargo run --release -p lab --example falsecheck -- 1,2,3,4,5,6`.
 
-
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;

@@ -17,7 +17,6 @@
 //! of frame k, the force, moment and creepage of frame k − N smoothed by
 //! [`estimator::smoother::FixedLagSmoother`] (known at frame k, so delays include the lag).
 
-
 use adhesion_monitor::*;
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;

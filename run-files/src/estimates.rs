@@ -32,9 +32,7 @@ pub fn estimate_columns() -> Vec<String> {
     }
     c.extend(mechanical_state_names());
     c.extend(["speed", "position", "health"].map(String::from));
-    c.extend(
-        ["smoothing", "smoothing_lag", "smoothed_seq", "smoothed_t"].map(String::from),
-    );
+    c.extend(["smoothing", "smoothing_lag", "smoothed_seq", "smoothed_t"].map(String::from));
     for p in ["smoothed_F", "smoothed_M", "smoothed_xi_y"] {
         c.extend(per_wheelset(p));
     }
@@ -321,7 +319,10 @@ mod tests {
         let (_, e) = r.next_estimate().expect("row").expect("valid");
         assert_eq!(e.smoothed.status(), SmoothingStatus::Off);
         let err = r.next_estimate().expect("row").expect_err("same time");
-        assert_eq!(err.to_string(), "old.csv:3: time must increase: 0.001 s after 0.001 s");
+        assert_eq!(
+            err.to_string(),
+            "old.csv:3: time must increase: 0.001 s after 0.001 s"
+        );
         let missing = EstimateReader::new("t,seq,F_FF\n".as_bytes(), "x.csv").err();
         assert!(missing.is_some_and(|e| e.to_string().contains("F_FR")));
     }

@@ -80,7 +80,6 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
-
 /// Pin to `cpu` and, with `realtime`, switch to SCHED_FIFO at that priority and lock memory;
 /// each step that is not permitted is warned about on stderr as `process: warning: …`, and
 /// the process goes on without it.

@@ -6,9 +6,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
+use pipeline_config::{load_params, load_scenario};
 use run_files::plot::{LinePlot, Series};
 use run_files::{Table, create_output, open_input};
-use pipeline_config::{load_params, load_scenario};
 use sensor_gateway::simulate::simulate_to;
 use vehicle_model::{AdhesionLevel, ContactPatch, SensorSet, TrackLevel, Wheelset, linear};
 

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow, bail};
 use pipeline_config::BadRowPolicy;
-use run_files::{FrameReader, open_input};
 use pipeline_config::load_scenario;
+use run_files::{FrameReader, open_input};
 use runtime::event_loop::termination_requested;
 use runtime::ipc::{Backpressure, Outlet, create_node};
 use runtime::{monotonic_ns, os};
@@ -190,13 +190,8 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
     os::apply_process_settings("sensor-gateway", a.cpu, None);
     let node = create_node("sensor-gateway")?;
-    let outlet: Outlet<SensorFrame> = Outlet::open(
-        &node,
-        &a.vehicle_id,
-        Stream::Frames,
-        a.buffer,
-        backpressure,
-    )?;
+    let outlet: Outlet<SensorFrame> =
+        Outlet::open(&node, &a.vehicle_id, Stream::Frames, a.buffer, backpressure)?;
     if a.wait_subscribers > 0
         && !outlet.wait_for_subscribers(&node, a.wait_subscribers, Duration::from_secs(30))
     {

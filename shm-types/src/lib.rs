@@ -102,18 +102,18 @@ mod tests {
 
     #[test]
     fn layouts_are_fixed() {
-        assert_eq!(size_of::<SensorFrame>(), 448);
+        assert_eq!(size_of::<SensorFrame>(), 456);
         assert_eq!(align_of::<SensorFrame>(), 8);
         assert_eq!(offset_of!(SensorFrame, seq), 8);
-        assert_eq!(offset_of!(SensorFrame, source_epoch), 56);
-        assert_eq!(offset_of!(SensorFrame, values), 64);
+        assert_eq!(offset_of!(SensorFrame, source_epoch), 64);
+        assert_eq!(offset_of!(SensorFrame, values), 72);
         assert_eq!(size_of::<SmoothedForces>(), 120);
-        assert_eq!(size_of::<LongitudinalEstimate>(), 200);
+        assert_eq!(size_of::<LongitudinalEstimate>(), 208);
         assert_eq!(offset_of!(ForceEstimate, force), 72);
         assert_eq!(offset_of!(ForceEstimate, states), 232);
         assert_eq!(offset_of!(ForceEstimate, smoothed), 456);
         assert_eq!(offset_of!(ForceEstimate, longitudinal), 576);
-        assert_eq!(size_of::<ForceEstimate>(), 832);
+        assert_eq!(size_of::<ForceEstimate>(), 840);
         assert_eq!(size_of::<AdhesionAlert>(), 128);
         assert_eq!(offset_of!(AdhesionAlert, decision_ns), 112);
     }

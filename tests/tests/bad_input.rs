@@ -155,16 +155,24 @@ fn every_bad_input_case_is_reported_or_counted() {
     let (code, err, written) = offline(&d, &file(&rows), "stop");
     assert_eq!(code, 0, "{err}");
     assert_eq!(written.lines().count(), 11);
+    let column = run_files::estimate_columns()
+        .iter()
+        .position(|c| c == "health")
+        .expect("a health column");
     let health: u32 = written
         .lines()
         .nth(6)
         .unwrap()
-        .rsplit(',')
-        .next()
+        .split(',')
+        .nth(column)
         .unwrap()
         .parse()
         .unwrap();
-    assert!(health & 8 != 0, "invalid-channel flag on the NaN frame");
+    let health = shm_types::EstimateHealth::from_bits_truncate(health);
+    assert!(
+        health.contains(shm_types::EstimateHealth::INVALID_CHANNELS),
+        "invalid-channel flag on the NaN frame"
+    );
     // A truncated last line (no newline, too few fields).
     let mut truncated = file(&good_rows(6));
     truncated.extend_from_slice(b"0.006,6,0.1,0.2");

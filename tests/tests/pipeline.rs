@@ -32,7 +32,24 @@ fn run_ok(name: &str, args: &[&str]) -> Vec<u8> {
 #[test]
 fn replay_through_shared_memory_is_bit_identical_to_offline() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let d = tmp("bitid");
+    replay_matches_offline("bitid", 14, None);
+}
+
+/// A replay of 60 001 frames through buffers of 256 frames, 128 estimates and 16 alerts: each
+/// overflows hundreds of times over unless every hop waits for the next (backpressure from
+/// the monitor back to the file). Nothing may be lost, and the result is still the offline
+/// one, bit for bit.
+#[test]
+fn a_long_replay_through_small_buffers_loses_nothing() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    replay_matches_offline("lossless", 60, Some((256, 128, 16)));
+}
+
+/// Replay `seconds` of the switching run (at max pace) through the three processes, with
+/// the subscriber buffers `buffers` (frames, estimates, alerts) or the defaults, and compare
+/// with the offline run: estimates byte for byte, alerts in all but the id, every count.
+fn replay_matches_offline(name: &str, seconds: u64, buffers: Option<(usize, usize, usize)>) {
+    let d = tmp(name);
     let frames = d.join("frames.csv");
     run_ok(
         "sensor-gateway",
@@ -41,11 +58,21 @@ fn replay_through_shared_memory_is_bit_identical_to_offline() {
             "--scenario",
             "switching",
             "--duration",
-            "14",
+            &seconds.to_string(),
             "--frames",
             s(&frames),
         ],
     );
+    let config = d.join("creepforce.toml");
+    let mut with_config: Vec<&str> = Vec::new();
+    if let Some((f, e, a)) = buffers {
+        std::fs::write(
+            &config,
+            format!("[buffers]\nframes = {f}\nestimates = {e}\nalerts = {a}\n"),
+        )
+        .unwrap();
+        with_config = vec!["--config", s(&config)];
+    }
     let offline = d.join("offline.csv");
     run_ok(
         "estimator",
@@ -53,55 +80,69 @@ fn replay_through_shared_memory_is_bit_identical_to_offline() {
     );
     let offline_alerts = run_ok("adhesion-monitor", &["offline", "--estimates", s(&offline)]);
     assert!(!offline_alerts.is_empty(), "the run should alert");
-    let v = "xproc-bitid";
+    let v = format!("xproc-{name}");
+    fn args<'a>(a: &[&'a str], config: &[&'a str]) -> Vec<&'a str> {
+        [a, config].concat()
+    }
+    let (mon_json, est_json, gw_json) = (d.join("mon.json"), d.join("est.json"), d.join("gw.json"));
+    let shm = d.join("shm.csv");
     let mut mon = spawn(
         "adhesion-monitor",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--exit-on-eos",
-            "--summary-json",
-            s(&d.join("mon.json")),
-        ],
+        &args(
+            &[
+                "run",
+                "--vehicle-id",
+                &v,
+                "--exit-on-eos",
+                "--summary-json",
+                s(&mon_json),
+            ],
+            &with_config,
+        ),
         Some(&d.join("alerts.jsonl")),
     );
     let mut est = spawn(
         "estimator",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--exit-on-eos",
-            "--wait-subscribers",
-            "1",
-            "--record",
-            s(&d.join("shm.csv")),
-            "--summary-json",
-            s(&d.join("est.json")),
-        ],
+        &args(
+            &[
+                "run",
+                "--vehicle-id",
+                &v,
+                "--exit-on-eos",
+                "--wait-subscribers",
+                "1",
+                "--record",
+                s(&shm),
+                "--summary-json",
+                s(&est_json),
+            ],
+            &with_config,
+        ),
         None,
     );
     let mut gw = spawn(
         "sensor-gateway",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--source",
-            s(&frames),
-            "--pace",
-            "max",
-            "--wait-subscribers",
-            "1",
-            "--summary-json",
-            s(&d.join("gw.json")),
-        ],
+        &args(
+            &[
+                "run",
+                "--vehicle-id",
+                &v,
+                "--source",
+                s(&frames),
+                "--pace",
+                "max",
+                "--wait-subscribers",
+                "1",
+                "--summary-json",
+                s(&gw_json),
+            ],
+            &with_config,
+        ),
         None,
     );
-    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(60)), 0);
-    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(30)), 0);
-    assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(30)), 0);
+    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(120)), 0);
+    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(60)), 0);
+    assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(60)), 0);
     assert!(
         std::fs::read(d.join("shm.csv")).unwrap() == std::fs::read(&offline).unwrap(),
         "estimates differ from offline"
@@ -139,9 +180,26 @@ fn replay_through_shared_memory_is_bit_identical_to_offline() {
         low_adhesion(&offline_alerts),
         "alerts differ from offline"
     );
-    assert_eq!(json(&d.join("gw.json"))["published"], 14001);
-    assert_eq!(json(&d.join("est.json"))["frames_received"], 14001);
-    assert_eq!(json(&d.join("mon.json"))["estimates_received"], 14001);
+    let n = seconds * 1000 + 1;
+    let (gw, est, mon) = (json(&gw_json), json(&est_json), json(&mon_json));
+    assert_eq!(
+        (gw["published"].as_u64(), gw["undelivered"].as_u64()),
+        (Some(n), Some(0)),
+        "{gw}"
+    );
+    assert_eq!(est["frames_received"], n, "{est}");
+    assert_eq!(est["frames_missing"], 0, "{est}");
+    assert_eq!(est["lossless"], true, "{est}");
+    assert_eq!(
+        (
+            est["estimates_published"].as_u64(),
+            est["estimates_undelivered"].as_u64()
+        ),
+        (Some(n), Some(0)),
+        "{est}"
+    );
+    assert_eq!(mon["estimates_received"], n, "{mon}");
+    assert_eq!(mon["estimates_missing"], 0, "{mon}");
 }
 
 #[test]

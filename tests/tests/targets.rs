@@ -159,19 +159,23 @@ fn switching_on(seeds: Vec<u64>) {
 #[test]
 #[ignore = "long suite: 180 minutes of running, about 5 minutes on two cores"]
 fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
-    no_false_alert(&[
-        (TrackLevel::Low, &[1u64, 2, 3, 4, 5, 6][..]),
-        (TrackLevel::High, &[1, 2, 9][..]),
-    ]);
+    no_false_alert(
+        &[
+            (TrackLevel::Low, &[1u64, 2, 3, 4, 5, 6][..]),
+            (TrackLevel::High, &[1, 2, 9][..]),
+        ],
+        600.0,
+    );
 }
 
-/// Seed 9 of the high-level track, with its two flange contacts, dry and wet.
+/// The first minute of seed 9 of the high-level track, dry and wet: its flange contact at
+/// 38 s raised a false alert on each before flange samples were skipped.
 #[test]
 fn no_low_adhesion_alert_through_flange_contact() {
-    no_false_alert(&[(TrackLevel::High, &[9u64][..])]);
+    no_false_alert(&[(TrackLevel::High, &[9u64][..])], 60.0);
 }
 
-fn no_false_alert(tracks: &[(TrackLevel, &[u64])]) {
+fn no_false_alert(tracks: &[(TrackLevel, &[u64])], duration: f64) {
     let cases: Vec<(TrackLevel, AdhesionLevel, u64)> = tracks
         .iter()
         .flat_map(|&(track, seeds)| {
@@ -186,7 +190,7 @@ fn no_false_alert(tracks: &[(TrackLevel, &[u64])]) {
             let mut s = Scenario::constant(level);
             s.seed = seed;
             s.track.level = track;
-            let (alerts, _) = run(&s, 600.0);
+            let (alerts, _) = run(&s, duration);
             let raised = alerts
                 .iter()
                 .filter(|a| a.state == AlertState::Raised)
@@ -197,7 +201,7 @@ fn no_false_alert(tracks: &[(TrackLevel, &[u64])]) {
     for (track, level, seed, raised) in results {
         assert_eq!(
             raised, 0,
-            "{level:?} seed {seed}, {track:?} track: {raised} LOW_ADHESION alerts in 10 min"
+            "{level:?} seed {seed}, {track:?} track: {raised} LOW_ADHESION alerts in {duration} s"
         );
     }
 }

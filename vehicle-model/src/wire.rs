@@ -4,8 +4,8 @@
 
 use shm_types::{FrameFlags, SensorFrame, WIRE_VERSION};
 
-use crate::sensors::{Frame, MAX_CHANNELS};
 use crate::SensorSet;
+use crate::sensors::{Frame, MAX_CHANNELS};
 
 /// Why a wire frame is not a frame of this model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
@@ -89,7 +89,13 @@ mod tests {
     #[test]
     fn a_frame_survives_the_wire_bit_for_bit() {
         let values: Vec<f64> = (0..MAX_CHANNELS)
-            .map(|i| if i == 5 { f64::NAN } else { (i as f64 + 0.5).sqrt() * 1e-3 })
+            .map(|i| {
+                if i == 5 {
+                    f64::NAN
+                } else {
+                    (i as f64 + 0.5).sqrt() * 1e-3
+                }
+            })
             .collect();
         let f = Frame::new(77, 0.077, 19.5, 1.5, &values);
         let w = f.to_wire(SensorSet::FullState, 9, FrameFlags::LOSSLESS);

@@ -18,8 +18,8 @@ use hdrhistogram::Histogram;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer, V2Serializer};
 use run_files::plot::{LinePlot, Series};
-use serde_json::{Value, json};
 use runtime::os;
+use serde_json::{Value, json};
 use vehicle_model::sensors::Frame;
 use vehicle_model::{NoiseSigmas, Scenario, SensorSet, Simulation, VehicleParams};
 
