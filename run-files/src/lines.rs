@@ -18,7 +18,11 @@ pub struct Line<'a> {
     pub terminated: bool,
 }
 
-/// Reads lines of at most [`MAX_LINE`] bytes; a longer line is reported and skipped.
+/// The UTF-8 byte-order mark, skipped at the start of a file.
+const UTF8_BOM: &[u8] = b"\xEF\xBB\xBF";
+
+/// Reads lines of at most [`MAX_LINE`] bytes; a longer line is reported and skipped. CRLF
+/// line ends and a UTF-8 byte-order mark at the start are accepted.
 pub struct LineReader<R> {
     inner: R,
     file: String,
@@ -102,7 +106,13 @@ impl<R: BufRead> LineReader<R> {
         if self.buf.last() == Some(&b'\r') {
             self.buf.pop();
         }
-        match std::str::from_utf8(&self.buf) {
+        // A file saved as "CSV UTF-8" by a spreadsheet starts with a byte-order mark.
+        let start = if self.number == 1 && self.buf.starts_with(UTF8_BOM) {
+            UTF8_BOM.len()
+        } else {
+            0
+        };
+        match std::str::from_utf8(&self.buf[start..]) {
             Ok(text) => Some(Ok(Line {
                 number: self.number,
                 text,
@@ -120,6 +130,16 @@ impl<R: BufRead> LineReader<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_byte_order_mark_and_crlf_are_accepted() {
+        let text = b"\xEF\xBB\xBFt,seq\r\n0,1\r\n\xEF\xBB\xBF1,2\n";
+        let mut r = LineReader::new(&text[..], "excel.csv");
+        assert_eq!(r.next_line().unwrap().unwrap().text, "t,seq");
+        assert_eq!(r.next_line().unwrap().unwrap().text, "0,1");
+        // Only at the start of the file: later it is text that no number parses.
+        assert_eq!(r.next_line().unwrap().unwrap().text, "\u{feff}1,2");
+    }
 
     #[test]
     fn long_lines_are_skipped_and_reported() {

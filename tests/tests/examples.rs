@@ -69,6 +69,7 @@ fn own_driver_frames_reach_a_running_estimator() {
     let d = TestDir::new("examples", "own-driver");
     let vehicle = format!("ex-driver-{}", std::process::id());
     let summary = d.join("est.json");
+    let driver = example("own_driver");
     let mut est = spawn(
         "estimator",
         &[
@@ -82,7 +83,7 @@ fn own_driver_frames_reach_a_running_estimator() {
         None,
     );
     let o = output_within(
-        Command::new(example("own_driver")).args([&vehicle, "0.5"]),
+        Command::new(driver).args([&vehicle, "0.5"]),
         Duration::from_secs(60),
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

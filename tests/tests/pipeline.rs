@@ -35,14 +35,56 @@ fn replay_through_shared_memory_is_bit_identical_to_offline() {
     replay_matches_offline("bitid", 14, None);
 }
 
-/// A replay of 60 001 frames through buffers of 256 frames, 128 estimates and 16 alerts: each
-/// overflows hundreds of times over unless every hop waits for the next (backpressure from
-/// the monitor back to the file). Nothing may be lost, and the result is still the offline
-/// one, bit for bit.
+/// A replay of 60 001 frames through buffers of 256 frames, 128 estimates and 16 alerts, with
+/// a second estimates subscriber that reads 10× slower than the estimator publishes: its
+/// buffer overflows hundreds of times over unless every hop waits for the slowest reader
+/// (backpressure from the subscribers back to the file). Nothing may be lost, by the monitor
+/// or the slow reader, and the result is still the offline one, bit for bit. (Without the
+/// estimator's lossless publisher, the slow reader gets a fraction of the estimates and the
+/// estimator counts the rest undelivered.)
 #[test]
 fn a_long_replay_through_small_buffers_loses_nothing() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     replay_matches_offline("lossless", 60, Some((256, 128, 16)));
+}
+
+/// Subscribe to the estimates with `buffer` samples and read them slowly (1 ms pause after
+/// every 8), until the end of the stream; returns how many estimates came (heartbeats not
+/// counted).
+fn slow_reader(vehicle: String, buffer: usize) -> std::thread::JoinHandle<u64> {
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let h = std::thread::spawn(move || {
+        let node = runtime::ipc::create_node("slow-reader").expect("node");
+        let inlet: runtime::ipc::Inlet<shm_types::ForceEstimate> =
+            runtime::ipc::Inlet::open(&node, &vehicle, shm_types::Stream::Estimates, Some(buffer))
+                .expect("estimates inlet");
+        ready_tx.send(()).expect("ready");
+        let (mut n, mut end) = (0u64, false);
+        let start = std::time::Instant::now();
+        while !end && start.elapsed() < Duration::from_secs(300) {
+            let mut taken = 0;
+            inlet
+                .drain(|e| {
+                    let f = e.flags();
+                    end |= f.contains(shm_types::EstimateFlags::END_OF_STREAM);
+                    if !f.intersects(
+                        shm_types::EstimateFlags::HEARTBEAT
+                            | shm_types::EstimateFlags::END_OF_STREAM,
+                    ) {
+                        n += 1;
+                    }
+                    taken += 1;
+                    if taken % 8 == 0 {
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                })
+                .expect("receive");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        n
+    });
+    ready_rx.recv().expect("the slow reader starts");
+    h
 }
 
 /// Replay `seconds` of the switching run (at max pace) through the three processes, with
@@ -68,7 +110,10 @@ fn replay_matches_offline(name: &str, seconds: u64, buffers: Option<(usize, usiz
     if let Some((f, e, a)) = buffers {
         std::fs::write(
             &config,
-            format!("[buffers]\nframes = {f}\nestimates = {e}\nalerts = {a}\n"),
+            format!(
+                "[buffers]\nframes = {f}\nestimates = {e}\nalerts = {a}\n\
+                 [gateway]\ncpu = 0\n[estimator]\ncpu = 0\n[monitor]\ncpu = 0\n"
+            ),
         )
         .unwrap();
         with_config = vec!["--config", s(&config)];
@@ -81,6 +126,9 @@ fn replay_matches_offline(name: &str, seconds: u64, buffers: Option<(usize, usiz
     let offline_alerts = run_ok("adhesion-monitor", &["offline", "--estimates", s(&offline)]);
     assert!(!offline_alerts.is_empty(), "the run should alert");
     let v = format!("xproc-{name}");
+    // With small buffers, a second, slow estimates reader: the estimator waits for two.
+    let slow = buffers.map(|(_, e, _)| slow_reader(v.clone(), e));
+    let subscribers = if slow.is_some() { "2" } else { "1" };
     fn args<'a>(a: &[&'a str], config: &[&'a str]) -> Vec<&'a str> {
         [a, config].concat()
     }
@@ -110,7 +158,7 @@ fn replay_matches_offline(name: &str, seconds: u64, buffers: Option<(usize, usiz
                 &v,
                 "--exit-on-eos",
                 "--wait-subscribers",
-                "1",
+                subscribers,
                 "--record",
                 s(&shm),
                 "--summary-json",
@@ -200,6 +248,13 @@ fn replay_matches_offline(name: &str, seconds: u64, buffers: Option<(usize, usiz
     );
     assert_eq!(mon["estimates_received"], n, "{mon}");
     assert_eq!(mon["estimates_missing"], 0, "{mon}");
+    if let Some(h) = slow {
+        assert_eq!(
+            h.join().expect("slow reader"),
+            n,
+            "the slow reader lost estimates"
+        );
+    }
 }
 
 #[test]
