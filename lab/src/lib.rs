@@ -1,4 +1,4 @@
-//! The lab: research programs apart from the product (`cargo run --release -p lab --example
+//! The lab: research programs apart from the product (`cargo run --release -p lab --bin
 //! NAME`). Each example's doc comment says what it measures; `docs/experiments/` reports the
 //! figures with the commands. The product crates never depend on this one.
 //!

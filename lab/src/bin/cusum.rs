@@ -1,7 +1,7 @@
 //! Exploration: a CUSUM over per-sample log-likelihood ratios (low or very low against dry
 //! or wet) instead of the sliding window. Prints, for thresholds h, the alert delay on the
 //! switching runs and the largest statistic in 10 minutes of dry and wet running.
-//! `cargo run --release -p lab --example cusum -- [k=25] [seconds=600]`, with
+//! `cargo run --release -p lab --bin cusum -- [k=25] [seconds=600]`, with
 //! `SEEDS`, `CLAMPS`, `DRIFTS` (comma separated) and `PERWS` (per-wheelset statistics).
 use adhesion_monitor::*;
 use estimator::Tuning;

@@ -7,7 +7,7 @@
 //! it smooths over 15 frames with the settings for smoothed estimates; `SMOOTH=<N>` smooths
 //! over N frames instead, `SMOOTH=0` classifies the filter's own estimates with the settings
 //! for those (the monitor before smoothing). Run with
-//! `cargo run --release -p lab --example falsecheck -- 1,2,3,4,5,6`.
+//! `cargo run --release -p lab --bin falsecheck -- 1,2,3,4,5,6`.
 
 use adhesion_monitor::*;
 use estimator::Tuning;

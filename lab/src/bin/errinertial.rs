@@ -2,8 +2,8 @@
 //! complementary filter on the force) could remove? Prints, per wheelset, the rms of the
 //! true lateral creepage and of the estimate's error, and the error left after removing its
 //! low-pass part (first order, τ = 0.3, 1, 3 s); then the force and moment errors against
-//! the filter's own σ. `cargo run --release -p adhesion-monitor
-//! --example errinertial -- [scenario = dry] [seed = 1]`.
+//! the filter's own σ. `cargo run --release -p lab
+//! --bin errinertial -- [scenario = dry] [seed = 1]`.
 use estimator::Tuning;
 use estimator::table3::simulate_and_estimate;
 use vehicle_model::*;

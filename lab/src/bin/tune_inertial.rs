@@ -3,7 +3,7 @@
 //! the seeds given. `TAUS`, `QFS`, `QMS`, and `MECHS` (factor on every mechanical-state Q),
 //! `RSCALES` (factor on R) and `YAWSDS` (σ of the yaw anchor, rad), comma separated, set the
 //! grid.
-//! `cargo run --release -p lab --example tune_inertial -- 11,12,13`
+//! `cargo run --release -p lab --bin tune_inertial -- 11,12,13`
 use estimator::table3::table3;
 use estimator::*;
 use rayon::prelude::*;

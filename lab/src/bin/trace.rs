@@ -4,7 +4,7 @@
 //! smoothed), the lateral creepage ξ_y and the combined creepage s (true / the one the
 //! classifier infers from ξ_y and the force direction), and the sample's evidence step with
 //! the shipped settings and without `skip_force_along_creepage`, each also summed from t0.
-//! `cargo run --release -p lab --example trace -- <seed> <t0> <t1> [wheelset 0–3]`
+//! `cargo run --release -p lab --bin trace -- <seed> <t0> <t1> [wheelset 0–3]`
 //! runs 10 minutes of dry rail on the high-level track, for example `-- 9 37.6 38.2`, the
 //! flange contact that raised false alerts before the rule. `SCENARIO` (`dry`, `wet`,
 //! `switching`, …) and `TRACK` (`high`, `low`) choose another run: `SCENARIO=dry TRACK=low

@@ -3,7 +3,7 @@
 //! lags 0–7 ms: the lag that minimises an error is how far that estimate trails the truth.
 //! Then how much fixed-lag smoothing ([`estimator::smoother`]) of 0–60 frames reduces the
 //! errors, over all wheelsets, with the smallest R² (eq 57) of F and of M.
-//! `cargo run --release -p lab --example errstats -- [scenario = dry] [seed = 1]`
+//! `cargo run --release -p lab --bin errstats -- [scenario = dry] [seed = 1]`
 //! (60 s, the first 3 s skipped).
 use estimator::Tuning;
 use estimator::smoother::{FixedLagSmoother, SmoothedEstimate};

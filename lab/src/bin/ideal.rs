@@ -6,7 +6,7 @@
 //! inferred from the direction of the true (F, M/l0), as the classifier does. Beside it, the
 //! classifier's own evidence steps summed over the same time (no drift) when it is fed the true
 //! forces, moments and creepages, in the same units (untempered, divided by the estimates per
-//! independent sample). `cargo run --release -p lab --example ideal --
+//! independent sample). `cargo run --release -p lab --bin ideal --
 //! <seeds> [σ_F = 100 N] [estimates per independent sample = 10] [σ_ξ = 1.45e-5]`.
 use adhesion_monitor::{AdhesionClassifier, EstimateInput, InferredCreepage};
 use estimator::Tuning;
