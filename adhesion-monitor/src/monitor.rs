@@ -110,68 +110,29 @@ impl Monitor {
         } else if lag > 0 {
             self.counts.smoothed += 1;
         }
-        match &self.chain {
-            Some(c) if c.lag != lag => {
-                self.counts.other_lag += 1;
-                return (None, None);
-            }
-            Some(_) => {}
-            None => {
-                self.chain = Some(Chain {
-                    lag,
-                    classifier: AdhesionClassifier::new(
-                        &self.params,
-                        ClassifierConfig::for_smoothing_lag(lag),
-                        self.rate,
-                    ),
-                    alerts: AlertLogic::new(self.settings.alert_config(lag)),
-                })
-            }
+        if self.chain.as_ref().is_some_and(|c| c.lag != lag) {
+            self.counts.other_lag += 1;
+            return (None, None);
         }
-        self.push(&input)
-    }
-
-    /// Take one input as it is: the window decision (every hop) and the alert event it
-    /// caused. Before any estimate, the classifier is that of the filter's own estimates.
-    pub fn push(&mut self, e: &EstimateInput) -> (Option<WindowDecision>, Option<AlertEvent>) {
-        if self.chain.is_none() {
-            self.chain = Some(Chain {
-                lag: 0,
-                classifier: AdhesionClassifier::new(
-                    &self.params,
-                    ClassifierConfig::for_smoothing_lag(0),
-                    self.rate,
-                ),
-                alerts: AlertLogic::new(self.settings.alert_config(0)),
-            });
-        }
-        let Some(chain) = self.chain.as_mut() else {
+        let (params, rate, settings) = (&self.params, self.rate, &self.settings);
+        let chain = self.chain.get_or_insert_with(|| Chain {
+            lag,
+            classifier: AdhesionClassifier::new(
+                params,
+                ClassifierConfig::for_smoothing_lag(lag),
+                rate,
+            ),
+            alerts: AlertLogic::new(settings.alert_config(lag)),
+        });
+        let Some(d) = chain.classifier.push(&input) else {
             return (None, None);
         };
-        let Some(d) = chain.classifier.push(e) else {
-            return (None, None);
-        };
-        let window_m = chain.classifier.config().window_s * e.speed;
+        let window_m = chain.classifier.config().window_s * input.speed;
         let event = chain.alerts.push(&d).map(|mut a| {
-            a.span_m = self.span(&a, window_m);
+            a.span_m = span(&self.wheelset_x, &a, window_m);
             a
         });
         (Some(d), event)
-    }
-
-    /// The track span under the named wheelsets over the last window (m).
-    fn span(&self, a: &AlertEvent, window_m: f64) -> (f64, f64) {
-        let named = Wheelset::ALL
-            .iter()
-            .filter(|w| a.wheelsets.contains(shm_types::WheelsetMask::of(w.index())))
-            .map(|w| self.wheelset_x[w.index()]);
-        let (lo, hi) = named.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-            (lo.min(x), hi.max(x))
-        });
-        if lo > hi || !a.position_m.is_finite() || !window_m.is_finite() {
-            return (f64::NAN, f64::NAN);
-        }
-        (a.position_m + lo - window_m, a.position_m + hi)
     }
 
     /// The classifier settings in use (those for lag 0 before the first estimate).
@@ -191,4 +152,21 @@ impl Monitor {
     pub fn counts(&self) -> MonitorCounts {
         self.counts
     }
+}
+
+/// The track span under the wheelsets an alert names over the last window of `window_m`
+/// metres: from the rearmost one a window earlier to the foremost one now (m); NaN when it
+/// names none or the position is unknown. `wheelset_x`: each wheelset ahead of the body centre.
+fn span(wheelset_x: &[f64; N_WHEELSETS], a: &AlertEvent, window_m: f64) -> (f64, f64) {
+    let named = Wheelset::ALL
+        .iter()
+        .filter(|w| a.wheelsets.contains(shm_types::WheelsetMask::of(w.index())))
+        .map(|w| wheelset_x[w.index()]);
+    let (lo, hi) = named.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    });
+    if lo > hi || !a.position_m.is_finite() || !window_m.is_finite() {
+        return (f64::NAN, f64::NAN);
+    }
+    (a.position_m + lo - window_m, a.position_m + hi)
 }

@@ -1,8 +1,8 @@
 //! The alert targets on simulated runs with fixed seeds (full-state sensors): the estimator's
 //! records (filter and 15-frame smoother, as `estimator run` publishes them) through the
 //! shipped monitor. The fast suite runs a few seeds; `cargo test -- --ignored` runs all 24
-//! seeds on both track levels and 180 minutes of dry and wet running (about 8 minutes on
-//! two cores).
+//! seeds on both track levels and 180 minutes of dry and wet running (the two together:
+//! 351 s in release on two cores).
 
 use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
 use adhesion_monitor::{AlertEvent, AlertState, Monitor, MonitorSettings};
@@ -70,7 +70,7 @@ fn raise_delay(alerts: &[AlertEvent], t0: f64, t1: f64) -> Option<f64> {
 /// The switching run on seeds 1–24 and both track levels (docs/experiments/monitor.md,
 /// "Every transition, 24 seeds"; seeds 13–24 were held out from the choice of settings).
 #[test]
-#[ignore = "long suite: 48 runs of 40 s, about 2 minutes on two cores"]
+#[ignore = "long suite: 48 runs of 40 s"]
 fn switching_detects_low_adhesion_on_both_track_levels() {
     switching_on((1..=24).collect());
 }
@@ -157,7 +157,7 @@ fn switching_on(seeds: Vec<u64>) {
 /// into flange contact twice (at 38 s and 414 s), which raised two false alerts on dry and
 /// two on wet rail before flange samples were skipped.
 #[test]
-#[ignore = "long suite: 180 minutes of running, about 5 minutes on two cores"]
+#[ignore = "long suite: 180 minutes of running"]
 fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
     no_false_alert(
         &[
