@@ -116,7 +116,7 @@ fn config_drives_the_pipeline_and_alert_ids_survive_a_monitor_restart() {
         &config,
         format!(
             "vehicle_id = \"cfg-run\"\n\
-             [gateway]\nsource = \"sim:very-low\"\nduration_s = 100\nsummary_json = \"{}\"\n\
+             [gateway]\nsource = \"sim:very-low\"\nduration_s = 100\nwait_subscribers = 1\nsummary_json = \"{}\"\n\
              [estimator]\nsummary_json = \"{}\"\n\
              [monitor]\nalerts = \"{}\"\nalert_ids = \"{}\"\n",
             s(&d.join("gw.json")),
@@ -133,7 +133,8 @@ fn config_drives_the_pipeline_and_alert_ids_survive_a_monitor_restart() {
         &["run", "--config", cfg, "--exit-on-eos"],
         None,
     );
-    std::thread::sleep(Duration::from_millis(500));
+    // The gateway waits for the estimator (the config's `wait_subscribers`), so no frame
+    // is published before anyone listens however slowly the estimator starts.
     // The flag overrides the config's 100 s.
     let mut gw = spawn(
         "sensor-gateway",
