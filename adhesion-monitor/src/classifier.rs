@@ -40,14 +40,6 @@ pub struct ClassifierConfig {
     pub window_s: f64,
     /// Time between decisions (s).
     pub hop_s: f64,
-    /// Lag of the force estimates behind the creepage estimates (s): each force is paired
-    /// with the creepage from this long before. The filter's force states are driven through
-    /// the dynamics, the creepage comes straight from measured states; with the full-state
-    /// tuning the force error is smallest against the truth 3 ms earlier, the moment's 4 ms
-    /// (`examples/errstats.rs`). 0 by default: aligning (0.004) cuts the largest evidence in
-    /// dry and wet running by more than half, but delays the low-adhesion alerts on the
-    /// low-level track by up to 1 s (README, "The adhesion monitor").
-    pub force_lag_s: f64,
     /// Smallest combined creepage s of a sample used at all.
     pub min_creepage: f64,
     /// Smallest force magnitude |(F, M/l0)| of a sample used in the window (N); the evidence
@@ -158,7 +150,6 @@ impl ClassifierConfig {
         ClassifierConfig {
             window_s: 1.0,
             hop_s: 0.01,
-            force_lag_s: 0.0,
             min_creepage: 5e-5,
             min_force: 800.0,
             sigma_force: 150.0,
@@ -359,48 +350,6 @@ pub struct AdhesionClassifier {
     group_evidence: [f64; 2],
     wheelset_evidence: [f64; N_WHEELSETS],
     evidence_drift: f64,
-    creepage_delay: CreepageDelay,
-}
-
-/// Delay line of the creepage estimates, so that each force estimate is paired with the
-/// creepage of the instant it describes.
-struct CreepageDelay {
-    ring: Vec<[f64; N_WHEELSETS]>,
-    head: usize,
-    filled: usize,
-}
-
-impl CreepageDelay {
-    fn new(samples: usize) -> Self {
-        CreepageDelay {
-            ring: vec![[f64::NAN; N_WHEELSETS]; samples + 1],
-            head: 0,
-            filled: 0,
-        }
-    }
-
-    /// The input with its creepage replaced by the one `samples` estimates earlier (NaN until
-    /// the line is full, and after an unusable estimate).
-    fn push(&mut self, e: &EstimateInput) -> EstimateInput {
-        let len = self.ring.len();
-        if len == 1 {
-            return *e;
-        }
-        if !e.is_usable() {
-            self.filled = 0;
-            return *e;
-        }
-        self.ring[self.head] = e.creepage;
-        self.head = (self.head + 1) % len;
-        self.filled = (self.filled + 1).min(len);
-        let mut out = *e;
-        out.creepage = if self.filled == len {
-            self.ring[self.head]
-        } else {
-            [f64::NAN; N_WHEELSETS]
-        };
-        out
-    }
 }
 
 impl AdhesionClassifier {
@@ -423,9 +372,6 @@ impl AdhesionClassifier {
             group_evidence: [0.0; 2],
             wheelset_evidence: [0.0; N_WHEELSETS],
             evidence_drift: config.evidence_drift_per_s / rate,
-            creepage_delay: CreepageDelay::new(
-                (config.force_lag_s * rate).round().max(0.0) as usize
-            ),
         }
     }
 
@@ -546,8 +492,7 @@ impl AdhesionClassifier {
             self.position += e.speed * (e.t - prev).max(0.0);
         }
         self.last_t = Some(e.t);
-        let aligned = self.creepage_delay.push(e);
-        let fits: [SampleFit; N_WHEELSETS] = std::array::from_fn(|w| self.fit_sample(&aligned, w));
+        let fits: [SampleFit; N_WHEELSETS] = std::array::from_fn(|w| self.fit_sample(e, w));
         if self.filled == self.ring.len() {
             let old = self.ring[self.head];
             self.accumulate(&old, -1.0);
@@ -699,50 +644,6 @@ pub fn low_wheelsets(d: &WindowDecision, min_evidence: f64) -> shm_types::Wheels
 mod tests {
     use super::*;
 
-    fn input(i: u64, health: EstimateHealth) -> EstimateInput {
-        EstimateInput {
-            seq: i,
-            t: i as f64 * 1e-3,
-            speed: 20.0,
-            position: f64::NAN,
-            force: [i as f64; N_WHEELSETS],
-            moment: [0.0; N_WHEELSETS],
-            creepage: [i as f64 * 1e-6; N_WHEELSETS],
-            creepage_x: None,
-            health,
-            not_smoothed: false,
-        }
-    }
-
-    #[test]
-    fn creepage_delay_pairs_each_force_with_the_creepage_samples_earlier() {
-        let mut d = CreepageDelay::new(3);
-        for i in 0..10 {
-            let out = d.push(&input(i, EstimateHealth::empty()));
-            assert_eq!(
-                out.force, [i as f64; N_WHEELSETS],
-                "the force is not delayed"
-            );
-            if i < 3 {
-                assert!(
-                    out.creepage[0].is_nan(),
-                    "no creepage before the line is full"
-                );
-            } else {
-                assert_eq!(out.creepage, input(i - 3, EstimateHealth::empty()).creepage);
-            }
-        }
-        // An unusable estimate empties the line: no pairing across a reset.
-        d.push(&input(10, EstimateHealth::RESET));
-        for i in 11..14 {
-            assert!(d.push(&input(i, EstimateHealth::empty())).creepage[0].is_nan());
-        }
-        assert_eq!(
-            d.push(&input(14, EstimateHealth::empty())).creepage,
-            input(11, EstimateHealth::empty()).creepage
-        );
-    }
-
     /// One estimate whose every wheelset carries the exact lumped creep force of `level` at
     /// the creepages (ξ_x, ξ_y); `known_x` says whether ξ_x is given to the classifier.
     fn on_curve(
@@ -888,13 +789,5 @@ mod tests {
         let cap = ClassifierConfig::smoothed().evidence_cap;
         // The front bogie's CUSUM alone, at its ceiling of half the vehicle's.
         assert!((bogie - cap / 2.0).abs() < 1e-9, "{bogie}");
-    }
-
-    #[test]
-    fn no_delay_passes_the_input_through() {
-        let mut d = CreepageDelay::new(0);
-        let e = input(5, EstimateHealth::empty());
-        let out = d.push(&e);
-        assert_eq!((out.force, out.creepage), (e.force, e.creepage));
     }
 }

@@ -5,12 +5,17 @@
 //!   smoothed estimate classified where the estimator smooths);
 //! - [`classifier`]: bank of Polach models over a sliding window, with a confidence;
 //! - [`alerts`]: raise/clear logic with hysteresis;
+//! - [`service`]: the monitor process's handling of the estimates stream and liveness,
+//!   without its shared memory;
+//! - [`latency`]: latency histograms of every pipeline stage;
 //! - [`evaluate`]: accuracy, detection delay and false alerts against a truth file.
 
 pub mod alerts;
 pub mod classifier;
 pub mod evaluate;
+pub mod latency;
 pub mod monitor;
+pub mod service;
 
 pub use alerts::{AlertConfig, AlertEvent, AlertLogic, AlertState};
 pub use classifier::{

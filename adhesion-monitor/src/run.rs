@@ -5,21 +5,19 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
 
-use adhesion_monitor::{AlertConfig, AlertState, Monitor, MonitorSettings};
+use adhesion_monitor::latency::{STAGES, StageLatency};
+use adhesion_monitor::service::{LivenessEvents, LivenessSettings, MonitorService};
+use adhesion_monitor::{AlertConfig, Monitor, MonitorSettings};
 use anyhow::{Context, Result, anyhow, bail};
 use pipeline_config::load_params;
 
 use crate::alert_ids::AlertIds;
-use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
-use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use hdrhistogram::serialization::interval_log::{IntervalLogWriter, IntervalLogWriterBuilder, Tag};
 use runtime::event_loop::{self, Flow};
 use runtime::ipc::{Backpressure, Inlet, Outlet, create_node};
 use runtime::{monotonic_ns, os};
-use shm_types::{
-    AdhesionAlert, AdhesionLevel, AlertKind, EstimateFlags, EstimateHealth, ForceEstimate, Stream,
-    WIRE_VERSION,
-};
+use shm_types::{AdhesionAlert, ForceEstimate, Stream};
 use vehicle_model::VehicleParams;
 
 /// Options of `adhesion-monitor run`. Each flag overrides its key of `--config`; without
@@ -135,236 +133,86 @@ impl Settings {
     }
 }
 
-/// The stages measured, with their log tags.
-const STAGES: [(&str, &str); 4] = [
-    ("gateway publish → estimator receive", "frame_hop"),
-    ("filter compute (receive → publish)", "filter"),
-    ("estimator publish → monitor receive", "estimate_hop"),
-    ("end to end (frame publish → alert decision)", "end_to_end"),
-];
-
-fn new_histogram() -> Histogram<u64> {
-    let mut h = Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid bounds");
-    // Touch every count now: the allocation is zeroed lazily by the kernel, so otherwise each
-    // first latency of a new magnitude page-faults in the hot path and RSS creeps up for the
-    // whole run.
-    h.reset();
-    h
-}
-
-fn percentiles(h: &Histogram<u64>) -> serde_json::Value {
-    serde_json::json!({
-        "count": h.len(),
-        "p50_us": h.value_at_quantile(0.5),
-        "p90_us": h.value_at_quantile(0.9),
-        "p99_us": h.value_at_quantile(0.99),
-        "p999_us": h.value_at_quantile(0.999),
-        "max_us": h.max(),
-    })
-}
-
-fn print_summary(title: &str, totals: &[Histogram<u64>; 4]) {
-    eprintln!("adhesion-monitor: latency {title} (µs)");
-    eprintln!(
-        "  {:<46} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8}",
-        "stage", "count", "p50", "p90", "p99", "p99.9", "max"
-    );
-    for ((name, _), h) in STAGES.iter().zip(totals) {
-        eprintln!(
-            "  {name:<46} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8}",
-            h.len(),
-            h.value_at_quantile(0.5),
-            h.value_at_quantile(0.9),
-            h.value_at_quantile(0.99),
-            h.value_at_quantile(0.999),
-            h.max()
-        );
-    }
-}
-
-/// Everything the estimate handler updates.
-struct State {
-    monitor: Monitor,
+/// The service and the ports and files it is wired to.
+struct Shell {
+    service: MonitorService,
+    latency: StageLatency,
     outlet: Outlet<AdhesionAlert>,
     alerts_file: Option<std::fs::File>,
-    totals: [Histogram<u64>; 4],
-    interval: [Histogram<u64>; 4],
-    received: u64,
-    missing: u64,
-    alerts_raised: u64,
-    last_seq: Option<(u64, u64)>,
-    end: bool,
-    start_ns: u64,
-    last_estimate_ns: Option<u64>,
-    last_progress_ns: Option<u64>,
-    estimator_stale: bool,
-    sensor_stale: bool,
-    liveness_events: u64,
-    heartbeats: u64,
     ids: AlertIds,
 }
 
-impl State {
-    /// Emit a liveness alert (ESTIMATOR_STALE or SENSOR_STALE, raised or cleared).
-    fn liveness(&mut self, kind: AlertKind, raised: bool, now: u64) -> Result<()> {
-        self.liveness_events += 1;
-        let id = self.ids.take()?;
-        let seq = self.last_seq.map_or(0, |(_, s)| s);
-        let since = if kind == AlertKind::EstimatorStale {
-            self.last_estimate_ns
-        } else {
-            self.last_progress_ns
-        };
-        let state = if raised {
-            AlertState::Raised
-        } else {
-            AlertState::Cleared
-        };
-        let line = serde_json::json!({
-            "alert": kind.name(),
-            "state": state.name(),
-            "id": id,
-            "t_s": (now - self.start_ns) as f64 / 1e9,
-            "last_seq": seq,
-            "silence_ms": since.map_or(f64::NAN, |t| now.saturating_sub(t) as f64 / 1e6),
-        })
-        .to_string();
+impl Shell {
+    /// Print, append and publish one alert line.
+    fn emit(&mut self, line: &str, wire: AdhesionAlert) -> Result<()> {
         let mut out = std::io::stdout().lock();
         writeln!(out, "{line}")?;
         out.flush()?;
         if let Some(f) = self.alerts_file.as_mut() {
-            writeln!(f, "{line}")?;
+            writeln!(f, "{line}").context("appending to --alerts")?;
         }
-        self.outlet.send(AdhesionAlert {
-            version: WIRE_VERSION,
-            kind: kind.to_wire(),
-            state: state.to_wire(),
-            level: AdhesionLevel::Unknown.to_wire(),
-            id,
-            seq,
-            t: (now - self.start_ns) as f64 / 1e9,
-            position: f64::NAN,
-            span_start_m: f64::NAN,
-            span_end_m: f64::NAN,
-            position_sd_m: f64::NAN,
-            confidence: 1.0,
-            mu: f64::NAN,
-            mu_low: f64::NAN,
-            mu_high: f64::NAN,
-            wheelsets: 0,
-            reserved: 0,
-            decision_ns: now,
-            route_checksum: 0,
-        })?;
+        self.outlet.send(wire)?;
         Ok(())
     }
 
-    /// Raise the liveness alerts whose silence has lasted too long.
-    fn check_liveness(&mut self, estimator_stale_ms: u64, sensor_stale_ms: u64) -> Result<()> {
-        let now = monotonic_ns();
-        let est_limit = estimator_stale_ms * 1_000_000;
-        let quiet = match self.last_estimate_ns {
-            Some(t) => now.saturating_sub(t) > est_limit,
-            // Before any estimate: allow the estimator 2 s to start.
-            None => now.saturating_sub(self.start_ns) > est_limit.max(2_000_000_000),
-        };
-        if quiet && !self.estimator_stale {
-            self.estimator_stale = true;
-            self.liveness(AlertKind::EstimatorStale, true, now)?;
-        }
-        if !self.estimator_stale
-            && !self.sensor_stale
-            && let Some(t) = self.last_progress_ns.or(self.last_estimate_ns)
-            && now.saturating_sub(t) > sensor_stale_ms * 1_000_000
-        {
-            self.sensor_stale = true;
-            self.liveness(AlertKind::SensorStale, true, now)?;
+    /// Number and emit liveness events. One id sequence over every alert this installation
+    /// sends, kept over restarts.
+    fn emit_liveness(&mut self, events: &LivenessEvents) -> Result<()> {
+        for ev in events.iter().flatten() {
+            let id = self.ids.take()?;
+            self.emit(&ev.to_json(id), ev.to_wire(id))?;
         }
         Ok(())
     }
 
     fn on_estimate(&mut self, e: &ForceEstimate) -> Result<()> {
         let now = monotonic_ns();
-        let flags = e.flags();
+        let step = self.service.on_estimate(e, now);
         // Backpressure follows the estimates: a lossless replay is waited for here too.
-        self.outlet
-            .set_backpressure(if flags.contains(EstimateFlags::LOSSLESS) {
-                Backpressure::Lossless
-            } else {
-                Backpressure::Live
-            })?;
-        if flags.contains(EstimateFlags::END_OF_STREAM) {
-            self.end = true;
-            return Ok(());
-        }
-        // Liveness is judged by the publishers' own time stamps, so a monitor that was itself
-        // descheduled does not blame a live estimator or sensor.
-        self.last_estimate_ns = Some(self.last_estimate_ns.unwrap_or(0).max(e.publish_ns));
-        if self.estimator_stale {
-            self.estimator_stale = false;
-            self.liveness(AlertKind::EstimatorStale, false, now)?;
-        }
-        if flags.contains(EstimateFlags::HEARTBEAT) {
-            self.heartbeats += 1;
-            return Ok(());
-        }
-        // Sensor progress: the estimator published an estimate of a new frame (not a heartbeat).
-        // Not the frame's own publish time, which a backpressured replay queues for long.
-        self.last_progress_ns = Some(self.last_progress_ns.unwrap_or(0).max(e.publish_ns));
-        if self.sensor_stale {
-            self.sensor_stale = false;
-            self.liveness(AlertKind::SensorStale, false, now)?;
-        }
-        self.received += 1;
-        if e.health().contains(EstimateHealth::CREEPAGE_UNMEASURED)
-            && self.monitor.counts().unassessable == 0
-        {
+        self.outlet.set_backpressure(if step.lossless {
+            Backpressure::Lossless
+        } else {
+            Backpressure::Live
+        })?;
+        self.emit_liveness(&step.cleared)?;
+        if step.first_unassessable {
             eprintln!(
                 "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
             );
         }
-        if let Some((epoch, seq)) = self.last_seq
-            && epoch == e.estimator_epoch
-            && e.seq > seq + 1
-        {
-            self.missing += e.seq - seq - 1;
+        if !step.of_frame {
+            return Ok(());
         }
-        self.last_seq = Some((e.estimator_epoch, e.seq));
-        let (_, alert) = self.monitor.push_estimate(e);
         let decided = monotonic_ns();
-        let us = |a: u64, b: u64| b.saturating_sub(a).div_ceil(1000).max(1);
-        let samples = [
-            us(e.frame_publish_ns, e.receive_ns),
-            us(e.receive_ns, e.publish_ns),
-            us(e.publish_ns, now),
-            us(e.frame_publish_ns, decided),
-        ];
-        for ((t, i), v) in self
-            .totals
-            .iter_mut()
-            .zip(self.interval.iter_mut())
-            .zip(samples)
-        {
-            t.saturating_record(v);
-            i.saturating_record(v);
-        }
-        if let Some(mut ev) = alert {
-            // One id sequence over every alert this installation sends, kept over restarts.
+        self.latency.record(e, now, decided);
+        if let Some(mut ev) = step.alert {
             ev.id = self.ids.take()?;
-            if ev.state == AlertState::Raised {
-                self.alerts_raised += 1;
-            }
             let line = serde_json::to_string(&ev)?;
-            let mut out = std::io::stdout().lock();
-            writeln!(out, "{line}")?;
-            out.flush()?;
-            if let Some(f) = self.alerts_file.as_mut() {
-                writeln!(f, "{line}")?;
-            }
-            self.outlet.send(ev.to_wire(decided))?;
+            self.emit(&line, ev.to_wire(decided))?;
         }
         Ok(())
     }
+
+    fn check_liveness(&mut self) -> Result<()> {
+        let raised = self.service.check_liveness(monotonic_ns());
+        self.emit_liveness(&raised)
+    }
+}
+
+/// Write the interval's histograms to the log, tagged by stage.
+fn log_interval<W: Write>(
+    log: &mut IntervalLogWriter<'_, '_, W, V2DeflateSerializer>,
+    latency: &StageLatency,
+    start: Duration,
+    end: Duration,
+) -> Result<()> {
+    for (stage, h) in STAGES.iter().zip(latency.interval()) {
+        if !h.is_empty() {
+            log.write_histogram(h, start, end - start, Tag::new(stage.tag))
+                .map_err(|e| anyhow!("--hist-log: {e:?}"))?;
+        }
+    }
+    Ok(())
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
@@ -410,24 +258,18 @@ pub fn run(a: RunArgs) -> Result<()> {
         ),
         None => None,
     };
-    let mut st = State {
-        monitor,
+    let mut st = Shell {
+        service: MonitorService::new(
+            monitor,
+            LivenessSettings {
+                estimator_stale_ns: a.estimator_stale_ms * 1_000_000,
+                sensor_stale_ns: a.sensor_stale_ms * 1_000_000,
+            },
+            monotonic_ns(),
+        ),
+        latency: StageLatency::default(),
         outlet,
         alerts_file,
-        totals: std::array::from_fn(|_| new_histogram()),
-        interval: std::array::from_fn(|_| new_histogram()),
-        received: 0,
-        missing: 0,
-        alerts_raised: 0,
-        last_seq: None,
-        end: false,
-        start_ns: monotonic_ns(),
-        last_estimate_ns: None,
-        last_progress_ns: None,
-        estimator_stale: false,
-        sensor_stale: false,
-        liveness_events: 0,
-        heartbeats: 0,
         ids,
     };
     let started = Instant::now();
@@ -454,31 +296,27 @@ pub fn run(a: RunArgs) -> Result<()> {
             }
             if wake.tick(1)
                 && failure.is_none()
-                && let Err(e) = st.check_liveness(a.estimator_stale_ms, a.sensor_stale_ms)
+                && let Err(e) = st.check_liveness()
             {
                 failure = Some(e);
             }
             if wake.tick(0) {
                 let now = started.elapsed();
-                if let Some(w) = log.as_mut() {
-                    for ((_, tag), h) in STAGES.iter().zip(&st.interval) {
-                        if !h.is_empty() {
-                            let _ = w.write_histogram(
-                                h,
-                                interval_start,
-                                now - interval_start,
-                                Tag::new(tag),
-                            );
-                        }
-                    }
+                if failure.is_none()
+                    && let Some(w) = log.as_mut()
+                    && let Err(e) = log_interval(w, &st.latency, interval_start, now)
+                {
+                    failure = Some(e);
                 }
-                for h in st.interval.iter_mut() {
-                    h.reset();
-                }
+                st.latency.reset_interval();
                 interval_start = now;
-                print_summary(&format!("after {:.0} s", now.as_secs_f64()), &st.totals);
+                eprintln!(
+                    "{}",
+                    st.latency
+                        .table(&format!("after {:.0} s", now.as_secs_f64()))
+                );
             }
-            if failure.is_some() || (a.exit_on_eos && st.end) {
+            if failure.is_some() || (a.exit_on_eos && st.service.end_of_stream()) {
                 Flow::Stop
             } else {
                 Flow::Continue
@@ -490,23 +328,19 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     let now = started.elapsed();
     if let Some(w) = log.as_mut() {
-        for ((_, tag), h) in STAGES.iter().zip(&st.interval) {
-            if !h.is_empty() {
-                w.write_histogram(h, interval_start, now - interval_start, Tag::new(tag))
-                    .map_err(|e| anyhow!("--hist-log: {e:?}"))?;
-            }
-        }
+        log_interval(w, &st.latency, interval_start, now)?;
     }
     drop(log);
-    print_summary("at exit", &st.totals);
-    let (received, missing, alerts_raised, totals) =
-        (st.received, st.missing, st.alerts_raised, &st.totals);
+    eprintln!("{}", st.latency.table("at exit"));
+    let c = st.service.counts();
     let cpu_s = os::process_cpu_us() as f64 / 1e6;
     eprintln!(
-        "adhesion-monitor: received {received} estimates, {missing} missing, {alerts_raised} LOW_ADHESION alerts raised; CPU {cpu_s:.2} s"
+        "adhesion-monitor: received {} estimates, {} missing, {} LOW_ADHESION alerts raised; CPU {cpu_s:.2} s",
+        c.estimates_received, c.estimates_missing, c.alerts_raised
     );
-    let counts = st.monitor.counts();
-    let lag = st.monitor.smoothing_lag();
+    let monitor = st.service.monitor();
+    let counts = monitor.counts();
+    let lag = monitor.smoothing_lag();
     if lag > 0 {
         eprintln!(
             "adhesion-monitor: estimates smoothed over {lag} frames by the estimator: {} classified smoothed, {} not (the start, gaps, resets, a gain not yet steady)",
@@ -514,27 +348,17 @@ pub fn run(a: RunArgs) -> Result<()> {
         );
     }
     if let Some(path) = &a.summary_json {
-        let mut stages = serde_json::Map::new();
-        for ((_, tag), h) in STAGES.iter().zip(totals) {
-            stages.insert(tag.to_string(), percentiles(h));
-        }
-        let v = serde_json::json!({
-            "process": "adhesion-monitor",
-            "estimates_received": received,
-            "estimates_missing": missing,
-            "alerts_raised": alerts_raised,
-            "liveness_events": st.liveness_events,
-            "heartbeats": st.heartbeats,
-            "estimates_unassessable": counts.unassessable,
-            "smoothing_lag_frames": lag,
-            "estimates_smoothed": counts.smoothed,
-            "estimates_not_smoothed": counts.not_smoothed,
-            "estimates_other_lag": counts.other_lag,
-            "latency": stages,
-            "cpu_s": cpu_s,
-            "peak_rss_kib": os::peak_rss_kib(),
-            "run_s": (monotonic_ns() - st.start_ns) as f64 / 1e9,
-        });
+        let mut v = serde_json::to_value(c)?;
+        v["process"] = "adhesion-monitor".into();
+        v["estimates_unassessable"] = counts.unassessable.into();
+        v["smoothing_lag_frames"] = lag.into();
+        v["estimates_smoothed"] = counts.smoothed.into();
+        v["estimates_not_smoothed"] = counts.not_smoothed.into();
+        v["estimates_other_lag"] = counts.other_lag.into();
+        v["latency"] = st.latency.to_json();
+        v["cpu_s"] = cpu_s.into();
+        v["peak_rss_kib"] = os::peak_rss_kib().into();
+        v["run_s"] = ((monotonic_ns() - st.service.start_ns()) as f64 / 1e9).into();
         std::fs::write(path, v.to_string())
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }

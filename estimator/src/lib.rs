@@ -11,6 +11,8 @@
 //! - [`smoother`]: fixed-lag smoothing of the estimates;
 //! - [`stage`]: filter, smoother and wire record per frame, the same offline and in the
 //!   pipeline;
+//! - [`service`]: the estimator process's handling of wire frames, heartbeats and counts,
+//!   without its shared memory;
 //! - [`wire`]: the estimate as the wire and the estimates file carry it.
 
 pub mod design;
@@ -19,6 +21,7 @@ pub mod filter;
 pub mod observability;
 pub mod riccati;
 pub mod score;
+pub mod service;
 pub mod smoother;
 pub mod stage;
 pub mod table3;

@@ -4,15 +4,15 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow};
-use estimator::{EstimatorStage, StageSettings, Tuning};
+use estimator::service::{EstimatorService, FrameOutput};
+use estimator::{StageSettings, Tuning};
 use pipeline_config::load_params;
 use run_files::EstimateWriter;
 use runtime::event_loop::{self, Flow};
 use runtime::ipc::{Backpressure, Inlet, Outlet, create_node};
 use runtime::{monotonic_ns, os};
-use shm_types::{EstimateFlags, ForceEstimate, FrameFlags, SensorFrame, Stream};
+use shm_types::{EstimateFlags, ForceEstimate, SensorFrame, Stream};
 use vehicle_model::VehicleParams;
-use vehicle_model::sensors::Frame;
 
 /// Options of `estimator run`. Each flag overrides its key of `--config`; without either, the
 /// defaults of `deploy/creepforce.toml` apply.
@@ -128,52 +128,27 @@ impl Settings {
     }
 }
 
-#[derive(Default, serde::Serialize)]
-struct Counters {
-    frames_received: u64,
-    frames_estimated: u64,
-    frames_missing: u64,
-    frames_rejected: u64,
-    estimates_published: u64,
-    estimates_undelivered: u64,
-    source_restarts: u64,
-    heartbeats: u64,
-    smoothing_lag_frames: usize,
-    frames_off_gain: u64,
-    lossless: bool,
-}
-
+/// The service and the ports and files it is wired to.
 struct Worker {
-    stage: EstimatorStage,
+    service: EstimatorService,
     outlet: Outlet<ForceEstimate>,
     record: Option<EstimateWriter<Box<dyn Write>>>,
-    counters: Counters,
     epoch: u64,
-    source_epoch: Option<u64>,
-    end_of_stream: bool,
     last_publish: std::time::Instant,
-    last_seq: u64,
 }
 
 impl Worker {
-    /// Flags every estimate of the current source carries.
-    fn flags(&self) -> EstimateFlags {
-        match self.outlet.backpressure() {
-            Backpressure::Lossless => EstimateFlags::LOSSLESS,
-            Backpressure::Live => EstimateFlags::empty(),
-        }
-    }
-
-    fn send(&mut self, mut e: ForceEstimate) -> Result<()> {
+    /// Stamp and publish; `true` when every subscriber took it.
+    fn send(&mut self, mut e: ForceEstimate) -> Result<bool> {
         e.estimator_epoch = self.epoch;
-        e.flags |= self.flags().bits();
+        if self.outlet.backpressure() == Backpressure::Lossless {
+            e.flags |= EstimateFlags::LOSSLESS.bits();
+        }
         e.publish_ns = monotonic_ns();
         let subscribers = self.outlet.subscribers();
-        if self.outlet.send(e)? < subscribers {
-            self.counters.estimates_undelivered += 1;
-        }
+        let delivered = self.outlet.send(e)? >= subscribers;
         self.last_publish = std::time::Instant::now();
-        Ok(())
+        Ok(delivered)
     }
 
     /// Publish a heartbeat when nothing was published for `period`.
@@ -181,57 +156,51 @@ impl Worker {
         if self.last_publish.elapsed() < period {
             return Ok(());
         }
-        let mut hb = ForceEstimate::signal(EstimateFlags::HEARTBEAT, self.last_seq, f64::NAN, 0);
-        hb.frames_received = self.counters.frames_received;
-        self.send(hb)?;
-        self.counters.heartbeats += 1;
+        let hb = self.service.heartbeat();
+        if !self.send(hb)? {
+            self.service.count_undelivered_signal();
+        }
         Ok(())
     }
 
     fn on_frame(&mut self, frame: &SensorFrame) -> Result<()> {
         let receive_ns = monotonic_ns();
-        if frame.flags().contains(FrameFlags::END_OF_STREAM) {
-            self.end_of_stream = true;
-            let eos = ForceEstimate::signal(EstimateFlags::END_OF_STREAM, frame.seq, frame.t, 0);
-            return self.send(eos);
-        }
-        self.counters.frames_received += 1;
-        if self.source_epoch != Some(frame.source_epoch) {
-            if self.source_epoch.is_some() {
-                self.counters.source_restarts += 1;
+        let step = self
+            .service
+            .on_frame(frame)
+            .context("the smoother of this filter")?;
+        if let Some(source) = step.source {
+            if source.restart {
                 eprintln!(
                     "estimator: frame source restarted (new epoch); the filter re-initialises on the sequence restart"
                 );
             }
             // Backpressure follows the source: a lossless replay is waited for at every hop.
-            let lossless = frame.flags().contains(FrameFlags::LOSSLESS);
-            self.outlet.set_backpressure(if lossless {
+            self.outlet.set_backpressure(if source.lossless {
                 Backpressure::Lossless
             } else {
                 Backpressure::Live
             })?;
-            self.counters.lossless = lossless;
         }
-        self.source_epoch = Some(frame.source_epoch);
-        let Ok((f, set)) = Frame::from_wire(frame) else {
-            self.counters.frames_rejected += 1;
-            return Ok(());
-        };
-        let mut e = self
-            .stage
-            .estimate(&f, set)
-            .context("the smoother of this filter")?;
-        self.counters.frames_estimated += 1;
-        self.counters.frames_missing = e.frames_missing;
-        self.last_seq = e.seq;
-        if let Some(w) = self.record.as_mut() {
-            w.write(&e).context("writing --record")?;
+        match step.output {
+            FrameOutput::Rejected => Ok(()),
+            FrameOutput::EndOfStream(eos) => {
+                if !self.send(eos)? {
+                    self.service.count_undelivered_signal();
+                }
+                Ok(())
+            }
+            FrameOutput::Estimate(mut e) => {
+                if let Some(w) = self.record.as_mut() {
+                    w.write(&e).context("writing --record")?;
+                }
+                e.frame_publish_ns = frame.publish_ns;
+                e.receive_ns = receive_ns;
+                let delivered = self.send(e)?;
+                self.service.count_published(delivered);
+                Ok(())
+            }
         }
-        e.frame_publish_ns = frame.publish_ns;
-        e.receive_ns = receive_ns;
-        self.send(e)?;
-        self.counters.estimates_published += 1;
-        Ok(())
     }
 }
 
@@ -267,7 +236,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         None => None,
     };
     let mut worker = Worker {
-        stage: EstimatorStage::new(StageSettings {
+        service: EstimatorService::new(StageSettings {
             params: a.params.clone(),
             tuning: a.tuning.clone(),
             frame_period_s: 1.0 / a.rate,
@@ -275,15 +244,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         }),
         outlet,
         record,
-        counters: Counters {
-            smoothing_lag_frames: a.smoothing_lag,
-            ..Counters::default()
-        },
         epoch: monotonic_ns(),
-        source_epoch: None,
-        end_of_stream: false,
         last_publish: std::time::Instant::now(),
-        last_seq: 0,
     };
     let heartbeat = std::time::Duration::from_millis(a.heartbeat_ms.max(1));
     let started = std::time::Instant::now();
@@ -298,7 +260,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         }) {
             *failure = Some(e.into());
         }
-        failure.is_none() && !(a.exit_on_eos && worker.end_of_stream)
+        failure.is_none() && !(a.exit_on_eos && worker.service.end_of_stream())
     };
     if a.spin {
         while !event_loop::termination_requested() && drain(&mut worker, &mut failure) {
@@ -330,22 +292,9 @@ pub fn run(a: RunArgs) -> Result<()> {
     if let Some(w) = worker.record.take() {
         w.finish().context("writing --record")?;
     }
-    worker.counters.frames_off_gain = worker.stage.off_gain_frames();
-    let c = &worker.counters;
+    let c = worker.service.counters();
     let cpu_s = os::process_cpu_us() as f64 / 1e6;
-    eprintln!(
-        "estimator: received {} frames, estimated {}, missing {}, rejected {}; published {} estimates ({} not delivered to every subscriber); smoothing lag {} frames, {} frames off its gain; CPU {:.2} s in {:.1} s",
-        c.frames_received,
-        c.frames_estimated,
-        c.frames_missing,
-        c.frames_rejected,
-        c.estimates_published,
-        c.estimates_undelivered,
-        c.smoothing_lag_frames,
-        c.frames_off_gain,
-        cpu_s,
-        started.elapsed().as_secs_f64()
-    );
+    eprintln!("{}", c.summary_line(cpu_s, started.elapsed().as_secs_f64()));
     if let Some(path) = &a.summary_json {
         let mut v = serde_json::to_value(c)?;
         v["process"] = "estimator".into();

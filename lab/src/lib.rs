@@ -7,7 +7,10 @@
 //! - [`baseline`], [`input_of`], [`LabMonitor`]: the settings and plumbing the experiments
 //!   start from, kept here so that the product's types carry only shipped settings.
 
+pub mod creepage_delay;
 pub mod knobs;
+
+pub use creepage_delay::CreepageDelay;
 
 use adhesion_monitor::{
     AdhesionClassifier, AlertConfig, AlertEvent, AlertLogic, ClassifierConfig, EstimateInput,
@@ -48,6 +51,7 @@ pub fn input_of(e: &Estimate) -> EstimateInput {
 pub struct LabMonitor {
     classifier: AdhesionClassifier,
     alerts: AlertLogic,
+    delay: CreepageDelay,
 }
 
 impl LabMonitor {
@@ -61,12 +65,20 @@ impl LabMonitor {
         LabMonitor {
             classifier: AdhesionClassifier::new(params, classifier, rate),
             alerts: AlertLogic::new(alerts),
+            delay: CreepageDelay::new(0),
         }
+    }
+
+    /// Pair each force with the creepage `samples` inputs earlier ([`CreepageDelay`]).
+    pub fn with_force_lag(mut self, samples: usize) -> Self {
+        self.delay = CreepageDelay::new(samples);
+        self
     }
 
     /// Take one input.
     pub fn push(&mut self, e: &EstimateInput) -> (Option<WindowDecision>, Option<AlertEvent>) {
-        match self.classifier.push(e) {
+        let e = self.delay.push(e);
+        match self.classifier.push(&e) {
             Some(d) => {
                 let ev = self.alerts.push(&d);
                 (Some(d), ev)

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use vehicle_model::{Scenario, VehicleParams};
+use vehicle_model::{AdhesionLevel, AdhesionSchedule, Route, Scenario, VehicleParams};
 
 /// A scenario or parameter file that could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -87,6 +87,44 @@ pub fn load_scenario(spec: &str) -> Result<(Scenario, VehicleParams), InputError
     let base = path.parent().unwrap_or(Path::new("."));
     let p = load_params_relative(&s.vehicle, base)?;
     Ok((s, p))
+}
+
+/// A route from a preset name (`demo`, `line`) or a route TOML file; errors name the file,
+/// the segment and the field.
+pub fn load_route(spec: &str) -> Result<Route, InputError> {
+    if !looks_like_file(spec) {
+        return Route::preset(spec).map_err(|problem| InputError::NotFound {
+            name: spec.to_string(),
+            problem,
+        });
+    }
+    let path = Path::new(spec);
+    Route::from_toml(&read(path)?).map_err(|problem| InputError::Invalid {
+        file: spec.to_string(),
+        problem,
+    })
+}
+
+/// An adhesion schedule from a level name (`dry`, `wet`, `low`, `very-low`: that level
+/// everywhere) or a schedule TOML file (the `[adhesion]` table of a scenario or route file,
+/// as a document of its own).
+pub fn load_schedule(spec: &str) -> Result<AdhesionSchedule, InputError> {
+    if !looks_like_file(spec) {
+        let level = AdhesionLevel::from_name(spec).map_err(|problem| InputError::NotFound {
+            name: spec.to_string(),
+            problem,
+        })?;
+        return Ok(AdhesionSchedule::constant(level));
+    }
+    let path = Path::new(spec);
+    let invalid = |problem| InputError::Invalid {
+        file: spec.to_string(),
+        problem,
+    };
+    let schedule: AdhesionSchedule = toml::from_str(&read(path)?)
+        .map_err(|e| invalid(vehicle_model::ModelError::Toml(e.to_string())))?;
+    schedule.validate().map_err(invalid)?;
+    Ok(schedule)
 }
 
 /// `check-config`: the report of [`crate::check_report`] with the parameter and

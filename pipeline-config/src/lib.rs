@@ -18,7 +18,7 @@ pub mod inputs;
 mod installation;
 mod parse;
 
-pub use inputs::{InputError, check_config, load_params, load_scenario};
+pub use inputs::{InputError, check_config, load_params, load_route, load_scenario, load_schedule};
 pub use installation::{Loader, Resolvers, online_cpus};
 pub use parse::{Problem, Severity, parse};
 

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use pipeline_config::{load_params, load_scenario};
-use run_files::plot::{LinePlot, Series};
+use pipeline_config::{load_params, load_route, load_scenario};
+use run_files::plot::{LinePlot, Series, StackedPlot};
 use run_files::{Table, create_output, open_input};
 use sensor_gateway::simulate::simulate_to;
 use vehicle_model::{AdhesionLevel, ContactPatch, SensorSet, TrackLevel, Wheelset, linear};
@@ -70,6 +70,22 @@ enum Command {
         #[arg(long, default_value_t = 5.0)]
         until: f64,
     },
+    /// Draw a route against position (SVG): curvature, cant, the speed limit and planned
+    /// speed, the adhesion schedule's μ0, and truth channels of a run on it.
+    PlotRoute {
+        /// Route file or preset (demo, line).
+        #[arg(long)]
+        route: String,
+        /// SVG output.
+        #[arg(long)]
+        plot: PathBuf,
+        /// A truth CSV of a run (its `position` column is the x axis).
+        #[arg(long)]
+        truth: Option<String>,
+        /// Truth columns to draw, one panel each (repeat; needs `--truth`).
+        #[arg(long, requires = "truth")]
+        channel: Vec<String>,
+    },
     /// Print the linear modes (frequency in Hz, damping ratio) at a speed.
     Eigen {
         /// Forward speed in m/s (default: the parameters' nominal speed).
@@ -111,6 +127,17 @@ enum Command {
         /// Preset name: dry, wet, low, very-low, switching.
         #[arg(long, default_value = "switching")]
         preset: String,
+    },
+    /// Print a route preset as TOML to copy and edit (`--preset`), or check a route file or
+    /// preset and summarise it (`--check`): length, curves, stops, the largest cant
+    /// deficiency, the planned run time, the checksum.
+    Route {
+        /// Preset name: demo, line.
+        #[arg(long, conflicts_with = "check")]
+        preset: Option<String>,
+        /// A route file (or preset name) to check.
+        #[arg(long)]
+        check: Option<String>,
     },
 }
 
@@ -183,6 +210,12 @@ fn run(cli: Cli) -> Result<()> {
             wheelset,
             until,
         } => plot_forces(&truth, &plot, &wheelset, until),
+        Command::PlotRoute {
+            route,
+            plot,
+            truth,
+            channel,
+        } => plot_route(&route, &plot, truth.as_deref(), &channel),
         Command::Eigen {
             speed,
             adhesion,
@@ -206,7 +239,45 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", vehicle_model::Scenario::preset(&preset)?.to_toml());
             Ok(())
         }
+        Command::Route { preset, check } => match (preset, check) {
+            (_, Some(spec)) => {
+                let route = load_route(&spec)?;
+                println!("{}", route_summary(&route));
+                Ok(())
+            }
+            (preset, None) => {
+                let name = preset.as_deref().unwrap_or("demo");
+                print!("{}", vehicle_model::RouteFile::preset(name)?.to_toml());
+                Ok(())
+            }
+        },
     }
+}
+
+/// What `route --check` prints: one JSON object.
+fn route_summary(route: &vehicle_model::Route) -> serde_json::Value {
+    use vehicle_model::route::SegmentKind;
+    use vehicle_model::speed_plan::{PlanLimits, SpeedPlan};
+    let params = vehicle_model::VehicleParams::ward2011();
+    let plan = SpeedPlan::new(route, PlanLimits::service(params.total_mass()));
+    let curves: Vec<f64> = route
+        .file()
+        .segment
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Curve)
+        .filter_map(|s| s.radius_m)
+        .collect();
+    serde_json::json!({
+        "id": route.id(),
+        "direction": format!("{:?}", route.file().direction).to_lowercase(),
+        "length_m": route.length(),
+        "curve_radii_m": curves,
+        "stops": route.stops().len(),
+        "max_cant_deficiency_ms2": route.max_cant_deficiency_acceleration(),
+        "planned_top_speed_ms": plan.top_speed(),
+        "planned_run_time_s": plan.run_time(),
+        "checksum": format!("{:08x}", route.checksum()),
+    })
 }
 
 fn simulate(a: SimulateArgs) -> Result<()> {
@@ -312,6 +383,96 @@ fn creep_curves(out: &str, plot: Option<PathBuf>, params: &str, speed: Option<f6
         .map_err(anyhow::Error::msg)?;
     }
     Ok(())
+}
+
+fn plot_route(
+    spec: &str,
+    plot: &std::path::Path,
+    truth: Option<&str>,
+    channels: &[String],
+) -> Result<()> {
+    use vehicle_model::speed_plan::{PlanLimits, SpeedPlan};
+    let route = load_route(spec)?;
+    let params = vehicle_model::VehicleParams::ward2011();
+    let speed_plan = SpeedPlan::new(&route, PlanLimits::service(params.total_mass()));
+    // Every 2 m of route position, in the order travelled.
+    let n = (route.length() / 2.0).ceil() as usize;
+    let along: Vec<(f64, f64)> = (0..=n)
+        .map(|i| {
+            let s = (i as f64 * 2.0).min(route.length());
+            (route.position(s), s)
+        })
+        .collect();
+    let series = |label: &str, f: &dyn Fn(f64) -> f64| Series {
+        label: label.into(),
+        points: along.iter().map(|&(x, s)| (x, f(s))).collect(),
+        light: false,
+    };
+    let panel = |title: &str, y_label: &str, series: Vec<Series>| LinePlot {
+        title: title.into(),
+        x_label: "route position (m)".into(),
+        y_label: y_label.into(),
+        series,
+    };
+    let adhesion = route.adhesion();
+    let mut panels = vec![
+        panel(
+            "curvature (+ left of the travelling train)",
+            "κ (1/km)",
+            vec![series("curvature", &|s| route.at(s).curvature * 1e3)],
+        ),
+        panel(
+            "cant (+ right rail high)",
+            "h (mm)",
+            vec![series("cant", &|s| route.at(s).cant * 1e3)],
+        ),
+        panel(
+            "speed",
+            "m/s",
+            vec![
+                series("limit", &|s| route.speed_limit(s)),
+                series("planned", &|s| speed_plan.speed(s)),
+            ],
+        ),
+        panel(
+            "adhesion schedule",
+            "μ0",
+            vec![series("μ0", &|s| adhesion.at(route.position(s)).mu0)],
+        ),
+    ];
+    if let Some(path) = truth {
+        let (r, name) = open_input(path).with_context(|| format!("{path}: cannot open"))?;
+        let table = Table::read(r, &name)?;
+        let x = table
+            .column("position")
+            .with_context(|| format!("{name}: no column `position`"))?;
+        for c in channels {
+            let y = table
+                .column(c)
+                .with_context(|| format!("{name}: no column `{c}`"))?;
+            panels.push(panel(
+                &format!("{c} ({name})"),
+                c,
+                vec![Series {
+                    label: c.clone(),
+                    points: x.iter().copied().zip(y.iter().copied()).collect(),
+                    light: false,
+                }],
+            ));
+        }
+    }
+    StackedPlot {
+        title: format!(
+            "Route `{}`, {:.1} km running {:?}, planned {:.0} s",
+            route.id(),
+            route.length() / 1e3,
+            route.file().direction,
+            speed_plan.run_time()
+        ),
+        panels,
+    }
+    .write_svg(plot)
+    .map_err(anyhow::Error::msg)
 }
 
 fn plot_forces(truth: &[String], plot: &std::path::Path, wheelset: &str, until: f64) -> Result<()> {

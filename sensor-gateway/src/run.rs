@@ -1,20 +1,18 @@
 //! `sensor-gateway run`: publish frames into shared memory.
 
-use std::io::BufRead;
-use std::time::{Duration, Instant};
-
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use pipeline_config::BadRowPolicy;
-use pipeline_config::load_scenario;
-use run_files::{FrameReader, open_input};
 use runtime::event_loop::termination_requested;
 use runtime::ipc::{Backpressure, Outlet, create_node};
 use runtime::{monotonic_ns, os};
-use shm_types::{FrameFlags, SensorFrame, Stream};
+use sensor_gateway::source::{
+    Delivery, FrameSource, GatewayCounters, Next, Pace, Pacer, SimulationOverrides, end_of_stream,
+};
+use shm_types::{SensorFrame, Stream};
 use vehicle_model::sensors::Frame;
-use vehicle_model::{SensorSet, Simulation};
 
 /// Options of `sensor-gateway run`. Each flag overrides its key of `--config`; without either,
 /// the defaults of `deploy/creepforce.toml` apply.
@@ -111,82 +109,21 @@ impl Settings {
     }
 }
 
-#[derive(Debug, Default, serde::Serialize)]
-struct Counters {
-    published: u64,
-    undelivered: u64,
-    rejected_rows: u64,
-    stopped_by_signal: bool,
-}
-
-enum Source {
-    Sim(Box<Simulation>, SensorSet),
-    File(FrameReader<Box<dyn BufRead>>),
-}
-
-impl Source {
-    fn sensors(&self) -> SensorSet {
-        match self {
-            Source::Sim(_, s) => *s,
-            Source::File(r) => r.sensors(),
-        }
-    }
-}
-
 pub fn run(a: RunArgs) -> Result<()> {
     let a = Settings::new(a)?;
-    let skip_bad = a.skip_bad;
-    let (mut source, live_default, is_stdin) = if let Some(spec) = a.source.strip_prefix("sim:") {
-        let (mut scenario, params) = load_scenario(spec)?;
-        if let Some(s) = a.seed {
-            scenario.seed = s;
-        }
-        if let Some(r) = a.rate {
-            scenario.rate = r;
-            scenario.validate().context("--rate")?;
-        }
-        if let Some(s) = &a.sensors {
-            scenario.sensors.set = SensorSet::from_name(s).context("--sensors")?;
-        }
-        let duration = a.duration.unwrap_or(scenario.duration);
-        let set = scenario.sensors.set;
-        (
-            Source::Sim(
-                Box::new(Simulation::new(&params, &scenario, duration)?),
-                set,
-            ),
-            true,
-            false,
-        )
-    } else {
-        let (input, name) =
-            open_input(&a.source).with_context(|| format!("{}: cannot open", a.source))?;
-        (
-            Source::File(FrameReader::new(input, &name)?),
-            false,
-            a.source == "-",
-        )
+    let overrides = SimulationOverrides {
+        seed: a.seed,
+        rate: a.rate,
+        sensors: a.sensors.clone(),
+        duration: a.duration,
     };
-    // Pace: None = as fast as possible.
-    let factor: Option<f64> = match a.pace.as_deref() {
-        None if live_default => Some(1.0),
-        None | Some("max") => None,
-        Some("realtime") => Some(1.0),
-        Some(x) => Some(
-            x.parse::<f64>()
-                .ok()
-                .filter(|f| *f > 0.0)
-                .with_context(|| {
-                    format!("--pace: `{x}` is not realtime, max or a positive factor")
-                })?,
-        ),
-    };
-    // A live source never blocks on a slow consumer; a replay applies backpressure.
-    let live = is_stdin || (live_default && factor.is_some());
-    let (backpressure, flags) = if live {
-        (Backpressure::Live, FrameFlags::empty())
-    } else {
-        (Backpressure::Lossless, FrameFlags::LOSSLESS)
+    let mut source = FrameSource::open(&a.source, &overrides)?;
+    let pace = Pace::parse(a.pace.as_deref(), source.default_pace())?;
+    let delivery = source.delivery(pace);
+    let flags = delivery.flags();
+    let backpressure = match delivery {
+        Delivery::Live => Backpressure::Live,
+        Delivery::Lossless => Backpressure::Lossless,
     };
     os::apply_process_settings("sensor-gateway", a.cpu, None);
     let node = create_node("sensor-gateway")?;
@@ -203,38 +140,26 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     let sensors = source.sensors();
     let epoch = monotonic_ns();
-    let mut counters = Counters::default();
+    let mut counters = GatewayCounters::default();
     let start = Instant::now();
-    let mut t0: Option<f64> = None;
+    let mut pacer = Pacer::new(pace);
     let mut last = Frame::new(0, 0.0, f64::NAN, f64::NAN, &[]).to_wire(sensors, epoch, flags);
     loop {
         if termination_requested() {
             counters.stopped_by_signal = true;
             break;
         }
-        let frame = match &mut source {
-            Source::Sim(sim, _) => match sim.next() {
-                Some(s) => s.frame(),
-                None => break,
-            },
-            Source::File(r) => match r.next_frame() {
-                None => break,
-                Some(Ok(rec)) => rec.frame,
-                Some(Err(e)) if skip_bad && !e.is_fatal() => {
-                    counters.rejected_rows += 1;
-                    eprintln!("sensor-gateway: skipped: {e}");
-                    continue;
-                }
-                Some(Err(e)) => return Err(e.into()),
-            },
-        };
-        if let Some(f) = factor {
-            let base = *t0.get_or_insert(frame.t);
-            let due = Duration::from_secs_f64(((frame.t - base) / f).max(0.0));
-            let now = start.elapsed();
-            if due > now {
-                std::thread::sleep(due - now);
+        let frame = match source.next_frame(a.skip_bad)? {
+            Next::End => break,
+            Next::Skipped(e) => {
+                counters.rejected_rows += 1;
+                eprintln!("sensor-gateway: skipped: {e}");
+                continue;
             }
+            Next::Frame(f) => f,
+        };
+        if let Some(wait) = pacer.wait(frame.t, start.elapsed()) {
+            std::thread::sleep(wait);
         }
         let mut wire = frame.to_wire(sensors, epoch, flags);
         wire.publish_ns = monotonic_ns();
@@ -246,24 +171,18 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
         last = wire;
     }
-    // End of stream: lets the estimator (and the monitor after it) finish cleanly.
     if !counters.stopped_by_signal {
-        let mut eos = last;
-        eos.flags = (flags | FrameFlags::END_OF_STREAM).bits();
+        let mut eos = end_of_stream(&last, delivery);
         eos.publish_ns = monotonic_ns();
         outlet.send(eos)?;
     }
     let cpu_s = os::process_cpu_us() as f64 / 1e6;
     eprintln!(
-        "sensor-gateway: published {} frames ({} not delivered to every subscriber), rejected {} rows, {:.1} s, CPU {:.2} s",
-        counters.published,
-        counters.undelivered,
-        counters.rejected_rows,
-        start.elapsed().as_secs_f64(),
-        cpu_s
+        "{}",
+        counters.summary_line(start.elapsed().as_secs_f64(), cpu_s)
     );
     if let Some(path) = &a.summary_json {
-        let mut v = serde_json::to_value(&counters)?;
+        let mut v = serde_json::to_value(counters)?;
         v["process"] = "sensor-gateway".into();
         v["cpu_s"] = cpu_s.into();
         v["peak_rss_kib"] = os::peak_rss_kib().into();

@@ -242,3 +242,54 @@ fn creep_curves_csv_has_the_four_levels() {
     assert!(last[1] < 0.55 && last[4] < 0.03);
     assert!(std::fs::read_to_string(svg).unwrap().starts_with("<svg"));
 }
+
+#[test]
+fn a_printed_route_checks_and_plots_and_a_bad_one_names_file_segment_and_field() {
+    let d = TestDir::new("sg-cli", "route");
+    let o = gateway(&["route", "--preset", "line"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let file = d.join("line.toml");
+    std::fs::write(&file, &o.stdout).unwrap();
+    let o = gateway(&["route", "--check", file.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["id"], "line");
+    assert_eq!(summary["curve_radii_m"].as_array().unwrap().len(), 6);
+    assert_eq!(summary["stops"], 2);
+    // The file and the preset are the same route.
+    let preset = gateway(&["route", "--check", "line"]);
+    let preset: serde_json::Value = serde_json::from_slice(&preset.stdout).unwrap();
+    assert_eq!(summary["checksum"], preset["checksum"]);
+
+    let svg = d.join("line.svg");
+    let o = gateway(&[
+        "plot-route",
+        "--route",
+        file.to_str().unwrap(),
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for panel in ["curvature", "cant", "speed", "adhesion schedule"] {
+        assert!(text.contains(panel), "no `{panel}` panel");
+    }
+
+    let toml = String::from_utf8(std::fs::read(&file).unwrap()).unwrap();
+    let bad = d.join("bad.toml");
+    std::fs::write(
+        &bad,
+        toml.replacen("radius_m = 400.0", "radius_m = 120.0", 1),
+    )
+    .unwrap();
+    let o = gateway(&["route", "--check", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("bad.toml") && e.contains("segment[6].radius_m") && e.contains("150 m"),
+        "{e}"
+    );
+    std::fs::write(&bad, toml.replacen("line_speed_ms = 33.0\n", "", 1)).unwrap();
+    let e = stderr(&gateway(&["route", "--check", bad.to_str().unwrap()]));
+    assert!(e.contains("bad.toml") && e.contains("line_speed_ms"), "{e}");
+}

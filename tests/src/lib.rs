@@ -219,3 +219,20 @@ mod test_dir {
         std::fs::remove_dir_all(&kept).unwrap();
     }
 }
+
+/// The cross-process tests share one binary and run on the harness's threads. A test that
+/// judges real-time behaviour (latency, liveness, nothing lost live) or inspects the machine's
+/// shared memory runs [`alone`]; every other test runs [`shared`], beside the others but never
+/// beside one that runs alone.
+static RUN_LOCK: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// Hold for the whole test: no other test of the binary runs meanwhile.
+pub fn alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    RUN_LOCK.write().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Hold for the whole test: it may run beside other shared tests, never beside one run
+/// [`alone`].
+pub fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    RUN_LOCK.read().unwrap_or_else(|e| e.into_inner())
+}

@@ -8,6 +8,8 @@
 //! - [`polach`], [`adhesion`], [`contact`]: Polach creep law, adhesion levels and schedules,
 //!   gravitational stiffness and flange contact (§4);
 //! - [`track`]: ERRI B176 lateral alignment (§5);
+//! - [`route`], [`speed_plan`]: routes with curves, cant, gradients, limits, stops and an
+//!   adhesion schedule, and the speed profile planned over them (§9);
 //! - [`dynamics`], [`simulation`], [`sensors`], [`scenario`]: RK4 simulation, sensor sets and
 //!   noise (§6–7);
 //! - [`linear`]: linearised model, modes and critical speed;
@@ -22,9 +24,11 @@ pub mod filter_model;
 pub mod linear;
 pub mod params;
 pub mod polach;
+pub mod route;
 pub mod scenario;
 pub mod sensors;
 pub mod simulation;
+pub mod speed_plan;
 pub mod suspension;
 pub mod track;
 #[cfg(feature = "wire")]
@@ -35,6 +39,7 @@ pub use body::{Body, N_BODIES, N_DOF, N_MECH, N_WHEELSETS, Wheelset};
 pub use error::ModelError;
 pub use params::VehicleParams;
 pub use polach::{AdhesionLevel, ContactPatch, PolachParams};
+pub use route::{Route, RouteFile};
 pub use scenario::Scenario;
 pub use sensors::{NoiseSigmas, SensorSet};
 pub use simulation::{Sample, Simulation, Truth};

@@ -248,8 +248,13 @@ impl VehicleParams {
 
     /// W: axle load, (m_v + 2 m_b + 4 m_w) g / 4 (N).
     pub fn axle_load(&self) -> f64 {
+        self.total_mass() * self.geometry.gravity / 4.0
+    }
+
+    /// m_total: the vehicle's mass, body, bogies and wheelsets (kg).
+    pub fn total_mass(&self) -> f64 {
         let i = &self.inertia;
-        (i.m_v + 2.0 * i.m_b + 4.0 * i.m_w) * self.geometry.gravity / 4.0
+        i.m_v + 2.0 * i.m_b + 4.0 * i.m_w
     }
 
     /// Q: vertical load of one wheel, W / 2 (N).

@@ -66,10 +66,10 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
     let tuning = Tuning::for_sensors(s.sensors.set);
     let r = simulate_and_estimate(&p, &p, &s, dur, &tuning).unwrap();
     let lag = env("SMOOTH").map_or(15, |v| v as usize);
-    let mut c = ClassifierConfig::for_smoothing_lag(lag);
+    let mut knobs = lab::knobs::Settings::of(ClassifierConfig::for_smoothing_lag(lag));
     for (var, set) in lab::knobs::CLASSIFIER_KNOBS {
         if let Some(v) = env(var) {
-            set(&mut c, v);
+            set(&mut knobs, v);
         }
     }
     let lag = if s.sensors.set == SensorSet::FullState {
@@ -82,7 +82,8 @@ fn one(name: &str, track: TrackLevel, seed: u64, dur: f64) -> String {
         a.evidence_threshold = v;
     }
     let records = estimator::stage::records(&r.design, &r.estimates, lag).expect("smoother");
-    let mut m = lab::LabMonitor::new(&p, c, a, 1000.0);
+    let mut m = lab::LabMonitor::new(&p, knobs.classifier, a, 1000.0)
+        .with_force_lag(knobs.force_lag_samples(1000.0));
     let (mut not_smoothed, mut off) = (0u64, 0u64);
     let mut raised = Vec::new();
     let mut max_evidence = 0.0f64;

@@ -171,7 +171,7 @@ fn main() {
         .map(|&(n, t, s)| ((n, t, s), load(n, t, s)))
         .collect();
     // Every combination of the lists given; a setting whose variable is unset keeps its default.
-    let mut configs = vec![lab::baseline()];
+    let mut configs = vec![lab::knobs::Settings::of(lab::baseline())];
     for (name, set) in lab::knobs::CLASSIFIER_KNOBS {
         if let Some(values) = list(name) {
             configs = configs
@@ -193,25 +193,28 @@ fn main() {
         .map(|v| v.parse().expect("SPATIAL: metres of track kept"));
     let per_wheelset = std::env::var("PERWHEEL").is_ok();
     let xi_x = XiX::from_env();
-    for c in configs {
+    for knobs in configs {
+        let c = knobs.classifier;
+        let lag = knobs.force_lag_samples(1000.0);
         let res: Vec<String> = runs
             .par_iter()
             .map(|(k, rows)| {
                 let (_, track, seed) = *k;
                 let xi_x = xi_x.map(|source| XiXRun::new(source, &p, seed, track));
+                let mut delay = lab::CreepageDelay::new(lag);
                 match spatial {
                     Some(memory) => {
                         let mut ev = SpatialEvidence::new(&p, c, memory);
-                        one(&threshes, *k, rows, xi_x, |inp| ev.push(inp))
+                        one(&threshes, *k, rows, xi_x, |inp| ev.push(&delay.push(inp)))
                     }
                     None if per_wheelset => {
                         let mut ev = PerWheelsetEvidence::new(&p, c);
-                        one(&threshes, *k, rows, xi_x, |inp| ev.push(inp))
+                        one(&threshes, *k, rows, xi_x, |inp| ev.push(&delay.push(inp)))
                     }
                     None => {
                         let mut cl = AdhesionClassifier::new(&p, c, 1000.0);
                         one(&threshes, *k, rows, xi_x, |inp| {
-                            cl.push(inp).map(|d| d.low_evidence)
+                            cl.push(&delay.push(inp)).map(|d| d.low_evidence)
                         })
                     }
                 }
@@ -219,7 +222,7 @@ fn main() {
             .collect();
         println!(
             "lag {} sigf {} sigx {:e} k {} drift {} step {} rel {} pooling {:?}",
-            c.force_lag_s,
+            knobs.force_lag_s,
             c.sigma_force,
             c.sigma_creepage,
             c.samples_per_independent,

@@ -2,12 +2,9 @@
 //! liveness alerts and the others carry on. Runs one at a time (shared iceoryx2 root).
 
 use std::path::Path;
-use std::sync::Mutex;
 use std::time::Duration;
 
 use tests::{TestDir, s, signal, spawn, wait};
-
-static SERIAL: Mutex<()> = Mutex::new(());
 
 fn tmp(test: &str) -> TestDir {
     TestDir::new("live", test)
@@ -39,7 +36,7 @@ fn timed_events(out: &Path, kind: &str) -> Vec<(String, f64)> {
 
 #[test]
 fn killing_and_restarting_the_estimator_raises_and_clears_estimator_stale() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _run = tests::alone();
     let d = tmp("est");
     let v = "live-est";
     let mut mon = spawn(
@@ -94,7 +91,7 @@ fn killing_and_restarting_the_estimator_raises_and_clears_estimator_stale() {
 
 #[test]
 fn killing_and_restarting_the_gateway_raises_and_clears_sensor_stale() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _run = tests::alone();
     let d = tmp("gw");
     let v = "live-gw";
     let mut mon = spawn(

@@ -19,7 +19,7 @@ fn empty_text_is_the_defaults() {
 
 #[test]
 fn the_example_in_deploy_parses_without_problems() {
-    let text = include_str!("../../deploy/creepforce.toml");
+    let text = include_str!("../../../deploy/creepforce.toml");
     let (c, problems) = parse(text);
     assert!(problems.is_empty(), "{problems:?}");
     assert_eq!(c.estimator.cpu, Some(1));

@@ -71,6 +71,7 @@ fn file(lines: &[String]) -> Vec<u8> {
 
 #[test]
 fn every_bad_input_case_is_reported_or_counted() {
+    let _run = tests::shared();
     let d = TestDir::new("badinput", "cases");
     let mut rows = good_rows(10);
     // (name, rows with one bad row at index 5, expected message fragment)

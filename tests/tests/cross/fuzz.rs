@@ -20,6 +20,7 @@ proptest! {
 
     #[test]
     fn frame_reader_never_panics_on_bytes(body in proptest::collection::vec(any::<u8>(), 0..2000)) {
+        let _run = tests::shared();
         let mut data = header().into_bytes();
         data.push(b'\n');
         data.extend(body);
@@ -39,6 +40,7 @@ proptest! {
     fn frame_reader_never_panics_on_csv_like_text(
         rows in proptest::collection::vec(proptest::collection::vec("[-0-9.eE,NaninfA-z ]{0,12}", 0..20), 0..20)
     ) {
+        let _run = tests::shared();
         let mut text = header();
         for r in rows {
             text.push('\n');
@@ -53,6 +55,7 @@ proptest! {
 
     #[test]
     fn toml_parsers_never_panic(text in "[a-z_=\\[\\]\\.0-9\" \n-]{0,300}") {
+        let _run = tests::shared();
         let _ = vehicle_model::Scenario::from_toml(&text);
         let _ = vehicle_model::VehicleParams::from_toml(&text);
         let _ = estimator::Tuning::from_toml(&text);
@@ -60,6 +63,7 @@ proptest! {
 
     #[test]
     fn scenario_values_out_of_range_are_rejected_not_panicking(rate in -1e9f64..1e9, step in -1.0f64..1.0) {
+        let _run = tests::shared();
         let text = vehicle_model::Scenario::switching().to_toml()
             .replace("rate = 1000.0", &format!("rate = {rate:?}"))
             .replace("max_step = 0.00025", &format!("max_step = {step:?}"));

@@ -21,7 +21,7 @@ fn value<'a>(unit: &'a str, key: &str) -> Vec<&'a str> {
 
 #[test]
 fn units_match_the_example_config() {
-    let (c, problems) = parse(include_str!("../../deploy/creepforce.toml"));
+    let (c, problems) = parse(include_str!("../../../deploy/creepforce.toml"));
     assert!(problems.is_empty(), "{problems:?}");
     for (name, binary, cpu) in [
         ("gateway", "sensor-gateway", c.gateway.cpu),

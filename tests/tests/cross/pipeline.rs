@@ -4,12 +4,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::Mutex;
 use std::time::Duration;
 
 use tests::{TestDir, json, s, signal, spawn, wait};
-
-static SERIAL: Mutex<()> = Mutex::new(());
 
 fn tmp(test: &str) -> TestDir {
     TestDir::new("xproc", test)
@@ -31,7 +28,7 @@ fn run_ok(name: &str, args: &[&str]) -> Vec<u8> {
 
 #[test]
 fn replay_through_shared_memory_is_bit_identical_to_offline() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _run = tests::shared();
     replay_matches_offline("bitid", 14, None);
 }
 
@@ -44,7 +41,7 @@ fn replay_through_shared_memory_is_bit_identical_to_offline() {
 /// estimator counts the rest undelivered.)
 #[test]
 fn a_long_replay_through_small_buffers_loses_nothing() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _run = tests::shared();
     replay_matches_offline("lossless", 60, Some((256, 128, 16)));
 }
 
@@ -259,7 +256,7 @@ fn replay_matches_offline(name: &str, seconds: u64, buffers: Option<(usize, usiz
 
 #[test]
 fn real_time_run_loses_nothing_and_accounts_for_every_frame() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _run = tests::alone();
     let d = tmp("acct");
     let v = "xproc-acct";
     let mut mon = spawn(
@@ -339,7 +336,7 @@ fn real_time_run_loses_nothing_and_accounts_for_every_frame() {
 
 #[test]
 fn second_monitor_and_monitor_restart_leave_the_estimator_undisturbed() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _run = tests::alone();
     let d = tmp("monitors");
     let v = "xproc-monitors";
     let mut first = spawn(
@@ -438,7 +435,7 @@ fn second_monitor_and_monitor_restart_leave_the_estimator_undisturbed() {
 
 #[test]
 fn clean_stop_leaves_no_iceoryx2_resources() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _run = tests::alone();
     let d = tmp("clean");
     let v = "xproc-clean";
     let mut mon = spawn(

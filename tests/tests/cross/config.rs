@@ -25,6 +25,7 @@ fn check_config(binary: &str, config: &Path) -> (i32, String) {
 
 #[test]
 fn check_config_lists_every_problem_with_key_and_line() {
+    let _run = tests::shared();
     let d = tmp("check");
     let bad = d.join("bad.toml");
     std::fs::write(
@@ -109,6 +110,7 @@ fn alert_ids(alerts: &Path) -> Vec<(String, u64)> {
 
 #[test]
 fn config_drives_the_pipeline_and_alert_ids_survive_a_monitor_restart() {
+    let _run = tests::alone();
     let d = tmp("run");
     let alerts = d.join("alerts.jsonl");
     let config = d.join("creepforce.toml");

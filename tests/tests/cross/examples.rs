@@ -39,6 +39,7 @@ fn simulate(dir: &std::path::Path, scenario: &str, duration: &str) -> PathBuf {
 
 #[test]
 fn estimate_csv_prints_the_forces_once_a_second_and_names_a_bad_line() {
+    let _run = tests::shared();
     let d = TestDir::new("examples", "estimate-csv");
     let frames = simulate(&d, "dry", "3");
     let o = output_within(
@@ -66,6 +67,7 @@ fn estimate_csv_prints_the_forces_once_a_second_and_names_a_bad_line() {
 
 #[test]
 fn own_driver_frames_reach_a_running_estimator() {
+    let _run = tests::alone();
     let d = TestDir::new("examples", "own-driver");
     let vehicle = format!("ex-driver-{}", std::process::id());
     let summary = d.join("est.json");
@@ -95,6 +97,7 @@ fn own_driver_frames_reach_a_running_estimator() {
 
 #[test]
 fn subscribe_alerts_prints_the_alerts_of_a_running_monitor() {
+    let _run = tests::alone();
     let d = TestDir::new("examples", "subscribe");
     let vehicle = format!("ex-alerts-{}", std::process::id());
     let frames = simulate(&d, "switching", "14");

@@ -16,6 +16,7 @@ use vehicle_model::{Scenario, Simulation, VehicleParams};
 
 #[test]
 fn frames_published_without_a_wake_up_are_estimated() {
+    let _run = tests::shared();
     let d = tests::TestDir::new("wakeups", "silent");
     let vehicle = format!("wakeups-{}", std::process::id());
     let summary = d.join("est.json");

@@ -72,6 +72,7 @@ fn raise_delay(alerts: &[AlertEvent], t0: f64, t1: f64) -> Option<f64> {
 #[test]
 #[ignore = "long suite: 48 runs of 40 s"]
 fn switching_detects_low_adhesion_on_both_track_levels() {
+    let _run = tests::shared();
     switching_on((1..=24).collect());
 }
 
@@ -79,6 +80,7 @@ fn switching_detects_low_adhesion_on_both_track_levels() {
 /// shows to be physics), both track levels.
 #[test]
 fn switching_detects_low_adhesion_on_seeds_1_and_20() {
+    let _run = tests::shared();
     switching_on(vec![1, 20]);
 }
 
@@ -159,6 +161,7 @@ fn switching_on(seeds: Vec<u64>) {
 #[test]
 #[ignore = "long suite: 180 minutes of running"]
 fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
+    let _run = tests::shared();
     no_false_alert(
         &[
             (TrackLevel::Low, &[1u64, 2, 3, 4, 5, 6][..]),
@@ -172,6 +175,7 @@ fn no_low_adhesion_alert_in_ten_minutes_of_dry_or_wet() {
 /// 38 s raised a false alert on each before flange samples were skipped.
 #[test]
 fn no_low_adhesion_alert_through_flange_contact() {
+    let _run = tests::shared();
     no_false_alert(&[(TrackLevel::High, &[9u64][..])], 60.0);
 }
 
@@ -208,6 +212,7 @@ fn no_false_alert(tracks: &[(TrackLevel, &[u64])], duration: f64) {
 
 #[test]
 fn inertial_estimates_are_not_judged() {
+    let _run = tests::shared();
     // Gyros measure no yaw relative to the track, so the creepage of inertial estimates is
     // as large as the creepage itself: the monitor must not read adhesion from it (it raised
     // false alerts). The estimator smooths nothing for them (no steady state), so the

@@ -1,0 +1,7 @@
+//! The estimator's integration tests, one binary: the command line, the filter against the
+//! simulator, the inertial sensor set. (`tests/no_alloc.rs` stays a binary of its own: it
+//! installs a counting global allocator.)
+
+mod cli;
+mod filter;
+mod inertial;

@@ -1,0 +1,12 @@
+//! The cross-process tests, one binary for all (one link, and the harness runs them side by
+//! side): the real binaries over iceoryx2 shared memory, the examples, bad input, the fuzz
+//! run and the alert targets. Each test holds [`tests::alone`] or [`tests::shared`].
+
+mod bad_input;
+mod config;
+mod examples;
+mod fuzz;
+mod liveness;
+mod pipeline;
+mod targets;
+mod wakeups;
