@@ -115,26 +115,40 @@ impl VehicleDynamics {
 
     /// One classical fourth-order Runge–Kutta step of length `h` (s) from time `t`.
     pub fn rk4_step(&self, t: f64, x: &mut MechState, h: f64, env: &Environment) {
-        let mut k1 = [0.0; N_MECH];
-        let mut k2 = [0.0; N_MECH];
-        let mut k3 = [0.0; N_MECH];
-        let mut k4 = [0.0; N_MECH];
-        let mut tmp = [0.0; N_MECH];
-        self.derivative(t, x, env, &mut k1);
-        for i in 0..N_MECH {
-            tmp[i] = x[i] + 0.5 * h * k1[i];
-        }
-        self.derivative(t + 0.5 * h, &tmp, env, &mut k2);
-        for i in 0..N_MECH {
-            tmp[i] = x[i] + 0.5 * h * k2[i];
-        }
-        self.derivative(t + 0.5 * h, &tmp, env, &mut k3);
-        for i in 0..N_MECH {
-            tmp[i] = x[i] + h * k3[i];
-        }
-        self.derivative(t + h, &tmp, env, &mut k4);
-        for i in 0..N_MECH {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        rk4(
+            |t, x, dx| {
+                self.derivative(t, x, env, dx);
+            },
+            t,
+            x,
+            h,
+        );
+    }
+}
+
+/// One classical fourth-order Runge–Kutta step of length `h` from time `t` of ẋ = f(t, x),
+/// `f` writing ẋ into its third argument.
+#[inline]
+pub fn rk4(mut f: impl FnMut(f64, &MechState, &mut MechState), t: f64, x: &mut MechState, h: f64) {
+    let mut k1 = [0.0; N_MECH];
+    let mut k2 = [0.0; N_MECH];
+    let mut k3 = [0.0; N_MECH];
+    let mut k4 = [0.0; N_MECH];
+    let mut tmp = [0.0; N_MECH];
+    f(t, x, &mut k1);
+    for i in 0..N_MECH {
+        tmp[i] = x[i] + 0.5 * h * k1[i];
+    }
+    f(t + 0.5 * h, &tmp, &mut k2);
+    for i in 0..N_MECH {
+        tmp[i] = x[i] + 0.5 * h * k2[i];
+    }
+    f(t + 0.5 * h, &tmp, &mut k3);
+    for i in 0..N_MECH {
+        tmp[i] = x[i] + h * k3[i];
+    }
+    f(t + h, &tmp, &mut k4);
+    for i in 0..N_MECH {
+        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
 }

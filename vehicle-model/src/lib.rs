@@ -8,6 +8,7 @@
 //! - [`polach`], [`adhesion`], [`contact`]: Polach creep law, adhesion levels and schedules,
 //!   gravitational stiffness and flange contact (§4);
 //! - [`track`]: ERRI B176 lateral alignment (§5);
+//! - [`curving`]: the vehicle on a route's curves and cant, track-relative (§9);
 //! - [`route`], [`speed_plan`]: routes with curves, cant, gradients, limits, stops and an
 //!   adhesion schedule, and the speed profile planned over them (§9);
 //! - [`dynamics`], [`simulation`], [`sensors`], [`scenario`]: RK4 simulation, sensor sets and
@@ -18,6 +19,7 @@
 pub mod adhesion;
 pub mod body;
 pub mod contact;
+pub mod curving;
 pub mod dynamics;
 pub mod error;
 pub mod filter_model;

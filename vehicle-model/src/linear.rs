@@ -55,6 +55,47 @@ pub fn wheel_rail_matrices(
     (k, c)
 }
 
+/// The linear steady state in a curve of constant curvature `kappa` (1/m, + left) and cant
+/// `cant` (m, + right rail high) at `speed` (m/s), with the creep coefficients of `adhesion`
+/// at zero creepage, no flange contact and the bump stops not reached: the 14 coordinates
+/// relative to the track (y, ψ per body, `Body::dof_*` order). It solves K q = f with K the
+/// suspension's and [`wheel_rail_matrices`]' stiffness, and f the cant-deficiency loads
+/// −m a_cd, the curving offsets of the suspension (the centreline at x from the body centre
+/// lies κ x²/2 aside with heading κ x) and the creep moment −2 f11 l0² κ of the curving term
+/// of ξ_x. An independent check of the nonlinear curving simulation (`curving`).
+pub fn steady_curving(
+    p: &VehicleParams,
+    speed: f64,
+    kappa: f64,
+    cant: f64,
+    adhesion: &PolachParams,
+) -> [f64; N_DOF] {
+    let k_susp = SuspensionModel::new(p).stiffness_matrix();
+    let (k_wr, _) = wheel_rail_matrices(p, speed, adhesion);
+    let (f11, _) = ContactPatch::new(p).initial_slope(adhesion);
+    let l0 = p.geometry.half_contact_distance;
+    let a_cd =
+        speed * speed * kappa - p.geometry.gravity * cant / (2.0 * crate::route::HALF_RAIL_SPAN);
+    let mut q_track = nalgebra::SVector::<f64, N_DOF>::zeros();
+    for b in Body::ALL {
+        let x = p.body_x(b);
+        q_track[b.dof_y()] = kappa * x * x / 2.0;
+        q_track[b.dof_psi()] = kappa * x;
+    }
+    let mut f = -(k_susp * q_track);
+    for b in Body::ALL {
+        f[b.dof_y()] -= p.mass_and_inertia(b).0 * a_cd;
+    }
+    for w in Wheelset::ALL {
+        f[w.body().dof_psi()] -= 2.0 * f11 * l0 * l0 * kappa;
+    }
+    let q = (k_susp + k_wr)
+        .lu()
+        .solve(&f)
+        .expect("the curving stiffness is regular");
+    std::array::from_fn(|i| q[i])
+}
+
 /// The linearised 28×28 state matrix at `speed` (m/s) with the creep coefficients of `adhesion`.
 pub fn linear_state_matrix(p: &VehicleParams, speed: f64, adhesion: &PolachParams) -> DMatrix<f64> {
     let s = SuspensionModel::new(p);

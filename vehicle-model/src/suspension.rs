@@ -94,7 +94,7 @@ impl SuspensionModel {
         for (bogie, si) in [(Body::BF, 1.0), (Body::BR, -1.0)] {
             // d_2 = y_b − y_v − s_i c ψ_v
             elements.push(Element::new(
-                "secondary lateral",
+                SECONDARY_LATERAL,
                 &[
                     (bogie.dof_y(), 1.0),
                     (Body::V.dof_y(), -1.0),
@@ -154,6 +154,33 @@ impl SuspensionModel {
         }
     }
 }
+
+impl SuspensionModel {
+    /// The secondary lateral bump stops: beyond a free play of ±`play` (m) of the secondary
+    /// lateral deflection, a spring of `stiffness` (N/m), its forces added into `out`.
+    #[inline]
+    pub fn add_bump_stop_forces(
+        &self,
+        q: &[f64; N_DOF],
+        play: f64,
+        stiffness: f64,
+        out: &mut [f64; N_DOF],
+    ) {
+        for e in self.elements.iter().filter(|e| e.name == SECONDARY_LATERAL) {
+            let d = e.deflection(q);
+            let excess = d.abs() - play;
+            if excess > 0.0 {
+                let f = stiffness * excess * d.signum();
+                for &(i, c) in e.terms() {
+                    out[i] -= f * c;
+                }
+            }
+        }
+    }
+}
+
+/// The name of the secondary lateral elements.
+const SECONDARY_LATERAL: &str = "secondary lateral";
 
 /// The diagonal mass matrix: m on y coordinates (kg), I on ψ coordinates (kg m²).
 pub fn mass_diagonal(p: &VehicleParams) -> [f64; N_DOF] {
