@@ -259,7 +259,8 @@ fn route_summary(route: &vehicle_model::Route) -> serde_json::Value {
     use vehicle_model::route::SegmentKind;
     use vehicle_model::speed_plan::{PlanLimits, SpeedPlan};
     let params = vehicle_model::VehicleParams::ward2011();
-    let plan = SpeedPlan::new(route, PlanLimits::service(params.total_mass()));
+    let mass = vehicle_model::longitudinal::Equipment::standard().effective_mass(&params);
+    let plan = SpeedPlan::new(route, PlanLimits::service(mass));
     let curves: Vec<f64> = route
         .file()
         .segment
@@ -394,7 +395,8 @@ fn plot_route(
     use vehicle_model::speed_plan::{PlanLimits, SpeedPlan};
     let route = load_route(spec)?;
     let params = vehicle_model::VehicleParams::ward2011();
-    let speed_plan = SpeedPlan::new(&route, PlanLimits::service(params.total_mass()));
+    let mass = vehicle_model::longitudinal::Equipment::standard().effective_mass(&params);
+    let speed_plan = SpeedPlan::new(&route, PlanLimits::service(mass));
     // Every 2 m of route position, in the order travelled.
     let n = (route.length() / 2.0).ceil() as usize;
     let along: Vec<(f64, f64)> = (0..=n)

@@ -56,6 +56,14 @@ pub struct WheelsetContact {
     pub gravity_moment: f64,
     /// Flange contact force (N); zero inside the clearance.
     pub flange_force: f64,
+    /// F_x: longitudinal creep force of both wheels, the rail's on the wheelset, + forward
+    /// (N); zero when the contact is lumped (no mean longitudinal creepage).
+    pub longitudinal_force: f64,
+    /// ξ̄_x = (Ω r_w − V)/V: mean longitudinal creepage, + in traction (0 when lumped).
+    pub mean_creepage_x: f64,
+    /// The wheels' dissipated power per metre rolled, Tγ = |F_x ξ_x| + |F_y ξ_y| (J/m), left
+    /// and right (MODEL.md §13); zero when the contact is lumped.
+    pub wear_number: [f64; 2],
 }
 
 impl WheelsetContact {
@@ -141,6 +149,117 @@ impl ContactModel {
             gravity_force: -(w_lambda / l0) * y_r,
             gravity_moment: w_lambda * l0 * psi_r,
             flange_force,
+            longitudinal_force: 0.0,
+            mean_creepage_x: 0.0,
+            wear_number: [0.0; 2],
         }
+    }
+
+    /// All forces on a wheelset evaluated wheel by wheel, with a mean longitudinal creepage
+    /// `mean_creepage` (+ traction) and the wheel loads `loads` (N, left and right; the Hertz
+    /// semi-axes scale with Q^(1/3)). In the traction convention the left wheel's creepage is
+    /// ξ̄_x + ξ_x and the right one's ξ̄_x − ξ_x, ξ_x the yaw/conicity term of
+    /// [`ContactModel::creepages`] (MODEL.md §10 states them the other way round, which would
+    /// turn the yaw creep moment's sign; see docs/corrections.md). Each wheel's longitudinal
+    /// force is +(F/s) ξ, its lateral one −(F/s) ξ_y. With ξ̄_x = 0 and equal loads this is
+    /// [`ContactModel::evaluate`].
+    #[inline]
+    pub fn evaluate_per_wheel(
+        &self,
+        m: &WheelsetMotion,
+        speed: f64,
+        mean_creepage: f64,
+        loads: [f64; 2],
+        adhesion: &PolachParams,
+    ) -> WheelsetContact {
+        let lumped = self.evaluate(m, speed, adhesion);
+        let (xi_x, xi_y) = (lumped.creepage_x, lumped.creepage_y);
+        let l0 = self.half_contact_distance;
+        let mut fx = [0.0; 2];
+        let mut fy = 0.0;
+        let mut wear = [0.0; 2];
+        for (i, (xi, q)) in [
+            (mean_creepage + xi_x, loads[0]),
+            (mean_creepage - xi_x, loads[1]),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let patch = self.patch.at_load(q);
+            let f_per_s = patch.force_per_creepage(xi, xi_y, speed, adhesion);
+            fx[i] = f_per_s * xi;
+            let fy_wheel = -f_per_s * xi_y;
+            fy += fy_wheel;
+            wear[i] = (fx[i] * xi).abs() + (fy_wheel * xi_y).abs();
+        }
+        WheelsetContact {
+            creep_force: fy,
+            // Left wheel at +l0, right at −l0: M = −y F_x summed.
+            creep_moment: l0 * (fx[1] - fx[0]),
+            longitudinal_force: fx[0] + fx[1],
+            mean_creepage_x: mean_creepage,
+            wear_number: wear,
+            ..lumped
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::polach::AdhesionLevel;
+
+    fn motion() -> WheelsetMotion {
+        WheelsetMotion {
+            y: 2e-3,
+            ydot: 0.01,
+            psi: -1e-3,
+            psidot: 0.02,
+            track_y: 5e-4,
+            track_slope: 1e-4,
+        }
+    }
+
+    #[test]
+    fn wheel_by_wheel_without_mean_creepage_is_the_lumped_contact() {
+        let p = VehicleParams::ward2011();
+        let c = ContactModel::new(&p);
+        let q = p.wheel_load();
+        for level in AdhesionLevel::ALL {
+            let adh = level.params();
+            let lumped = c.evaluate(&motion(), 20.0, &adh);
+            let wheels = c.evaluate_per_wheel(&motion(), 20.0, 0.0, [q, q], &adh);
+            for (a, b) in [
+                (lumped.creep_force, wheels.creep_force),
+                (lumped.creep_moment, wheels.creep_moment),
+            ] {
+                assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{a} vs {b}");
+            }
+            assert!(wheels.longitudinal_force.abs() < 1e-9 * lumped.creep_moment.abs());
+        }
+    }
+
+    #[test]
+    fn braking_pulls_back_traction_pushes_on_and_the_loaded_wheel_carries_more() {
+        let p = VehicleParams::ward2011();
+        let c = ContactModel::new(&p);
+        let q = p.wheel_load();
+        let still = WheelsetMotion::default();
+        let adh = AdhesionLevel::Dry.params();
+        let braking = c.evaluate_per_wheel(&still, 20.0, -1e-3, [q, q], &adh);
+        let traction = c.evaluate_per_wheel(&still, 20.0, 1e-3, [q, q], &adh);
+        assert!(braking.longitudinal_force < 0.0 && traction.longitudinal_force > 0.0);
+        assert!((braking.longitudinal_force + traction.longitudinal_force).abs() < 1e-9);
+        assert!(
+            braking.creep_moment.abs() < 1e-9,
+            "no yaw from equal wheels"
+        );
+        // Deep in saturation the force follows the load: the heavier right wheel pulls more,
+        // and its larger pull on the right yaws the wheelset (M = l0 (F_xR − F_xL)).
+        let shifted = c.evaluate_per_wheel(&still, 20.0, -0.05, [0.8 * q, 1.2 * q], &adh);
+        assert!(shifted.creep_moment < 0.0, "{}", shifted.creep_moment);
+        // Tγ: |F_x ξ_x| per wheel.
+        let w = braking.wear_number;
+        assert!((w[0] - (braking.longitudinal_force / 2.0 * 1e-3).abs()).abs() < 1e-9);
     }
 }

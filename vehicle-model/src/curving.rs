@@ -34,6 +34,24 @@ pub struct RouteEnvironment<'a> {
     pub adhesion: &'a AdhesionSchedule,
 }
 
+/// Where and how fast the vehicle runs at an instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Travel {
+    /// Distance travelled by the body centre (m).
+    pub s: f64,
+    /// Forward speed V (m/s).
+    pub v: f64,
+    /// Its rate V̇ (m/s²).
+    pub vdot: f64,
+    /// The speed that divides the creepages (m/s): V, or a floor under it at low speed
+    /// (the spin equation's stiffness grows as 1/V).
+    pub creep_speed: f64,
+}
+
+/// Centre-of-gravity heights (m) of body, bogie and wheelset for the load transfer
+/// (MODEL.md §9).
+pub const CG_HEIGHTS: (f64, f64, f64) = (1.4, 0.6, 0.45);
+
 /// The track's geometry at every body: where each one is and the centreline's offsets.
 #[derive(Clone, Copy, Debug)]
 struct Geometry {
@@ -45,7 +63,7 @@ struct Geometry {
     qdot_track: [f64; N_DOF],
 }
 
-/// Equations of motion of the vehicle on a route at constant speed.
+/// Equations of motion of the vehicle's lateral and yaw states on a route.
 #[derive(Clone, Debug)]
 pub struct CurvingDynamics {
     suspension: SuspensionModel,
@@ -56,6 +74,8 @@ pub struct CurvingDynamics {
     speed: f64,
     /// Distance travelled by the body centre at t = 0 (m).
     start: f64,
+    /// Wheel load transfer per m/s² of cant deficiency, per wheelset (N).
+    transfer_per_acd: [f64; N_WHEELSETS],
 }
 
 impl CurvingDynamics {
@@ -63,6 +83,11 @@ impl CurvingDynamics {
     /// route at t = 0.
     pub fn new(params: &VehicleParams, speed: f64, start: f64) -> Self {
         let mass = mass_diagonal(params);
+        let i = &params.inertia;
+        let (h_v, h_b, h_w) = CG_HEIGHTS;
+        let span = 2.0 * crate::route::HALF_RAIL_SPAN;
+        // Body over four axles, each bogie over its two, each wheelset its own.
+        let per_axle = i.m_v * h_v / 4.0 / span + i.m_b * h_b / 2.0 / span + i.m_w * h_w / span;
         CurvingDynamics {
             suspension: SuspensionModel::new(params),
             mass,
@@ -71,23 +96,44 @@ impl CurvingDynamics {
             body_x: Body::ALL.map(|b| params.body_x(b)),
             speed,
             start,
+            transfer_per_acd: [per_axle; N_WHEELSETS],
         }
     }
 
-    /// Forward speed V (m/s).
+    /// Forward speed V (m/s) of the constant-speed equations.
     pub fn speed(&self) -> f64 {
         self.speed
     }
 
-    /// Distance travelled by body `b` at time `t` (m).
+    /// Distance travelled by body `b` at time `t` (m), at the constant speed.
     #[inline]
     pub fn body_s(&self, b: Body, t: f64) -> f64 {
         self.start + self.speed * t + self.body_x[b.index()]
     }
 
-    fn geometry(&self, t: f64, route: &Route) -> Geometry {
-        let v = self.speed;
-        let point = Body::ALL.map(|b| route.at(self.body_s(b, t)));
+    /// Where the vehicle is at time `t` at the constant speed.
+    pub fn travel(&self, t: f64) -> Travel {
+        Travel {
+            s: self.start + self.speed * t,
+            v: self.speed,
+            vdot: 0.0,
+            creep_speed: self.speed,
+        }
+    }
+
+    /// Longitudinal position of body `b` ahead of the body centre (m).
+    pub fn body_x(&self, b: Body) -> f64 {
+        self.body_x[b.index()]
+    }
+
+    /// The contact model.
+    pub fn contact_model(&self) -> &ContactModel {
+        &self.contact
+    }
+
+    fn geometry(&self, travel: &Travel, route: &Route) -> Geometry {
+        let v = travel.v;
+        let point = Body::ALL.map(|b| route.at(travel.s + self.body_x[b.index()]));
         let centre = point[Body::V.index()];
         let mut q_track = [0.0; N_DOF];
         let mut qdot_track = [0.0; N_DOF];
@@ -107,18 +153,28 @@ impl CurvingDynamics {
         }
     }
 
+    /// The wheel loads (N, left and right) under the quasi-static lateral load transfer of
+    /// the cant deficiency at each wheelset: the outer wheel (the right one for a_cd > 0)
+    /// gains what the inner loses.
+    fn wheel_loads(&self, w: Wheelset, a_cd: f64) -> [f64; 2] {
+        let q = self.contact.patch.wheel_load;
+        let dq = self.transfer_per_acd[w.index()] * a_cd;
+        [q - dq, q + dq]
+    }
+
     fn contacts_at(
         &self,
-        t: f64,
+        travel: &Travel,
         x: &MechState,
         geometry: &Geometry,
         env: &RouteEnvironment,
+        mean_creepage: Option<&[f64; N_WHEELSETS]>,
     ) -> [WheelsetContact; N_WHEELSETS] {
         Wheelset::ALL.map(|w| {
             let b = w.body();
-            let s = self.body_s(b, t);
+            let s = travel.s + self.body_x[b.index()];
             let (track_y, track_slope) = env.irregularity.at(s);
-            let kappa = geometry.point[b.index()].curvature;
+            let point = geometry.point[b.index()];
             let mut motion = WheelsetMotion {
                 track_y,
                 track_slope,
@@ -126,24 +182,37 @@ impl CurvingDynamics {
             };
             // The longitudinal creepage takes the wheelset's yaw rate in space: relative to
             // the track plus the tangent's V κ.
-            motion.psidot += self.speed * kappa;
-            self.contact
-                .evaluate(&motion, self.speed, &env.adhesion.at(env.route.position(s)))
+            motion.psidot += travel.v * point.curvature;
+            let adhesion = env.adhesion.at(env.route.position(s));
+            match mean_creepage {
+                None => self
+                    .contact
+                    .evaluate(&motion, travel.creep_speed, &adhesion),
+                Some(xi) => self.contact.evaluate_per_wheel(
+                    &motion,
+                    travel.creep_speed,
+                    xi[w.index()],
+                    self.wheel_loads(w, point.cant_deficiency_acceleration(travel.v)),
+                    &adhesion,
+                ),
+            }
         })
     }
 
-    /// Wheel–rail forces of the four wheelsets in state `x` at time `t`.
+    /// Wheel–rail forces of the four wheelsets in state `x` at time `t`, at the constant
+    /// speed.
     pub fn contacts(
         &self,
         t: f64,
         x: &MechState,
         env: &RouteEnvironment,
     ) -> [WheelsetContact; N_WHEELSETS] {
-        let geometry = self.geometry(t, env.route);
-        self.contacts_at(t, x, &geometry, env)
+        let travel = self.travel(t);
+        let geometry = self.geometry(&travel, env.route);
+        self.contacts_at(&travel, x, &geometry, env, None)
     }
 
-    /// Cant-deficiency acceleration at each body (m/s²).
+    /// Cant-deficiency acceleration at each body (m/s²) at time `t`, at the constant speed.
     pub fn cant_deficiency(&self, t: f64, route: &Route) -> [f64; N_BODIES] {
         Body::ALL.map(|b| {
             route
@@ -152,16 +221,20 @@ impl CurvingDynamics {
         })
     }
 
-    /// State derivative ẋ of the track-relative states at time `t`; also the wheel–rail
-    /// forces used.
-    pub fn derivative(
+    /// The derivative of the 28 track-relative states at `travel`, with the wheel–rail
+    /// forces: lumped when `mean_creepage` is `None`, wheel by wheel with the load transfer
+    /// otherwise. The forces are computed first and passed to `loads`, which returns V̇ (the
+    /// yaw load d(Vκ)/dt = V² dκ/ds + V̇ κ needs it); `travel.vdot` is not read.
+    pub fn derivative_with(
         &self,
-        t: f64,
+        travel: &Travel,
         x: &MechState,
         env: &RouteEnvironment,
+        mean_creepage: Option<&[f64; N_WHEELSETS]>,
         dx: &mut MechState,
+        vdot_of: impl FnOnce(&[WheelsetContact; N_WHEELSETS]) -> f64,
     ) -> [WheelsetContact; N_WHEELSETS] {
-        let geometry = self.geometry(t, env.route);
+        let geometry = self.geometry(travel, env.route);
         let mut q = [0.0; N_DOF];
         let mut qd = [0.0; N_DOF];
         for b in Body::ALL {
@@ -174,24 +247,36 @@ impl CurvingDynamics {
         self.suspension.add_forces(&q, &qd, &mut f);
         self.suspension
             .add_bump_stop_forces(&q, BUMP_STOP_PLAY, BUMP_STOP_STIFFNESS, &mut f);
-        let contacts = self.contacts_at(t, x, &geometry, env);
+        let contacts = self.contacts_at(travel, x, &geometry, env, mean_creepage);
         for (w, c) in Wheelset::ALL.iter().zip(&contacts) {
             let b = w.body();
             f[b.dof_y()] += c.lumped_force();
             f[b.dof_psi()] += c.lumped_moment();
         }
-        let v = self.speed;
+        let vdot = vdot_of(&contacts);
+        let v = travel.v;
         for b in Body::ALL {
             let p = geometry.point[b.index()];
             let a_cd = p.cant_deficiency_acceleration(v);
-            // d(V κ)/dt at constant V.
-            let yaw_accel = v * v * p.curvature_rate;
+            let yaw_accel = v * v * p.curvature_rate + vdot * p.curvature;
             dx[b.state_y()] = x[b.state_ydot()];
             dx[b.state_ydot()] = f[b.dof_y()] * self.inverse_mass[b.dof_y()] - a_cd;
             dx[b.state_psi()] = x[b.state_psidot()];
             dx[b.state_psidot()] = f[b.dof_psi()] * self.inverse_mass[b.dof_psi()] - yaw_accel;
         }
         contacts
+    }
+
+    /// State derivative ẋ of the track-relative states at time `t` at the constant speed;
+    /// also the wheel–rail forces used.
+    pub fn derivative(
+        &self,
+        t: f64,
+        x: &MechState,
+        env: &RouteEnvironment,
+        dx: &mut MechState,
+    ) -> [WheelsetContact; N_WHEELSETS] {
+        self.derivative_with(&self.travel(t), x, env, None, dx, |_| 0.0)
     }
 
     /// One RK4 step of length `h` from time `t`.

@@ -129,26 +129,31 @@ impl VehicleDynamics {
 /// One classical fourth-order Runge–Kutta step of length `h` from time `t` of ẋ = f(t, x),
 /// `f` writing ẋ into its third argument.
 #[inline]
-pub fn rk4(mut f: impl FnMut(f64, &MechState, &mut MechState), t: f64, x: &mut MechState, h: f64) {
-    let mut k1 = [0.0; N_MECH];
-    let mut k2 = [0.0; N_MECH];
-    let mut k3 = [0.0; N_MECH];
-    let mut k4 = [0.0; N_MECH];
-    let mut tmp = [0.0; N_MECH];
+pub fn rk4<const N: usize>(
+    mut f: impl FnMut(f64, &[f64; N], &mut [f64; N]),
+    t: f64,
+    x: &mut [f64; N],
+    h: f64,
+) {
+    let mut k1 = [0.0; N];
+    let mut k2 = [0.0; N];
+    let mut k3 = [0.0; N];
+    let mut k4 = [0.0; N];
+    let mut tmp = [0.0; N];
     f(t, x, &mut k1);
-    for i in 0..N_MECH {
+    for i in 0..N {
         tmp[i] = x[i] + 0.5 * h * k1[i];
     }
     f(t + 0.5 * h, &tmp, &mut k2);
-    for i in 0..N_MECH {
+    for i in 0..N {
         tmp[i] = x[i] + 0.5 * h * k2[i];
     }
     f(t + 0.5 * h, &tmp, &mut k3);
-    for i in 0..N_MECH {
+    for i in 0..N {
         tmp[i] = x[i] + h * k3[i];
     }
     f(t + h, &tmp, &mut k4);
-    for i in 0..N_MECH {
+    for i in 0..N {
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
 }

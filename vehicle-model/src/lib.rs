@@ -9,6 +9,8 @@
 //!   gravitational stiffness and flange contact (§4);
 //! - [`track`]: ERRI B176 lateral alignment (§5);
 //! - [`curving`]: the vehicle on a route's curves and cant, track-relative (§9);
+//! - [`longitudinal`], [`route_simulation`]: traction, braking, wheel spins, the driver and
+//!   WSP, and a run along a route (§10);
 //! - [`route`], [`speed_plan`]: routes with curves, cant, gradients, limits, stops and an
 //!   adhesion schedule, and the speed profile planned over them (§9);
 //! - [`dynamics`], [`simulation`], [`sensors`], [`scenario`]: RK4 simulation, sensor sets and
@@ -24,9 +26,11 @@ pub mod dynamics;
 pub mod error;
 pub mod filter_model;
 pub mod linear;
+pub mod longitudinal;
 pub mod params;
 pub mod polach;
 pub mod route;
+pub mod route_simulation;
 pub mod scenario;
 pub mod sensors;
 pub mod simulation;

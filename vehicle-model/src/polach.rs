@@ -166,6 +166,20 @@ impl ContactPatch {
         }
     }
 
+    /// The patch under wheel load `q` (N): the semi-axes a, b scale with Q^(1/3), so G a b
+    /// with Q^(2/3); Kalker's coefficients (set by a/b) stay.
+    #[inline]
+    pub fn at_load(&self, q: f64) -> ContactPatch {
+        if q == self.wheel_load {
+            return *self;
+        }
+        ContactPatch {
+            wheel_load: q,
+            gab: self.gab * (q / self.wheel_load).max(0.0).powf(2.0 / 3.0),
+            ..*self
+        }
+    }
+
     /// Kalker's linear creep coefficients (f11, f22) at the Polach initial slope,
     /// ((k_A + k_S)/2) G a b c_jj (N per unit creepage).
     pub fn initial_slope(&self, adhesion: &PolachParams) -> (f64, f64) {

@@ -33,6 +33,41 @@ pub struct Truth {
     pub adhesion: [PolachParams; N_WHEELSETS],
     /// Full wheel–rail force breakdown per wheelset.
     pub contacts: [WheelsetContact; N_WHEELSETS],
+    /// The longitudinal and route truth of a route run; `None` at a prescribed speed.
+    pub longitudinal: Option<LongitudinalTruth>,
+}
+
+/// What a route run adds to the truth (MODEL.md §9–§10, §13).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LongitudinalTruth {
+    /// F_x per wheelset, both wheels, the rail's force, + forward (N).
+    pub longitudinal_force: [f64; N_WHEELSETS],
+    /// ξ̄_x per wheelset (+ traction).
+    pub mean_creepage_x: [f64; N_WHEELSETS],
+    /// Axle spin Ω (rad/s).
+    pub omega: [f64; N_WHEELSETS],
+    /// Torque applied to each axle (N m, + traction; the brake's as friction).
+    pub torque: [f64; N_WHEELSETS],
+    /// Torque commanded after WSP (N m, + traction, − brake).
+    pub command: [f64; N_WHEELSETS],
+    /// WSP or traction control active.
+    pub protection_active: [bool; N_WHEELSETS],
+    /// True rolling radius of each axle (m).
+    pub radius: [f64; N_WHEELSETS],
+    /// Tγ of each wheelset's left and right wheel (J/m).
+    pub wear_number: [[f64; 2]; N_WHEELSETS],
+    /// κ at the body centre (1/m).
+    pub curvature: f64,
+    /// Cant at the body centre (m).
+    pub cant: f64,
+    /// a_cd at the body centre (m/s²).
+    pub cant_deficiency: f64,
+    /// Gradient at the body centre (+ uphill).
+    pub gradient: f64,
+    /// V̇ (m/s²).
+    pub acceleration: f64,
+    /// Distance travelled by the body centre (m).
+    pub distance: f64,
 }
 
 /// One sensor frame with its truth.
@@ -176,6 +211,7 @@ impl Simulation {
                 adhesion: Wheelset::ALL
                     .map(|w| self.adhesion.at(self.dynamics.wheelset_position(w, t))),
                 contacts,
+                longitudinal: None,
             },
         }
     }

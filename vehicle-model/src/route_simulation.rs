@@ -1,0 +1,732 @@
+//! A run along a route (MODEL.md §9–§10): the lateral and yaw states on the route's curves
+//! and cant ([`crate::curving`]), each axle's spin with its traction or brake torque and its
+//! true rolling radius, the vehicle's speed from the force balance, and the driver that
+//! follows the route's speed plan with wheel slide protection per axle at the frame rate. The
+//! torques are decided once per frame and held over its RK4 steps, so a run with the step
+//! halved takes the same valve decisions.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::adhesion::AdhesionSchedule;
+use crate::body::{Body, N_MECH, N_WHEELSETS, Wheelset};
+use crate::contact::WheelsetContact;
+use crate::curving::{CurvingDynamics, RouteEnvironment, Travel};
+use crate::dynamics::{MechState, rk4};
+use crate::error::ModelError;
+use crate::longitudinal::{
+    AxleCommand, CREEP_SPEED_FLOOR, Equipment, Protection, applied_torque, running_resistance,
+};
+use crate::params::VehicleParams;
+use crate::route::Route;
+use crate::sensors::{MAX_CHANNELS, NoiseSigmas, SensorSet};
+use crate::simulation::{LongitudinalTruth, Sample, Truth};
+use crate::speed_plan::{PlanLimits, SpeedPlan};
+use crate::track::{TrackAlignment, TrackLevel, TrackTable};
+
+/// States of a route run: the 28 track-relative mechanical states, then each axle's spin Ω
+/// (rad/s), the body centre's distance travelled s (m) and the speed V (m/s).
+pub const N_ROUTE_STATES: usize = N_MECH + N_WHEELSETS + 2;
+const OMEGA: usize = N_MECH;
+const S: usize = N_MECH + N_WHEELSETS;
+const V: usize = S + 1;
+
+/// The state vector of a route run.
+pub type RouteState = [f64; N_ROUTE_STATES];
+
+/// Largest seeded wear offset of an axle's rolling radius from r0 (MODEL.md §11: ±1 %).
+pub const RADIUS_OFFSET: f64 = 0.01;
+
+/// What a route run is set up with.
+#[derive(Clone, Debug)]
+pub struct RouteRun {
+    /// The route (its adhesion schedule is the run's).
+    pub route: Route,
+    /// Master seed: noise, track irregularities, wheel radii.
+    pub seed: u64,
+    /// Frame rate (Hz).
+    pub rate: f64,
+    /// Largest RK4 step (s).
+    pub max_step: f64,
+    /// Irregularity level.
+    pub track: TrackLevel,
+    /// Sensor set and noise.
+    pub sensors: SensorSet,
+    /// Noise standard deviations.
+    pub noise: NoiseSigmas,
+    /// Cut the run after this long (s); `None`: until the train stops at the route's end.
+    pub duration: Option<f64>,
+}
+
+/// The equations of a route run.
+#[derive(Clone, Debug)]
+pub struct RouteDynamics {
+    curving: CurvingDynamics,
+    equipment: Equipment,
+    radius: [f64; N_WHEELSETS],
+    mass: f64,
+    gravity: f64,
+}
+
+/// The forces of one evaluation.
+#[derive(Clone, Copy, Debug)]
+pub struct RouteForces {
+    /// Wheel–rail forces per wheelset.
+    pub contacts: [WheelsetContact; N_WHEELSETS],
+    /// V̇ (m/s²).
+    pub vdot: f64,
+    /// The torque applied to each axle (N m, + traction).
+    pub torque: [f64; N_WHEELSETS],
+}
+
+impl RouteDynamics {
+    /// The vehicle of `params` with the standard equipment and these true rolling radii (m).
+    pub fn new(params: &VehicleParams, radius: [f64; N_WHEELSETS]) -> Self {
+        RouteDynamics {
+            curving: CurvingDynamics::new(params, 0.0, 0.0),
+            equipment: Equipment::standard(),
+            radius,
+            mass: params.total_mass(),
+            gravity: params.geometry.gravity,
+        }
+    }
+
+    /// Longitudinal position of body `b` ahead of the body centre (m).
+    pub fn body_x(&self, b: Body) -> f64 {
+        self.curving.body_x(b)
+    }
+
+    /// The true rolling radii (m).
+    pub fn radius(&self) -> [f64; N_WHEELSETS] {
+        self.radius
+    }
+
+    /// The equipment.
+    pub fn equipment(&self) -> &Equipment {
+        &self.equipment
+    }
+
+    /// Mean longitudinal creepage of each axle, ξ̄_x = (Ω r_w − V)/V_c, V_c the speed with
+    /// its floor ([`CREEP_SPEED_FLOOR`]).
+    pub fn mean_creepage(&self, x: &RouteState) -> [f64; N_WHEELSETS] {
+        let v = x[V];
+        let vc = v.max(CREEP_SPEED_FLOOR);
+        std::array::from_fn(|i| (x[OMEGA + i] * self.radius[i] - v) / vc)
+    }
+
+    /// ẋ and the forces.
+    pub fn derivative(
+        &self,
+        x: &RouteState,
+        command: &AxleCommand,
+        env: &RouteEnvironment,
+        dx: &mut RouteState,
+    ) -> RouteForces {
+        let v = x[V];
+        let travel = Travel {
+            s: x[S],
+            v,
+            vdot: 0.0,
+            creep_speed: v.max(CREEP_SPEED_FLOOR),
+        };
+        let xi = self.mean_creepage(x);
+        let mech: &MechState = x[..N_MECH].try_into().expect("28 states");
+        let mut dmech = [0.0; N_MECH];
+        let gradient = env.route.at(x[S]).gradient;
+        let (mass, g) = (self.mass, self.gravity);
+        let mut vdot = 0.0;
+        let contacts =
+            self.curving
+                .derivative_with(&travel, mech, env, Some(&xi), &mut dmech, |c| {
+                    let fx: f64 = c.iter().map(|c| c.longitudinal_force).sum();
+                    vdot = (fx - running_resistance(v) - mass * g * gradient) / mass;
+                    vdot
+                });
+        dx[..N_MECH].copy_from_slice(&dmech);
+        let torque: [f64; N_WHEELSETS] = std::array::from_fn(|i| {
+            applied_torque(command.traction[i], command.brake[i], x[OMEGA + i])
+        });
+        for w in Wheelset::ALL {
+            let i = w.index();
+            dx[OMEGA + i] = (torque[i] - self.radius[i] * contacts[i].longitudinal_force)
+                / self.equipment.spin_inertia[i];
+        }
+        dx[S] = v;
+        dx[V] = vdot;
+        RouteForces {
+            contacts,
+            vdot,
+            torque,
+        }
+    }
+
+    /// One RK4 step of length `h` with the torques held.
+    pub fn rk4_step(
+        &self,
+        x: &mut RouteState,
+        h: f64,
+        command: &AxleCommand,
+        env: &RouteEnvironment,
+    ) {
+        rk4(
+            |_, x, dx| {
+                self.derivative(x, command, env, dx);
+            },
+            0.0,
+            x,
+            h,
+        );
+    }
+
+    /// Kinetic energy: translation of the whole vehicle, spin of the axles, and the lateral
+    /// and yaw motion relative to the track (J).
+    pub fn kinetic_energy(&self, x: &RouteState, params: &VehicleParams) -> f64 {
+        let mut e = 0.5 * self.mass * x[V] * x[V];
+        for i in 0..N_WHEELSETS {
+            e += 0.5 * self.equipment.spin_inertia[i] * x[OMEGA + i] * x[OMEGA + i];
+        }
+        for b in Body::ALL {
+            let (m, inertia) = params.mass_and_inertia(b);
+            e += 0.5 * m * x[b.state_ydot()].powi(2) + 0.5 * inertia * x[b.state_psidot()].powi(2);
+        }
+        e
+    }
+}
+
+/// The driver (or ATO): follows the speed plan, stops at every stop for its dwell and at the
+/// end, with wheel slide protection and traction control per axle.
+#[derive(Clone, Debug)]
+pub struct Driver {
+    plan: SpeedPlan,
+    /// Stops still to make (distance travelled, dwell), the route's end last.
+    stops: Vec<(f64, f64)>,
+    next: usize,
+    dwell_until: Option<f64>,
+    protection: [Protection; N_WHEELSETS],
+    last_omega: Option<[f64; N_WHEELSETS]>,
+    /// Each axle's rim acceleration, low-passed over [`Driver::DECEL_FILTER_S`] (m/s²).
+    rim_accel: [f64; N_WHEELSETS],
+    nominal_radius: f64,
+    mass: f64,
+    gravity: f64,
+    /// The plan's braking rate (m/s²).
+    plan_brake: f64,
+    finished: bool,
+}
+
+impl Driver {
+    /// Proportional gain on the speed error (1/s).
+    const GAIN: f64 = 0.8;
+    /// Time constant of the WSP's deceleration signal (s): a brake application's first
+    /// milliseconds, before the creep force builds, are not a slide.
+    const DECEL_FILTER_S: f64 = 0.02;
+    /// A stop is made within this distance of its point (m) at below this speed (m/s).
+    const STOP_WINDOW: (f64, f64) = (5.0, 0.3);
+
+    /// A driver for `route` on `params`' vehicle.
+    pub fn new(route: &Route, params: &VehicleParams) -> Self {
+        let mass = Equipment::standard().effective_mass(params);
+        let mut stops: Vec<(f64, f64)> = route.stops().iter().map(|s| (s.s, s.dwell_s)).collect();
+        stops.push((route.length(), 0.0));
+        let limits = PlanLimits::service(mass);
+        Driver {
+            plan: SpeedPlan::new(route, limits),
+            plan_brake: limits.brake,
+            stops,
+            next: 0,
+            dwell_until: None,
+            protection: [Protection::default(); N_WHEELSETS],
+            last_omega: None,
+            rim_accel: [0.0; N_WHEELSETS],
+            nominal_radius: params.geometry.rolling_radius,
+            mass,
+            gravity: params.geometry.gravity,
+            finished: false,
+        }
+    }
+
+    /// The train has stopped at the route's end.
+    pub fn finished(&self) -> bool {
+        self.finished
+    }
+
+    /// The speed plan.
+    pub fn plan(&self) -> &SpeedPlan {
+        &self.plan
+    }
+
+    /// The torques for the next frame of `period` (s) at time `t`, from what the train
+    /// knows: its distance travelled, speed, axle spins, and the gradient.
+    pub fn command(
+        &mut self,
+        t: f64,
+        s: f64,
+        v: f64,
+        omega: &[f64; N_WHEELSETS],
+        gradient: f64,
+        equipment: &Equipment,
+        period: f64,
+    ) -> AxleCommand {
+        let r0 = self.nominal_radius;
+        let m = self.mass;
+        let hold = AxleCommand {
+            traction: [0.0; N_WHEELSETS],
+            // Enough to hold the train on a 40 ‰ gradient.
+            brake: [m * self.gravity * 0.05 / 4.0 * r0; N_WHEELSETS],
+            protection_active: [false; N_WHEELSETS],
+        };
+        if self.finished {
+            return hold;
+        }
+        if let Some(until) = self.dwell_until {
+            if t < until {
+                return hold;
+            }
+            self.dwell_until = None;
+            self.next += 1;
+        }
+        let mut to_go = f64::INFINITY;
+        if let Some(&(stop, dwell)) = self.stops.get(self.next) {
+            to_go = stop - s;
+            if to_go < Self::STOP_WINDOW.0 && v < Self::STOP_WINDOW.1 {
+                if self.next + 1 == self.stops.len() {
+                    self.finished = true;
+                } else {
+                    self.dwell_until = Some(t + dwell);
+                }
+                return hold;
+            }
+        }
+        // Past the last stop made, the plan's speed ahead; its slope feeds forward.
+        let target = self.plan.speed(s + v * period);
+        let ahead = self.plan.speed(s + 1.0);
+        let slope = (ahead - self.plan.speed(s)) * v.max(0.5);
+        let mut accel = Self::GAIN * (target - v) + slope;
+        // On the braking curve to a stop, brake for the distance left: v² / (2 d) lands
+        // there (adhesion allowing), where tracking the plan would lag and overrun.
+        let stopping = v * v / (2.0 * to_go.max(0.5));
+        if to_go > 0.0 && stopping > 0.9 * self.plan_brake {
+            accel = -stopping;
+        }
+        let force = m * accel + running_resistance(v) + m * self.gravity * gradient;
+        let mut traction = [0.0; N_WHEELSETS];
+        let mut brake = [0.0; N_WHEELSETS];
+        let braking = force < 0.0;
+        if braking {
+            let f = (-force).min(m * equipment.service_brake);
+            brake = [f / 4.0 * r0; N_WHEELSETS];
+        } else {
+            let f = force
+                .min(equipment.max_traction)
+                .min(equipment.max_power / v.max(1.0));
+            let motored = equipment.motored.iter().filter(|m| **m).count() as f64;
+            for (i, t) in traction.iter_mut().enumerate() {
+                if equipment.motored[i] {
+                    *t = f / motored * r0;
+                }
+            }
+        }
+        // Slip from what the train measures: the spin at the nominal radius against V.
+        let last = self.last_omega.unwrap_or(*omega);
+        let mut protection_active = [false; N_WHEELSETS];
+        for i in 0..N_WHEELSETS {
+            let slip = (omega[i] * r0 - v).abs() / v.max(CREEP_SPEED_FLOOR);
+            let raw = (omega[i] - last[i]) * r0 / period;
+            let k = (period / Self::DECEL_FILTER_S).min(1.0);
+            self.rim_accel[i] += k * (raw - self.rim_accel[i]);
+            let factor = self.protection[i].step(slip, self.rim_accel[i], braking, period);
+            traction[i] *= factor;
+            brake[i] *= factor;
+            protection_active[i] = self.protection[i].active();
+        }
+        self.last_omega = Some(*omega);
+        AxleCommand {
+            traction,
+            brake,
+            protection_active,
+        }
+    }
+}
+
+/// A running route simulation: one [`Sample`] per frame.
+pub struct RouteSimulation {
+    dynamics: RouteDynamics,
+    driver: Driver,
+    route: Route,
+    irregularity: TrackTable,
+    adhesion: AdhesionSchedule,
+    sensors: SensorSet,
+    sigmas: Vec<f64>,
+    noise: ChaCha8Rng,
+    state: RouteState,
+    command: AxleCommand,
+    seq: u64,
+    frame_period: f64,
+    steps_per_frame: usize,
+    max_frames: u64,
+    /// Frames to run on after the train stops at the end (1 s).
+    tail: u64,
+}
+
+impl RouteSimulation {
+    /// Prepare a run.
+    pub fn new(params: &VehicleParams, run: &RouteRun) -> Result<Self, ModelError> {
+        params.validate()?;
+        if !(run.rate.is_finite() && run.rate > 0.0) {
+            return Err(ModelError::invalid("rate", "must be > 0 Hz"));
+        }
+        if !(run.max_step.is_finite() && run.max_step > 0.0) {
+            return Err(ModelError::invalid("max_step", "must be > 0 s"));
+        }
+        if let Some(d) = run.duration
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(ModelError::invalid("duration", "must be > 0 s"));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(run.seed);
+        rng.set_stream(2);
+        let r0 = params.geometry.rolling_radius;
+        let radius =
+            std::array::from_fn(|_| r0 * (1.0 + rng.random_range(-RADIUS_OFFSET..=RADIUS_OFFSET)));
+        let dynamics = RouteDynamics::new(params, radius);
+        let driver = Driver::new(&run.route, params);
+        let reach = 20.0;
+        let irregularity =
+            TrackAlignment::new(run.track, run.seed).tabulate(-reach, run.route.length() + reach);
+        let frame_period = 1.0 / run.rate;
+        let steps_per_frame = (frame_period / run.max_step).ceil().max(1.0) as usize;
+        let mut noise = ChaCha8Rng::seed_from_u64(run.seed);
+        noise.set_stream(1);
+        // Planned run time and a margin, unless cut.
+        let planned = driver.plan().run_time();
+        let limit = run.duration.unwrap_or(2.0 * planned + 120.0);
+        Ok(RouteSimulation {
+            dynamics,
+            driver,
+            route: run.route.clone(),
+            irregularity,
+            adhesion: run.route.adhesion().clone(),
+            sensors: run.sensors,
+            sigmas: run.sensors.channel_sigmas(&run.noise),
+            noise,
+            state: [0.0; N_ROUTE_STATES],
+            command: AxleCommand::default(),
+            seq: 0,
+            frame_period,
+            steps_per_frame,
+            max_frames: (limit * run.rate).round() as u64 + 1,
+            tail: (run.rate.round() as u64).max(1),
+        })
+    }
+
+    /// The equations.
+    pub fn dynamics(&self) -> &RouteDynamics {
+        &self.dynamics
+    }
+
+    /// The RK4 step (s).
+    pub fn step(&self) -> f64 {
+        self.frame_period / self.steps_per_frame as f64
+    }
+
+    /// The state now.
+    pub fn state(&self) -> &RouteState {
+        &self.state
+    }
+
+    fn environment(&self) -> RouteEnvironment<'_> {
+        RouteEnvironment {
+            route: &self.route,
+            irregularity: &self.irregularity,
+            adhesion: &self.adhesion,
+        }
+    }
+
+    fn sample_now(&mut self) -> Sample {
+        let t = self.seq as f64 * self.frame_period;
+        let env = self.environment();
+        let mut dx = [0.0; N_ROUTE_STATES];
+        let forces = self
+            .dynamics
+            .derivative(&self.state, &self.command, &env, &mut dx);
+        let x = &self.state;
+        let mech: MechState = x[..N_MECH].try_into().expect("28 states");
+        let dmech: MechState = dx[..N_MECH].try_into().expect("28 states");
+        let (s, v) = (x[S], x[V]);
+        let centre = self.route.at(s);
+        // What the sensors read: relative states, or the specific force in the track plane
+        // and the yaw rate in space.
+        let (mut xm, mut dxm) = (mech, dmech);
+        if self.sensors == SensorSet::Inertial {
+            for b in Body::ALL {
+                let p = self.route.at(s + self.dynamics.body_x(b));
+                dxm[b.state_ydot()] += p.cant_deficiency_acceleration(v);
+                xm[b.state_psidot()] += v * p.curvature;
+            }
+        }
+        let mut channels = [0.0; MAX_CHANNELS];
+        self.sensors.measure(&xm, &dxm, &mut channels);
+        for (c, &sigma) in channels.iter_mut().zip(&self.sigmas) {
+            let z: f64 = StandardNormal.sample(&mut self.noise);
+            *c += sigma * z;
+        }
+        let contacts = forces.contacts;
+        let position = self.route.position(s);
+        Sample {
+            seq: self.seq,
+            t,
+            speed: v,
+            position,
+            sensors: self.sensors,
+            channels,
+            truth: Truth {
+                force: contacts.map(|c| c.lumped_force()),
+                moment: contacts.map(|c| c.lumped_moment()),
+                state: mech,
+                creepage_x: contacts.map(|c| c.creepage_x),
+                creepage_y: contacts.map(|c| c.creepage_y),
+                adhesion: Wheelset::ALL.map(|w| {
+                    let sw = s + self.dynamics.body_x(w.body());
+                    self.adhesion.at(self.route.position(sw))
+                }),
+                contacts,
+                longitudinal: Some(LongitudinalTruth {
+                    longitudinal_force: contacts.map(|c| c.longitudinal_force),
+                    mean_creepage_x: contacts.map(|c| c.mean_creepage_x),
+                    omega: std::array::from_fn(|i| x[OMEGA + i]),
+                    torque: forces.torque,
+                    command: self.command.signed(),
+                    protection_active: self.command.protection_active,
+                    radius: self.dynamics.radius(),
+                    wear_number: contacts.map(|c| c.wear_number),
+                    curvature: centre.curvature,
+                    cant: centre.cant,
+                    cant_deficiency: centre.cant_deficiency_acceleration(v),
+                    gradient: centre.gradient,
+                    acceleration: forces.vdot,
+                    distance: s,
+                }),
+            },
+        }
+    }
+
+    fn advance(&mut self) {
+        let t = self.seq as f64 * self.frame_period;
+        let x = self.state;
+        let omega: [f64; N_WHEELSETS] = std::array::from_fn(|i| x[OMEGA + i]);
+        let gradient = self.route.at(x[S]).gradient;
+        self.command = self.driver.command(
+            t,
+            x[S],
+            x[V],
+            &omega,
+            gradient,
+            self.dynamics.equipment(),
+            self.frame_period,
+        );
+        let h = self.step();
+        let env = RouteEnvironment {
+            route: &self.route,
+            irregularity: &self.irregularity,
+            adhesion: &self.adhesion,
+        };
+        for _ in 0..self.steps_per_frame {
+            self.dynamics
+                .rk4_step(&mut self.state, h, &self.command, &env);
+        }
+        self.seq += 1;
+    }
+}
+
+impl Iterator for RouteSimulation {
+    type Item = Sample;
+
+    fn next(&mut self) -> Option<Sample> {
+        if self.seq >= self.max_frames {
+            return None;
+        }
+        if self.driver.finished() {
+            if self.tail == 0 {
+                return None;
+            }
+            self.tail -= 1;
+        }
+        let s = self.sample_now();
+        self.advance();
+        Some(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::polach::{AdhesionLevel, ContactPatch};
+
+    fn straight(length: f64, level: AdhesionLevel) -> Route {
+        let text = format!(
+            "id = \"straight\"\ndirection = \"up\"\nline_speed_ms = 25.0\n\
+             [[segment]]\nkind = \"tangent\"\nlength_m = {length}\n\
+             [adhesion]\ninitial = \"{}\"\n",
+            level.name()
+        );
+        Route::from_toml(&text).unwrap()
+    }
+
+    /// A braking run from `v0` with a constant brake torque per axle, on smooth straight
+    /// track: the distance to rest, and the state at `probe_v` on the way.
+    fn brake(torque: f64, v0: f64, probe_v: f64) -> (f64, RouteState, RouteForces) {
+        let p = VehicleParams::ward2011();
+        let route = straight(3000.0, AdhesionLevel::Dry);
+        let r0 = p.geometry.rolling_radius;
+        let d = RouteDynamics::new(&p, [r0; N_WHEELSETS]);
+        let smooth = TrackAlignment::new(TrackLevel::None, 1).tabulate(-20.0, 3020.0);
+        let adhesion = route.adhesion().clone();
+        let env = RouteEnvironment {
+            route: &route,
+            irregularity: &smooth,
+            adhesion: &adhesion,
+        };
+        let mut x = [0.0; N_ROUTE_STATES];
+        x[S] = 100.0;
+        x[V] = v0;
+        for i in 0..N_WHEELSETS {
+            x[OMEGA + i] = v0 / r0;
+        }
+        let command = AxleCommand {
+            traction: [0.0; N_WHEELSETS],
+            brake: [torque; N_WHEELSETS],
+            protection_active: [false; N_WHEELSETS],
+        };
+        let h = 2.5e-4;
+        let mut probe = None;
+        while x[V] > 0.02 {
+            let before = x[V];
+            d.rk4_step(&mut x, h, &command, &env);
+            if before >= probe_v && x[V] < probe_v {
+                let mut dx = [0.0; N_ROUTE_STATES];
+                let f = d.derivative(&x, &command, &env, &mut dx);
+                probe = Some((x, f));
+            }
+        }
+        let (state, forces) = probe.expect("passed the probe speed");
+        (x[S] - 100.0, state, forces)
+    }
+
+    #[test]
+    fn the_braking_distance_is_the_closed_form_with_davis_resistance() {
+        let p = VehicleParams::ward2011();
+        let r0 = p.geometry.rolling_radius;
+        let (v0, torque) = (20.0, 3000.0);
+        let (distance, _, _) = brake(torque, v0, 10.0);
+        // m_eff v dv/ds = −(F_b + 800 + 20 v + 2.5 v²), F_b = 4 T / r0: integrate in closed
+        // form, ∫ v dv / (a v² + b v + c) over (0, v0).
+        let eq = Equipment::standard();
+        let m_eff = p.total_mass() + eq.spin_inertia.iter().sum::<f64>() / (r0 * r0);
+        let (a, b, c) = (2.5, 20.0, 800.0 + 4.0 * torque / r0);
+        let disc = (4.0 * a * c - b * b).sqrt();
+        let antiderivative = |v: f64| {
+            (a * v * v + b * v + c).ln() / (2.0 * a)
+                - b / (2.0 * a) * 2.0 / disc * ((2.0 * a * v + b) / disc).atan()
+        };
+        let closed = m_eff * (antiderivative(v0) - antiderivative(0.0));
+        assert!(
+            (distance - closed).abs() < 0.005 * closed,
+            "simulated {distance:.2} m against the closed form {closed:.2} m"
+        );
+    }
+
+    #[test]
+    fn the_steady_braking_slip_is_the_polach_creepage_of_the_axle_force() {
+        let p = VehicleParams::ward2011();
+        let r0 = p.geometry.rolling_radius;
+        let torque = 6000.0;
+        let (_, x, f) = brake(torque, 20.0, 12.0);
+        let patch = ContactPatch::new(&p);
+        let adhesion = AdhesionLevel::Dry.params();
+        let eq = Equipment::standard();
+        for w in Wheelset::ALL {
+            let i = w.index();
+            // Spin balance: r F_x = T_applied − J Ω̇, with Ω̇ = V̇ / r at a steady slip.
+            let fx = (f.torque[i] - eq.spin_inertia[i] * f.vdot / r0) / r0;
+            // Both wheels at the same creepage on smooth straight track: solve
+            // 2 (F/s)(ξ) ξ = F_x for ξ by bisection.
+            let axle = |xi: f64| 2.0 * patch.force_per_creepage(xi, 0.0, x[V], &adhesion) * xi;
+            let (mut lo, mut hi) = (-0.05, 0.0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if axle(mid) > fx {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            let direct = 0.5 * (lo + hi);
+            let simulated = f.contacts[i].mean_creepage_x;
+            assert!(
+                (simulated - direct).abs() < 0.02 * direct.abs(),
+                "{}: ξ̄ {simulated:e} against §4 {direct:e}",
+                w.name()
+            );
+            assert!(direct < 0.0, "braking slip is negative creepage");
+        }
+    }
+
+    /// The demo route's run: (top speed, stop position, run time, WSP active on the leaf
+    /// patch, largest braking slip there).
+    fn demo(schedule: Option<AdhesionSchedule>) -> (f64, f64, f64, bool, f64) {
+        let p = VehicleParams::ward2011();
+        let mut route = Route::preset("demo").unwrap();
+        if let Some(s) = schedule {
+            route = route.with_adhesion(s).unwrap();
+        }
+        let run = RouteRun {
+            route,
+            seed: 1,
+            rate: 1000.0,
+            max_step: 2.5e-4,
+            track: TrackLevel::Low,
+            sensors: SensorSet::FullState,
+            noise: NoiseSigmas::default(),
+            duration: None,
+        };
+        let mut last = None;
+        let mut top = 0.0f64;
+        let mut wsp = false;
+        let mut slip = 0.0f64;
+        for s in RouteSimulation::new(&p, &run).unwrap() {
+            assert!(
+                s.truth.force.iter().all(|f| f.is_finite()),
+                "finite at {}",
+                s.t
+            );
+            let l = s.truth.longitudinal.unwrap();
+            top = top.max(s.speed);
+            if s.position > 1300.0 && s.speed > 5.0 {
+                wsp |= l.protection_active.iter().any(|a| *a);
+                for xi in l.mean_creepage_x {
+                    slip = slip.max(-xi);
+                }
+            }
+            last = Some(s);
+        }
+        let last = last.unwrap();
+        assert!(last.speed < 0.3, "stopped: {}", last.speed);
+        (top, last.position, last.t, wsp, slip)
+    }
+
+    #[test]
+    fn the_demo_route_stops_at_its_end_on_dry_rail_and_overruns_on_the_leaf_patch() {
+        let (top, stop, t, wsp, _) = demo(Some(AdhesionSchedule::constant(AdhesionLevel::Dry)));
+        assert!((24.0..=25.5).contains(&top), "top speed {top}");
+        assert!((stop - 1600.0).abs() < 6.0, "stopped at {stop} m");
+        assert!((85.0..=110.0).contains(&t), "run time {t} s");
+        assert!(!wsp, "no WSP on dry rail");
+        // The last 300 m on low adhesion (μ0 = 0.06) cannot give the planned 0.72 m/s²:
+        // the WSP cycles, the slip stays bounded, and the train runs past the platform.
+        let (_, stop, _, wsp, slip) = demo(None);
+        assert!(wsp, "WSP on the leaf patch");
+        assert!(slip < 0.2, "WSP bounds the slip: {slip}");
+        assert!(stop > 1620.0, "the overrun: stopped at {stop} m");
+    }
+}
