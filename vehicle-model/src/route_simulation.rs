@@ -256,18 +256,21 @@ impl Driver {
         &self.plan
     }
 
-    /// The torques for the next frame of `period` (s) at time `t`, from what the train
-    /// knows: its distance travelled, speed, axle spins, and the gradient.
+    /// The torques for the next frame of `period` (s), from what the train knows.
     pub fn command(
         &mut self,
-        t: f64,
-        s: f64,
-        v: f64,
-        omega: &[f64; N_WHEELSETS],
-        gradient: f64,
+        reading: &TrainReading,
         equipment: &Equipment,
         period: f64,
     ) -> AxleCommand {
+        let TrainReading {
+            t,
+            s,
+            v,
+            omega,
+            gradient,
+        } = *reading;
+        let omega = &omega;
         let r0 = self.nominal_radius;
         let m = self.mass;
         let hold = AxleCommand {
@@ -347,6 +350,21 @@ impl Driver {
             protection_active,
         }
     }
+}
+
+/// What the driver reads at a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainReading {
+    /// Time (s).
+    pub t: f64,
+    /// Distance travelled (m).
+    pub s: f64,
+    /// Speed (m/s).
+    pub v: f64,
+    /// Axle spins (rad/s).
+    pub omega: [f64; N_WHEELSETS],
+    /// Gradient (+ uphill).
+    pub gradient: f64,
 }
 
 /// A running route simulation: one [`Sample`] per frame.
@@ -516,15 +534,16 @@ impl RouteSimulation {
         let x = self.state;
         let omega: [f64; N_WHEELSETS] = std::array::from_fn(|i| x[OMEGA + i]);
         let gradient = self.route.at(x[S]).gradient;
-        self.command = self.driver.command(
+        let reading = TrainReading {
             t,
-            x[S],
-            x[V],
-            &omega,
+            s: x[S],
+            v: x[V],
+            omega,
             gradient,
-            self.dynamics.equipment(),
-            self.frame_period,
-        );
+        };
+        self.command = self
+            .driver
+            .command(&reading, self.dynamics.equipment(), self.frame_period);
         let h = self.step();
         let env = RouteEnvironment {
             route: &self.route,
