@@ -15,7 +15,7 @@ pub use error::{FileError, Location, Problem};
 pub use estimates::{EstimateReader, EstimateWriter, estimate_columns};
 pub use frames::{FrameLayout, FrameReader, FrameRecord, FrameWriter};
 pub use table::{Table, TableReader};
-pub use truth::{TruthWriter, truth_columns};
+pub use truth::{TruthWriter, route_truth_columns, truth_columns};
 
 use std::io::{BufRead, BufReader};
 

@@ -6,10 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use pipeline_config::{load_params, load_route, load_scenario};
+use pipeline_config::{load_params, load_route, load_scenario, load_schedule};
 use run_files::plot::{LinePlot, Series, StackedPlot};
 use run_files::{Table, create_output, open_input};
-use sensor_gateway::simulate::simulate_to;
+use sensor_gateway::simulate::{simulate_route_to, simulate_to};
 use vehicle_model::{AdhesionLevel, ContactPatch, SensorSet, TrackLevel, Wheelset, linear};
 
 mod run;
@@ -143,9 +143,23 @@ enum Command {
 
 #[derive(clap::Args)]
 struct SimulateArgs {
-    /// Scenario: a preset (dry, wet, low, very-low, switching) or a scenario TOML file.
+    /// Scenario: a preset (dry, wet, low, very-low, switching) or a scenario TOML file. With
+    /// `--route` it sets the vehicle, seed, rate, RK4 step, track level, sensors and noise
+    /// (default `dry`); the route sets the speed and the adhesion.
+    #[arg(long, required_unless_present = "route")]
+    scenario: Option<String>,
+    /// Run a route (file or preset: demo, line): the speed comes from the driver following
+    /// its speed plan, the run lasts until the train stops at the route's end unless
+    /// `--duration` cuts it.
+    #[arg(long, conflicts_with = "speed")]
+    route: Option<String>,
+    /// Replace the route's adhesion schedule: dry, wet, low, very-low (everywhere) or a
+    /// schedule TOML file.
+    #[arg(long, requires = "route")]
+    schedule: Option<String>,
+    /// Write one truth row per this many frames' worth of time (Hz; default every frame).
     #[arg(long)]
-    scenario: String,
+    truth_rate: Option<f64>,
     /// Duration in seconds (default: the scenario's).
     #[arg(long)]
     duration: Option<f64>,
@@ -282,7 +296,7 @@ fn route_summary(route: &vehicle_model::Route) -> serde_json::Value {
 }
 
 fn simulate(a: SimulateArgs) -> Result<()> {
-    let (mut scenario, params) = load_scenario(&a.scenario)?;
+    let (mut scenario, params) = load_scenario(a.scenario.as_deref().unwrap_or("dry"))?;
     if let Some(r) = a.rate {
         scenario.rate = r;
     }
@@ -309,8 +323,14 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         }
         scenario.sensors.noise = scenario.sensors.noise.scaled(k);
     }
-    let duration = a.duration.unwrap_or(scenario.duration);
     scenario.validate().context("command-line overrides")?;
+    if let Some(spec) = &a.route {
+        return simulate_route(&a, spec, &scenario, &params);
+    }
+    if a.truth_rate.is_some() {
+        bail!("--truth-rate: only with --route");
+    }
+    let duration = a.duration.unwrap_or(scenario.duration);
     let frames =
         create_output(&a.frames).with_context(|| format!("{}: cannot create", a.frames))?;
     let truth = match &a.truth {
@@ -336,6 +356,61 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         scenario.name,
         scenario.sensors.set.name(),
         scenario.seed
+    );
+    Ok(())
+}
+
+/// `simulate --route`: a route run into frames and truth.
+fn simulate_route(
+    a: &SimulateArgs,
+    spec: &str,
+    scenario: &vehicle_model::Scenario,
+    params: &vehicle_model::VehicleParams,
+) -> Result<()> {
+    use vehicle_model::route_simulation::RouteRun;
+    let mut route = load_route(spec)?;
+    if let Some(s) = &a.schedule {
+        route = route
+            .with_adhesion(load_schedule(s)?)
+            .context("--schedule")?;
+    }
+    let truth_every = match a.truth_rate {
+        None => 1,
+        Some(hz) if hz.is_finite() && hz > 0.0 && hz <= scenario.rate => {
+            (scenario.rate / hz).round() as u64
+        }
+        Some(hz) => bail!(
+            "--truth-rate: must be in (0, {}] Hz (the frame rate), got {hz}",
+            scenario.rate
+        ),
+    };
+    let run = RouteRun {
+        route,
+        seed: scenario.seed,
+        rate: scenario.rate,
+        max_step: scenario.max_step,
+        track: scenario.track.level,
+        sensors: scenario.sensors.set,
+        noise: scenario.sensors.noise,
+        duration: a.duration,
+    };
+    let frames =
+        create_output(&a.frames).with_context(|| format!("{}: cannot create", a.frames))?;
+    let truth = match &a.truth {
+        Some(p) => Some(create_output(p).with_context(|| format!("{p}: cannot create"))?),
+        None => None,
+    };
+    let bar = indicatif::ProgressBar::new_spinner();
+    let n = simulate_route_to(params, &run, frames, truth, truth_every, |n| {
+        bar.set_message(format!("{n} frames"))
+    })?;
+    bar.finish_and_clear();
+    eprintln!(
+        "sensor-gateway: ran route `{}` ({} sensors, seed {}): {n} frames, {:.1} s",
+        run.route.id(),
+        run.sensors.name(),
+        run.seed,
+        (n.saturating_sub(1)) as f64 / run.rate
     );
     Ok(())
 }

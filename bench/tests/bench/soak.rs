@@ -2,7 +2,7 @@
 //! RSS flat after the first minute. Ignored in CI (it takes the 10 minutes); run it with
 //!
 //! ```sh
-//! cargo test --release -p bench --test soak -- --ignored --nocapture
+//! cargo test --release -p bench --test bench soak -- --ignored --nocapture
 //! ```
 //!
 //! `SOAK_SECONDS` shortens it (the RSS warm-up is then a sixth of the run, at most 60 s).
