@@ -21,8 +21,8 @@ pub fn truth_columns() -> Vec<String> {
 }
 
 /// The columns a route run adds to a truth file: per wheelset `Fx_*` (N, both wheels),
-/// `xi_x_mean_*`, `omega_*` (rad/s), `torque_*` (N m applied), `command_*` (N m after WSP,
-/// + traction, − brake), `wsp_*` (0/1), `radius_*` (m), `tgamma_*` (J/m, both wheels) and
+/// `xi_x_mean_*`, `omega_*` (rad/s), `torque_*` (N m applied), `command_*` (N m after WSP;
+/// traction positive, brake negative), `wsp_*` (0/1), `radius_*` (m), `tgamma_*` (J/m, both wheels) and
 /// `tgamma_L_*`, `tgamma_R_*`; per frame `kappa` (1/m), `cant` (m), `a_cd` (m/s²), `speed`
 /// (m/s), `accel` (m/s²), `gradient`, `distance` (m), all at the body centre.
 pub fn route_truth_columns() -> Vec<String> {

@@ -748,4 +748,50 @@ mod tests {
         assert!(slip < 0.2, "WSP bounds the slip: {slip}");
         assert!(stop > 1620.0, "the overrun: stopped at {stop} m");
     }
+
+    /// The lumped forces of a whole `line` run at RK4 step `h`, one row per frame.
+    fn line_forces(h: f64) -> Vec<[f64; 8]> {
+        let run = RouteRun {
+            route: Route::preset("line").unwrap(),
+            seed: 2,
+            rate: 1000.0,
+            max_step: h,
+            track: TrackLevel::Low,
+            sensors: SensorSet::FullState,
+            noise: NoiseSigmas::default(),
+            duration: None,
+        };
+        RouteSimulation::new(&VehicleParams::ward2011(), &run)
+            .unwrap()
+            .map(|s| {
+                let (f, m) = (s.truth.force, s.truth.moment);
+                [f[0], f[1], f[2], f[3], m[0], m[1], m[2], m[3]]
+            })
+            .collect()
+    }
+
+    #[test]
+    #[ignore = "long suite: two 10-minute runs of the line route"]
+    fn halving_the_step_on_the_line_route_changes_the_forces_by_less_than_a_thousandth() {
+        let coarse = line_forces(2.5e-4);
+        let fine = line_forces(1.25e-4);
+        let n = coarse.len().min(fine.len());
+        assert!(
+            coarse.len().abs_diff(fine.len()) <= 10,
+            "the runs end {} frames apart",
+            coarse.len().abs_diff(fine.len())
+        );
+        for k in 0..8 {
+            let rms = |f: &dyn Fn(usize) -> f64| {
+                ((0..n).map(|i| f(i).powi(2)).sum::<f64>() / n as f64).sqrt()
+            };
+            let scale = rms(&|i| fine[i][k]);
+            let diff = rms(&|i| coarse[i][k] - fine[i][k]);
+            eprintln!("column {k}: rms change / rms = {:.2e}", diff / scale);
+            assert!(
+                diff < 1e-3 * scale,
+                "column {k}: rms change {diff:.3e} against rms {scale:.3e}"
+            );
+        }
+    }
 }
