@@ -10,7 +10,9 @@ use pipeline_config::{load_params, load_route, load_scenario, load_schedule};
 use run_files::plot::{LinePlot, Series, StackedPlot};
 use run_files::{Table, create_output, open_input};
 use sensor_gateway::simulate::{simulate_route_to, simulate_to};
-use vehicle_model::{AdhesionLevel, ContactPatch, SensorSet, TrackLevel, Wheelset, linear};
+use vehicle_model::{
+    AdhesionLevel, ContactPatch, CreepLaw, SensorSet, TrackLevel, Wheelset, linear,
+};
 
 mod run;
 
@@ -54,6 +56,9 @@ enum Command {
         /// Forward speed in m/s (default: the parameters' nominal speed).
         #[arg(long)]
         speed: Option<f64>,
+        /// Creep law of the four levels: table1 or polach2005 (MODEL.md §12).
+        #[arg(long, default_value = "table1")]
+        creep_law: String,
     },
     /// Plot the lumped lateral forces F of truth files against time (the paper's Fig 3).
     PlotForces {
@@ -157,6 +162,11 @@ struct SimulateArgs {
     /// schedule TOML file.
     #[arg(long, requires = "route")]
     schedule: Option<String>,
+    /// Creep law of the adhesion levels: table1 (the paper's Table 1) or polach2005 (the
+    /// initial creep slope lower on wet and contaminated rail; MODEL.md §12). Default: the
+    /// scenario's or route's `creep_law` key, else table1.
+    #[arg(long)]
+    creep_law: Option<String>,
     /// Write one truth row per this many frames' worth of time (Hz; default every frame).
     #[arg(long)]
     truth_rate: Option<f64>,
@@ -217,7 +227,8 @@ fn run(cli: Cli) -> Result<()> {
             plot,
             params,
             speed,
-        } => creep_curves(&out, plot, &params, speed),
+            creep_law,
+        } => creep_curves(&out, plot, &params, speed, creep_law_named(&creep_law)?),
         Command::PlotForces {
             truth,
             plot,
@@ -323,6 +334,9 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         }
         scenario.sensors.noise = scenario.sensors.noise.scaled(k);
     }
+    if let Some(law) = &a.creep_law {
+        scenario.creep_law = creep_law_named(law)?;
+    }
     scenario.validate().context("command-line overrides")?;
     if let Some(spec) = &a.route {
         return simulate_route(&a, spec, &scenario, &params);
@@ -374,6 +388,11 @@ fn simulate_route(
             .with_adhesion(load_schedule(s)?)
             .context("--schedule")?;
     }
+    if let Some(law) = &a.creep_law {
+        route = route
+            .with_creep_law(creep_law_named(law)?)
+            .context("--creep-law")?;
+    }
     let truth_every = match a.truth_rate {
         None => 1,
         Some(hz) if hz.is_finite() && hz > 0.0 && hz <= scenario.rate => {
@@ -419,7 +438,17 @@ fn adhesion_level(name: &str) -> Result<AdhesionLevel> {
     AdhesionLevel::from_name(name).context("--adhesion")
 }
 
-fn creep_curves(out: &str, plot: Option<PathBuf>, params: &str, speed: Option<f64>) -> Result<()> {
+fn creep_law_named(name: &str) -> Result<CreepLaw> {
+    CreepLaw::from_name(name).context("--creep-law")
+}
+
+fn creep_curves(
+    out: &str,
+    plot: Option<PathBuf>,
+    params: &str,
+    speed: Option<f64>,
+    law: CreepLaw,
+) -> Result<()> {
     let p = load_params(params)?;
     let v = speed.unwrap_or(p.nominal_speed);
     let patch = ContactPatch::new(&p);
@@ -429,7 +458,7 @@ fn creep_curves(out: &str, plot: Option<PathBuf>, params: &str, speed: Option<f6
             let xi = 0.05 * i as f64 / n as f64;
             (
                 xi,
-                AdhesionLevel::ALL.map(|l| patch.adhesion_coefficient(xi, v, &l.params())),
+                AdhesionLevel::ALL.map(|l| patch.adhesion_coefficient(xi, v, &law.params(l))),
             )
         })
         .collect();

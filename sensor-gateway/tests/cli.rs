@@ -244,6 +244,30 @@ fn creep_curves_csv_has_the_four_levels() {
 }
 
 #[test]
+fn creep_curves_under_polach2005_keep_the_columns_and_lower_the_wet_slope() {
+    let rows = |law: &str| -> Vec<Vec<f64>> {
+        let o = gateway(&["creep-curves", "--creep-law", law]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = String::from_utf8(o.stdout).unwrap();
+        assert_eq!(text.lines().next(), Some("creepage,dry,wet,low,very_low"));
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let (table1, polach) = (rows("table1"), rows("polach2005"));
+    assert_eq!(table1.len(), polach.len());
+    // ξ = 1e-4 (row 1): wet nearly dry under table1, under a third of it under polach2005.
+    let small = 1;
+    assert_eq!(polach[small][1], table1[small][1]);
+    assert!(table1[small][2] > 0.95 * table1[small][1]);
+    assert!(polach[small][2] < 0.33 * polach[small][1]);
+    let o = gateway(&["creep-curves", "--creep-law", "kalker"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--creep-law"), "{}", stderr(&o));
+}
+
+#[test]
 fn a_printed_route_checks_and_plots_and_a_bad_one_names_file_segment_and_field() {
     let d = TestDir::new("sg-cli", "route");
     let o = gateway(&["route", "--preset", "line"]);
@@ -292,4 +316,75 @@ fn a_printed_route_checks_and_plots_and_a_bad_one_names_file_segment_and_field()
     std::fs::write(&bad, toml.replacen("line_speed_ms = 33.0\n", "", 1)).unwrap();
     let e = stderr(&gateway(&["route", "--check", bad.to_str().unwrap()]));
     assert!(e.contains("bad.toml") && e.contains("line_speed_ms"), "{e}");
+}
+
+/// The header and data rows of a CSV file.
+fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn simulate_runs_a_route_with_its_options_and_refuses_a_prescribed_speed() {
+    let d = TestDir::new("sg-cli", "route-run");
+    let (frames, truth) = (d.join("f.csv"), d.join("t.csv"));
+    let args = |extra: &[&str]| {
+        let mut a = vec![
+            "simulate",
+            "--route",
+            "demo",
+            "--duration",
+            "3",
+            "--frames",
+            frames.to_str().unwrap(),
+            "--truth",
+            truth.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        gateway(&a)
+    };
+    let o = args(&[
+        "--schedule",
+        "wet",
+        "--creep-law",
+        "polach2005",
+        "--truth-rate",
+        "100",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, f) = csv_rows(&frames);
+    assert_eq!(f.len(), 3001, "--duration cuts the run");
+    assert!(header.iter().any(|c| c == "position"));
+    let (header, t) = csv_rows(&truth);
+    assert_eq!(t.len(), 301, "--truth-rate thins the truth");
+    let col = |name: &str| header.iter().position(|c| c == name).unwrap();
+    for name in [
+        "kappa",
+        "cant",
+        "a_cd",
+        "speed",
+        "Fx_FF",
+        "omega_RR",
+        "tgamma_RF",
+    ] {
+        col(name);
+    }
+    // Wet everywhere under polach2005: k_A = 0.3 at every wheelset; the train starts off.
+    assert!(
+        t.iter()
+            .all(|r| r[col("kA_FF")] == 0.3 && r[col("kA_RR")] == 0.3)
+    );
+    assert!(t.last().unwrap()[col("speed")] > 0.5);
+
+    let o = args(&["--speed", "20"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--speed"), "{}", stderr(&o));
+    let o = args(&["--creep-law", "table2"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("creep law"), "{}", stderr(&o));
 }

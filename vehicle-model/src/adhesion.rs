@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::ModelError;
-use crate::polach::{AdhesionLevel, PolachParams};
+use crate::polach::{AdhesionLevel, CreepLaw, PolachParams};
 
 /// An adhesion condition: a Table 1 level by name, or explicit Polach parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -16,10 +16,15 @@ pub enum Adhesion {
 }
 
 impl Adhesion {
-    /// The Polach parameters of this condition.
+    /// The Polach parameters of this condition under the `table1` law.
     pub fn params(&self) -> PolachParams {
+        self.params_under(CreepLaw::Table1)
+    }
+
+    /// The Polach parameters of this condition: a level's under `law`, explicit ones as given.
+    pub fn params_under(&self, law: CreepLaw) -> PolachParams {
         match self {
-            Adhesion::Level(l) => l.params(),
+            Adhesion::Level(l) => law.params(*l),
             Adhesion::Custom(p) => *p,
         }
     }
@@ -38,7 +43,9 @@ pub struct AdhesionChange {
 /// The adhesion condition as a function of track position.
 ///
 /// Before the first change the `initial` condition holds; each change interpolates the five
-/// Polach parameters linearly over `transition` metres starting at its position.
+/// Polach parameters linearly over `transition` metres starting at its position. The levels
+/// named take their parameters from the creep law of the run (a scenario's or route's
+/// `creep_law`), which a schedule file does not set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AdhesionSchedule {
@@ -50,21 +57,33 @@ pub struct AdhesionSchedule {
     /// The changes, in increasing position.
     #[serde(default)]
     pub changes: Vec<AdhesionChange>,
+    /// The creep law the named levels follow: set by the run, not read from the file.
+    #[serde(skip)]
+    pub creep_law: CreepLaw,
 }
 
 impl AdhesionSchedule {
     /// The same condition everywhere.
     pub fn constant(level: AdhesionLevel) -> Self {
         AdhesionSchedule {
+            creep_law: Default::default(),
             initial: Adhesion::Level(level),
             transition: 0.0,
             changes: Vec::new(),
         }
     }
 
+    /// This schedule with its named levels under `law`.
+    pub fn with_creep_law(mut self, law: CreepLaw) -> Self {
+        self.creep_law = law;
+        self
+    }
+
     /// Check ordering and ranges; errors name `adhesion.<field>`.
     pub fn validate(&self) -> Result<(), ModelError> {
-        self.initial.params().validate("adhesion.initial")?;
+        self.initial
+            .params_under(self.creep_law)
+            .validate("adhesion.initial")?;
         if !(self.transition.is_finite() && self.transition >= 0.0) {
             return Err(ModelError::invalid("adhesion.transition", "must be ≥ 0 m"));
         }
@@ -76,7 +95,7 @@ impl AdhesionSchedule {
                     "changes must be in increasing position, at least one transition apart",
                 ));
             }
-            c.to.params()
+            c.to.params_under(self.creep_law)
                 .validate(&format!("adhesion.changes[{i}].to"))?;
             last = c.at;
         }
@@ -85,12 +104,12 @@ impl AdhesionSchedule {
 
     /// Polach parameters in force at track position `x` (m).
     pub fn at(&self, x: f64) -> PolachParams {
-        let mut current = self.initial.params();
+        let mut current = self.initial.params_under(self.creep_law);
         for c in &self.changes {
             if x < c.at {
                 break;
             }
-            let target = c.to.params();
+            let target = c.to.params_under(self.creep_law);
             if self.transition > 0.0 && x < c.at + self.transition {
                 return current.lerp(&target, (x - c.at) / self.transition);
             }
@@ -107,6 +126,7 @@ mod tests {
     #[test]
     fn piecewise_schedule_interpolates() {
         let s = AdhesionSchedule {
+            creep_law: Default::default(),
             initial: Adhesion::Level(AdhesionLevel::Dry),
             transition: 20.0,
             changes: vec![AdhesionChange {
@@ -133,6 +153,7 @@ mod tests {
     #[test]
     fn unordered_changes_are_rejected() {
         let s = AdhesionSchedule {
+            creep_law: Default::default(),
             initial: Adhesion::Level(AdhesionLevel::Dry),
             transition: 20.0,
             changes: vec![

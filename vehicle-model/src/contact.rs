@@ -129,8 +129,20 @@ impl ContactModel {
         speed: f64,
         adhesion: &PolachParams,
     ) -> WheelsetContact {
-        let (xi_x, xi_y) = self.creepages(m, speed);
+        let base = self.without_creep(m, speed);
+        let (xi_x, xi_y) = (base.creepage_x, base.creepage_y);
         let f_per_s = self.patch.force_per_creepage(xi_x, xi_y, speed, adhesion);
+        WheelsetContact {
+            creep_force: -2.0 * f_per_s * xi_y,
+            creep_moment: -2.0 * self.half_contact_distance * f_per_s * xi_x,
+            ..base
+        }
+    }
+
+    /// The creepages and the gravitational and flange forces of a wheelset; no creep force.
+    #[inline]
+    fn without_creep(&self, m: &WheelsetMotion, speed: f64) -> WheelsetContact {
+        let (xi_x, xi_y) = self.creepages(m, speed);
         let l0 = self.half_contact_distance;
         let y_r = m.y - m.track_y;
         let psi_r = m.psi - m.track_slope;
@@ -144,8 +156,8 @@ impl ContactModel {
         WheelsetContact {
             creepage_x: xi_x,
             creepage_y: xi_y,
-            creep_force: -2.0 * f_per_s * xi_y,
-            creep_moment: -2.0 * l0 * f_per_s * xi_x,
+            creep_force: 0.0,
+            creep_moment: 0.0,
             gravity_force: -(w_lambda / l0) * y_r,
             gravity_moment: w_lambda * l0 * psi_r,
             flange_force,
@@ -172,7 +184,7 @@ impl ContactModel {
         loads: [f64; 2],
         adhesion: &PolachParams,
     ) -> WheelsetContact {
-        let lumped = self.evaluate(m, speed, adhesion);
+        let lumped = self.without_creep(m, speed);
         let (xi_x, xi_y) = (lumped.creepage_x, lumped.creepage_y);
         let l0 = self.half_contact_distance;
         let mut fx = [0.0; 2];

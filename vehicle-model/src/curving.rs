@@ -334,6 +334,7 @@ mod tests {
             gradient: Vec::new(),
             speed_limit: Vec::new(),
             stop: Vec::new(),
+            creep_law: Default::default(),
             adhesion: AdhesionSchedule::constant(AdhesionLevel::Dry),
         })
         .unwrap()

@@ -44,21 +44,9 @@ impl AdhesionLevel {
         AdhesionLevel::VeryLow,
     ];
 
-    /// Table 1 parameters of this level.
+    /// Table 1 parameters of this level (the `table1` creep law).
     pub const fn params(self) -> PolachParams {
-        let (mu0, b) = match self {
-            AdhesionLevel::Dry => (0.55, 0.6),
-            AdhesionLevel::Wet => (0.30, 0.2),
-            AdhesionLevel::Low => (0.06, 0.2),
-            AdhesionLevel::VeryLow => (0.03, 0.1),
-        };
-        PolachParams {
-            mu0,
-            a: 0.4,
-            b,
-            k_a: 1.0,
-            k_s: 0.4,
-        }
+        CreepLaw::Table1.params(self)
     }
 
     /// Name used in files and JSON: `dry`, `wet`, `low`, `very_low`.
@@ -98,6 +86,66 @@ impl AdhesionLevel {
             }
         }
         best
+    }
+}
+
+/// Which parameters the four adhesion levels take (MODEL.md §12).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CreepLaw {
+    /// The paper's Table 1: k_A = 1, k_S = 0.4 at every level, so the initial creep slope is
+    /// the same on dry and wet rail.
+    #[default]
+    Table1,
+    /// Polach (2005, Wear 258): k_A/k_S 1.00/0.40 on dry rail and 0.30/0.10 on wet, low and
+    /// very low (the wet reduction given to the contaminated levels is an assumption); μ0, A
+    /// and B as Table 1.
+    Polach2005,
+}
+
+impl CreepLaw {
+    /// Both presets.
+    pub const ALL: [CreepLaw; 2] = [CreepLaw::Table1, CreepLaw::Polach2005];
+
+    /// The Polach parameters of `level` under this law.
+    pub const fn params(self, level: AdhesionLevel) -> PolachParams {
+        let (mu0, b) = match level {
+            AdhesionLevel::Dry => (0.55, 0.6),
+            AdhesionLevel::Wet => (0.30, 0.2),
+            AdhesionLevel::Low => (0.06, 0.2),
+            AdhesionLevel::VeryLow => (0.03, 0.1),
+        };
+        let (k_a, k_s) = match (self, level) {
+            (CreepLaw::Table1, _) | (CreepLaw::Polach2005, AdhesionLevel::Dry) => (1.0, 0.4),
+            (CreepLaw::Polach2005, _) => (0.3, 0.1),
+        };
+        PolachParams {
+            mu0,
+            a: 0.4,
+            b,
+            k_a,
+            k_s,
+        }
+    }
+
+    /// Name used in files and on the command line: `table1`, `polach2005`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            CreepLaw::Table1 => "table1",
+            CreepLaw::Polach2005 => "polach2005",
+        }
+    }
+
+    /// Parse `table1` or `polach2005`.
+    pub fn from_name(name: &str) -> Result<Self, ModelError> {
+        CreepLaw::ALL
+            .into_iter()
+            .find(|l| l.name() == name)
+            .ok_or_else(|| ModelError::UnknownPreset {
+                kind: "creep law",
+                name: name.into(),
+                known: "table1, polach2005".into(),
+            })
     }
 }
 
@@ -175,7 +223,7 @@ impl ContactPatch {
         }
         ContactPatch {
             wheel_load: q,
-            gab: self.gab * (q / self.wheel_load).max(0.0).powf(2.0 / 3.0),
+            gab: self.gab * (q / self.wheel_load).max(0.0).cbrt().powi(2),
             ..*self
         }
     }
@@ -290,5 +338,44 @@ mod tests {
             assert_eq!(AdhesionLevel::nearest(l.params().mu0), l);
             assert_eq!(AdhesionLevel::from_name(l.name()).unwrap(), l);
         }
+    }
+
+    #[test]
+    fn polach2005_lowers_the_initial_slope_off_dry_rail_and_keeps_the_saturation() {
+        let p = patch();
+        let slope = |law: CreepLaw, l| p.initial_slope(&law.params(l)).1;
+        let dry = slope(CreepLaw::Polach2005, AdhesionLevel::Dry);
+        assert_eq!(dry, slope(CreepLaw::Table1, AdhesionLevel::Dry));
+        for level in [
+            AdhesionLevel::Wet,
+            AdhesionLevel::Low,
+            AdhesionLevel::VeryLow,
+        ] {
+            // ((k_A + k_S)/2) G a b c22: (0.3 + 0.1)/(1.0 + 0.4) of dry's.
+            let ratio = slope(CreepLaw::Polach2005, level) / dry;
+            assert!((ratio - 0.4 / 1.4).abs() < 1e-12, "{level:?}: {ratio}");
+            assert_eq!(slope(CreepLaw::Table1, level), dry);
+            // At ξ = 1e-4 the table1 levels are within 14 % of dry (MODEL.md's table); under
+            // polach2005 every contaminated level gives under a third of dry's force.
+            let f = |law: CreepLaw| p.force(0.0, 1e-4, 20.0, &law.params(level));
+            let f_dry = p.force(0.0, 1e-4, 20.0, &AdhesionLevel::Dry.params());
+            assert!(f(CreepLaw::Table1) > 0.85 * f_dry);
+            assert!(f(CreepLaw::Polach2005) < 0.33 * f_dry, "{level:?}");
+            // Full slip still reaches μ Q: k_A, k_S shape the curve, not its limit.
+            let adh = CreepLaw::Polach2005.params(level);
+            let limit = adh.friction(20.0 * 5.0) * p.wheel_load;
+            let big = p.force(0.0, 5.0, 20.0, &adh);
+            assert!(
+                (big - limit).abs() < 0.02 * limit,
+                "{level:?}: {big} vs {limit}"
+            );
+        }
+        for law in CreepLaw::ALL {
+            assert_eq!(CreepLaw::from_name(law.name()).unwrap(), law);
+            for l in AdhesionLevel::ALL {
+                law.params(l).validate("law").unwrap();
+            }
+        }
+        assert!(CreepLaw::from_name("polach").is_err());
     }
 }

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::adhesion::AdhesionSchedule;
 use crate::error::ModelError;
-use crate::polach::AdhesionLevel;
+use crate::polach::{AdhesionLevel, CreepLaw};
 
 /// Half the rail-centre span (m): cant h over 2 l_r = 1.5 m (MODEL.md §9).
 pub const HALF_RAIL_SPAN: f64 = 0.75;
@@ -136,6 +136,9 @@ pub struct RouteFile {
     /// and stops at its end).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub stop: Vec<StopSpec>,
+    /// The creep law the adhesion levels follow (MODEL.md §12): `table1` when absent.
+    #[serde(default)]
+    pub creep_law: CreepLaw,
     /// Adhesion by route position (running `up`; the schedule's positions are route positions).
     pub adhesion: AdhesionSchedule,
 }
@@ -504,7 +507,8 @@ fn checksum(text: &str) -> u32 {
 
 impl Route {
     /// A checked route from its file.
-    pub fn new(file: RouteFile) -> Result<Self, ModelError> {
+    pub fn new(mut file: RouteFile) -> Result<Self, ModelError> {
+        file.adhesion.creep_law = file.creep_law;
         file.validate()?;
         let length = file.length();
         let n = file.segment.len();
@@ -716,15 +720,29 @@ impl Route {
         &self.stops
     }
 
-    /// The adhesion schedule, by route position ([`Route::position`]).
+    /// The adhesion schedule, by route position ([`Route::position`]), its levels under the
+    /// route's creep law.
     pub fn adhesion(&self) -> &AdhesionSchedule {
         &self.file.adhesion
     }
 
-    /// The route with another adhesion schedule (`--schedule`).
+    /// The route with another adhesion schedule (`--schedule`), under the route's creep law.
     pub fn with_adhesion(&self, adhesion: AdhesionSchedule) -> Result<Self, ModelError> {
         Route::new(RouteFile {
             adhesion,
+            ..self.file.clone()
+        })
+    }
+
+    /// The creep law of the route's adhesion levels.
+    pub fn creep_law(&self) -> CreepLaw {
+        self.file.creep_law
+    }
+
+    /// The route under another creep law (`--creep-law`).
+    pub fn with_creep_law(&self, creep_law: CreepLaw) -> Result<Self, ModelError> {
+        Route::new(RouteFile {
+            creep_law,
             ..self.file.clone()
         })
     }
@@ -786,6 +804,7 @@ impl RouteFile {
         };
         match name {
             "demo" => Ok(RouteFile {
+                creep_law: CreepLaw::Table1,
                 id: "demo".into(),
                 direction: Direction::Up,
                 line_speed_ms: 25.0,
@@ -804,6 +823,7 @@ impl RouteFile {
                 speed_limit: Vec::new(),
                 stop: Vec::new(),
                 adhesion: AdhesionSchedule {
+                    creep_law: Default::default(),
                     initial: crate::adhesion::Adhesion::Level(AdhesionLevel::Dry),
                     transition: 20.0,
                     changes: vec![
@@ -814,6 +834,7 @@ impl RouteFile {
                 },
             }),
             "line" => Ok(RouteFile {
+                creep_law: CreepLaw::Table1,
                 id: "line".into(),
                 direction: Direction::Up,
                 line_speed_ms: 33.0,
@@ -879,6 +900,7 @@ impl RouteFile {
                     },
                 ],
                 adhesion: AdhesionSchedule {
+                    creep_law: Default::default(),
                     initial: crate::adhesion::Adhesion::Level(AdhesionLevel::Dry),
                     transition: 20.0,
                     changes: vec![

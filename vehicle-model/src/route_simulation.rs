@@ -223,6 +223,8 @@ impl Driver {
     const DECEL_FILTER_S: f64 = 0.02;
     /// A stop is made within this distance of its point (m) at below this speed (m/s).
     const STOP_WINDOW: (f64, f64) = (5.0, 0.3);
+    /// Within this distance of a stop's point, or past it, the driver brakes to rest (m).
+    const OVERRUN_FROM: f64 = 0.5;
 
     /// A driver for `route` on `params`' vehicle.
     pub fn new(route: &Route, params: &VehicleParams) -> Self {
@@ -293,6 +295,7 @@ impl Driver {
         if let Some(&(stop, dwell)) = self.stops.get(self.next) {
             to_go = stop - s;
             if to_go < Self::STOP_WINDOW.0 && v < Self::STOP_WINDOW.1 {
+                // Made, also after an overrun: the stop is where the train came to rest.
                 if self.next + 1 == self.stops.len() {
                     self.finished = true;
                 } else {
@@ -301,6 +304,10 @@ impl Driver {
                 return hold;
             }
         }
+        // At or past the stop's point and still moving (the last metres of a stop, or an
+        // overrun on low adhesion): brake to rest; the plan beyond the stop is for the
+        // next leg, after the dwell.
+        let overrun = to_go <= Self::OVERRUN_FROM;
         // Past the last stop made, the plan's speed ahead; its slope feeds forward.
         let target = self.plan.speed(s + v * period);
         let ahead = self.plan.speed(s + 1.0);
@@ -309,7 +316,9 @@ impl Driver {
         // On the braking curve to a stop, brake for the distance left: v² / (2 d) lands
         // there (adhesion allowing), where tracking the plan would lag and overrun.
         let stopping = v * v / (2.0 * to_go.max(0.5));
-        if to_go > 0.0 && stopping > 0.9 * self.plan_brake {
+        if overrun {
+            accel = -stopping.max(self.plan_brake);
+        } else if to_go > 0.0 && stopping > 0.9 * self.plan_brake {
             accel = -stopping;
         }
         let force = m * accel + running_resistance(v) + m * self.gravity * gradient;
@@ -747,6 +756,259 @@ mod tests {
         assert!(wsp, "WSP on the leaf patch");
         assert!(slip < 0.2, "WSP bounds the slip: {slip}");
         assert!(stop > 1620.0, "the overrun: stopped at {stop} m");
+    }
+
+    #[test]
+    fn the_torques_work_equals_kinetic_potential_creep_and_resistance_energy_over_a_start_and_a_stop()
+     {
+        // Smooth straight track (no lateral motion), 1 % up then 0.5 % down, dry: a start,
+        // running, a service stop at the end and the brake hold.
+        let text = "id = \"energy\"\ndirection = \"up\"\nline_speed_ms = 25.0\n\
+                    [[segment]]\nkind = \"tangent\"\nlength_m = 2500.0\n\
+                    [[gradient]]\nfrom_m = 400.0\nto_m = 1200.0\nrise = 0.01\n\
+                    [[gradient]]\nfrom_m = 1400.0\nto_m = 2300.0\nrise = -0.005\n\
+                    [adhesion]\ninitial = \"dry\"\n";
+        let run = RouteRun {
+            route: Route::from_toml(text).unwrap(),
+            seed: 3,
+            rate: 1000.0,
+            max_step: 2.5e-4,
+            track: TrackLevel::None,
+            sensors: SensorSet::FullState,
+            noise: NoiseSigmas::default(),
+            duration: None,
+        };
+        let p = VehicleParams::ward2011();
+        let (m, g) = (p.total_mass(), p.geometry.gravity);
+        let inertia = Equipment::standard().spin_inertia;
+        let samples: Vec<Sample> = RouteSimulation::new(&p, &run).unwrap().collect();
+        let long = |s: &Sample| s.truth.longitudinal.unwrap();
+        let kinetic = |s: &Sample| {
+            let l = long(s);
+            0.5 * m * s.speed * s.speed
+                + (0..N_WHEELSETS)
+                    .map(|i| 0.5 * inertia[i] * l.omega[i] * l.omega[i])
+                    .sum::<f64>()
+        };
+        // Power in from the torques; out to resistance, gravity and creep (W).
+        let powers = |s: &Sample| {
+            let l = long(s);
+            let input: f64 = (0..N_WHEELSETS).map(|i| l.torque[i] * l.omega[i]).sum();
+            let creep: f64 = (0..N_WHEELSETS)
+                .map(|i| l.longitudinal_force[i] * (l.omega[i] * l.radius[i] - s.speed))
+                .sum();
+            [
+                input,
+                running_resistance(s.speed) * s.speed,
+                m * g * l.gradient * s.speed,
+                creep,
+            ]
+        };
+        let dt = 1.0 / run.rate;
+        let mut work = [0.0; 4];
+        let mut gross = 0.0;
+        let mut checked = 0;
+        for pair in samples.windows(2) {
+            let (a, b) = (powers(&pair[0]), powers(&pair[1]));
+            for k in 0..4 {
+                work[k] += 0.5 * dt * (a[k] + b[k]);
+            }
+            gross += 0.5 * dt * (a[0].abs() + b[0].abs());
+            assert!(
+                pair[1].truth.state.iter().all(|x| x.abs() < 1e-9),
+                "no lateral motion"
+            );
+            let now = &pair[1];
+            if now.seq % 5000 == 0 || now.seq + 1 == samples.len() as u64 {
+                // Every 5 s and at the end, after the hold.
+                let delta_kinetic = kinetic(now) - kinetic(&samples[0]);
+                let [input, resistance, potential, creep] = work;
+                let residual = input - (delta_kinetic + potential + resistance + creep);
+                assert!(
+                    residual.abs() < 1e-4 * gross,
+                    "t = {:.0} s: residual {residual:.1} J of {gross:.3e} J gross (in \
+                     {input:.0}, ΔKE {delta_kinetic:.0}, potential {potential:.0}, \
+                     resistance {resistance:.0}, creep {creep:.0})",
+                    now.t
+                );
+                checked += 1;
+            }
+        }
+        let last = samples.last().unwrap();
+        assert!(last.speed < 0.01 && (last.position - 2500.0).abs() < 6.0);
+        assert!(checked > 20, "{checked} checks");
+        // Each term is a real part of the balance: traction in, braking out, the climb.
+        let [input, resistance, potential, creep] = work;
+        assert!(
+            input > 1e6 && input < 0.5 * gross,
+            "braking work counts negative"
+        );
+        assert!(potential.abs() > 5e5 && resistance > 1e6 && creep > 1e4);
+    }
+
+    /// What a route run did, gathered frame by frame (a `line` run is 600 000 frames).
+    #[derive(Debug, Default)]
+    struct RunLog {
+        /// Each time the train came to rest: (time, position, time it moved off or `None`).
+        rests: Vec<(f64, f64, Option<f64>)>,
+        /// The largest braking slip −ξ̄_x and traction slip ξ̄_x above 5 m/s, in the
+        /// positions `[from, to)`.
+        brake_slip: f64,
+        traction_slip: f64,
+        /// WSP or traction control acted above 5 m/s in `[from, to)`.
+        protected: bool,
+        /// The largest |ξ̄_x| below 5 m/s.
+        slow_slip: f64,
+        /// The largest |Ω| under the brakes at |V| < 1 mm/s (rad/s).
+        rest_spin: f64,
+        /// The lowest speed (m/s): below zero the train rolled back.
+        least_speed: f64,
+        /// The highest speed within 60 s of moving off from each rest.
+        departures: Vec<f64>,
+        top: f64,
+        end: (f64, f64, f64),
+    }
+
+    fn log_run(route: Route, from: f64, to: f64) -> RunLog {
+        let run = RouteRun {
+            route,
+            seed: 1,
+            rate: 1000.0,
+            max_step: 2.5e-4,
+            track: TrackLevel::Low,
+            sensors: SensorSet::FullState,
+            noise: NoiseSigmas::default(),
+            duration: None,
+        };
+        let mut log = RunLog::default();
+        for s in RouteSimulation::new(&VehicleParams::ward2011(), &run).unwrap() {
+            assert!(
+                s.truth
+                    .force
+                    .iter()
+                    .chain(&s.truth.state)
+                    .all(|f| f.is_finite()),
+                "finite at {} s",
+                s.t
+            );
+            let l = s.truth.longitudinal.unwrap();
+            log.top = log.top.max(s.speed);
+            let at_rest = s.speed < 0.05;
+            match log.rests.last_mut() {
+                Some(r) if r.2.is_none() && !at_rest => r.2 = Some(s.t),
+                Some(r) if r.2.is_none() => {}
+                _ if at_rest && s.t > 1.0 => log.rests.push((s.t, s.position, None)),
+                _ => {}
+            }
+            log.least_speed = log.least_speed.min(s.speed);
+            if s.speed.abs() < 1e-3 && s.t > 1.0 && l.command.iter().all(|c| *c < 0.0) {
+                // Held by the brakes (a departure's first metres are traction).
+                for w in l.omega {
+                    log.rest_spin = log.rest_spin.max(w.abs());
+                }
+            }
+            if let Some(&(_, _, Some(off))) = log.rests.last()
+                && s.t < off + 60.0
+            {
+                if log.departures.len() < log.rests.len() {
+                    log.departures.push(0.0);
+                }
+                let d = log.departures.last_mut().unwrap();
+                *d = d.max(s.speed);
+            }
+            for xi in l.mean_creepage_x {
+                if s.speed > 5.0 && (from..to).contains(&s.position) {
+                    log.brake_slip = log.brake_slip.max(-xi);
+                    log.traction_slip = log.traction_slip.max(xi);
+                    log.protected |= l.protection_active.iter().any(|a| *a);
+                } else if s.speed <= 5.0 {
+                    log.slow_slip = log.slow_slip.max(xi.abs());
+                }
+            }
+            log.end = (s.t, s.position, s.speed);
+        }
+        log
+    }
+
+    #[test]
+    fn wsp_and_traction_control_bound_the_slip_on_very_low_adhesion_everywhere() {
+        // The demo route on μ0 = 0.03 from start to end: 40 kN of traction against about
+        // 0.03 × 314 kN of adhesion, and the planned 0.72 m/s² of braking against 0.3 m/s².
+        let route = Route::preset("demo")
+            .unwrap()
+            .with_adhesion(AdhesionSchedule::constant(AdhesionLevel::VeryLow))
+            .unwrap();
+        let log = log_run(route, 0.0, f64::INFINITY);
+        assert!(log.protected, "the protection acted");
+        assert!(log.brake_slip < 0.2, "braking slip {}", log.brake_slip);
+        assert!(
+            log.traction_slip < 0.2,
+            "traction slip {}",
+            log.traction_slip
+        );
+        assert!(log.slow_slip < 0.2, "slip below 5 m/s {}", log.slow_slip);
+        assert!(
+            log.brake_slip > 0.05,
+            "the slide reached: {}",
+            log.brake_slip
+        );
+        let (t, position, speed) = log.end;
+        assert!(
+            speed < 0.3 && position > 1600.0,
+            "overran to rest: {position} m at {t} s"
+        );
+    }
+
+    #[test]
+    #[ignore = "long suite: a 10-minute run of the line route"]
+    fn the_line_route_stops_at_its_stations_restarts_and_bounds_the_slip_on_its_low_patch() {
+        // Braking for the 3600 m stop on the low patch (3250–3650 m): WSP, an overrun.
+        let log = log_run(Route::preset("line").unwrap(), 3250.0, 3650.0);
+        let stops: Vec<f64> = log.rests.iter().map(|r| r.1).collect();
+        assert_eq!(stops.len(), 3, "rests at {stops:?}");
+        assert!(
+            (3600.0..3700.0).contains(&stops[0]),
+            "the low-patch stop at {} m",
+            stops[0]
+        );
+        assert!((stops[1] - 7000.0).abs() < 5.0, "{stops:?}");
+        assert!((stops[2] - 11880.0).abs() < 5.0, "{stops:?}");
+        for r in &log.rests[..2] {
+            let dwell = r.2.unwrap() - r.0;
+            assert!(
+                (29.0..=31.0).contains(&dwell),
+                "dwell {dwell} s at {} m",
+                r.1
+            );
+        }
+        assert!(log.rests[2].2.is_none(), "the train stays at the end");
+        assert!(
+            log.rest_spin < 5e-3,
+            "the axles held at rest: {}",
+            log.rest_spin
+        );
+        // The brake's friction fades over BRAKE_FRICTION_SPIN (0.05 rad/s) instead of
+        // sticking, so a hold on a gradient creeps: measured 1.4 mm/s backwards at worst.
+        assert!(
+            log.least_speed > -2e-3,
+            "rolled back at {} m/s",
+            log.least_speed
+        );
+        assert_eq!(log.departures.len(), 2);
+        assert!(
+            log.departures.iter().all(|v| *v > 15.0),
+            "{:?}",
+            log.departures
+        );
+        assert!(
+            log.protected && log.brake_slip < 0.2,
+            "slip {}",
+            log.brake_slip
+        );
+        // Moving off from the overrun stop, still on the low patch, the wheels spin up to the
+        // traction control's 0.1.
+        assert!(log.slow_slip < 0.2, "slip below 5 m/s {}", log.slow_slip);
+        assert!((32.5..=33.1).contains(&log.top), "top speed {}", log.top);
     }
 
     /// The lumped forces of a whole `line` run at RK4 step `h`, one row per frame.

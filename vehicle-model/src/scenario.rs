@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::adhesion::{Adhesion, AdhesionChange, AdhesionSchedule};
 use crate::error::ModelError;
-use crate::polach::AdhesionLevel;
+use crate::polach::{AdhesionLevel, CreepLaw};
 use crate::sensors::{NoiseSigmas, SensorSet};
 use crate::track::TrackLevel;
 
@@ -64,6 +64,9 @@ pub struct Scenario {
     pub track: TrackConfig,
     /// Adhesion along the track.
     pub adhesion: AdhesionSchedule,
+    /// The creep law the adhesion levels follow (MODEL.md §12): `table1` when absent.
+    #[serde(default, skip_serializing_if = "is_table1")]
+    pub creep_law: CreepLaw,
     /// Sensors and noise.
     pub sensors: SensorConfig,
     /// Initial conditions.
@@ -73,6 +76,10 @@ pub struct Scenario {
 
 /// Names of the built-in scenarios.
 pub const SCENARIO_PRESETS: &[&str] = &["dry", "wet", "low", "very-low", "switching"];
+
+fn is_table1(law: &CreepLaw) -> bool {
+    *law == CreepLaw::Table1
+}
 
 impl Scenario {
     /// A run at one constant adhesion level, 30 s at 1 kHz, low-level track, full-state sensors.
@@ -90,6 +97,7 @@ impl Scenario {
                 seed: None,
             },
             adhesion: AdhesionSchedule::constant(level),
+            creep_law: CreepLaw::Table1,
             sensors: SensorConfig {
                 set: SensorSet::FullState,
                 noise: NoiseSigmas::default(),
@@ -104,6 +112,7 @@ impl Scenario {
         s.name = "switching".into();
         s.duration = 40.0;
         s.adhesion = AdhesionSchedule {
+            creep_law: Default::default(),
             initial: Adhesion::Level(AdhesionLevel::Dry),
             transition: 20.0,
             changes: [

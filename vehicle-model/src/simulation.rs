@@ -153,7 +153,7 @@ impl Simulation {
         Ok(Simulation {
             dynamics,
             track,
-            adhesion: scenario.adhesion.clone(),
+            adhesion: scenario.adhesion.clone().with_creep_law(scenario.creep_law),
             sensors: scenario.sensors.set,
             sigmas: scenario.sensors.set.channel_sigmas(&scenario.sensors.noise),
             noise,

@@ -189,3 +189,72 @@ fn linear_critical_speed_is_above_the_operating_speed() {
     assert!(linear::max_real_part(&p, cs.speed + 0.5, &AdhesionLevel::Dry.params()) > 0.0);
     assert!(cs.hunting_frequency_hz > 0.5 && cs.hunting_frequency_hz < 20.0);
 }
+
+#[test]
+fn the_creep_law_changes_only_the_contaminated_levels() {
+    let under = |level, law| {
+        let mut s = Scenario::constant(level);
+        s.creep_law = law;
+        run(&s, 2.0)
+    };
+    // Dry has the same parameters under both laws: the runs are bit-identical.
+    let (a, b) = (
+        under(AdhesionLevel::Dry, CreepLaw::Table1),
+        under(AdhesionLevel::Dry, CreepLaw::Polach2005),
+    );
+    assert!(
+        a.iter()
+            .zip(&b)
+            .all(|(x, y)| x.truth.force == y.truth.force)
+    );
+    // On wet rail the lower creep slope (k_A 0.3, k_S 0.1) needs larger creepages for the
+    // forces the same track input asks: measured 1.58× the rms of table1's on the RF wheelset.
+    let (t, p) = (
+        under(AdhesionLevel::Wet, CreepLaw::Table1),
+        under(AdhesionLevel::Wet, CreepLaw::Polach2005),
+    );
+    assert!(
+        p[0].truth
+            .adhesion
+            .iter()
+            .all(|a| a.k_a == 0.3 && a.k_s == 0.1)
+    );
+    let creep_rms = |s: &[Sample]| rms(s.iter().skip(500).map(|x| x.truth.creepage_y[2]));
+    assert!(
+        creep_rms(&p) > 1.4 * creep_rms(&t),
+        "creepage rms {} vs {}",
+        creep_rms(&p),
+        creep_rms(&t)
+    );
+}
+
+/// FNV-1a over the bits of every frame channel and truth force of the first 12 s of the
+/// `switching` scenario (dry, then low from 10 s) for one sensor set.
+fn switching_fingerprint(set: SensorSet) -> u64 {
+    let mut s = Scenario::switching();
+    s.sensors.set = set;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for smp in run(&s, 12.0) {
+        let t = &smp.truth;
+        for v in smp.channel_values().iter().chain(&t.force).chain(&t.moment) {
+            for b in v.to_bits().to_le_bytes() {
+                h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
+#[test]
+fn the_scenarios_frames_and_truth_are_those_of_the_published_results() {
+    // Recorded at commit f105c79, whose `simulate --scenario switching` frames and truth
+    // are those the Table 3 and monitor figures in docs/ were made from (checked by md5 of
+    // the CSVs against the release before the route work). A change here changes every
+    // published figure: rerun them, then update these.
+    let got = [SensorSet::FullState, SensorSet::Inertial].map(switching_fingerprint);
+    assert_eq!(
+        got,
+        [0x9ff1_7634_7d95_a3de, 0x66bb_2d86_4748_5ba3],
+        "fingerprints {got:x?}"
+    );
+}

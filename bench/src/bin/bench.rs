@@ -20,8 +20,11 @@ use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer,
 use run_files::plot::{LinePlot, Series};
 use runtime::os;
 use serde_json::{Value, json};
+use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::sensors::Frame;
-use vehicle_model::{NoiseSigmas, Scenario, SensorSet, Simulation, VehicleParams};
+use vehicle_model::{
+    NoiseSigmas, Route, Scenario, SensorSet, Simulation, TrackLevel, VehicleParams,
+};
 
 #[derive(Parser)]
 #[command(
@@ -113,6 +116,22 @@ enum Cmd {
         #[command(flatten)]
         out: Output,
     },
+    /// The simulator's speed on a route, in multiples of real time, pinned to one core: with
+    /// the frames thrown away, and with the frames written as CSV into a pipe that another
+    /// thread (on the other core) drains.
+    Simulator {
+        /// Route preset (demo, line).
+        #[arg(long, default_value = "line")]
+        route: String,
+        /// Runs per sensor set and mode (the report gives their median, min and max).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Cut every run after this many simulated seconds (default: the whole route).
+        #[arg(long)]
+        duration: Option<f64>,
+        #[command(flatten)]
+        out: Output,
+    },
     /// (internal) The subscriber process of `bench latency`.
     #[command(hide = true)]
     Peer {
@@ -160,6 +179,12 @@ fn run(cli: Cli) -> Result<()> {
             out,
         } => throughput(frames, &live_rates, step_duration, &out),
         Cmd::Filter { seconds, out } => filter(seconds, &out),
+        Cmd::Simulator {
+            route,
+            repeats,
+            duration,
+            out,
+        } => simulator(&route, repeats, duration, &out),
         Cmd::Peer {
             transport,
             name,
@@ -642,5 +667,104 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             "simulator: {:.0}× real time (switching, 1 kHz frames, RK4 0.25 ms)",
             report["simulator_x_realtime"].as_f64().unwrap_or(0.0)
         );
+    })
+}
+
+/// Simulated seconds per wall second of one route run, its frames thrown away or written as
+/// CSV into a pipe drained by another thread.
+fn simulator_run(params: &VehicleParams, run: &RouteRun, to_pipe: bool) -> Result<(f64, u64)> {
+    let sim = RouteSimulation::new(params, run)?;
+    let start = Instant::now();
+    let mut n = 0u64;
+    let mut last_t = 0.0;
+    if to_pipe {
+        let (reader, writer) = std::io::pipe()?;
+        let drain = std::thread::spawn(move || {
+            if let Err(e) = os::pin_to_cpu(1) {
+                eprintln!("bench: not pinned ({e})");
+            }
+            let mut reader = reader;
+            std::io::copy(&mut reader, &mut std::io::sink())
+        });
+        let mut w = run_files::FrameWriter::new(std::io::BufWriter::new(writer), run.sensors)?;
+        for s in sim {
+            w.write(&s.frame())?;
+            last_t = s.t;
+            n += 1;
+        }
+        // Closing the writer ends the reader's copy.
+        drop(w.finish()?);
+        drain
+            .join()
+            .map_err(|_| anyhow!("the pipe's reader panicked"))??;
+    } else {
+        for s in sim {
+            std::hint::black_box(s.frame());
+            last_t = s.t;
+            n += 1;
+        }
+    }
+    Ok((last_t / start.elapsed().as_secs_f64(), n))
+}
+
+fn simulator(route: &str, repeats: usize, duration: Option<f64>, out: &Output) -> Result<()> {
+    if repeats == 0 {
+        bail!("--repeats: at least 1");
+    }
+    if let Err(e) = os::pin_to_cpu(0) {
+        eprintln!("bench: not pinned ({e}); the speeds are of an unpinned thread");
+    }
+    let params = VehicleParams::ward2011();
+    let route = Route::preset(route).context("--route")?;
+    let mut report = serde_json::Map::new();
+    report.insert("route".into(), json!(route.id()));
+    let mut rows = Vec::new();
+    for set in SensorSet::ALL {
+        let run = RouteRun {
+            route: route.clone(),
+            seed: 1,
+            rate: 1000.0,
+            max_step: 2.5e-4,
+            track: TrackLevel::Low,
+            sensors: set,
+            noise: NoiseSigmas::default(),
+            duration,
+        };
+        for (mode, to_pipe) in [("nothing_written", false), ("csv_to_pipe", true)] {
+            let mut speeds = Vec::with_capacity(repeats);
+            let mut frames = 0;
+            for _ in 0..repeats {
+                let (x, n) = simulator_run(&params, &run, to_pipe)?;
+                speeds.push(x);
+                frames = n;
+            }
+            speeds.sort_by(f64::total_cmp);
+            let median = speeds[speeds.len() / 2];
+            let entry = json!({
+                "frames": frames,
+                "median_x_realtime": median,
+                "min_x_realtime": speeds[0],
+                "max_x_realtime": speeds[speeds.len() - 1],
+                "runs": repeats,
+            });
+            rows.push((set.name(), mode, entry.clone()));
+            report.insert(format!("{}/{mode}", set.name()), entry);
+        }
+    }
+    let report = Value::Object(report);
+    finish(out, "simulator", &report, &[], || {
+        println!(
+            "simulator on route `{}` (1 kHz frames, RK4 0.25 ms, {repeats} runs each), × real time:",
+            route.id()
+        );
+        for (set, mode, e) in &rows {
+            println!(
+                "  {set:>10} {mode:<16} median {:6.1}  min {:6.1}  max {:6.1}  ({} frames)",
+                e["median_x_realtime"].as_f64().unwrap_or(0.0),
+                e["min_x_realtime"].as_f64().unwrap_or(0.0),
+                e["max_x_realtime"].as_f64().unwrap_or(0.0),
+                e["frames"],
+            );
+        }
     })
 }

@@ -88,6 +88,34 @@ fn filter_reports_both_sensor_sets() {
 }
 
 #[test]
+fn simulator_reports_each_sensor_set_with_and_without_a_pipe() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let v = bench(&[
+        "simulator",
+        "--route",
+        "demo",
+        "--duration",
+        "2",
+        "--repeats",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(v["route"], "demo");
+    for set in ["full-state", "inertial"] {
+        for mode in ["nothing_written", "csv_to_pipe"] {
+            let e = &v[format!("{set}/{mode}")];
+            let (lo, mid, hi) = (
+                number(e, "min_x_realtime"),
+                number(e, "median_x_realtime"),
+                number(e, "max_x_realtime"),
+            );
+            assert!(0.0 < lo && lo <= mid && mid <= hi, "{e}");
+            assert_eq!(e["frames"], 2001, "{e}");
+        }
+    }
+}
+
+#[test]
 fn pipeline_reports_stages_loss_cpu_and_memory() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let v = bench(&["pipeline", "--rate", "1000", "--duration", "2", "--json"]);
