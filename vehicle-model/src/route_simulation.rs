@@ -38,6 +38,14 @@ pub type RouteState = [f64; N_ROUTE_STATES];
 /// Largest seeded wear offset of an axle's rolling radius from r0 (MODEL.md §11: ±1 %).
 pub const RADIUS_OFFSET: f64 = 0.01;
 
+/// Above this speed (m/s) a route run's RK4 step is doubled. The stiff mode is each axle's
+/// spin, 2 f11 r_w² / (J_w V): about 2 500 s⁻¹ on a trailer axle on dry rail at 10 m/s, so
+/// h λ = 1.2 at 0.5 ms, inside RK4's stability limit of 2.8; below, it grows as 1/V to the
+/// creep-speed floor and the step stays at `max_step`. Checked by the step-halving test on
+/// `line` (0.5 against 0.25 ms above this speed: every lumped force and moment within 2.8e-4
+/// of its rms, the bound 1e-3) and the energy balance.
+pub const DOUBLE_STEP_ABOVE: f64 = 10.0;
+
 /// What a route run is set up with.
 #[derive(Clone, Debug)]
 pub struct RouteRun {
@@ -47,7 +55,8 @@ pub struct RouteRun {
     pub seed: u64,
     /// Frame rate (Hz).
     pub rate: f64,
-    /// Largest RK4 step (s).
+    /// Largest RK4 step (s) below [`DOUBLE_STEP_ABOVE`]; above that speed the run takes
+    /// twice it when a frame holds an even number of steps.
     pub max_step: f64,
     /// Irregularity level.
     pub track: TrackLevel,
@@ -452,9 +461,19 @@ impl RouteSimulation {
         &self.dynamics
     }
 
-    /// The RK4 step (s).
+    /// The RK4 step below [`DOUBLE_STEP_ABOVE`] (s).
     pub fn step(&self) -> f64 {
         self.frame_period / self.steps_per_frame as f64
+    }
+
+    /// The RK4 steps of the next frame at speed `v` (m/s): their number and length (s).
+    fn steps_at(&self, v: f64) -> (usize, f64) {
+        let (n, h) = (self.steps_per_frame, self.step());
+        if v > DOUBLE_STEP_ABOVE && n.is_multiple_of(2) {
+            (n / 2, 2.0 * h)
+        } else {
+            (n, h)
+        }
     }
 
     /// The state now.
@@ -553,13 +572,13 @@ impl RouteSimulation {
         self.command = self
             .driver
             .command(&reading, self.dynamics.equipment(), self.frame_period);
-        let h = self.step();
+        let (n, h) = self.steps_at(x[V]);
         let env = RouteEnvironment {
             route: &self.route,
             irregularity: &self.irregularity,
             adhesion: &self.adhesion,
         };
-        for _ in 0..self.steps_per_frame {
+        for _ in 0..n {
             self.dynamics
                 .rk4_step(&mut self.state, h, &self.command, &env);
         }
@@ -1034,6 +1053,8 @@ mod tests {
 
     #[test]
     #[ignore = "long suite: two 10-minute runs of the line route"]
+    // Both runs double their step above DOUBLE_STEP_ABOVE: 0.5 against 0.25 ms there, 0.25
+    // against 0.125 ms below.
     fn halving_the_step_on_the_line_route_changes_the_forces_by_less_than_a_thousandth() {
         let coarse = line_forces(2.5e-4);
         let fine = line_forces(1.25e-4);

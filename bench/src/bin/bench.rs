@@ -754,7 +754,7 @@ fn simulator(route: &str, repeats: usize, duration: Option<f64>, out: &Output) -
     let report = Value::Object(report);
     finish(out, "simulator", &report, &[], || {
         println!(
-            "simulator on route `{}` (1 kHz frames, RK4 0.25 ms, {repeats} runs each), × real time:",
+            "simulator on route `{}` (1 kHz frames, RK4 0.25 ms, 0.5 ms above 10 m/s, {repeats} runs each), × real time:",
             route.id()
         );
         for (set, mode, e) in &rows {
