@@ -4,7 +4,7 @@ use std::io::Write;
 
 use run_files::{FrameWriter, TruthWriter};
 use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
-use vehicle_model::{Scenario, Simulation, VehicleParams};
+use vehicle_model::{Sample, Scenario, SensorSet, Simulation, VehicleParams};
 
 /// Simulate `duration` s of `scenario`, writing frames (and optionally truth). `progress` is
 /// called with the number of frames written so far, every 1000 frames.
@@ -14,27 +14,11 @@ pub fn simulate_to(
     duration: f64,
     frames: impl Write,
     truth: Option<Box<dyn Write>>,
-    mut progress: impl FnMut(u64),
+    progress: impl FnMut(u64),
 ) -> anyhow::Result<u64> {
     let sim = Simulation::new(params, scenario, duration)?;
-    let mut fw = FrameWriter::new(frames, scenario.sensors.set)?;
-    let mut tw = truth.map(TruthWriter::new).transpose()?;
-    let mut n = 0u64;
-    for s in sim {
-        fw.write(&s.frame())?;
-        if let Some(t) = tw.as_mut() {
-            t.write(&s)?;
-        }
-        n += 1;
-        if n.is_multiple_of(1000) {
-            progress(n);
-        }
-    }
-    fw.finish()?;
-    if let Some(t) = tw {
-        t.finish()?;
-    }
-    Ok(n)
+    let truth = truth.map(TruthWriter::new).transpose()?;
+    write_samples(sim, scenario.sensors.set, frames, truth, 1, progress)
 }
 
 /// Run a route into frames (and optionally truth, every `truth_every`-th frame). `progress`
@@ -45,15 +29,27 @@ pub fn simulate_route_to(
     frames: impl Write,
     truth: Option<Box<dyn Write>>,
     truth_every: u64,
-    mut progress: impl FnMut(u64),
+    progress: impl FnMut(u64),
 ) -> anyhow::Result<u64> {
     let sim = RouteSimulation::new(params, run)?;
-    let mut fw = FrameWriter::new(frames, run.sensors)?;
-    let mut tw = truth.map(TruthWriter::for_route).transpose()?;
+    let truth = truth.map(TruthWriter::for_route).transpose()?;
+    write_samples(sim, run.sensors, frames, truth, truth_every, progress)
+}
+
+/// Every sample's frame, and every `truth_every`-th sample's truth.
+fn write_samples(
+    samples: impl Iterator<Item = Sample>,
+    sensors: SensorSet,
+    frames: impl Write,
+    mut truth: Option<TruthWriter<Box<dyn Write>>>,
+    truth_every: u64,
+    mut progress: impl FnMut(u64),
+) -> anyhow::Result<u64> {
+    let mut fw = FrameWriter::new(frames, sensors)?;
     let mut n = 0u64;
-    for s in sim {
+    for s in samples {
         fw.write(&s.frame())?;
-        if let Some(t) = tw.as_mut()
+        if let Some(t) = truth.as_mut()
             && s.seq.is_multiple_of(truth_every.max(1))
         {
             t.write(&s)?;
@@ -64,7 +60,7 @@ pub fn simulate_route_to(
         }
     }
     fw.finish()?;
-    if let Some(t) = tw {
+    if let Some(t) = truth {
         t.finish()?;
     }
     Ok(n)

@@ -39,7 +39,7 @@ pub type RouteState = [f64; N_ROUTE_STATES];
 pub const RADIUS_OFFSET: f64 = 0.01;
 
 /// Above this speed (m/s) a route run's RK4 step is doubled. The stiff mode is each axle's
-/// spin, 2 f11 r_w² / (J_w V): about 2 500 s⁻¹ on a trailer axle on dry rail at 10 m/s, so
+/// spin, 2 f11 r_w² / (J_w V): estimated at about 2 500 s⁻¹ on a trailer axle on dry rail at 10 m/s, so
 /// h λ = 1.2 at 0.5 ms, inside RK4's stability limit of 2.8; below, it grows as 1/V to the
 /// creep-speed floor and the step stays at `max_step`. Checked by the step-halving test on
 /// `line` (0.5 against 0.25 ms above this speed: every lumped force and moment within 2.8e-4
@@ -66,6 +66,23 @@ pub struct RouteRun {
     pub noise: NoiseSigmas,
     /// Cut the run after this long (s); `None`: until the train stops at the route's end.
     pub duration: Option<f64>,
+}
+
+impl RouteRun {
+    /// `route` as the shipped scenarios run: seed 1, 1 kHz frames, RK4 at 0.25 ms, the
+    /// low-level track, full-state sensors, the default noise, until the end.
+    pub fn standard(route: Route) -> Self {
+        RouteRun {
+            route,
+            seed: 1,
+            rate: 1000.0,
+            max_step: 2.5e-4,
+            track: TrackLevel::Low,
+            sensors: SensorSet::FullState,
+            noise: NoiseSigmas::default(),
+            duration: None,
+        }
+    }
 }
 
 /// The equations of a route run.
@@ -719,51 +736,18 @@ mod tests {
         }
     }
 
-    /// The demo route's run: (top speed, stop position, run time, WSP active on the leaf
-    /// patch, largest braking slip there).
-    fn demo(schedule: Option<AdhesionSchedule>) -> (f64, f64, f64, bool, f64) {
-        let p = VehicleParams::ward2011();
-        let mut route = Route::preset("demo").unwrap();
-        if let Some(s) = schedule {
-            route = route.with_adhesion(s).unwrap();
-        }
-        let run = RouteRun {
-            route,
-            seed: 1,
-            rate: 1000.0,
-            max_step: 2.5e-4,
-            track: TrackLevel::Low,
-            sensors: SensorSet::FullState,
-            noise: NoiseSigmas::default(),
-            duration: None,
-        };
-        let mut last = None;
-        let mut top = 0.0f64;
-        let mut wsp = false;
-        let mut slip = 0.0f64;
-        for s in RouteSimulation::new(&p, &run).unwrap() {
-            assert!(
-                s.truth.force.iter().all(|f| f.is_finite()),
-                "finite at {}",
-                s.t
-            );
-            let l = s.truth.longitudinal.unwrap();
-            top = top.max(s.speed);
-            if s.position > 1300.0 && s.speed > 5.0 {
-                wsp |= l.protection_active.iter().any(|a| *a);
-                for xi in l.mean_creepage_x {
-                    slip = slip.max(-xi);
-                }
-            }
-            last = Some(s);
-        }
-        let last = last.unwrap();
-        assert!(last.speed < 0.3, "stopped: {}", last.speed);
-        (top, last.position, last.t, wsp, slip)
-    }
-
     #[test]
     fn the_demo_route_stops_at_its_end_on_dry_rail_and_overruns_on_the_leaf_patch() {
+        // The braking slip and the WSP are looked at from 1300 m on, the leaf patch.
+        let demo = |schedule: Option<AdhesionSchedule>| {
+            let mut route = Route::preset("demo").unwrap();
+            if let Some(s) = schedule {
+                route = route.with_adhesion(s).unwrap();
+            }
+            let log = log_run(route, 1300.0, f64::INFINITY);
+            assert!(log.end.2 < 0.3, "stopped: {}", log.end.2);
+            (log.top, log.end.1, log.end.0, log.protected, log.brake_slip)
+        };
         let (top, stop, t, wsp, _) = demo(Some(AdhesionSchedule::constant(AdhesionLevel::Dry)));
         assert!((24.0..=25.5).contains(&top), "top speed {top}");
         assert!((stop - 1600.0).abs() < 6.0, "stopped at {stop} m");
@@ -889,16 +873,7 @@ mod tests {
     }
 
     fn log_run(route: Route, from: f64, to: f64) -> RunLog {
-        let run = RouteRun {
-            route,
-            seed: 1,
-            rate: 1000.0,
-            max_step: 2.5e-4,
-            track: TrackLevel::Low,
-            sensors: SensorSet::FullState,
-            noise: NoiseSigmas::default(),
-            duration: None,
-        };
+        let run = RouteRun::standard(route);
         let mut log = RunLog::default();
         for s in RouteSimulation::new(&VehicleParams::ward2011(), &run).unwrap() {
             assert!(
@@ -1033,14 +1008,9 @@ mod tests {
     /// The lumped forces of a whole `line` run at RK4 step `h`, one row per frame.
     fn line_forces(h: f64) -> Vec<[f64; 8]> {
         let run = RouteRun {
-            route: Route::preset("line").unwrap(),
             seed: 2,
-            rate: 1000.0,
             max_step: h,
-            track: TrackLevel::Low,
-            sensors: SensorSet::FullState,
-            noise: NoiseSigmas::default(),
-            duration: None,
+            ..RouteRun::standard(Route::preset("line").unwrap())
         };
         RouteSimulation::new(&VehicleParams::ward2011(), &run)
             .unwrap()

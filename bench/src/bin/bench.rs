@@ -22,9 +22,7 @@ use runtime::os;
 use serde_json::{Value, json};
 use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::sensors::Frame;
-use vehicle_model::{
-    NoiseSigmas, Route, Scenario, SensorSet, Simulation, TrackLevel, VehicleParams,
-};
+use vehicle_model::{NoiseSigmas, Route, Scenario, SensorSet, Simulation, VehicleParams};
 
 #[derive(Parser)]
 #[command(
@@ -721,14 +719,9 @@ fn simulator(route: &str, repeats: usize, duration: Option<f64>, out: &Output) -
     let mut rows = Vec::new();
     for set in SensorSet::ALL {
         let run = RouteRun {
-            route: route.clone(),
-            seed: 1,
-            rate: 1000.0,
-            max_step: 2.5e-4,
-            track: TrackLevel::Low,
             sensors: set,
-            noise: NoiseSigmas::default(),
             duration,
+            ..RouteRun::standard(route.clone())
         };
         for (mode, to_pipe) in [("nothing_written", false), ("csv_to_pipe", true)] {
             let mut speeds = Vec::with_capacity(repeats);
