@@ -109,6 +109,7 @@ impl FilterDesign {
             sensors
                 .channel_sigmas(noise)
                 .into_iter()
+                .take(c.nrows())
                 .map(|s| s * tuning.r_scale.sqrt())
                 .collect(),
         );

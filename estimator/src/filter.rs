@@ -93,6 +93,8 @@ pub struct KalmanFilter {
     steady_sd: Option<[f64; 2 * N_WHEELSETS]>,
     max_gap: u64,
     nominal_speed: f64,
+    /// The set's own speed and position channels when its frames carry no true ones.
+    measured_kinematics: Option<(usize, usize)>,
     counters: Counters,
     /// Channel index of each valid row of this frame, and its whitened value.
     selected: Vec<(usize, f64)>,
@@ -126,9 +128,10 @@ impl KalmanFilter {
         let rate = (1.0 / design.dt).round() as u64;
         let m = design.rows.len();
         let mut f = KalmanFilter {
-            design_flags: match design.sensors {
-                vehicle_model::SensorSet::FullState => EstimateHealth::empty(),
-                vehicle_model::SensorSet::Inertial => EstimateHealth::CREEPAGE_UNMEASURED,
+            design_flags: if design.sensors.is_inertial() {
+                EstimateHealth::CREEPAGE_UNMEASURED
+            } else {
+                EstimateHealth::empty()
             },
             phi: Square::from_nalgebra(&design.phi),
             qd: Square::from_nalgebra(&design.qd),
@@ -152,6 +155,10 @@ impl KalmanFilter {
             steady_sd,
             max_gap: rate.max(1),
             nominal_speed: design.nominal_speed,
+            measured_kinematics: (design.sensors == vehicle_model::SensorSet::Onboard).then_some((
+                vehicle_model::onboard::GROUND_SPEED_CHANNEL,
+                vehicle_model::onboard::ODOMETRY_CHANNEL,
+            )),
             counters: Counters::default(),
             selected: Vec::with_capacity(m),
             bt: vec![0.0; N * m],
@@ -421,8 +428,16 @@ impl KalmanFilter {
     fn estimate(&self, frame: &Frame, mut flags: EstimateHealth) -> Estimate {
         let x = self.state_si();
         let sd = |i: usize| self.p.at(i, i).max(0.0).sqrt() * self.scale[i];
-        let speed = if frame.speed.is_finite() && frame.speed > 0.5 {
-            frame.speed
+        // A frame's true speed and position, else the radar's and the odometry's.
+        let (measured_speed, position) = match self.measured_kinematics {
+            Some((v, s)) if !frame.speed.is_finite() => (
+                frame.channel(v).unwrap_or(f64::NAN),
+                frame.channel(s).unwrap_or(f64::NAN),
+            ),
+            _ => (frame.speed, frame.position),
+        };
+        let speed = if measured_speed.is_finite() && measured_speed > 0.5 {
+            measured_speed
         } else {
             self.nominal_speed
         };
@@ -451,7 +466,7 @@ impl KalmanFilter {
             seq: frame.seq,
             t: frame.t,
             speed,
-            position: frame.position,
+            position,
             force,
             moment,
             force_sd,

@@ -274,6 +274,9 @@ fn offline(
     let params = load_params(&args.params)?;
     let (input, name) = open_input(frames).with_context(|| format!("{frames}: cannot open"))?;
     let mut reader = FrameReader::new(input, &name)?;
+    if let Some(report) = reader.missing_report() {
+        eprintln!("estimator: {report}");
+    }
     let sensors = reader.sensors();
     let tuning = load_tuning_for(&args.tuning, sensors)?;
     let mut skipped = 0u64;

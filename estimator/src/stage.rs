@@ -42,13 +42,13 @@ impl StageSettings {
 }
 
 /// The smoother of `lag` frames behind a filter of `design`; `None` when `lag` is 0, and for
-/// the inertial sensor set: its filter has no steady state to smooth from, and its creepage
-/// is not judged anyway.
+/// the inertial sensor sets (inertial, onboard): their filter has no steady state to smooth
+/// from, and their creepage is not judged anyway.
 pub fn smoother_for(
     design: &FilterDesign,
     lag: usize,
 ) -> Result<Option<FixedLagSmoother>, SmootherError> {
-    if lag == 0 || design.sensors == SensorSet::Inertial {
+    if lag == 0 || design.sensors.is_inertial() {
         return Ok(None);
     }
     FixedLagSmoother::new(design, lag).map(Some)

@@ -147,11 +147,14 @@ impl Tuning {
         }
     }
 
-    /// The built-in tuning for a sensor set: `default` for full-state, `inertial` for inertial.
+    /// The built-in tuning for a sensor set: `default` for full-state, `inertial` for the
+    /// inertial and onboard sets (the filter uses the same 14 lateral channels of both).
     pub fn for_sensors(set: vehicle_model::SensorSet) -> Self {
         match set {
             vehicle_model::SensorSet::FullState => Self::tuned_default(),
-            vehicle_model::SensorSet::Inertial => Self::inertial(),
+            vehicle_model::SensorSet::Inertial | vehicle_model::SensorSet::Onboard => {
+                Self::inertial()
+            }
         }
     }
 

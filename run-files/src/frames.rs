@@ -1,9 +1,14 @@
 //! Sensor frame files: `t,seq,<channels…>[,speed][,position]`, one row per frame.
 //!
 //! Channels are named `<quantity>_<body>` (`y_FF`, `ydot_FF`, … for `full-state`; `ay_FF`,
-//! `yawrate_FF`, … for `inertial`) and may come in any order. A channel value of `NaN`, `inf`,
-//! `-inf` or an empty field marks that channel invalid in that frame; any other non-number is
-//! an error. Time and seq must increase strictly.
+//! `yawrate_FF`, … for `inertial`; those and `omega_FF`, …, `v_ground`, `ax_V`,
+//! `odo_position` for `onboard`) and may come in any order. The set is the smallest whose
+//! channels include every channel column. Its lateral channels must all be there; the onboard
+//! set's longitudinal ones may be missing (a source with fewer sensors): they are invalid in
+//! every frame and [`FrameLayout::missing_channels`] names them. A channel value of `NaN`,
+//! `inf`, `-inf` or an empty field marks that channel invalid in that frame; any other
+//! non-number is an error. Time and seq must increase strictly. Onboard files have no
+//! `speed` or `position` column: the vehicle does not know them.
 
 use std::io::{BufRead, Write};
 
@@ -38,17 +43,32 @@ pub struct FrameLayout {
     pub sensors: SensorSet,
     names: Vec<String>,
     fields: Vec<Field>,
+    missing: Vec<String>,
 }
 
 impl FrameLayout {
     /// Interpret a header line.
     pub fn from_header(header: &str, file: &str) -> Result<Self, FileError> {
         let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+        let columns: Vec<&String> = names
+            .iter()
+            .filter(|n| !matches!(n.as_str(), "t" | "seq" | "speed" | "position"))
+            .collect();
+        let matching = |s: &SensorSet| {
+            let channels = s.channel_names();
+            columns.iter().filter(|c| channels.contains(c)).count()
+        };
+        // The smallest set holding every channel column; else the one holding most of them
+        // (its unknown column is then the error).
         let sensors = SensorSet::ALL
             .into_iter()
-            .find(|s| {
-                let channels = s.channel_names();
-                names.iter().any(|n| channels.contains(n))
+            .filter(|s| matching(s) == columns.len() && !columns.is_empty())
+            .min_by_key(|s| s.n_channels())
+            .or_else(|| {
+                SensorSet::ALL
+                    .into_iter()
+                    .filter(|s| matching(s) > 0)
+                    .max_by_key(|s| matching(s))
             })
             .ok_or_else(|| {
                 FileError::at_line(
@@ -100,9 +120,14 @@ impl FrameLayout {
                 missing.push(name);
             }
         }
+        let mut optional_missing = Vec::new();
         for (k, c) in channels.iter().enumerate() {
             if !fields.contains(&Field::Channel(k)) {
-                missing.push(c);
+                if k < sensors.lateral_channels() {
+                    missing.push(c);
+                } else {
+                    optional_missing.push(c.clone());
+                }
             }
         }
         if !missing.is_empty() {
@@ -116,7 +141,13 @@ impl FrameLayout {
             sensors,
             names,
             fields,
+            missing: optional_missing,
         })
+    }
+
+    /// The set's channels the file has no column for (invalid in every frame).
+    pub fn missing_channels(&self) -> &[String] {
+        &self.missing
     }
 
     /// Parse one data row. The record's seq/t ordering is not checked here.
@@ -235,6 +266,25 @@ impl<R: BufRead> FrameReader<R> {
         self.layout.sensors
     }
 
+    /// The set's channels the file has no column for (invalid in every frame).
+    pub fn missing_channels(&self) -> &[String] {
+        self.layout.missing_channels()
+    }
+
+    /// What to tell the user about the missing channels, naming the file; `None` when every
+    /// channel has its column.
+    pub fn missing_report(&self) -> Option<String> {
+        let missing = self.missing_channels();
+        (!missing.is_empty()).then(|| {
+            format!(
+                "{}: {} frames without the columns {}: those channels are invalid in every frame",
+                self.file,
+                self.sensors().name(),
+                missing.join(", ")
+            )
+        })
+    }
+
     /// The next frame. After an error the reader can go on with the following line; a row
     /// in error does not count as the previous row for the ordering checks.
     pub fn next_frame(&mut self) -> Option<Result<FrameRecord, FileError>> {
@@ -304,7 +354,8 @@ impl<R: BufRead> Iterator for FrameReader<R> {
     }
 }
 
-/// Writes frames as CSV with the header `t,seq,<channels>,speed,position`.
+/// Writes frames as CSV with the header `t,seq,<channels>,speed,position` (without
+/// `speed,position` for a set whose frames do not carry them).
 pub struct FrameWriter<W: Write> {
     out: W,
     sensors: SensorSet,
@@ -314,10 +365,12 @@ pub struct FrameWriter<W: Write> {
 impl<W: Write> FrameWriter<W> {
     /// Write the header.
     pub fn new(mut out: W, sensors: SensorSet) -> std::io::Result<Self> {
-        let header = format!(
-            "t,seq,{},speed,position\n",
-            sensors.channel_names().join(",")
-        );
+        let kinematics = if sensors.carries_true_kinematics() {
+            ",speed,position"
+        } else {
+            ""
+        };
+        let header = format!("t,seq,{}{kinematics}\n", sensors.channel_names().join(","));
         out.write_all(header.as_bytes())?;
         Ok(FrameWriter {
             out,
@@ -341,10 +394,12 @@ impl<W: Write> FrameWriter<W> {
             };
             push_f64(&mut self.line, v);
         }
-        self.line.push(',');
-        push_f64(&mut self.line, f.speed);
-        self.line.push(',');
-        push_f64(&mut self.line, f.position);
+        if self.sensors.carries_true_kinematics() {
+            self.line.push(',');
+            push_f64(&mut self.line, f.speed);
+            self.line.push(',');
+            push_f64(&mut self.line, f.position);
+        }
         self.line.push('\n');
         self.out.write_all(self.line.as_bytes())
     }
@@ -441,5 +496,60 @@ mod tests {
         .err()
         .unwrap();
         assert!(e.to_string().contains("column 19 (`bogus`)"), "{e}");
+    }
+
+    #[test]
+    fn the_header_picks_the_onboard_set_and_names_its_missing_channels() {
+        let values: Vec<f64> = (0..29).map(|i| i as f64 * 0.5).collect();
+        let f = Frame::new(0, 0.0, f64::NAN, f64::NAN, &values);
+        let mut w = FrameWriter::new(Vec::new(), SensorSet::Onboard).unwrap();
+        w.write(&f).unwrap();
+        let bytes = w.finish().unwrap();
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        assert!(
+            !text.contains("speed") && !text.contains(",position"),
+            "{text}"
+        );
+        let mut r = FrameReader::new(&bytes[..], "o.csv").unwrap();
+        assert_eq!(r.sensors(), SensorSet::Onboard);
+        assert!(r.missing_channels().is_empty());
+        let back = r.next_frame().unwrap().unwrap().frame;
+        assert_eq!(back.valid, (1 << 29) - 1);
+        assert!(back.speed.is_nan() && back.position.is_nan());
+        assert_eq!(back.values[28], 14.0);
+
+        // The inertial channels alone stay the inertial set.
+        let inertial = SensorSet::Inertial.channel_names().join(",");
+        let text = format!("t,seq,{inertial}\n");
+        let r = FrameReader::new(text.as_bytes(), "i.csv").unwrap();
+        assert_eq!(r.sensors(), SensorSet::Inertial);
+
+        // A train without radar and odometry: onboard, those channels missing and invalid.
+        let header = format!("t,seq,{inertial},omega_FF,torque_FF,wsp_FF,ax_V");
+        let row = format!("0,0,{},40,-900,0,-0.5", vec!["0.1"; 14].join(","));
+        let text = format!("{header}\n{row}\n");
+        let mut r = FrameReader::new(text.as_bytes(), "part.csv").unwrap();
+        assert_eq!(r.sensors(), SensorSet::Onboard);
+        assert_eq!(r.missing_channels().len(), 11);
+        assert!(r.missing_channels().contains(&"v_ground".to_string()));
+        let report = r.missing_report().unwrap();
+        assert!(
+            report.starts_with("part.csv: onboard frames without the columns "),
+            "{report}"
+        );
+        let f = r.next_frame().unwrap().unwrap().frame;
+        assert!(f.is_valid(14) && !f.is_valid(15) && f.is_valid(27) && !f.is_valid(26));
+
+        // Its lateral channels cannot be missing.
+        let e = FrameReader::new("t,seq,ay_FF,omega_FF\n".as_bytes(), "bad.csv")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("missing columns: yawrate_FF"), "{e}");
+        // A longitudinal channel beside the full-state set is no set's.
+        let full = SensorSet::FullState.channel_names().join(",");
+        let e = FrameReader::new(format!("t,seq,{full},omega_FF\n").as_bytes(), "mix.csv")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("(`omega_FF`)"), "{e}");
     }
 }

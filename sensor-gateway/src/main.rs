@@ -179,8 +179,10 @@ struct SimulateArgs {
     /// Seed of the sensor noise and of the track (unless the scenario fixes track.seed).
     #[arg(long)]
     seed: Option<u64>,
-    /// Sensor set: full-state (28 displacements, velocities, yaws, yaw rates) or inertial
-    /// (lateral acceleration and yaw rate of each body).
+    /// Sensor set: full-state (28 displacements, velocities, yaws, yaw rates), inertial
+    /// (lateral acceleration and yaw rate of each body) or, with `--route`, onboard (inertial
+    /// plus tachometers, torque commands, WSP flags, radar, longitudinal accelerometer and
+    /// odometry; no true speed or position).
     #[arg(long)]
     sensors: Option<String>,
     /// Forward speed in m/s (default: the scenario's).
@@ -420,7 +422,7 @@ fn simulate_route(
         None => None,
     };
     let bar = indicatif::ProgressBar::new_spinner();
-    let n = simulate_route_to(params, &run, frames, truth, truth_every, |n| {
+    let (n, errors) = simulate_route_to(params, &run, frames, truth, truth_every, |n| {
         bar.set_message(format!("{n} frames"))
     })?;
     bar.finish_and_clear();
@@ -431,6 +433,19 @@ fn simulate_route(
         run.seed,
         (n.saturating_sub(1)) as f64 / run.rate
     );
+    if let Some(e) = errors {
+        let gains: Vec<String> = e
+            .torque_gain
+            .iter()
+            .map(|g| format!("{:+.1} %", 100.0 * g))
+            .collect();
+        eprintln!(
+            "sensor-gateway: seeded sensor errors: torque readings {} (FF FR RF RR), radar \
+             scale {:+.2} %",
+            gains.join(", "),
+            100.0 * e.radar_scale
+        );
+    }
     Ok(())
 }
 

@@ -3,6 +3,7 @@
 use std::io::Write;
 
 use run_files::{FrameWriter, TruthWriter};
+use vehicle_model::onboard::SensorErrors;
 use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::{Sample, Scenario, SensorSet, Simulation, VehicleParams};
 
@@ -22,7 +23,8 @@ pub fn simulate_to(
 }
 
 /// Run a route into frames (and optionally truth, every `truth_every`-th frame). `progress`
-/// is called with the number of frames written so far, every 1000 frames.
+/// is called with the number of frames written so far, every 1000 frames. Returns the
+/// number of frames and the onboard set's seeded sensor errors.
 pub fn simulate_route_to(
     params: &VehicleParams,
     run: &RouteRun,
@@ -30,10 +32,12 @@ pub fn simulate_route_to(
     truth: Option<Box<dyn Write>>,
     truth_every: u64,
     progress: impl FnMut(u64),
-) -> anyhow::Result<u64> {
+) -> anyhow::Result<(u64, Option<SensorErrors>)> {
     let sim = RouteSimulation::new(params, run)?;
+    let errors = sim.sensor_errors().copied();
     let truth = truth.map(TruthWriter::for_route).transpose()?;
-    write_samples(sim, run.sensors, frames, truth, truth_every, progress)
+    let n = write_samples(sim, run.sensors, frames, truth, truth_every, progress)?;
+    Ok((n, errors))
 }
 
 /// Every sample's frame, and every `truth_every`-th sample's truth.

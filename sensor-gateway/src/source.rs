@@ -39,6 +39,8 @@ pub enum FrameSource {
 }
 
 /// What the source gave next.
+// A frame (48 channels) per call on the publishing path: boxing it would allocate per frame.
+#[allow(clippy::large_enum_variant)]
 pub enum Next {
     /// A frame to publish.
     Frame(Frame),
@@ -69,8 +71,12 @@ impl FrameSource {
             return Ok(FrameSource::Simulation(Box::new(simulation), set));
         }
         let (input, name) = open_input(spec).with_context(|| format!("{spec}: cannot open"))?;
+        let reader = FrameReader::new(input, &name)?;
+        if let Some(report) = reader.missing_report() {
+            eprintln!("sensor-gateway: {report}");
+        }
         Ok(FrameSource::File {
-            reader: FrameReader::new(input, &name)?,
+            reader,
             stdin: spec == "-",
         })
     }

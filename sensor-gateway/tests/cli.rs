@@ -387,4 +387,40 @@ fn simulate_runs_a_route_with_its_options_and_refuses_a_prescribed_speed() {
     let o = args(&["--creep-law", "table2"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("creep law"), "{}", stderr(&o));
+
+    // The onboard set: its own columns, no true speed or position, the seeded errors
+    // printed; refused without a route.
+    let o = args(&["--sensors", "onboard"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("seeded sensor errors"),
+        "{}",
+        stderr(&o)
+    );
+    let (header, f) = csv_rows(&frames);
+    assert_eq!(f.len(), 3001);
+    for name in [
+        "omega_RR",
+        "torque_FF",
+        "wsp_RF",
+        "v_ground",
+        "ax_V",
+        "odo_position",
+    ] {
+        assert!(header.iter().any(|c| c == name), "{name} in {header:?}");
+    }
+    assert!(!header.iter().any(|c| c == "speed" || c == "position"));
+    let o = gateway(&[
+        "simulate",
+        "--scenario",
+        "dry",
+        "--sensors",
+        "onboard",
+        "--duration",
+        "1",
+        "--frames",
+        frames.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("needs a route"), "{}", stderr(&o));
 }

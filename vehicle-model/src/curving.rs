@@ -133,7 +133,9 @@ impl CurvingDynamics {
 
     fn geometry(&self, travel: &Travel, route: &Route) -> Geometry {
         let v = travel.v;
-        let point = Body::ALL.map(|b| route.at(travel.s + self.body_x[b.index()]));
+        let mut piece = usize::MAX;
+        let point =
+            Body::ALL.map(|b| route.alignment_near(travel.s + self.body_x[b.index()], &mut piece));
         let centre = point[Body::V.index()];
         let mut q_track = [0.0; N_DOF];
         let mut qdot_track = [0.0; N_DOF];

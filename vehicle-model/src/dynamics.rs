@@ -136,11 +136,24 @@ pub fn rk4<const N: usize>(
     h: f64,
 ) {
     let mut k1 = [0.0; N];
+    f(t, x, &mut k1);
+    rk4_from_slope(f, t, x, h, &k1);
+}
+
+/// [`rk4`] with the first slope k1 = f(t, x) already known (a caller that evaluated it for
+/// another purpose saves one evaluation; the step is the same to the bit).
+#[inline]
+pub fn rk4_from_slope<const N: usize>(
+    mut f: impl FnMut(f64, &[f64; N], &mut [f64; N]),
+    t: f64,
+    x: &mut [f64; N],
+    h: f64,
+    k1: &[f64; N],
+) {
     let mut k2 = [0.0; N];
     let mut k3 = [0.0; N];
     let mut k4 = [0.0; N];
     let mut tmp = [0.0; N];
-    f(t, x, &mut k1);
     for i in 0..N {
         tmp[i] = x[i] + 0.5 * h * k1[i];
     }

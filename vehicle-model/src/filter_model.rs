@@ -57,12 +57,14 @@ pub fn continuous_state_matrix(
     a
 }
 
-/// The measurement matrix C (channels × 36, SI) of a sensor set for the state matrix `a`.
+/// The measurement matrix C (lateral channels × 36, SI) of a sensor set for the state matrix
+/// `a`: one row per [`SensorSet::lateral_channels`], in channel order.
 ///
 /// Full-state channels pick states. Inertial accelerometers measure ÿ, a row of A (which
-/// includes the force states for the wheelsets); gyros measure ψ̇.
+/// includes the force states for the wheelsets); gyros measure ψ̇. The onboard set's
+/// longitudinal channels are not the 36-state filter's measurements.
 pub fn measurement_matrix(set: SensorSet, a: &DMatrix<f64>) -> DMatrix<f64> {
-    let m = set.n_channels();
+    let m = set.lateral_channels();
     let mut c = DMatrix::zeros(m, N_STATES);
     match set {
         SensorSet::FullState => {
@@ -70,7 +72,7 @@ pub fn measurement_matrix(set: SensorSet, a: &DMatrix<f64>) -> DMatrix<f64> {
                 c[(i, i)] = 1.0;
             }
         }
-        SensorSet::Inertial => {
+        SensorSet::Inertial | SensorSet::Onboard => {
             for b in Body::ALL {
                 let k = b.index();
                 c.row_mut(2 * k).copy_from(&a.row(b.state_ydot()));

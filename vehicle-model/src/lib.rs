@@ -14,7 +14,8 @@
 //! - [`route`], [`speed_plan`]: routes with curves, cant, gradients, limits, stops and an
 //!   adhesion schedule, and the speed profile planned over them (§9);
 //! - [`dynamics`], [`simulation`], [`sensors`], [`scenario`]: RK4 simulation, sensor sets and
-//!   noise (§6–7);
+//!   noise (§6–7); [`onboard`]: the wheel speeds, torques, radar, odometry of the `onboard`
+//!   set (§11);
 //! - [`linear`]: linearised model, modes and critical speed;
 //! - `wire` (feature `wire`): a frame to and from the shared-memory contract.
 
@@ -27,6 +28,7 @@ pub mod error;
 pub mod filter_model;
 pub mod linear;
 pub mod longitudinal;
+pub mod onboard;
 pub mod params;
 pub mod polach;
 pub mod route;

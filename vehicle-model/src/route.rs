@@ -157,6 +157,9 @@ struct Piece {
     /// Lateral position of the centreline at s0 relative to the start tangent (m,
     /// small angles: ∫ heading ds).
     lateral0: f64,
+    /// dκ/ds and dh/ds over the piece ([`Piece::slope`]).
+    dk: f64,
+    dh: f64,
 }
 
 impl Piece {
@@ -541,7 +544,7 @@ impl Route {
         let mut pieces = Vec::with_capacity(n);
         let (mut heading, mut lateral) = (0.0, 0.0);
         for (a, b, (k0, h0), (k1, h1)) in pieces_up {
-            let p = Piece {
+            let mut p = Piece {
                 s0: a,
                 s1: b,
                 kappa0: sign * k0,
@@ -550,9 +553,12 @@ impl Route {
                 cant1: sign * h1,
                 heading0: heading,
                 lateral0: lateral,
+                dk: 0.0,
+                dh: 0.0,
             };
+            (p.dk, p.dh) = p.slope();
             let l = b - a;
-            let (dk, _) = p.slope();
+            let dk = p.dk;
             heading += p.kappa0 * l + dk * l * l / 2.0;
             lateral += p.heading0 * l + p.kappa0 * l * l / 2.0 + dk * l * l * l / 6.0;
             pieces.push(p);
@@ -649,18 +655,53 @@ impl Route {
         }
     }
 
-    /// The track at distance `s` from the start (m); beyond either end the end's tangent.
-    pub fn at(&self, s: f64) -> TrackPoint {
-        let gradient = self
-            .gradients
+    /// The gradient at distance `s` from the start (+ uphill in the direction of travel).
+    pub fn gradient(&self, s: f64) -> f64 {
+        self.gradients
             .iter()
             .find(|g| g.s0 <= s && s < g.s1)
-            .map_or(0.0, |g| g.value);
-        let i = self.pieces.partition_point(|p| p.s1 <= s);
+            .map_or(0.0, |g| g.value)
+    }
+
+    /// The track at distance `s` from the start (m); beyond either end the end's tangent.
+    pub fn at(&self, s: f64) -> TrackPoint {
+        TrackPoint {
+            gradient: self.gradient(s),
+            ..self.alignment_at(s)
+        }
+    }
+
+    /// [`Route::at`] without looking up the gradient (`gradient` is NaN): the curvature,
+    /// cant, heading and offset that the per-body geometry needs several times per RK4 stage.
+    pub fn alignment_at(&self, s: f64) -> TrackPoint {
+        let mut search = usize::MAX;
+        self.alignment_near(s, &mut search)
+    }
+
+    /// [`Route::alignment_at`] searching from the piece index `piece` (and leaving there the
+    /// one found; `usize::MAX`: search the whole route): the bodies of a vehicle lie a few
+    /// metres apart, almost always on the same piece, so each after the first costs a
+    /// comparison instead of a search.
+    pub fn alignment_near(&self, s: f64, piece: &mut usize) -> TrackPoint {
+        let n = self.pieces.len();
+        let mut i = if *piece > n {
+            self.pieces.partition_point(|p| p.s1 <= s)
+        } else {
+            *piece
+        };
+        // The first piece with s1 > s, as `partition_point` finds it.
+        while i > 0 && self.pieces[i - 1].s1 > s {
+            i -= 1;
+        }
+        while i < n && self.pieces[i].s1 <= s {
+            i += 1;
+        }
+        *piece = i;
+        let gradient = f64::NAN;
         let Some(p) = self.pieces.get(i) else {
-            let last = self.pieces[self.pieces.len() - 1];
+            let last = self.pieces[n - 1];
             let l = last.s1 - last.s0;
-            let (dk, _) = last.slope();
+            let dk = last.dk;
             let heading = last.heading0 + last.kappa0 * l + dk * l * l / 2.0;
             let lateral = last.lateral0
                 + last.heading0 * l
@@ -678,7 +719,7 @@ impl Route {
             };
         };
         let u = (s - p.s0).max(0.0);
-        let (dk, dh) = p.slope();
+        let (dk, dh) = (p.dk, p.dh);
         let before_start = s < p.s0;
         let heading = p.heading0 + p.kappa0 * u + dk * u * u / 2.0;
         let lateral = if before_start {

@@ -13,10 +13,13 @@ use crate::adhesion::AdhesionSchedule;
 use crate::body::{Body, N_MECH, N_WHEELSETS, Wheelset};
 use crate::contact::WheelsetContact;
 use crate::curving::{CurvingDynamics, RouteEnvironment, Travel};
-use crate::dynamics::{MechState, rk4};
+use crate::dynamics::{MechState, rk4, rk4_from_slope};
 use crate::error::ModelError;
 use crate::longitudinal::{
     AxleCommand, CREEP_SPEED_FLOOR, Equipment, Protection, applied_torque, running_resistance,
+};
+use crate::onboard::{
+    LongitudinalState, ODOMETER_AXLE, ODOMETRY_CHANNEL, OnboardSensors, SensorErrors,
 };
 use crate::params::VehicleParams;
 use crate::route::Route;
@@ -159,7 +162,7 @@ impl RouteDynamics {
         let xi = self.mean_creepage(x);
         let mech: &MechState = x[..N_MECH].try_into().expect("28 states");
         let mut dmech = [0.0; N_MECH];
-        let gradient = env.route.at(x[S]).gradient;
+        let gradient = env.route.gradient(x[S]);
         let (mass, g) = (self.mass, self.gravity);
         let mut vdot = 0.0;
         let contacts =
@@ -170,14 +173,7 @@ impl RouteDynamics {
                     vdot
                 });
         dx[..N_MECH].copy_from_slice(&dmech);
-        let torque: [f64; N_WHEELSETS] = std::array::from_fn(|i| {
-            applied_torque(command.traction[i], command.brake[i], x[OMEGA + i])
-        });
-        for w in Wheelset::ALL {
-            let i = w.index();
-            dx[OMEGA + i] = (torque[i] - self.radius[i] * contacts[i].longitudinal_force)
-                / self.equipment.spin_inertia[i];
-        }
+        let torque = self.spin_rates(x, command, &contacts.map(|c| c.longitudinal_force), dx);
         dx[S] = v;
         dx[V] = vdot;
         RouteForces {
@@ -185,6 +181,50 @@ impl RouteDynamics {
             vdot,
             torque,
         }
+    }
+
+    /// Each axle's Ω̇ into `dx` under `command`, with the axles' longitudinal forces `fx`
+    /// (N) at state `x`; returns the applied torques (N m).
+    fn spin_rates(
+        &self,
+        x: &RouteState,
+        command: &AxleCommand,
+        fx: &[f64; N_WHEELSETS],
+        dx: &mut RouteState,
+    ) -> [f64; N_WHEELSETS] {
+        let torque: [f64; N_WHEELSETS] = std::array::from_fn(|i| {
+            applied_torque(command.traction[i], command.brake[i], x[OMEGA + i])
+        });
+        for i in 0..N_WHEELSETS {
+            dx[OMEGA + i] = (torque[i] - self.radius[i] * fx[i]) / self.equipment.spin_inertia[i];
+        }
+        torque
+    }
+
+    /// One RK4 step of length `h` with the torques held, from the derivative `dx` and forces
+    /// of [`RouteDynamics::derivative`] at `x` under another command: only the spin rates
+    /// depend on the command, so they are recomputed and the rest reused (the step is the
+    /// same to the bit as [`RouteDynamics::rk4_step`], one evaluation cheaper).
+    pub fn rk4_step_reusing(
+        &self,
+        x: &mut RouteState,
+        h: f64,
+        command: &AxleCommand,
+        env: &RouteEnvironment,
+        mut dx: RouteState,
+        forces: &RouteForces,
+    ) {
+        let fx = forces.contacts.map(|c| c.longitudinal_force);
+        self.spin_rates(x, command, &fx, &mut dx);
+        rk4_from_slope(
+            |_, x, dx| {
+                self.derivative(x, command, env, dx);
+            },
+            0.0,
+            x,
+            h,
+            &dx,
+        );
     }
 
     /// One RK4 step of length `h` with the torques held.
@@ -412,6 +452,11 @@ pub struct RouteSimulation {
     sensors: SensorSet,
     sigmas: Vec<f64>,
     noise: ChaCha8Rng,
+    /// The longitudinal sensors of the onboard set.
+    onboard: Option<OnboardSensors>,
+    /// The derivative and forces at `state` that the last sample computed, for the next
+    /// frame's first RK4 slope.
+    slope: Option<(RouteState, RouteForces)>,
     state: RouteState,
     command: AxleCommand,
     seq: u64,
@@ -451,6 +496,17 @@ impl RouteSimulation {
         let steps_per_frame = (frame_period / run.max_step).ceil().max(1.0) as usize;
         let mut noise = ChaCha8Rng::seed_from_u64(run.seed);
         noise.set_stream(1);
+        let onboard = (run.sensors == SensorSet::Onboard).then(|| {
+            let mut errors = ChaCha8Rng::seed_from_u64(run.seed);
+            errors.set_stream(3);
+            OnboardSensors::new(
+                SensorErrors::draw(&mut errors),
+                r0,
+                params.geometry.gravity,
+                run.noise.balise,
+                run.seed,
+            )
+        });
         // Planned run time and a margin, unless cut.
         let planned = driver.plan().run_time();
         let limit = run.duration.unwrap_or(2.0 * planned + 120.0);
@@ -463,6 +519,8 @@ impl RouteSimulation {
             sensors: run.sensors,
             sigmas: run.sensors.channel_sigmas(&run.noise),
             noise,
+            onboard,
+            slope: None,
             state: [0.0; N_ROUTE_STATES],
             command: AxleCommand::default(),
             seq: 0,
@@ -493,6 +551,11 @@ impl RouteSimulation {
         }
     }
 
+    /// The onboard set's seeded sensor errors (`None` for the other sets).
+    pub fn sensor_errors(&self) -> Option<&SensorErrors> {
+        self.onboard.as_ref().map(OnboardSensors::errors)
+    }
+
     /// The state now.
     pub fn state(&self) -> &RouteState {
         &self.state
@@ -513,6 +576,7 @@ impl RouteSimulation {
         let forces = self
             .dynamics
             .derivative(&self.state, &self.command, &env, &mut dx);
+        self.slope = Some((dx, forces));
         let x = &self.state;
         let mech: MechState = x[..N_MECH].try_into().expect("28 states");
         let dmech: MechState = dx[..N_MECH].try_into().expect("28 states");
@@ -521,15 +585,31 @@ impl RouteSimulation {
         // What the sensors read: relative states, or the specific force in the track plane
         // and the yaw rate in space.
         let (mut xm, mut dxm) = (mech, dmech);
-        if self.sensors == SensorSet::Inertial {
+        if self.sensors.is_inertial() {
+            let mut piece = usize::MAX;
             for b in Body::ALL {
-                let p = self.route.at(s + self.dynamics.body_x(b));
+                let p = self
+                    .route
+                    .alignment_near(s + self.dynamics.body_x(b), &mut piece);
                 dxm[b.state_ydot()] += p.cant_deficiency_acceleration(v);
                 xm[b.state_psidot()] += v * p.curvature;
             }
         }
         let mut channels = [0.0; MAX_CHANNELS];
         self.sensors.measure(&xm, &dxm, &mut channels);
+        let omega: [f64; N_WHEELSETS] = std::array::from_fn(|i| x[OMEGA + i]);
+        if let Some(onboard) = &self.onboard {
+            let longitudinal = LongitudinalState {
+                omega,
+                command: self.command.signed(),
+                protection_active: self.command.protection_active,
+                speed: v,
+                acceleration: forces.vdot,
+                gradient: centre.gradient,
+            };
+            onboard.read(&longitudinal, &mut channels);
+            channels[ODOMETRY_CHANNEL] = self.route.position(channels[ODOMETRY_CHANNEL]);
+        }
         for (c, &sigma) in channels.iter_mut().zip(&self.sigmas) {
             let z: f64 = StandardNormal.sample(&mut self.noise);
             *c += sigma * z;
@@ -557,7 +637,7 @@ impl RouteSimulation {
                 longitudinal: Some(LongitudinalTruth {
                     longitudinal_force: contacts.map(|c| c.longitudinal_force),
                     mean_creepage_x: contacts.map(|c| c.mean_creepage_x),
-                    omega: std::array::from_fn(|i| x[OMEGA + i]),
+                    omega,
                     torque: forces.torque,
                     command: self.command.signed(),
                     protection_active: self.command.protection_active,
@@ -578,7 +658,7 @@ impl RouteSimulation {
         let t = self.seq as f64 * self.frame_period;
         let x = self.state;
         let omega: [f64; N_WHEELSETS] = std::array::from_fn(|i| x[OMEGA + i]);
-        let gradient = self.route.at(x[S]).gradient;
+        let gradient = self.route.gradient(x[S]);
         let reading = TrainReading {
             t,
             s: x[S],
@@ -595,9 +675,24 @@ impl RouteSimulation {
             irregularity: &self.irregularity,
             adhesion: &self.adhesion,
         };
-        for _ in 0..n {
-            self.dynamics
-                .rk4_step(&mut self.state, h, &self.command, &env);
+        for k in 0..n {
+            match self.slope.take() {
+                Some((dx, forces)) if k == 0 => self.dynamics.rk4_step_reusing(
+                    &mut self.state,
+                    h,
+                    &self.command,
+                    &env,
+                    dx,
+                    &forces,
+                ),
+                _ => self
+                    .dynamics
+                    .rk4_step(&mut self.state, h, &self.command, &env),
+            }
+        }
+        if let Some(onboard) = &mut self.onboard {
+            let axle = OMEGA + ODOMETER_AXLE.index();
+            onboard.advance(x[axle], self.state[axle], self.frame_period, self.state[S]);
         }
         self.seq += 1;
     }
@@ -847,6 +942,84 @@ mod tests {
             "braking work counts negative"
         );
         assert!(potential.abs() > 5e5 && resistance > 1e6 && creep > 1e4);
+    }
+
+    #[test]
+    fn the_onboard_set_reads_what_a_train_senses_with_its_seeded_errors() {
+        use crate::onboard::{
+            GROUND_SPEED_CHANNEL as RADAR, LONGITUDINAL_ACCELERATION_CHANNEL as AX,
+            ODOMETRY_CHANNEL as ODO, omega_channel, torque_channel, wsp_channel,
+        };
+        let p = VehicleParams::ward2011();
+        let run = RouteRun {
+            sensors: SensorSet::Onboard,
+            noise: NoiseSigmas::default().scaled(0.0),
+            ..RouteRun::standard(Route::preset("demo").unwrap())
+        };
+        let mut sim = RouteSimulation::new(&p, &run).unwrap();
+        let errors = *sim.sensor_errors().unwrap();
+        assert!(
+            errors.torque_gain.iter().any(|g| g.abs() > 0.02),
+            "{errors:?}"
+        );
+        let g = p.geometry.gravity;
+        let r0 = p.geometry.rolling_radius;
+        let (mut curve_ay, mut curve_acd, mut n_curve) = (0.0, 0.0, 0);
+        let (mut before_fix, mut after_fix) = (None, None);
+        let mut protected = 0;
+        for smp in sim.by_ref() {
+            let frame = smp.frame();
+            assert!(frame.speed.is_nan() && frame.position.is_nan());
+            let l = smp.truth.longitudinal.unwrap();
+            let v = smp.speed;
+            let c = &smp.channels;
+            let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+            for w in Wheelset::ALL {
+                let i = w.index();
+                assert!(near(c[omega_channel(w)], l.omega[i]));
+                assert!(near(
+                    c[torque_channel(w)],
+                    (1.0 + errors.torque_gain[i]) * l.command[i]
+                ));
+                assert_eq!(c[wsp_channel(w)] == 1.0, l.protection_active[i]);
+                protected += usize::from(l.protection_active[i]);
+            }
+            assert!(near(c[RADAR], (1.0 + errors.radar_scale) * v));
+            assert!(near(c[AX], l.acceleration + g * l.gradient));
+            // The gyro reads the yaw rate in space: relative ψ̇ plus V κ.
+            let psidot = smp.truth.state[Body::V.state_psidot()];
+            assert!(near(c[2 * Body::V.index() + 1], psidot + v * l.curvature));
+            if (l.curvature - 1.0 / 800.0).abs() < 1e-9 && v > 20.0 {
+                curve_ay += c[2 * Body::V.index()];
+                curve_acd += l.cant_deficiency;
+                n_curve += 1;
+            }
+            let odometry_error = c[ODO] - smp.position;
+            if l.distance < 1000.0 {
+                before_fix = Some((l.distance, odometry_error));
+            } else if after_fix.is_none() {
+                after_fix = Some(odometry_error);
+            }
+        }
+        // In the steady curve the body's accelerometer reads the cant deficiency.
+        assert!(n_curve > 5000, "{n_curve} frames in the full curve");
+        let (ay, acd) = (curve_ay / n_curve as f64, curve_acd / n_curve as f64);
+        assert!(
+            acd > 0.2 && (ay - acd).abs() < 0.01 * acd,
+            "ay {ay} a_cd {acd}"
+        );
+        // The odometer drifts by the odometer axle's radius error (and its small creepage),
+        // and the balise at 1 km puts it back (exactly, with the noise off).
+        let (d, e) = before_fix.unwrap();
+        let radius = sim.dynamics().radius()[ODOMETER_AXLE.index()];
+        let drift = (r0 / radius - 1.0) * d;
+        assert!(
+            d > 999.0 && (e - drift).abs() < 0.5,
+            "{e} m against {drift} m at {d} m"
+        );
+        assert!(drift.abs() > 1.0, "a radius error to see: {drift} m");
+        assert!(after_fix.unwrap().abs() < 0.05, "{after_fix:?}");
+        assert!(protected > 0, "the leaf patch brings WSP in");
     }
 
     /// What a route run did, gathered frame by frame (a `line` run is 600 000 frames).

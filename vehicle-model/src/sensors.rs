@@ -1,13 +1,15 @@
-//! The two sensor sets of MODEL.md §7 and their noise.
+//! The sensor sets of MODEL.md §7 and §11 and their noise.
 
 use serde::{Deserialize, Serialize};
 
-use crate::body::{Body, N_BODIES, N_MECH};
+use crate::body::{Body, N_BODIES, N_MECH, Wheelset};
 use crate::dynamics::MechState;
 use crate::error::ModelError;
+use crate::onboard::{self, N_ONBOARD_CHANNELS};
 
-/// Most channels any sensor set has.
-pub const MAX_CHANNELS: usize = N_MECH;
+/// Most channels a frame carries: room for the full-state set with the longitudinal channels
+/// (28 + 15) and the on-board set (29); the wire's `shm_types::MAX_CHANNELS`.
+pub const MAX_CHANNELS: usize = 48;
 
 /// One sensor frame: what the estimator consumes, whether it came from a file, shared memory
 /// or the simulator.
@@ -25,14 +27,14 @@ pub struct Frame {
     /// sensor set's channel count.
     pub values: [f64; MAX_CHANNELS],
     /// Bit i set when channel i is valid (finite).
-    pub valid: u32,
+    pub valid: u64,
 }
 
 impl Frame {
     /// A frame whose valid channels are the finite entries of `values`.
     pub fn new(seq: u64, t: f64, speed: f64, position: f64, values: &[f64]) -> Self {
         let mut v = [0.0; MAX_CHANNELS];
-        let mut valid = 0u32;
+        let mut valid = 0u64;
         for (i, &x) in values.iter().enumerate().take(MAX_CHANNELS) {
             if x.is_finite() {
                 v[i] = x;
@@ -56,6 +58,12 @@ impl Frame {
     pub fn is_valid(&self, i: usize) -> bool {
         self.valid & (1 << i) != 0
     }
+
+    /// Channel `i`'s value when valid.
+    #[inline]
+    pub fn channel(&self, i: usize) -> Option<f64> {
+        self.is_valid(i).then(|| self.values[i])
+    }
 }
 
 /// Which sensors the vehicle carries.
@@ -66,38 +74,50 @@ pub enum SensorSet {
     FullState,
     /// A lateral accelerometer and a yaw-rate gyro on each body: `ay yawrate` (14 channels).
     Inertial,
+    /// What a service train carries (MODEL.md §11, route runs only): the inertial set's 14
+    /// channels, then per axle `omega`, `torque`, `wsp`, then `v_ground`, `ax_V`,
+    /// `odo_position` (29 channels; see [`crate::onboard`]). Its frames carry no true speed
+    /// or position.
+    Onboard,
 }
 
 impl SensorSet {
-    /// Both sets.
-    pub const ALL: [SensorSet; 2] = [SensorSet::FullState, SensorSet::Inertial];
+    /// Every set.
+    pub const ALL: [SensorSet; 3] = [
+        SensorSet::FullState,
+        SensorSet::Inertial,
+        SensorSet::Onboard,
+    ];
 
     /// Name on the command line and in files.
     pub const fn name(self) -> &'static str {
         match self {
             SensorSet::FullState => "full-state",
             SensorSet::Inertial => "inertial",
+            SensorSet::Onboard => "onboard",
         }
     }
 
-    /// Parse `full-state` or `inertial`.
+    /// Parse `full-state`, `inertial` or `onboard`.
     pub fn from_name(name: &str) -> Result<Self, ModelError> {
         match name {
             "full-state" => Ok(SensorSet::FullState),
             "inertial" => Ok(SensorSet::Inertial),
+            "onboard" => Ok(SensorSet::Onboard),
             other => Err(ModelError::UnknownPreset {
                 kind: "sensor set",
                 name: other.into(),
-                known: "full-state, inertial".into(),
+                known: "full-state, inertial, onboard".into(),
             }),
         }
     }
 
-    /// Small integer id for wire formats: 1 full-state, 2 inertial.
+    /// Small integer id for wire formats: 1 full-state, 2 inertial, 3 onboard.
     pub const fn id(self) -> u8 {
         match self {
             SensorSet::FullState => 1,
             SensorSet::Inertial => 2,
+            SensorSet::Onboard => 3,
         }
     }
 
@@ -111,33 +131,67 @@ impl SensorSet {
         match self {
             SensorSet::FullState => N_MECH,
             SensorSet::Inertial => 2 * N_BODIES,
+            SensorSet::Onboard => N_ONBOARD_CHANNELS,
         }
+    }
+
+    /// Number of leading channels that measure the lateral and yaw motion of the bodies (the
+    /// 36-state filter's measurements): all of full-state and inertial, the first 14 of
+    /// onboard.
+    pub const fn lateral_channels(self) -> usize {
+        match self {
+            SensorSet::FullState => N_MECH,
+            SensorSet::Inertial | SensorSet::Onboard => 2 * N_BODIES,
+        }
+    }
+
+    /// Whether the accelerometers and gyros read in space (specific force in the track plane,
+    /// yaw rate with the curve's V κ), as real ones do, rather than track-relative states.
+    pub const fn is_inertial(self) -> bool {
+        matches!(self, SensorSet::Inertial | SensorSet::Onboard)
+    }
+
+    /// Whether its frames carry the true speed and position (the simulator's reference
+    /// sets); an onboard frame has only what the vehicle measures.
+    pub const fn carries_true_kinematics(self) -> bool {
+        !matches!(self, SensorSet::Onboard)
     }
 
     /// Quantities measured on each body, in channel order.
-    pub const fn quantities(self) -> &'static [&'static str] {
+    const fn body_quantities(self) -> &'static [&'static str] {
         match self {
             SensorSet::FullState => &["y", "ydot", "psi", "psidot"],
-            SensorSet::Inertial => &["ay", "yawrate"],
+            SensorSet::Inertial | SensorSet::Onboard => &["ay", "yawrate"],
         }
     }
 
-    /// Channel names `<quantity>_<body>`, bodies in eq 55 order.
+    /// Channel names: `<quantity>_<body>`, bodies in eq 55 order; for onboard then
+    /// `omega_<ws>`, `torque_<ws>`, `wsp_<ws>`, `v_ground`, `ax_V`, `odo_position`.
     pub fn channel_names(self) -> Vec<String> {
         let mut names = Vec::with_capacity(self.n_channels());
         for b in Body::ALL {
-            for q in self.quantities() {
+            for q in self.body_quantities() {
                 names.push(format!("{q}_{}", b.name()));
             }
         }
+        if self == SensorSet::Onboard {
+            for q in ["omega", "torque", "wsp"] {
+                for w in Wheelset::ALL {
+                    names.push(format!("{q}_{}", w.name()));
+                }
+            }
+            names.extend(["v_ground", "ax_V", "odo_position"].map(String::from));
+        }
+        debug_assert_eq!(names.len(), self.n_channels());
         names
     }
 
-    /// Noise-free channel values from the state `x` and its derivative `dx`.
+    /// Noise-free values of the lateral channels (the first [`SensorSet::lateral_channels`])
+    /// from the state `x` and its derivative `dx`: the states, or ÿ and ψ̇ of each body.
     pub fn measure(self, x: &MechState, dx: &MechState, out: &mut [f64]) {
         match self {
             SensorSet::FullState => out[..N_MECH].copy_from_slice(x),
-            SensorSet::Inertial => {
+            SensorSet::Inertial | SensorSet::Onboard => {
                 for b in Body::ALL {
                     out[2 * b.index()] = dx[b.state_ydot()];
                     out[2 * b.index() + 1] = x[b.state_psidot()];
@@ -146,7 +200,9 @@ impl SensorSet {
         }
     }
 
-    /// Standard deviation of each channel's white noise, in channel order.
+    /// Standard deviation of each channel's white noise, in channel order. The torque
+    /// commands and WSP flags are exact (their error is the seeded gain), the odometry's
+    /// error is its drift and the position fixes'.
     pub fn channel_sigmas(self, noise: &NoiseSigmas) -> Vec<f64> {
         let per_body: Vec<f64> = match self {
             SensorSet::FullState => vec![
@@ -155,11 +211,20 @@ impl SensorSet {
                 noise.yaw,
                 noise.yaw_rate,
             ],
-            SensorSet::Inertial => vec![noise.acceleration, noise.gyro],
+            SensorSet::Inertial | SensorSet::Onboard => vec![noise.acceleration, noise.gyro],
         };
-        (0..N_BODIES)
+        let mut sigmas: Vec<f64> = (0..N_BODIES)
             .flat_map(|_| per_body.iter().copied())
-            .collect()
+            .collect();
+        if self == SensorSet::Onboard {
+            sigmas.resize(N_ONBOARD_CHANNELS, 0.0);
+            for w in Wheelset::ALL {
+                sigmas[onboard::omega_channel(w)] = noise.tachometer;
+            }
+            sigmas[onboard::GROUND_SPEED_CHANNEL] = noise.ground_speed;
+            sigmas[onboard::LONGITUDINAL_ACCELERATION_CHANNEL] = noise.longitudinal_acceleration;
+        }
+        sigmas
     }
 }
 
@@ -179,6 +244,14 @@ pub struct NoiseSigmas {
     pub acceleration: f64,
     /// Yaw-rate gyros of the inertial set (rad/s).
     pub gyro: f64,
+    /// Wheel-speed tachometers of the onboard set, per frame (rad/s).
+    pub tachometer: f64,
+    /// The ground-speed radar (m/s).
+    pub ground_speed: f64,
+    /// The body's longitudinal accelerometer (m/s²).
+    pub longitudinal_acceleration: f64,
+    /// The position fixes (balises) that reset the odometry (m).
+    pub balise: f64,
 }
 
 impl Default for NoiseSigmas {
@@ -190,6 +263,10 @@ impl Default for NoiseSigmas {
             yaw_rate: 0.5e-3,
             acceleration: 0.05,
             gyro: 1e-3,
+            tachometer: 0.02,
+            ground_speed: 0.05,
+            longitudinal_acceleration: 0.02,
+            balise: 1.0,
         }
     }
 }
@@ -204,6 +281,10 @@ impl NoiseSigmas {
             yaw_rate: self.yaw_rate * k,
             acceleration: self.acceleration * k,
             gyro: self.gyro * k,
+            tachometer: self.tachometer * k,
+            ground_speed: self.ground_speed * k,
+            longitudinal_acceleration: self.longitudinal_acceleration * k,
+            balise: self.balise * k,
         }
     }
 
@@ -216,6 +297,10 @@ impl NoiseSigmas {
             ("yaw_rate", self.yaw_rate),
             ("acceleration", self.acceleration),
             ("gyro", self.gyro),
+            ("tachometer", self.tachometer),
+            ("ground_speed", self.ground_speed),
+            ("longitudinal_acceleration", self.longitudinal_acceleration),
+            ("balise", self.balise),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ModelError::invalid(

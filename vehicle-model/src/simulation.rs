@@ -95,15 +95,15 @@ impl Sample {
         &self.channels[..self.sensors.n_channels()]
     }
 
-    /// The sensor frame of this sample, as a recorded file or the gateway carries it.
+    /// The sensor frame of this sample, as a recorded file or the gateway carries it: with
+    /// the true speed and position only for the sets that carry them.
     pub fn frame(&self) -> Frame {
-        Frame::new(
-            self.seq,
-            self.t,
-            self.speed,
-            self.position,
-            self.channel_values(),
-        )
+        let (speed, position) = if self.sensors.carries_true_kinematics() {
+            (self.speed, self.position)
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        Frame::new(self.seq, self.t, speed, position, self.channel_values())
     }
 }
 
@@ -131,6 +131,13 @@ impl Simulation {
     ) -> Result<Self, ModelError> {
         params.validate()?;
         scenario.validate()?;
+        if scenario.sensors.set == SensorSet::Onboard {
+            return Err(ModelError::invalid(
+                "sensors.set",
+                "the onboard set needs a route (its wheel speeds, torques and odometry come \
+                 from the spin and speed of a route run): run it with --route",
+            ));
+        }
         if !(duration.is_finite() && duration > 0.0) {
             return Err(ModelError::invalid("duration", "must be > 0 s"));
         }

@@ -111,17 +111,37 @@ impl TrackAlignment {
         let h = TABLE_SPACING;
         let n = ((x_end - x_start) / h).ceil().max(1.0) as usize + 1;
         let mut nodes = vec![(0.0, 0.0); n];
-        for &(amp, w, ph) in &self.components {
-            let (sd, cd) = (w * h).sin_cos();
-            let (mut s, mut c) = (0.0, 0.0);
+        // Components go in groups of `LANES` whose phasors advance side by side (independent
+        // recurrences, so the CPU overlaps them); each node still adds its components one by
+        // one in their order, so the table is the same to the bit as one component at a time.
+        const LANES: usize = 4;
+        for group in self.components.chunks(LANES) {
+            let k = group.len();
+            let mut amp = [0.0; LANES];
+            let mut w = [0.0; LANES];
+            let mut ph = [0.0; LANES];
+            let mut rot = [(0.0, 0.0); LANES];
+            for (j, &(a, wj, pj)) in group.iter().enumerate() {
+                (amp[j], w[j], ph[j]) = (a, wj, pj);
+                rot[j] = (wj * h).sin_cos();
+            }
+            let mut s = [0.0; LANES];
+            let mut c = [0.0; LANES];
             for (i, node) in nodes.iter_mut().enumerate() {
                 if i % RESYNC_NODES == 0 {
-                    (s, c) = (w * (x_start + i as f64 * h) + ph).sin_cos();
+                    for j in 0..k {
+                        (s[j], c[j]) = (w[j] * (x_start + i as f64 * h) + ph[j]).sin_cos();
+                    }
                 } else {
-                    (s, c) = (s * cd + c * sd, c * cd - s * sd);
+                    for j in 0..LANES {
+                        let (sd, cd) = rot[j];
+                        (s[j], c[j]) = (s[j] * cd + c[j] * sd, c[j] * cd - s[j] * sd);
+                    }
                 }
-                node.0 += amp * s;
-                node.1 += amp * w * c;
+                for j in 0..k {
+                    node.0 += amp[j] * s[j];
+                    node.1 += amp[j] * w[j] * c[j];
+                }
             }
         }
         TrackTable {

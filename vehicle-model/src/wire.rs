@@ -7,6 +7,9 @@ use shm_types::{FrameFlags, SensorFrame, WIRE_VERSION};
 use crate::SensorSet;
 use crate::sensors::{Frame, MAX_CHANNELS};
 
+// The model's frame is the wire's, channel for channel.
+const _: () = assert!(MAX_CHANNELS == shm_types::MAX_CHANNELS);
+
 /// Why a wire frame is not a frame of this model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum FrameWireError {
@@ -32,7 +35,7 @@ impl Frame {
             publish_ns: 0,
             speed: self.speed,
             position: self.position,
-            valid: u64::from(self.valid),
+            valid: self.valid,
             flags: flags.bits(),
             reserved: 0,
             source_epoch,
@@ -41,7 +44,7 @@ impl Frame {
     }
 
     /// The frame a wire sample carries, and its sensor set. Channels past this model's
-    /// [`MAX_CHANNELS`] are not read.
+    /// [`MAX_CHANNELS`] (today the wire's own) are not read.
     pub fn from_wire(w: &SensorFrame) -> Result<(Frame, SensorSet), FrameWireError> {
         if w.version != WIRE_VERSION {
             return Err(FrameWireError::Version(w.version));
@@ -58,7 +61,7 @@ impl Frame {
             speed: w.speed,
             position: w.position,
             values,
-            valid: (w.valid & ((1u64 << MAX_CHANNELS) - 1)) as u32,
+            valid: w.valid & ((1u64 << MAX_CHANNELS) - 1),
         };
         Ok((frame, set))
     }
@@ -97,11 +100,16 @@ mod tests {
                 }
             })
             .collect();
-        let f = Frame::new(77, 0.077, 19.5, 1.5, &values);
-        let w = f.to_wire(SensorSet::FullState, 9, FrameFlags::LOSSLESS);
+        let f = Frame::new(77, 0.077, f64::NAN, f64::NAN, &values);
+        assert!(
+            f.is_valid(MAX_CHANNELS - 1),
+            "all 48 channels and a 64-bit mask"
+        );
+        let w = f.to_wire(SensorSet::Onboard, 9, FrameFlags::LOSSLESS);
         assert_eq!(w.flags(), FrameFlags::LOSSLESS);
         let (back, set) = Frame::from_wire(&w).expect("a frame of this model");
-        assert_eq!(set, SensorSet::FullState);
+        assert_eq!(set, SensorSet::Onboard);
+        assert!(back.speed.is_nan() && back.position.is_nan());
         assert_eq!(back.valid, f.valid);
         assert_eq!(back.valid & (1 << 5), 0);
         for i in (0..MAX_CHANNELS).filter(|&i| i != 5) {

@@ -576,7 +576,9 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
     let mut report = serde_json::Map::new();
     let mut hists = Vec::new();
     let mut sim_x = Vec::new();
-    for set in SensorSet::ALL {
+    // The onboard set needs a route, and its filter is the inertial one (the same 14
+    // lateral channels); `bench simulator` times its simulation.
+    for set in [SensorSet::FullState, SensorSet::Inertial] {
         let mut scenario = Scenario::switching();
         scenario.sensors.set = set;
         let t0 = Instant::now();

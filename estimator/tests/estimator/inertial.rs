@@ -54,6 +54,37 @@ fn only_inertial_estimates_are_flagged_creepage_unmeasured() {
 }
 
 #[test]
+fn onboard_frames_update_with_their_lateral_channels_and_take_speed_from_the_radar() {
+    use vehicle_model::onboard::{GROUND_SPEED_CHANNEL, ODOMETRY_CHANNEL, omega_channel};
+    let inertial = design(SensorSet::Inertial, &Tuning::inertial(), 1e-3);
+    let onboard = design(
+        SensorSet::Onboard,
+        &Tuning::for_sensors(SensorSet::Onboard),
+        1e-3,
+    );
+    // The same filter: 14 channel rows (then the anchors), the same H.
+    assert_eq!(onboard.n_channels, 14);
+    assert_eq!(onboard.h, inertial.h);
+    let mut values = vec![0.01; 29];
+    values[GROUND_SPEED_CHANNEL] = 17.5;
+    values[ODOMETRY_CHANNEL] = 1234.5;
+    values[omega_channel(Wheelset::FF)] = 1e6; // not a lateral channel: never read
+    let (mut a, mut b) = (KalmanFilter::new(&inertial), KalmanFilter::new(&onboard));
+    for seq in 0..50 {
+        let fa = Frame::new(seq, seq as f64 * 1e-3, 17.5, 1234.5, &values[..14]);
+        let fb = Frame::new(seq, seq as f64 * 1e-3, f64::NAN, f64::NAN, &values);
+        let (ea, eb) = (a.step(&fa), b.step(&fb));
+        assert_eq!(ea.force, eb.force);
+        assert_eq!(ea.creepage, eb.creepage);
+        assert_eq!((eb.speed, eb.position), (17.5, 1234.5));
+        assert!(
+            eb.health
+                .contains(estimator::EstimateHealth::CREEPAGE_UNMEASURED)
+        );
+    }
+}
+
+#[test]
 fn covariance_stays_bounded_and_positive_definite() {
     // 100 000 frames at 1 kHz, and one hour at a coarse 10 Hz.
     for (dt, n) in [(1e-3, 100_000u64), (0.1, 36_000)] {
