@@ -160,7 +160,7 @@ fn monitor_file(
     let counts = monitor.counts();
     if counts.unassessable > 0 {
         eprintln!(
-            "adhesion-monitor: warning: {name}: {} estimates come from a sensor set that measures no yaw relative to the track (inertial); adhesion was not judged from them",
+            "adhesion-monitor: warning: {name}: {} estimates come from a sensor set that measures no yaw relative to the track (inertial, onboard); adhesion was not judged from them",
             counts.unassessable
         );
     }

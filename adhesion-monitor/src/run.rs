@@ -177,7 +177,7 @@ impl Shell {
         self.emit_liveness(&step.cleared)?;
         if step.first_unassessable {
             eprintln!(
-                "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
+                "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial, onboard); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
             );
         }
         if !step.of_frame {

@@ -193,7 +193,7 @@ pub struct PipelineOptions {
     pub scenario: String,
     /// Duration of the simulated run (s).
     pub duration: f64,
-    /// A frames CSV to replay instead.
+    /// A frames CSV to replay instead, or another gateway source (`route:demo`).
     pub source: Option<String>,
     /// Gateway pace.
     pub pace: Option<String>,
@@ -291,11 +291,17 @@ pub fn run_pipeline(
         "--summary-json",
         &p("gateway.json"),
     ]);
-    if a.source.is_none() {
+    // A simulated source (a scenario, or a `route:`) takes the duration and the sensor set;
+    // a file has its own.
+    let simulated = a
+        .source
+        .as_deref()
+        .is_none_or(|s| s.starts_with("sim:") || s.starts_with("route:"));
+    if simulated {
         gw_args.extend(s(&["--duration", &a.duration.to_string()]));
-    }
-    if let (Some(set), None) = (&a.sensors, &a.source) {
-        gw_args.extend(s(&["--sensors", set]));
+        if let Some(set) = &a.sensors {
+            gw_args.extend(s(&["--sensors", set]));
+        }
     }
     if let Some(pace) = &a.pace {
         gw_args.extend(s(&["--pace", pace]));

@@ -13,8 +13,11 @@
 //!   pipeline;
 //! - [`service`]: the estimator process's handling of wire frames, heartbeats and counts,
 //!   without its shared memory;
-//! - [`wire`]: the estimate as the wire and the estimates file carry it.
+//! - [`wire`]: the estimate as the wire and the estimates file carry it;
+//! - [`calibration`]: each axle's rolling radius against the radar, learnt while it rolls
+//!   free (the onboard set's longitudinal estimation, issue #21, begins here).
 
+pub mod calibration;
 pub mod design;
 pub mod estimate;
 pub mod filter;

@@ -132,9 +132,11 @@ pub fn load_schedule(spec: &str) -> Result<AdhesionSchedule, InputError> {
 pub fn check_config(path: &Path, tuning: Option<crate::Loader<'_>>) -> (String, bool) {
     let params = |spec: &str| load_params(spec).map(|_| ()).map_err(|e| e.to_string());
     let scenario = |spec: &str| load_scenario(spec).map(|_| ()).map_err(|e| e.to_string());
+    let route = |spec: &str| load_route(spec).map(|_| ()).map_err(|e| e.to_string());
     let resolvers = crate::Resolvers {
         params: &params,
         scenario: &scenario,
+        route: &route,
         tuning,
     };
     crate::check_report(path, &resolvers)

@@ -19,6 +19,8 @@ pub struct Resolvers<'a> {
     pub params: Loader<'a>,
     /// A scenario of a `sim:` source: a preset name or a TOML file.
     pub scenario: Loader<'a>,
+    /// A route of a `route:` source: a preset name or a TOML file.
+    pub route: Loader<'a>,
     /// A tuning file (`None`: only checked to exist and be readable).
     pub tuning: Option<Loader<'a>>,
 }
@@ -99,6 +101,10 @@ pub(crate) fn check_installation(config: &Config, r: &mut Reader, resolve: &Reso
     let source = &config.gateway.source;
     if let Some(spec) = source.strip_prefix("sim:") {
         if let Err(e) = (resolve.scenario)(spec) {
+            r.error("gateway.source", e);
+        }
+    } else if let Some(spec) = source.strip_prefix("route:") {
+        if let Err(e) = (resolve.route)(spec) {
             r.error("gateway.source", e);
         }
     } else if source != "-" {

@@ -90,7 +90,8 @@ impl Default for BufferConfig {
 /// `sensor-gateway run`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GatewayConfig {
-    /// `sim:<scenario preset or file>`, a frames CSV file, or `-` for stdin.
+    /// `sim:<scenario preset or file>`, `route:<route preset or file>`, a frames CSV file, or
+    /// `-` for stdin.
     pub source: String,
     /// `realtime`, `max`, or a speed-up factor; `None`: realtime for `sim:`, max for files.
     pub pace: Option<String>,

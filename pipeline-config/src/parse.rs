@@ -410,6 +410,11 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
                 "gateway.source",
                 "`sim:` needs a scenario: `sim:switching`, `sim:dry`, … or `sim:<file.toml>`",
             );
+        } else if s.strip_prefix("route:").is_some_and(str::is_empty) {
+            r.error(
+                "gateway.source",
+                "`route:` needs a route: `route:demo`, `route:line` or `route:<file.toml>`",
+            );
         } else {
             c.gateway.source = s;
         }

@@ -21,8 +21,9 @@ pub struct RunArgs {
     /// Installation config (TOML); flags override its keys.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Frame source: `sim:<scenario preset or file>`, a frames CSV file, or `-` for stdin
-    /// [config `gateway.source`; default sim:switching].
+    /// Frame source: `sim:<scenario preset or file>`, `route:<route preset or file>` (the
+    /// onboard sensors unless `--sensors`), a frames CSV file, or `-` for stdin [config
+    /// `gateway.source`; default sim:switching].
     #[arg(long)]
     pub source: Option<String>,
     /// Pace: `realtime`, `max` (as fast as the estimator takes them), or a speed-up factor.

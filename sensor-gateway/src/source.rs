@@ -6,11 +6,12 @@ use std::io::BufRead;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use pipeline_config::load_scenario;
+use pipeline_config::{load_route, load_scenario};
 use run_files::{FileError, FrameReader, open_input};
 use shm_types::{FrameFlags, SensorFrame};
+use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::sensors::Frame;
-use vehicle_model::{SensorSet, Simulation};
+use vehicle_model::{SensorSet, Simulation, VehicleParams};
 
 /// A simulated source's options beyond its scenario: each overrides the scenario's.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -29,6 +30,8 @@ pub struct SimulationOverrides {
 pub enum FrameSource {
     /// A live simulated vehicle.
     Simulation(Box<Simulation>, SensorSet),
+    /// A live simulated vehicle running a route.
+    Route(Box<RouteSimulation>, SensorSet),
     /// A frames CSV file (or stdin).
     File {
         /// The reader.
@@ -51,8 +54,31 @@ pub enum Next {
 }
 
 impl FrameSource {
-    /// Open `spec`: `sim:<scenario preset or file>` or a frames file (`-`: stdin).
+    /// Open `spec`: `sim:<scenario preset or file>`, `route:<route preset or file>` or a
+    /// frames file (`-`: stdin). A route runs the `ward2011` vehicle as
+    /// [`RouteRun::standard`] does, with the `onboard` sensors unless `sim.sensors` says
+    /// otherwise (what a service train carries), until the train stops at the route's end.
     pub fn open(spec: &str, sim: &SimulationOverrides) -> Result<Self> {
+        if let Some(route) = spec.strip_prefix("route:") {
+            let route = load_route(route)?;
+            let mut run = RouteRun {
+                sensors: SensorSet::Onboard,
+                duration: sim.duration,
+                ..RouteRun::standard(route)
+            };
+            if let Some(s) = sim.seed {
+                run.seed = s;
+            }
+            if let Some(r) = sim.rate {
+                run.rate = r;
+            }
+            if let Some(s) = &sim.sensors {
+                run.sensors = SensorSet::from_name(s).context("--sensors")?;
+            }
+            let simulation = RouteSimulation::new(&VehicleParams::ward2011(), &run)
+                .with_context(|| format!("{spec}: cannot run"))?;
+            return Ok(FrameSource::Route(Box::new(simulation), run.sensors));
+        }
         if let Some(scenario) = spec.strip_prefix("sim:") {
             let (mut scenario, params) = load_scenario(scenario)?;
             if let Some(s) = sim.seed {
@@ -92,7 +118,7 @@ impl FrameSource {
     /// The sensor set of its frames.
     pub fn sensors(&self) -> SensorSet {
         match self {
-            FrameSource::Simulation(_, s) => *s,
+            FrameSource::Simulation(_, s) | FrameSource::Route(_, s) => *s,
             FrameSource::File { reader, .. } => reader.sensors(),
         }
     }
@@ -102,6 +128,9 @@ impl FrameSource {
     pub fn next_frame(&mut self, skip_bad: bool) -> Result<Next> {
         match self {
             FrameSource::Simulation(sim, _) => {
+                Ok(sim.next().map_or(Next::End, |s| Next::Frame(s.frame())))
+            }
+            FrameSource::Route(sim, _) => {
                 Ok(sim.next().map_or(Next::End, |s| Next::Frame(s.frame())))
             }
             FrameSource::File { reader, .. } => match reader.next_frame() {
@@ -117,7 +146,7 @@ impl FrameSource {
     /// file, as it arrives for stdin.
     pub fn default_pace(&self) -> Pace {
         match self {
-            FrameSource::Simulation(..) => Pace::Factor(1.0),
+            FrameSource::Simulation(..) | FrameSource::Route(..) => Pace::Factor(1.0),
             FrameSource::File { .. } => Pace::Max,
         }
     }
@@ -127,7 +156,7 @@ impl FrameSource {
     /// subscriber and marks its frames [`FrameFlags::LOSSLESS`] so every hop after it waits.
     pub fn delivery(&self, pace: Pace) -> Delivery {
         let live = match self {
-            FrameSource::Simulation(..) => pace != Pace::Max,
+            FrameSource::Simulation(..) | FrameSource::Route(..) => pace != Pace::Max,
             FrameSource::File { stdin, .. } => *stdin,
         };
         if live {
@@ -337,5 +366,31 @@ mod tests {
             eos.flags()
                 .contains(FrameFlags::LOSSLESS | FrameFlags::END_OF_STREAM)
         );
+    }
+
+    #[test]
+    fn a_route_source_runs_live_with_the_onboard_sensors_and_names_a_bad_route() {
+        let short = SimulationOverrides {
+            duration: Some(0.002),
+            ..SimulationOverrides::default()
+        };
+        let mut route = FrameSource::open("route:demo", &short).unwrap();
+        assert_eq!(route.sensors(), SensorSet::Onboard);
+        assert_eq!(route.default_pace(), Pace::Factor(1.0));
+        assert_eq!(route.delivery(Pace::Factor(1.0)), Delivery::Live);
+        let mut frames = 0;
+        while let Next::Frame(f) = route.next_frame(false).unwrap() {
+            assert!(f.speed.is_nan(), "an onboard frame has no true speed");
+            frames += 1;
+        }
+        assert_eq!(frames, 3);
+        let full = SimulationOverrides {
+            sensors: Some("full-state".into()),
+            ..short.clone()
+        };
+        let s = FrameSource::open("route:line", &full).unwrap();
+        assert_eq!(s.sensors(), SensorSet::FullState);
+        let e = FrameSource::open("route:nowhere", &short).err().unwrap();
+        assert!(format!("{e:#}").contains("nowhere"), "{e:#}");
     }
 }

@@ -23,7 +23,9 @@ struct Args {
     /// Duration of the simulated run (s).
     #[arg(long, default_value_t = 40.0)]
     duration: f64,
-    /// Replay this frames CSV instead of simulating (at `--pace`, default max).
+    /// Replay this frames CSV instead of simulating (at `--pace`, default max), or run a route
+    /// live: `route:demo`, `route:line` or `route:<file>` (the onboard sensors unless
+    /// `--sensors`; `--duration` cuts it).
     #[arg(long)]
     source: Option<String>,
     /// Pace: realtime, max or a speed-up factor.
@@ -123,7 +125,7 @@ fn run(a: Args) -> Result<()> {
     }
     if e["unassessable"].as_u64().unwrap_or(0) > 0 {
         println!(
-            "adhesion not judged from {} estimates: their sensor set measures no yaw relative to the track (inertial)",
+            "adhesion not judged from {} estimates: their sensor set measures no yaw relative to the track (inertial, onboard)",
             v(&e["unassessable"])
         );
     }

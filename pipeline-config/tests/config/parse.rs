@@ -277,6 +277,20 @@ fn wrong_section_types() {
     assert_eq!(keys, ["vehicle", "monitor.alert"], "{p:?}");
 }
 
+#[test]
+fn a_route_source_needs_a_route() {
+    let (_, problems) = parse("[gateway]\nsource = \"route:\"\n");
+    assert!(
+        problems
+            .iter()
+            .any(|p| p.key == "gateway.source" && p.message.contains("route:demo")),
+        "{problems:?}"
+    );
+    let (c, problems) = parse("[gateway]\nsource = \"route:line\"\n");
+    assert!(problems.is_empty(), "{problems:?}");
+    assert_eq!(c.gateway.source, "route:line");
+}
+
 fn arb_value() -> impl Strategy<Value = String> {
     prop_oneof![
         any::<i64>().prop_map(|i| i.to_string()),

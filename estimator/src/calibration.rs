@@ -1,0 +1,310 @@
+//! Each axle's rolling radius against the ground-speed radar, learnt on line while the axle
+//! rolls free (MODEL.md §11, issue #21): the first piece of the longitudinal estimation.
+//!
+//! A braking creepage is about 7e-4 on dry rail, while each axle's true radius differs from r0
+//! by up to ±1 % and the radar reads up to ±0.5 % off. The creepage ξ̄_x = (Ω r_w − V)/V needs
+//! only the ratio of the two: with the radar's reading v = (1 + k) V,
+//! ξ̄_x = Ω q_w / v − 1 where q_w = r_w (1 + k) is the axle's radius in the radar's units. While
+//! an axle carries no torque (no traction, no brake, no WSP) its creep force is only what
+//! spins it up or down with the train, −J Ω̇ / r (about 60 N at 0.1 m/s² on a trailer axle:
+//! a creepage of a few 1e-6), so v = q_w Ω there to that accuracy, and q_w is the slope of a
+//! regression of the radar's speed on the tachometer's spin through the origin:
+//! q̂_w = Σ v Ω / Σ Ω², with standard deviation σ_v / √(Σ Ω²) (the tachometer's noise,
+//! 0.02 rad/s on some 60 rad/s, biases it by (σ_Ω/Ω)² ≈ 1e-7). The sums run over the whole
+//! run: a radius changes by wear over months, not within one.
+//!
+//! Two things make a free axle creep a little, and so bias q̂_w: the train's acceleration
+//! (the creep force J Ω̇ / r that turns the axle, about −2e-5 at 0.5 m/s² on dry rail) and
+//! curves (the leading axle's yaw and the load transfer leave a mean creepage of the same
+//! order). So the learning is in two tiers: every free-rolling frame at first, which converges
+//! within the first minute of a run, biased by up to a few 1e-5; and, once enough of them have
+//! been seen, only blocks of frames in which the axle's spin was steady and the body's gyro
+//! saw straight track ([`RadiusRatio::steady`] says which tier a ratio comes from).
+//!
+//! Pure: frames in, ratios out; no allocation, no clock.
+
+use vehicle_model::onboard::{GROUND_SPEED_CHANNEL, omega_channel, torque_channel, wsp_channel};
+use vehicle_model::sensors::Frame;
+use vehicle_model::{Body, N_WHEELSETS, Wheelset};
+
+/// The body's yaw-rate gyro, the inertial channels' last.
+const BODY_GYRO: usize = 2 * Body::V.index() + 1;
+
+/// When an axle counts as rolling free, and what the radar's noise is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CalibrationSettings {
+    /// Frames per block: an axle learns from a block of consecutive frames at once, when it
+    /// rolled free in all of them and its spin changed little from the block before.
+    pub block_frames: u32,
+    /// Largest |Ω̇| (rad/s²) between the mean spins of two consecutive blocks: a free axle
+    /// that the train accelerates needs a creep force J Ω̇ / r to turn it, so it creeps
+    /// (0.5 m/s² gives about −2e-5 on dry rail, more on wet), and only a steady axle rolls at
+    /// the radar's speed.
+    pub max_spin_rate: f64,
+    /// Largest |curvature| (1/m) the body's gyro may show over a steady block, |ψ̇_V| / v.
+    pub max_curvature: f64,
+    /// Steady frames after which only they are used.
+    pub min_steady_frames: u64,
+    /// Largest |torque reading| of a free-rolling axle (N m). The reading's gain error scales
+    /// the torque, not its absence, so zero is zero.
+    pub max_torque: f64,
+    /// Lowest radar speed (m/s) at which a frame counts.
+    pub min_speed: f64,
+    /// The radar's noise σ (m/s), for the standard deviation of the ratio.
+    pub radar_sd: f64,
+    /// Free-rolling frames an axle needs before its ratio is reported.
+    pub min_frames: u64,
+}
+
+impl Default for CalibrationSettings {
+    /// Blocks of 100 frames, 0.1 rad/s² (0.045 m/s² at the rim), curvature 1e-4 /m (a
+    /// 10 km radius), 10 s of steady frames, 1 N m, 5 m/s, MODEL.md §11's 0.05 m/s, 1 s of
+    /// frames at 1 kHz.
+    fn default() -> Self {
+        CalibrationSettings {
+            block_frames: 100,
+            max_spin_rate: 0.1,
+            max_curvature: 1e-4,
+            min_steady_frames: 10_000,
+            max_torque: 1.0,
+            min_speed: 5.0,
+            radar_sd: 0.05,
+            min_frames: 1000,
+        }
+    }
+}
+
+/// One axle's calibration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RadiusRatio {
+    /// q_w = r_w (1 + k): the axle's rolling radius in the radar's units (m).
+    pub radius: f64,
+    /// Its standard deviation (m), from the radar's noise.
+    pub sd: f64,
+    /// Frames it was learnt from.
+    pub frames: u64,
+    /// Learnt from steady blocks on straight track only (else from every free-rolling frame).
+    pub steady: bool,
+}
+
+/// One axle's block of frames being gathered.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Block {
+    frames: u32,
+    /// Every frame of the block so far was free rolling.
+    free: bool,
+    sum_t: f64,
+    sum_omega: f64,
+    sum_v: f64,
+    sum_yaw_rate: f64,
+    yaw_frames: u32,
+    sum_v_omega: f64,
+    sum_omega2: f64,
+}
+
+/// Σ v Ω, Σ Ω² and the frame count of one tier.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Sums {
+    v_omega: f64,
+    omega2: f64,
+    frames: u64,
+}
+
+impl Sums {
+    fn add(&mut self, v_omega: f64, omega2: f64, frames: u64) {
+        self.v_omega += v_omega;
+        self.omega2 += omega2;
+        self.frames += frames;
+    }
+}
+
+/// The radius calibration of the four axles.
+#[derive(Clone, Debug)]
+pub struct RadiusCalibration {
+    settings: CalibrationSettings,
+    every: [Sums; N_WHEELSETS],
+    steady: [Sums; N_WHEELSETS],
+    block: [Block; N_WHEELSETS],
+    /// The previous block's mean time and spin, when it was free rolling.
+    previous: [Option<(f64, f64)>; N_WHEELSETS],
+}
+
+impl RadiusCalibration {
+    /// Nothing learnt yet.
+    pub fn new(settings: CalibrationSettings) -> Self {
+        RadiusCalibration {
+            settings,
+            every: [Sums::default(); N_WHEELSETS],
+            steady: [Sums::default(); N_WHEELSETS],
+            block: [Block::default(); N_WHEELSETS],
+            previous: [None; N_WHEELSETS],
+        }
+    }
+
+    /// Learn from one frame of the `onboard` set. An axle's frame is free rolling when its
+    /// tachometer, torque and WSP flag are valid, with no torque and no WSP, at a valid radar
+    /// speed above the minimum; it is learnt at once in the first tier. Frames also gather in
+    /// blocks; a block whose frames were all free rolling, with the mean spin within
+    /// [`CalibrationSettings::max_spin_rate`] of the block before (also free rolling) and the
+    /// body's gyro within [`CalibrationSettings::max_curvature`], is learnt in the steady
+    /// tier. Returns which axles learnt a steady block at this frame (bit `w.index()`).
+    pub fn update(&mut self, frame: &Frame) -> u8 {
+        let v = frame
+            .channel(GROUND_SPEED_CHANNEL)
+            .filter(|v| *v >= self.settings.min_speed);
+        let yaw_rate = frame.channel(BODY_GYRO);
+        let mut learnt = 0;
+        for w in Wheelset::ALL {
+            let i = w.index();
+            let reading = (
+                frame.channel(omega_channel(w)),
+                frame.channel(torque_channel(w)),
+                frame.channel(wsp_channel(w)),
+            );
+            let free = match (v, reading) {
+                (Some(v), (Some(omega), Some(torque), Some(wsp)))
+                    if torque.abs() <= self.settings.max_torque && wsp == 0.0 && omega > 0.0 =>
+                {
+                    Some((v, omega))
+                }
+                _ => None,
+            };
+            let b = &mut self.block[i];
+            if b.frames == 0 {
+                *b = Block {
+                    free: true,
+                    ..Block::default()
+                };
+            }
+            b.frames += 1;
+            match free {
+                Some((v, omega)) => {
+                    self.every[i].add(v * omega, omega * omega, 1);
+                    b.sum_t += frame.t;
+                    b.sum_omega += omega;
+                    b.sum_v += v;
+                    if let Some(r) = yaw_rate {
+                        b.sum_yaw_rate += r;
+                        b.yaw_frames += 1;
+                    }
+                    b.sum_v_omega += v * omega;
+                    b.sum_omega2 += omega * omega;
+                }
+                None => b.free = false,
+            }
+            if b.frames < self.settings.block_frames.max(1) {
+                continue;
+            }
+            let done = *b;
+            b.frames = 0;
+            if !done.free {
+                self.previous[i] = None;
+                continue;
+            }
+            let n = f64::from(done.frames);
+            let (t, omega) = (done.sum_t / n, done.sum_omega / n);
+            let steady = self.previous[i].is_some_and(|(t0, o0)| {
+                t > t0 && ((omega - o0) / (t - t0)).abs() <= self.settings.max_spin_rate
+            });
+            let straight = done.yaw_frames > 0
+                && (done.sum_yaw_rate / f64::from(done.yaw_frames)).abs()
+                    <= self.settings.max_curvature * done.sum_v / n;
+            self.previous[i] = Some((t, omega));
+            if steady && straight {
+                self.steady[i].add(done.sum_v_omega, done.sum_omega2, u64::from(done.frames));
+                learnt |= 1 << i;
+            }
+        }
+        learnt
+    }
+
+    /// Axle `w`'s ratio, once it has rolled free for [`CalibrationSettings::min_frames`].
+    pub fn ratio(&self, w: Wheelset) -> Option<RadiusRatio> {
+        let i = w.index();
+        let steady = self.steady[i].frames >= self.settings.min_steady_frames.max(1);
+        let sums = if steady {
+            self.steady[i]
+        } else {
+            self.every[i]
+        };
+        (sums.frames >= self.settings.min_frames.max(1)).then(|| RadiusRatio {
+            radius: sums.v_omega / sums.omega2,
+            sd: self.settings.radar_sd / sums.omega2.sqrt(),
+            frames: sums.frames,
+            steady,
+        })
+    }
+
+    /// Axle `w`'s mean longitudinal creepage in one frame, Ω q_w / v − 1 (+ traction), once
+    /// calibrated and when the frame has the spin and a radar speed above the minimum. One
+    /// frame's value carries the radar's noise (σ_v / v, 1.7e-3 at 30 m/s): it is the input
+    /// of a filter, not an estimate to judge by.
+    pub fn mean_creepage(&self, w: Wheelset, frame: &Frame) -> Option<f64> {
+        let q = self.ratio(w)?;
+        let v = frame
+            .channel(GROUND_SPEED_CHANNEL)
+            .filter(|v| *v >= self.settings.min_speed)?;
+        let omega = frame.channel(omega_channel(w))?;
+        Some(omega * q.radius / v - 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vehicle_model::onboard::N_ONBOARD_CHANNELS;
+
+    fn frame(v: f64, omega: [f64; 4], torque: [f64; 4], wsp: [f64; 4]) -> Frame {
+        let mut values = [0.0; N_ONBOARD_CHANNELS];
+        for w in Wheelset::ALL {
+            let i = w.index();
+            values[omega_channel(w)] = omega[i];
+            values[torque_channel(w)] = torque[i];
+            values[wsp_channel(w)] = wsp[i];
+        }
+        values[GROUND_SPEED_CHANNEL] = v;
+        Frame::new(0, 0.0, f64::NAN, f64::NAN, &values)
+    }
+
+    #[test]
+    fn only_free_rolling_axles_at_speed_are_learnt_and_the_ratio_is_exact_without_noise() {
+        let q = [0.4512, 0.4488, 0.45, 0.4530];
+        let mut c = RadiusCalibration::new(CalibrationSettings {
+            min_frames: 3,
+            block_frames: 2,
+            min_steady_frames: 4,
+            ..CalibrationSettings::default()
+        });
+        let mut t = 0.0;
+        let mut step = |c: &mut RadiusCalibration, v: f64, torque, wsp| {
+            let mut f = frame(v, q.map(|r| v / r), torque, wsp);
+            t += 1e-3;
+            f.t = t;
+            c.update(&f)
+        };
+        // FF free, FR braked, RF under WSP, RR free, at a steady speed: the first block is
+        // only the reference for the second's spin rate.
+        let (torque, wsp) = ([0.0, -800.0, 0.0, 0.5], [0.0, 0.0, 1.0, 0.0]);
+        let learnt: Vec<u8> = (0..6).map(|_| step(&mut c, 20.0, torque, wsp)).collect();
+        assert_eq!(learnt, [0, 0, 0, 0b1001, 0, 0b1001]);
+        assert_eq!(
+            c.ratio(Wheelset::FF).map(|q| (q.frames, q.steady)),
+            Some((4, true))
+        );
+        // Accelerating at 1 m/s²: Ω̇ over 2 rad/s², nothing learnt.
+        let learnt: Vec<u8> = (0..4)
+            .map(|k| step(&mut c, 20.001 + 1e-3 * k as f64, torque, wsp))
+            .collect();
+        assert_eq!(learnt, [0; 4]);
+        assert_eq!(step(&mut c, 4.0, [0.0; 4], [0.0; 4]), 0);
+        let ff = c.ratio(Wheelset::FF).unwrap();
+        assert!((ff.radius - q[0]).abs() < 1e-15 && ff.frames == 4 && ff.steady);
+        assert!(c.ratio(Wheelset::FR).is_none() && c.ratio(Wheelset::RF).is_none());
+        // A creepage of 1e-3 read back from one frame.
+        let v = 25.0;
+        let f = frame(v, q.map(|r| 1.001 * v / r), [0.0; 4], [0.0; 4]);
+        let xi = c.mean_creepage(Wheelset::RR, &f).unwrap();
+        assert!((xi - 1e-3).abs() < 1e-12, "{xi}");
+        assert!(c.mean_creepage(Wheelset::FR, &f).is_none());
+    }
+}
