@@ -436,18 +436,21 @@ impl KalmanFilter {
             ),
             _ => (frame.speed, frame.position),
         };
-        let speed = if measured_speed.is_finite() && measured_speed > 0.5 {
+        // The speed reported is the one measured (at rest too); the creepage divides by it
+        // no lower than 0.5 m/s. Frames without any speed take the nominal one.
+        let speed = if measured_speed.is_finite() {
             measured_speed
         } else {
             self.nominal_speed
         };
+        let creep_speed = if speed > 0.5 { speed } else { 0.5 };
         let force = Wheelset::ALL.map(|w| x[force_state(w)]);
         let moment = Wheelset::ALL.map(|w| x[moment_state(w)]);
         let force_sd = Wheelset::ALL.map(|w| sd(force_state(w)));
         let moment_sd = Wheelset::ALL.map(|w| sd(moment_state(w)));
         let creepage = Wheelset::ALL.map(|w| {
             let b = w.body();
-            x[b.state_ydot()] / speed - x[b.state_psi()]
+            x[b.state_ydot()] / creep_speed - x[b.state_psi()]
         });
         let converging = match &self.steady_sd {
             Some(steady) => force_sd

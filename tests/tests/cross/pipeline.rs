@@ -335,6 +335,98 @@ fn real_time_run_loses_nothing_and_accounts_for_every_frame() {
 }
 
 #[test]
+fn a_route_runs_through_the_pipeline_with_the_onboard_sensors() {
+    let _run = tests::alone();
+    let d = tmp("route");
+    let v = "xproc-route";
+    let mut mon = spawn(
+        "adhesion-monitor",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--cpu",
+            "0",
+            "--summary-json",
+            s(&d.join("mon.json")),
+        ],
+        Some(&d.join("alerts.jsonl")),
+    );
+    let mut est = spawn(
+        "estimator",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--exit-on-eos",
+            "--cpu",
+            "1",
+            "--wait-subscribers",
+            "1",
+            "--record",
+            s(&d.join("est.csv")),
+            "--summary-json",
+            s(&d.join("est.json")),
+        ],
+        None,
+    );
+    let mut gw = spawn(
+        "sensor-gateway",
+        &[
+            "run",
+            "--vehicle-id",
+            v,
+            "--source",
+            "route:demo",
+            "--duration",
+            "20",
+            "--pace",
+            "max",
+            "--cpu",
+            "0",
+            "--wait-subscribers",
+            "1",
+            "--summary-json",
+            s(&d.join("gw.json")),
+        ],
+        None,
+    );
+    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(60)), 0);
+    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(30)), 0);
+    assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(30)), 0);
+    let (gw, est, mon) = (
+        json(&d.join("gw.json")),
+        json(&d.join("est.json")),
+        json(&d.join("mon.json")),
+    );
+    // A replayed pace is lossless: every frame of the 20 s arrives and is estimated.
+    assert_eq!(gw["published"].as_u64().unwrap(), 20_001);
+    assert_eq!(est["frames_received"].as_u64().unwrap(), 20_001);
+    assert_eq!(est["frames_missing"], 0);
+    // Onboard estimates are not judged (creepage unmeasured), and the monitor says so.
+    assert_eq!(mon["estimates_unassessable"].as_u64().unwrap(), 20_001);
+    // The frames carry no true speed: the estimates take the radar's, the train starting
+    // from the platform and reaching about 14 m/s in 20 s.
+    let text = std::fs::read_to_string(d.join("est.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|c| *c == "speed").unwrap();
+    let speeds: Vec<f64> = lines
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(speeds.len(), 20_001);
+    let last = *speeds.last().unwrap();
+    assert!(speeds.iter().all(|v| v.is_finite()), "finite speeds");
+    assert!(
+        speeds[0].abs() < 0.2,
+        "at rest at the platform: {} m/s",
+        speeds[0]
+    );
+    assert!(last > 10.0 && last < 20.0, "{last} m/s after 20 s");
+}
+
+#[test]
 fn second_monitor_and_monitor_restart_leave_the_estimator_undisturbed() {
     let _run = tests::alone();
     let d = tmp("monitors");
