@@ -10,6 +10,22 @@
 pub mod creepage_delay;
 pub mod knobs;
 
+/// The route preset (first argument, default `line`) and the comma-separated seeds (second,
+/// default 2–6, the held-out ones) of a route experiment's command line.
+pub fn route_and_seeds(args: &[String]) -> (vehicle_model::Route, Vec<u64>) {
+    let route = args.get(1).map_or("line", String::as_str);
+    let seeds = args
+        .get(2)
+        .map_or("2,3,4,5,6", String::as_str)
+        .split(',')
+        .map(|s| s.trim().parse().expect("seeds: comma-separated integers"))
+        .collect();
+    (
+        vehicle_model::Route::preset(route).expect("a route preset"),
+        seeds,
+    )
+}
+
 pub use creepage_delay::CreepageDelay;
 
 use adhesion_monitor::{

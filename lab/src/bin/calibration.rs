@@ -14,14 +14,7 @@ const CHECKPOINTS: [f64; 4] = [30.0, 60.0, 120.0, 300.0];
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let route = args.get(1).map_or("line", String::as_str);
-    let seeds: Vec<u64> = args
-        .get(2)
-        .map_or("2,3,4,5,6", String::as_str)
-        .split(',')
-        .map(|s| s.trim().parse().expect("seeds: comma-separated integers"))
-        .collect();
-    let route = Route::preset(route).expect("a route preset");
+    let (route, seeds) = lab::route_and_seeds(&args);
     let rows: Vec<String> = seeds
         .par_iter()
         .map(|&seed| {

@@ -44,18 +44,11 @@ impl Line {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let route = args.get(1).map_or("line", String::as_str);
-    let seeds: Vec<u64> = args
-        .get(2)
-        .map_or("2,3,4,5,6", String::as_str)
-        .split(',')
-        .map(|s| s.trim().parse().expect("seeds: comma-separated integers"))
-        .collect();
+    let (route, seeds) = lab::route_and_seeds(&args);
     let t_max: f64 = std::env::var("TMAX")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(5000.0);
-    let route = Route::preset(route).expect("a route preset");
     let rows: Vec<String> = seeds
         .par_iter()
         .map(|&seed| {

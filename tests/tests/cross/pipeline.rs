@@ -254,11 +254,18 @@ fn replay_matches_offline(name: &str, seconds: u64, buffers: Option<(usize, usiz
     }
 }
 
-#[test]
-fn real_time_run_loses_nothing_and_accounts_for_every_frame() {
-    let _run = tests::alone();
-    let d = tmp("acct");
-    let v = "xproc-acct";
+/// The monitor, the estimator (with `estimator_extra`) and the gateway (with
+/// `gateway_source`: its source, duration and pace) of vehicle `v`, run to the end of the
+/// source; their summaries (gateway, estimator, monitor).
+fn run_three(
+    d: &Path,
+    v: &str,
+    gateway_source: &[&str],
+    estimator_extra: &[&str],
+) -> (serde_json::Value, serde_json::Value, serde_json::Value) {
+    let summary = |name: &str| d.join(name);
+    let (mon_json, est_json, gw_json) =
+        (summary("mon.json"), summary("est.json"), summary("gw.json"));
     let mut mon = spawn(
         "adhesion-monitor",
         &[
@@ -269,53 +276,47 @@ fn real_time_run_loses_nothing_and_accounts_for_every_frame() {
             "--cpu",
             "0",
             "--summary-json",
-            s(&d.join("mon.json")),
+            s(&mon_json),
         ],
         Some(&d.join("alerts.jsonl")),
     );
-    let mut est = spawn(
-        "estimator",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--exit-on-eos",
-            "--cpu",
-            "1",
-            "--wait-subscribers",
-            "1",
-            "--summary-json",
-            s(&d.join("est.json")),
-        ],
-        None,
-    );
-    let mut gw = spawn(
-        "sensor-gateway",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--source",
-            "sim:dry",
-            "--duration",
-            "10",
-            "--cpu",
-            "0",
-            "--wait-subscribers",
-            "1",
-            "--summary-json",
-            s(&d.join("gw.json")),
-        ],
-        None,
-    );
+    let mut est_args = vec![
+        "run",
+        "--vehicle-id",
+        v,
+        "--exit-on-eos",
+        "--cpu",
+        "1",
+        "--wait-subscribers",
+        "1",
+        "--summary-json",
+        s(&est_json),
+    ];
+    est_args.extend_from_slice(estimator_extra);
+    let mut est = spawn("estimator", &est_args, None);
+    let mut gw_args = vec!["run", "--vehicle-id", v];
+    gw_args.extend_from_slice(gateway_source);
+    gw_args.extend_from_slice(&[
+        "--cpu",
+        "0",
+        "--wait-subscribers",
+        "1",
+        "--summary-json",
+        s(&gw_json),
+    ]);
+    let mut gw = spawn("sensor-gateway", &gw_args, None);
     assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(60)), 0);
     assert_eq!(wait(&mut est, "estimator", Duration::from_secs(30)), 0);
     assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(30)), 0);
-    let (gw, est, mon) = (
-        json(&d.join("gw.json")),
-        json(&d.join("est.json")),
-        json(&d.join("mon.json")),
-    );
+    (json(&gw_json), json(&est_json), json(&mon_json))
+}
+
+#[test]
+fn real_time_run_loses_nothing_and_accounts_for_every_frame() {
+    let _run = tests::alone();
+    let d = tmp("acct");
+    let v = "xproc-acct";
+    let (gw, est, mon) = run_three(&d, v, &["--source", "sim:dry", "--duration", "10"], &[]);
     let published = gw["published"].as_u64().unwrap();
     let received = est["frames_received"].as_u64().unwrap();
     let missing = est["frames_missing"].as_u64().unwrap();
@@ -339,66 +340,18 @@ fn a_route_runs_through_the_pipeline_with_the_onboard_sensors() {
     let _run = tests::alone();
     let d = tmp("route");
     let v = "xproc-route";
-    let mut mon = spawn(
-        "adhesion-monitor",
+    let (gw, est, mon) = run_three(
+        &d,
+        v,
         &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--exit-on-eos",
-            "--cpu",
-            "0",
-            "--summary-json",
-            s(&d.join("mon.json")),
-        ],
-        Some(&d.join("alerts.jsonl")),
-    );
-    let mut est = spawn(
-        "estimator",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--exit-on-eos",
-            "--cpu",
-            "1",
-            "--wait-subscribers",
-            "1",
-            "--record",
-            s(&d.join("est.csv")),
-            "--summary-json",
-            s(&d.join("est.json")),
-        ],
-        None,
-    );
-    let mut gw = spawn(
-        "sensor-gateway",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
             "--source",
             "route:demo",
             "--duration",
             "20",
             "--pace",
             "max",
-            "--cpu",
-            "0",
-            "--wait-subscribers",
-            "1",
-            "--summary-json",
-            s(&d.join("gw.json")),
         ],
-        None,
-    );
-    assert_eq!(wait(&mut gw, "gateway", Duration::from_secs(60)), 0);
-    assert_eq!(wait(&mut est, "estimator", Duration::from_secs(30)), 0);
-    assert_eq!(wait(&mut mon, "monitor", Duration::from_secs(30)), 0);
-    let (gw, est, mon) = (
-        json(&d.join("gw.json")),
-        json(&d.join("est.json")),
-        json(&d.join("mon.json")),
+        &["--record", s(&d.join("est.csv"))],
     );
     // A replayed pace is lossless: every frame of the 20 s arrives and is estimated.
     assert_eq!(gw["published"].as_u64().unwrap(), 20_001);
