@@ -169,13 +169,15 @@ impl ClassifierConfig {
 }
 
 /// Estimates with these health flags are not used: the filter is settling after a start,
-/// a reset or a source restart, the estimate is a prediction without measurements, or its
-/// creepage is not measured (inertial sensors).
+/// a reset or a source restart, the estimate is a prediction without measurements, its
+/// creepage is not measured (inertial sensors), or it was made off the installed route
+/// (without the curving inputs its forces in a curve are wrong).
 pub const UNUSABLE: EstimateHealth = EstimateHealth::CONVERGING
     .union(EstimateHealth::RESET)
     .union(EstimateHealth::PREDICT_ONLY)
     .union(EstimateHealth::RESTART)
-    .union(EstimateHealth::CREEPAGE_UNMEASURED);
+    .union(EstimateHealth::CREEPAGE_UNMEASURED)
+    .union(EstimateHealth::OFF_ROUTE);
 
 /// Longitudinal creepages ξ_x known from outside the estimator, with their uncertainty.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -210,6 +210,9 @@ pub struct PipelineOptions {
     /// RSS growth is measured from this run time on (s; default 60 s, or half the run if
     /// shorter).
     pub rss_warmup_s: Option<f64>,
+    /// The route installed in the estimator (its curving inputs); default the route of a
+    /// `route:` source, none otherwise.
+    pub route: Option<String>,
 }
 
 /// Run the three processes once and return the combined report. `on_alert` gets every alert
@@ -271,6 +274,15 @@ pub fn run_pipeline(
     ]);
     if a.spin {
         est_args.push("--spin".into());
+    }
+    let installed = a.route.clone().or_else(|| {
+        a.source
+            .as_deref()
+            .and_then(|s| s.strip_prefix("route:"))
+            .map(str::to_string)
+    });
+    if let Some(route) = &installed {
+        est_args.extend(s(&["--route", route]));
     }
     let mut estimator =
         Proc::spawn_logged(&dir, "estimator", &est_args, None, Some(&log("estimator")))?;

@@ -4,9 +4,10 @@
 
 use nalgebra::{DMatrix, DVector};
 use vehicle_model::VehicleParams;
-use vehicle_model::body::{Body, N_MECH};
+use vehicle_model::body::{Body, N_DOF, N_MECH};
 use vehicle_model::filter_model::{N_STATES, continuous_state_matrix, measurement_matrix};
 use vehicle_model::sensors::{NoiseSigmas, SensorSet};
+use vehicle_model::suspension::mass_diagonal;
 
 use crate::tuning::Tuning;
 
@@ -66,6 +67,22 @@ pub struct FilterDesign {
     pub n_channels: usize,
     /// Initial covariance, scaled, diagonal.
     pub p0: DVector<f64>,
+    /// Γ̃ = S⁻¹ ∫₀ᵀ e^{Aτ} dτ B (36 × 14): how a known generalised load held over one frame
+    /// (N, N m per `Body::dof_*` coordinate, [`vehicle_model::quasi_static`]) moves the scaled
+    /// state.
+    pub input_gain: DMatrix<f64>,
+    /// 1 / mass or inertia of every coordinate (1/kg, 1/(kg m²)): B's non-zero entries.
+    pub inverse_mass: [f64; N_DOF],
+}
+
+/// Γ = ∫₀ᵀ e^{Aτ} dτ B, the zero-order-hold input matrix, from the exponential of the
+/// augmented matrix [[A, B], [0, 0]] T.
+pub fn input_gain(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> DMatrix<f64> {
+    let (n, m) = b.shape();
+    let mut aug = DMatrix::zeros(n + m, n + m);
+    aug.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
+    aug.view_mut((0, n), (n, m)).copy_from(&(b * dt));
+    aug.exp().view((0, n), (n, m)).into_owned()
 }
 
 /// Φ = e^{A T} and Q_d = ∫₀ᵀ e^{A s} Q e^{Aᵀ s} ds by Van Loan's method.
@@ -162,6 +179,16 @@ impl FilterDesign {
         for i in 0..N_STATES {
             p0[i] = (p0[i] / s[i]).powi(2);
         }
+        let mass = mass_diagonal(params);
+        let inverse_mass = mass.map(|m| 1.0 / m);
+        let mut b_s = DMatrix::zeros(N_STATES, N_DOF);
+        for body in Body::ALL {
+            b_s[(body.state_ydot(), body.dof_y())] =
+                inverse_mass[body.dof_y()] / s[body.state_ydot()];
+            b_s[(body.state_psidot(), body.dof_psi())] =
+                inverse_mass[body.dof_psi()] / s[body.state_psidot()];
+        }
+        let input_gain = input_gain(&a_s, &b_s, dt);
         FilterDesign {
             sensors,
             tuning: tuning.clone(),
@@ -178,6 +205,8 @@ impl FilterDesign {
             rows,
             n_channels,
             p0,
+            input_gain,
+            inverse_mass,
         }
     }
 
@@ -226,6 +255,26 @@ mod tests {
         let reference = sum * (h / 3.0);
         let rel = (&qd - &reference).norm() / reference.norm();
         assert!(rel < 1e-10, "relative error {rel:e}");
+    }
+
+    #[test]
+    fn the_input_gain_is_the_integral_of_the_state_transition() {
+        // Γ = ∫₀ᵀ e^{Aτ} dτ B by Simpson's rule; and A Γ = (Φ − I) B for any A.
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, -40.0, -0.8, 2.0, 0.0, 0.0, -0.5]);
+        let b = DMatrix::from_row_slice(3, 2, &[0.0, 0.0, 1.5, 0.0, 0.0, -2.0]);
+        let dt = 0.2;
+        let gamma = input_gain(&a, &b, dt);
+        let n = 2000;
+        let h = dt / n as f64;
+        let mut sum = DMatrix::identity(3, 3) + (&a * dt).exp();
+        for k in 1..n {
+            sum += (&a * (k as f64 * h)).exp() * if k % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        let reference = sum * (h / 3.0) * &b;
+        let rel = (&gamma - &reference).norm() / reference.norm();
+        assert!(rel < 1e-10, "relative error {rel:e}");
+        let identity = &a * &gamma - ((&a * dt).exp() - DMatrix::identity(3, 3)) * &b;
+        assert!(identity.norm() < 1e-12 * b.norm());
     }
 
     #[test]

@@ -14,13 +14,30 @@ use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::reborrow::*;
 use faer::{Accum, Mat, MatMut, MatRef, Par, Spec};
 use nalgebra::DMatrix;
-use vehicle_model::body::{N_MECH, N_WHEELSETS, Wheelset};
+use vehicle_model::body::{Body, N_BODIES, N_DOF, N_MECH, N_WHEELSETS, Wheelset};
 use vehicle_model::filter_model::{N_STATES, force_state, moment_state};
+use vehicle_model::quasi_static::CurvingInput;
 use vehicle_model::sensors::Frame;
 
 use crate::design::{FilterDesign, SparseRow};
 use crate::estimate::{Counters, Estimate, EstimateHealth};
 use crate::riccati;
+
+/// The quasi-static value of mechanical state `k` (SI): the coordinates' positions, zero
+/// rates. Force states have none (the input carries the quasi-static forces).
+fn quasi_static_state(u: &CurvingInput, k: usize) -> f64 {
+    if k >= N_MECH {
+        return 0.0;
+    }
+    let b = Body::ALL[k / 4];
+    if k == b.state_y() {
+        u.coordinates[b.dof_y()]
+    } else if k == b.state_psi() {
+        u.coordinates[b.dof_psi()]
+    } else {
+        0.0
+    }
+}
 
 /// How often the full Cholesky positive-definiteness check runs (frames).
 pub const PD_CHECK_INTERVAL: u64 = 64;
@@ -61,13 +78,14 @@ impl Square {
 struct Step<'a> {
     filter: &'a mut KalmanFilter,
     frame: &'a Frame,
+    input: Option<&'a CurvingInput>,
 }
 
 impl pulp::WithSimd for Step<'_> {
     type Output = Estimate;
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Estimate {
-        self.filter.step_impl(self.frame)
+        self.filter.step_impl(self.frame, self.input)
     }
 }
 
@@ -106,6 +124,12 @@ pub struct KalmanFilter {
     nu: Mat<f64>,
     /// Instruction set chosen at start for the SIMD dispatch.
     arch: pulp::Arch,
+    /// Γ̃ (N × 14, column-major): a known load's effect over one frame.
+    input_gain: Vec<f64>,
+    /// 1 / mass or inertia of every coordinate.
+    inverse_mass: [f64; N_DOF],
+    /// Whether the lateral channels are inertial (they then read a_cd and V κ on a route).
+    inertial: bool,
 }
 
 impl KalmanFilter {
@@ -165,6 +189,9 @@ impl KalmanFilter {
             s: Mat::zeros(m, m),
             nu: Mat::zeros(m, 1),
             arch: pulp::Arch::new(),
+            input_gain: design.input_gain.as_slice().to_vec(),
+            inverse_mass: design.inverse_mass,
+            inertial: design.sensors.is_inertial(),
         };
         f.initialise();
         f
@@ -199,15 +226,25 @@ impl KalmanFilter {
         x
     }
 
-    /// x⁻ = Φ x, P⁻ = Φ P Φᵀ + Q_d. P is kept as its lower triangle; the second product
-    /// computes the lower half only.
+    /// x⁻ = Φ x (+ Γ̃ u with a known load u), P⁻ = Φ P Φᵀ + Q_d. P is kept as its lower
+    /// triangle; the second product computes the lower half only.
     #[inline(always)]
-    pub fn predict(&mut self) {
+    pub fn predict(&mut self, load: Option<&[f64; N_DOF]>) {
         let mut next = [0.0; N_STATES];
         for (j, &xj) in self.x.iter().enumerate() {
             if xj != 0.0 {
                 for (t, &a) in next.iter_mut().zip(self.phi.col(j)) {
                     *t += a * xj;
+                }
+            }
+        }
+        if let Some(u) = load {
+            for (j, &uj) in u.iter().enumerate() {
+                if uj != 0.0 {
+                    let col = &self.input_gain[j * N..(j + 1) * N];
+                    for (t, &g) in next.iter_mut().zip(col) {
+                        *t += g * uj;
+                    }
                 }
             }
         }
@@ -258,15 +295,32 @@ impl KalmanFilter {
     /// of P is stored and written. Returns the number of channels used, or `None` if S is
     /// not positive definite (P is then broken and the caller resets).
     #[inline(always)]
-    fn update(&mut self, frame: &Frame, flags: &mut EstimateHealth) -> Option<usize> {
+    fn update(
+        &mut self,
+        frame: &Frame,
+        input: Option<&CurvingInput>,
+        flags: &mut EstimateHealth,
+    ) -> Option<usize> {
         self.selected.clear();
         for r in 0..self.rows.len() {
             if r >= self.n_channels {
-                // Anchor pseudo-measurement: value 0, always present.
-                self.selected.push((r, 0.0));
+                // Anchor pseudo-measurement of one state: its quasi-static value on a route
+                // (the coordinates are the mechanical states' positions), else 0.
+                let z = match input {
+                    Some(u) => self.rows[r]
+                        .terms
+                        .iter()
+                        .map(|&(k, c)| c * quasi_static_state(u, k) / self.scale[k])
+                        .sum(),
+                    None => 0.0,
+                };
+                self.selected.push((r, z));
                 continue;
             }
-            let z = frame.values[r];
+            let z = match input {
+                Some(u) if self.inertial => frame.values[r] - self.known_reading(u, r),
+                _ => frame.values[r],
+            };
             if frame.is_valid(r) && z.is_finite() {
                 self.selected.push((r, z * self.inv_sigma[r]));
             } else {
@@ -346,6 +400,22 @@ impl KalmanFilter {
         Some(used)
     }
 
+    /// What lateral channel `r` of an inertial set reads beyond the filter's C x on a route:
+    /// an accelerometer a_cd and the known load's acceleration, a gyro the tangent's V κ.
+    #[inline(always)]
+    fn known_reading(&self, u: &CurvingInput, r: usize) -> f64 {
+        if r >= 2 * N_BODIES {
+            return 0.0;
+        }
+        // Channels 2k and 2k + 1: body k's accelerometer and gyro.
+        let b = Body::ALL[r / 2];
+        if r.is_multiple_of(2) {
+            u.cant_deficiency[b.index()] + u.load[b.dof_y()] * self.inverse_mass[b.dof_y()]
+        } else {
+            u.tangent_yaw_rate[b.index()]
+        }
+    }
+
     #[inline(always)]
     fn covariance_is_valid(&mut self, full_check: bool) -> bool {
         for i in 0..N {
@@ -375,15 +445,24 @@ impl KalmanFilter {
     /// compiled for the best instruction set the CPU has (AVX2+FMA, AVX-512, …) while the
     /// binary stays portable.
     pub fn step(&mut self, frame: &Frame) -> Estimate {
+        self.step_on(frame, None)
+    }
+
+    /// [`KalmanFilter::step`] on a route: `input` is the route's known load and quasi-static
+    /// solution where the frame was taken ([`vehicle_model::quasi_static`]). The force
+    /// states then carry each wheelset's force beyond the quasi-static one, and the estimate
+    /// reports their sum.
+    pub fn step_on(&mut self, frame: &Frame, input: Option<&CurvingInput>) -> Estimate {
         let arch = self.arch;
         arch.dispatch(Step {
             filter: self,
             frame,
+            input,
         })
     }
 
     #[inline(always)]
-    fn step_impl(&mut self, frame: &Frame) -> Estimate {
+    fn step_impl(&mut self, frame: &Frame, input: Option<&CurvingInput>) -> Estimate {
         let mut flags = self.design_flags;
         match self.last_seq {
             None => {}
@@ -394,7 +473,7 @@ impl KalmanFilter {
                     self.counters.gap_frames += steps - 1;
                 }
                 for _ in 0..steps {
-                    self.predict();
+                    self.predict(input.map(|u| &u.load));
                 }
             }
             Some(_) => {
@@ -405,7 +484,7 @@ impl KalmanFilter {
         }
         self.last_seq = Some(frame.seq);
         // `None`: S = H̃PH̃ᵀ + I is not positive definite, so P is broken; reset below.
-        let update = self.update(frame, &mut flags);
+        let update = self.update(frame, input, &mut flags);
         let used = update.unwrap_or(0);
         if used == 0 {
             flags |= EstimateHealth::PREDICT_ONLY;
@@ -421,11 +500,16 @@ impl KalmanFilter {
             self.counters.resets += 1;
             self.initialise();
         }
-        self.estimate(frame, flags)
+        self.estimate(frame, input, flags)
     }
 
     #[inline(always)]
-    fn estimate(&self, frame: &Frame, mut flags: EstimateHealth) -> Estimate {
+    fn estimate(
+        &self,
+        frame: &Frame,
+        input: Option<&CurvingInput>,
+        mut flags: EstimateHealth,
+    ) -> Estimate {
         let x = self.state_si();
         let sd = |i: usize| self.p.at(i, i).max(0.0).sqrt() * self.scale[i];
         // A frame's true speed and position, else the radar's and the odometry's.
@@ -444,8 +528,11 @@ impl KalmanFilter {
             self.nominal_speed
         };
         let creep_speed = if speed > 0.5 { speed } else { 0.5 };
-        let force = Wheelset::ALL.map(|w| x[force_state(w)]);
-        let moment = Wheelset::ALL.map(|w| x[moment_state(w)]);
+        let (force_qs, moment_qs) = input.map_or(([0.0; N_WHEELSETS], [0.0; N_WHEELSETS]), |u| {
+            (u.force, u.moment)
+        });
+        let force = Wheelset::ALL.map(|w| x[force_state(w)] + force_qs[w.index()]);
+        let moment = Wheelset::ALL.map(|w| x[moment_state(w)] + moment_qs[w.index()]);
         let force_sd = Wheelset::ALL.map(|w| sd(force_state(w)));
         let moment_sd = Wheelset::ALL.map(|w| sd(moment_state(w)));
         let creepage = Wheelset::ALL.map(|w| {

@@ -15,14 +15,19 @@
 //!   without its shared memory;
 //! - [`wire`]: the estimate as the wire and the estimates file carry it;
 //! - [`calibration`]: each axle's rolling radius against the radar, learnt while it rolls
-//!   free (the onboard set's longitudinal estimation, issue #21, begins here).
+//!   free (the onboard set's longitudinal estimation, issue #21, begins here);
+//! - [`route_input`]: the installed route under each frame, its curving inputs to the filter
+//!   ([`vehicle_model::quasi_static`]); [`position`]: the odometry corrected by the route's
+//!   curvature and the position fixes.
 
 pub mod calibration;
 pub mod design;
 pub mod estimate;
 pub mod filter;
 pub mod observability;
+pub mod position;
 pub mod riccati;
+pub mod route_input;
 pub mod score;
 pub mod service;
 pub mod smoother;

@@ -11,7 +11,7 @@ use estimator::design::FilterDesign;
 use estimator::score::{SETTLE_S, fit, join_by_seq};
 use estimator::table3::{PAPER_TABLE3, RunFits, perturbed, simulate_and_estimate, table3};
 use estimator::{EstimatorStage, SMOOTHING_LAG_FRAMES, StageSettings, Tuning, riccati};
-use pipeline_config::load_params;
+use pipeline_config::{load_params, load_route};
 use run_files::plot::{LinePlot, Series};
 use run_files::{EstimateWriter, FrameReader, Table, create_output, open_input};
 use vehicle_model::filter_model::state_names;
@@ -39,6 +39,11 @@ struct FilterArgs {
     /// Vehicle parameters of the filter model: preset name or TOML file.
     #[arg(long, default_value = "ward2011")]
     params: String,
+    /// The route the frames were taken on (preset or route TOML file): its curvature and
+    /// cant under the frames' position enter the filter as known inputs. Without it, tangent
+    /// track is assumed.
+    #[arg(long)]
+    route: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -71,9 +76,14 @@ enum Command {
         /// Truth CSV (from `sensor-gateway simulate --truth`).
         #[arg(long)]
         truth: String,
-        /// Print one JSON object keyed by column name.
+        /// Print one JSON object keyed by column name (with `--route`: by section, then
+        /// column).
         #[arg(long)]
         json: bool,
+        /// Score by section of this route (preset or file): each tangent, transition and curve
+        /// apart with its own means removed, and pooled by kind; only frames above 5 m/s.
+        #[arg(long)]
+        route: Option<String>,
     },
     /// Reproduce the paper's Table 3: simulate the four adhesion levels, estimate, score.
     Table3 {
@@ -173,7 +183,16 @@ fn run(cli: Cli) -> Result<()> {
             estimates,
             truth,
             json,
-        } => score(&estimates, &truth, json),
+            route,
+        } => match route {
+            None => score(&estimates, &truth, json),
+            Some(spec) => score_by_section(
+                &estimates,
+                &truth,
+                &load_route(&spec).context("--route")?,
+                json,
+            ),
+        },
         Command::Table3 {
             duration,
             seed,
@@ -292,11 +311,17 @@ fn offline(
     if !(dt.is_finite() && dt > 0.0 && dt < 1.0) {
         bail!("{name}: cannot infer the frame period from the first two frames (dt = {dt} s)");
     }
+    let route = args
+        .route
+        .as_deref()
+        .map(|spec| load_route(spec).context("--route"))
+        .transpose()?;
     let mut stage = EstimatorStage::new(StageSettings {
         params,
         tuning: Some(tuning),
         frame_period_s: (dt * 1e9).round() / 1e9,
         smoothing_lag: usize::from(smoothing_lag),
+        route,
     });
     let w = create_output(out).with_context(|| format!("{out}: cannot create"))?;
     let mut w = EstimateWriter::new(w).context("writing estimates")?;
@@ -320,6 +345,12 @@ fn offline(
             if skipped == 1 { "" } else { "s" }
         );
     }
+    if stage.off_route_frames() > 0 {
+        eprintln!(
+            "estimator: {} frames had no position on the route (flagged off_route, estimated as on tangent track)",
+            stage.off_route_frames()
+        );
+    }
     if stage.off_gain_frames() > 0 {
         eprintln!(
             "estimator: {} frames' corrections were off the smoother's steady gain (passed on unsmoothed)",
@@ -334,20 +365,35 @@ fn read_table(path: &str) -> Result<Table> {
     Ok(Table::read(r, &name)?)
 }
 
-fn score(estimates: &str, truth: &str, json: bool) -> Result<()> {
+/// A column of a table, or an error naming the file.
+fn need(t: &Table, file: &str, c: &str) -> Result<Vec<f64>> {
+    Ok(t.column(c)
+        .with_context(|| format!("{file}: missing column `{c}`"))?
+        .to_vec())
+}
+
+/// An estimates table and a truth table, their rows paired by seq after the settling time.
+struct Paired {
+    est: Table,
+    tru: Table,
+    /// (estimate row, truth row).
+    pairs: Vec<(usize, usize)>,
+}
+
+fn paired(estimates: &str, truth: &str) -> Result<Paired> {
     let est = read_table(estimates)?;
     let tru = read_table(truth)?;
-    let need = |t: &Table, file: &str, c: &str| -> Result<Vec<f64>> {
-        Ok(t.column(c)
-            .with_context(|| format!("{file}: missing column `{c}`"))?
-            .to_vec())
-    };
     let pairs = join_by_seq(
         &need(&est, estimates, "seq")?,
         &need(&tru, truth, "seq")?,
         &need(&tru, truth, "t")?,
         SETTLE_S,
     );
+    Ok(Paired { est, tru, pairs })
+}
+
+fn score(estimates: &str, truth: &str, json: bool) -> Result<()> {
+    let Paired { est, tru, pairs } = paired(estimates, truth)?;
     if pairs.len() < 10 {
         bail!(
             "only {} frames in common after {SETTLE_S} s: are these files from the same run?",
@@ -385,6 +431,141 @@ fn score(estimates: &str, truth: &str, json: bool) -> Result<()> {
             let unit = if c.starts_with('F') { "N" } else { "N m" };
             println!("{c:<6} {:>8.4} {:>10.1} {unit}", f.r2, f.rms_error);
         }
+    }
+    Ok(())
+}
+
+/// Frames below this speed (m/s) are not scored by section: nobody judges adhesion there.
+const SECTION_SCORE_MIN_SPEED: f64 = 5.0;
+
+fn score_by_section(
+    estimates: &str,
+    truth: &str,
+    route: &vehicle_model::Route,
+    json: bool,
+) -> Result<()> {
+    use estimator::score::FitSums;
+    let Paired { est, tru, pairs } = paired(estimates, truth)?;
+    let position = need(&tru, truth, "position")?;
+    let speed = need(&tru, truth, "speed")?;
+    let sections = route.sections();
+    // Members of each section: pair indices whose truth position lies in it, at speed.
+    let mut members = vec![Vec::new(); sections.len()];
+    for (k, &(_, j)) in pairs.iter().enumerate() {
+        if speed[j] < SECTION_SCORE_MIN_SPEED {
+            continue;
+        }
+        if let Some(i) = sections
+            .iter()
+            .position(|s| (s.from_m..s.to_m).contains(&position[j]))
+        {
+            members[i].push(k);
+        }
+    }
+    let columns: Vec<String> = ["F", "M"]
+        .iter()
+        .flat_map(|p| Wheelset::ALL.map(|w| format!("{p}_{}", w.name())))
+        .collect();
+    let mut values = Vec::new();
+    for c in &columns {
+        let e = need(&est, estimates, c)?;
+        let t = need(&tru, truth, c)?;
+        let ev: Vec<f64> = pairs.iter().map(|&(i, _)| e[i]).collect();
+        let tv: Vec<f64> = pairs.iter().map(|&(_, j)| t[j]).collect();
+        values.push((ev, tv));
+    }
+    let mean =
+        |v: &[f64], m: &[usize]| m.iter().map(|&i| v[i]).sum::<f64>() / m.len().max(1) as f64;
+    let mut by_section = serde_json::Map::new();
+    let mut by_kind: std::collections::BTreeMap<String, Vec<FitSums>> = Default::default();
+    let mut table = Vec::new();
+    for (section, m) in sections.iter().zip(&members) {
+        if m.len() < 10 {
+            continue;
+        }
+        let mut obj = serde_json::Map::new();
+        let mut fits = Vec::new();
+        let kind = section.name().split('-').nth(1).unwrap_or("").to_string() + "s";
+        let pooled = by_kind
+            .entry(kind)
+            .or_insert_with(|| vec![FitSums::default(); columns.len()]);
+        for (k, (c, (ev, tv))) in columns.iter().zip(&values).enumerate() {
+            let sums = FitSums::of(ev, tv, m);
+            pooled[k] = pooled[k].pooled(sums);
+            let f = sums.fit();
+            obj.insert(
+                c.clone(),
+                serde_json::json!({
+                    "r2": f.r2, "rms_error": f.rms_error, "n": f.n,
+                    "mean_truth": mean(tv, m), "mean_estimate": mean(ev, m),
+                }),
+            );
+            fits.push((f, mean(tv, m), mean(ev, m)));
+        }
+        by_section.insert(section.name(), serde_json::Value::Object(obj));
+        table.push((section.name(), section.from_m, section.to_m, fits));
+    }
+    let mut kinds = serde_json::Map::new();
+    for (kind, sums) in &by_kind {
+        let obj: serde_json::Map<String, serde_json::Value> = columns
+            .iter()
+            .zip(sums)
+            .map(|(c, s)| {
+                let f = s.fit();
+                (
+                    c.clone(),
+                    serde_json::json!({ "r2": f.r2, "rms_error": f.rms_error, "n": f.n }),
+                )
+            })
+            .collect();
+        kinds.insert(kind.clone(), serde_json::Value::Object(obj));
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({ "route": route.id(), "sections": by_section, "kinds": kinds })
+        );
+        return Ok(());
+    }
+    println!(
+        "route `{}`: R² (eq 57) by section, each section's means removed; frames after {SETTLE_S} s above {SECTION_SCORE_MIN_SPEED} m/s",
+        route.id()
+    );
+    print!("{:<22} {:>13} {:>6}", "section", "positions m", "frames");
+    for c in &columns {
+        print!(" {c:>7}");
+    }
+    println!();
+    for (name, from, to, fits) in &table {
+        print!(
+            "{name:<22} {:>13} {:>6}",
+            format!("{from:.0}-{to:.0}"),
+            fits[0].0.n
+        );
+        for (f, _, _) in fits {
+            print!(" {:>7.3}", f.r2);
+        }
+        println!();
+    }
+    for (kind, sums) in &by_kind {
+        print!(
+            "{:<22} {:>13} {:>6}",
+            format!("all {kind}"),
+            "",
+            sums[0].fit().n
+        );
+        for s in sums {
+            print!(" {:>7.3}", s.fit().r2);
+        }
+        println!();
+    }
+    println!("mean force and moment in each curve, truth / estimate (N, N m):");
+    for (name, _, _, fits) in table.iter().filter(|t| t.0.contains("curve")) {
+        print!("{name:<22}");
+        for (_, t, e) in fits {
+            print!(" {t:>6.0}/{e:<6.0}");
+        }
+        println!();
     }
     Ok(())
 }

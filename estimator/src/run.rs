@@ -67,6 +67,11 @@ pub struct RunArgs {
     /// default 15].
     #[arg(long, value_parser = clap::value_parser!(u16).range(0..=200))]
     pub smoothing_lag: Option<u16>,
+    /// The installed route (preset or route TOML file): its curvature and cant under the
+    /// vehicle's position are known inputs of the filter [`vehicle.route`; default none,
+    /// tangent track].
+    #[arg(long)]
+    pub route: Option<String>,
 }
 
 /// What `run` does: the flags over the config over the defaults.
@@ -87,6 +92,7 @@ struct Settings {
     /// `None`: by the frames' sensor set.
     tuning: Option<Tuning>,
     smoothing_lag: usize,
+    route: Option<vehicle_model::Route>,
 }
 
 impl Settings {
@@ -101,6 +107,14 @@ impl Settings {
             None
         } else {
             Some(Tuning::load(&tuning_spec).map_err(|e| anyhow!("--tuning: {e}"))?)
+        };
+        let route = match a.route.or(c.vehicle.route) {
+            Some(spec) => Some(
+                pipeline_config::load_route(&spec)
+                    .map_err(anyhow::Error::msg)
+                    .context("the installed route (--route, vehicle.route)")?,
+            ),
+            None => None,
         };
         let rate = a.rate.unwrap_or(c.vehicle.rate_hz);
         if !(rate.is_finite() && rate > 0.0) {
@@ -124,6 +138,7 @@ impl Settings {
             smoothing_lag: a
                 .smoothing_lag
                 .map_or(c.estimator.smoothing_lag_frames, usize::from),
+            route,
         })
     }
 }
@@ -241,6 +256,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             tuning: a.tuning.clone(),
             frame_period_s: 1.0 / a.rate,
             smoothing_lag: a.smoothing_lag,
+            route: a.route.clone(),
         }),
         outlet,
         record,

@@ -37,6 +37,61 @@ pub fn fit(estimate: &[f64], truth: &[f64]) -> Fit {
     }
 }
 
+/// The sums behind a [`Fit`] of one group of samples, each group's own means removed, so that
+/// groups can be pooled: R² = 1 − Σ var(err)·n / Σ var(truth)·n over the groups.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FitSums {
+    n: usize,
+    /// Σ (err − mean err)².
+    centred_error: f64,
+    /// Σ (truth − mean truth)².
+    centred_truth: f64,
+    /// Σ err².
+    squared_error: f64,
+}
+
+impl FitSums {
+    /// The sums of the samples `estimate[i]`, `truth[i]` for `i` in `members`.
+    pub fn of(estimate: &[f64], truth: &[f64], members: &[usize]) -> Self {
+        let n = members.len();
+        if n == 0 {
+            return FitSums::default();
+        }
+        let mean = |f: &dyn Fn(usize) -> f64| members.iter().map(|&i| f(i)).sum::<f64>() / n as f64;
+        let err = |i: usize| estimate[i] - truth[i];
+        let (me, mt) = (mean(&err), mean(&|i| truth[i]));
+        FitSums {
+            n,
+            centred_error: members.iter().map(|&i| (err(i) - me).powi(2)).sum(),
+            centred_truth: members.iter().map(|&i| (truth[i] - mt).powi(2)).sum(),
+            squared_error: members.iter().map(|&i| err(i).powi(2)).sum(),
+        }
+    }
+
+    /// Both groups' sums: a pooled fit with each group's means removed.
+    pub fn pooled(self, other: FitSums) -> Self {
+        FitSums {
+            n: self.n + other.n,
+            centred_error: self.centred_error + other.centred_error,
+            centred_truth: self.centred_truth + other.centred_truth,
+            squared_error: self.squared_error + other.squared_error,
+        }
+    }
+
+    /// The fit (NaN R² for fewer than two samples).
+    pub fn fit(&self) -> Fit {
+        Fit {
+            r2: if self.n < 2 {
+                f64::NAN
+            } else {
+                1.0 - self.centred_error / self.centred_truth
+            },
+            rms_error: (self.squared_error / self.n.max(1) as f64).sqrt(),
+            n: self.n,
+        }
+    }
+}
+
 /// Pair up estimate and truth rows by sequence number, keeping rows with t ≥ `settle` (s).
 /// Both inputs are (seq, t) sorted by seq. Returns (estimate row, truth row) index pairs.
 pub fn join_by_seq(
@@ -73,6 +128,46 @@ mod tests {
         // but it shows in the rms error.
         let f = fit(&offset, &truth);
         assert!((f.r2 - 1.0).abs() < 1e-12 && (f.rms_error - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_group_fit_is_the_fit_of_its_samples_and_pooling_removes_each_groups_mean() {
+        let truth: Vec<f64> = (0..200).map(|i| (i as f64 * 0.1).sin()).collect();
+        let est: Vec<f64> = truth
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + 0.1 * (i as f64 * 0.37).cos())
+            .collect();
+        let all: Vec<usize> = (0..200).collect();
+        let direct = fit(&est, &truth);
+        let sums = FitSums::of(&est, &truth, &all).fit();
+        assert!(
+            (direct.r2 - sums.r2).abs() < 1e-12
+                && (direct.rms_error - sums.rms_error).abs() < 1e-12
+        );
+        // Two groups whose truth differs by a large offset: pooled, the offset is no variance.
+        let shifted: Vec<f64> = truth
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i < 100 { *v } else { v + 100.0 })
+            .collect();
+        let est_shifted: Vec<f64> = est
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i < 100 { *v } else { v + 100.0 })
+            .collect();
+        let (a, b): (Vec<usize>, Vec<usize>) = all.iter().partition(|&&i| i < 100);
+        let pooled = FitSums::of(&est_shifted, &shifted, &a)
+            .pooled(FitSums::of(&est_shifted, &shifted, &b))
+            .fit();
+        let whole = fit(&est_shifted, &shifted);
+        assert!(whole.r2 > 0.9999, "the offset inflates R²: {}", whole.r2);
+        assert!(
+            pooled.r2 < 0.99 && (pooled.r2 - direct.r2).abs() < 0.02,
+            "pooled {} direct {}",
+            pooled.r2,
+            direct.r2
+        );
     }
 
     #[test]

@@ -30,8 +30,9 @@
 
 use std::collections::VecDeque;
 
-use vehicle_model::body::{N_MECH, N_WHEELSETS, Wheelset};
+use vehicle_model::body::{N_DOF, N_MECH, N_WHEELSETS, Wheelset};
 use vehicle_model::filter_model::{N_STATES, force_state, moment_state};
+use vehicle_model::quasi_static::CurvingInput;
 
 use crate::design::FilterDesign;
 use crate::estimate::{Estimate, EstimateHealth};
@@ -94,6 +95,8 @@ struct Slot {
     speed: f64,
     /// Consecutive with the previous estimate, every channel used, filter converged.
     steady: bool,
+    /// The quasi-static F and M of this frame on a route (N, N m), not in the force states.
+    quasi_static: [f64; 2 * N_WHEELSETS],
 }
 
 /// A fixed-lag smoother of the filter's estimates. See the module documentation.
@@ -102,6 +105,8 @@ pub struct FixedLagSmoother {
     lag: usize,
     /// Φ in scaled units, row-major.
     phi: Vec<f64>,
+    /// Γ̃ (36 × 14, column-major): the known load's part of a prediction on a route.
+    input_gain: Vec<f64>,
     scale: [f64; N_STATES],
     /// Gain of lag j and smoothed row r on the correction d(k + j), P (F_clᵀ)^j H̃ᵀ S⁻¹ K⁺,
     /// at `(j * OUT + r) * N_STATES`.
@@ -166,6 +171,7 @@ impl FixedLagSmoother {
         Ok(FixedLagSmoother {
             lag,
             phi: row_major(&design.phi),
+            input_gain: design.input_gain.as_slice().to_vec(),
             scale: design.scale,
             gains,
             #[cfg(test)]
@@ -181,7 +187,23 @@ impl FixedLagSmoother {
     /// Take the filter's next estimate; returns the estimate of the frame N pushes earlier,
     /// once there is one.
     pub fn push(&mut self, estimate: &Estimate) -> Option<SmoothedEstimate> {
-        let posterior = self.scaled_posterior(estimate);
+        self.push_on(estimate, None)
+    }
+
+    /// [`FixedLagSmoother::push`] for an estimate made on a route with the known `input`
+    /// ([`crate::KalmanFilter::step_on`]): the prediction takes the known load, and the
+    /// quasi-static forces, which are not in the force states, are added back on output.
+    pub fn push_on(
+        &mut self,
+        estimate: &Estimate,
+        input: Option<&CurvingInput>,
+    ) -> Option<SmoothedEstimate> {
+        let mut quasi_static = [0.0; 2 * N_WHEELSETS];
+        if let Some(u) = input {
+            quasi_static[..N_WHEELSETS].copy_from_slice(&u.force);
+            quasi_static[N_WHEELSETS..].copy_from_slice(&u.moment);
+        }
+        let posterior = self.scaled_posterior(estimate, &quasi_static);
         let mut slot = Slot {
             prior: [0.0; OUT],
             correction: [0.0; N_STATES],
@@ -195,12 +217,13 @@ impl FixedLagSmoother {
             },
             speed: estimate.speed,
             steady: false,
+            quasi_static,
         };
         if let Some((seq, previous)) = &self.previous
             && *seq + 1 == estimate.seq
             && !estimate.health.intersects(NOT_STEADY)
         {
-            let prior = self.predict(previous);
+            let prior = self.predict(previous, input.map(|u| &u.load));
             for ((d, x), p) in slot.correction.iter_mut().zip(&posterior).zip(&prior) {
                 *d = x - p;
             }
@@ -256,8 +279,8 @@ impl FixedLagSmoother {
         SmoothedEstimate {
             seq: first.filtered.seq,
             t: first.filtered.t,
-            force: std::array::from_fn(|w| x[w]),
-            moment: std::array::from_fn(|w| x[n + w]),
+            force: std::array::from_fn(|w| x[w] + first.quasi_static[w]),
+            moment: std::array::from_fn(|w| x[n + w] + first.quasi_static[n + w]),
             creepage: std::array::from_fn(|w| x[2 * n + w] / first.speed - x[3 * n + w]),
             smoothed: true,
         }
@@ -283,10 +306,20 @@ impl FixedLagSmoother {
     }
 
     /// Φ x (scaled).
-    fn predict(&self, x: &[f64; N_STATES]) -> [f64; N_STATES] {
+    fn predict(&self, x: &[f64; N_STATES], load: Option<&[f64; N_DOF]>) -> [f64; N_STATES] {
         let mut y = [0.0; N_STATES];
         for (v, r) in y.iter_mut().zip(mat_vec(&self.phi, x)) {
             *v = r;
+        }
+        if let Some(u) = load {
+            for (j, &uj) in u.iter().enumerate() {
+                if uj != 0.0 {
+                    let col = &self.input_gain[j * N_STATES..(j + 1) * N_STATES];
+                    for (v, &g) in y.iter_mut().zip(col) {
+                        *v += g * uj;
+                    }
+                }
+            }
         }
         y
     }
@@ -296,12 +329,18 @@ impl FixedLagSmoother {
         self.lag
     }
 
-    fn scaled_posterior(&self, e: &Estimate) -> [f64; N_STATES] {
+    /// The filter's scaled state behind `e`: its force states are the estimate's forces less
+    /// the `quasi_static` ones.
+    fn scaled_posterior(
+        &self,
+        e: &Estimate,
+        quasi_static: &[f64; 2 * N_WHEELSETS],
+    ) -> [f64; N_STATES] {
         let mut x = [0.0; N_STATES];
         x[..N_MECH].copy_from_slice(&e.states);
         for w in Wheelset::ALL {
-            x[force_state(w)] = e.force[w.index()];
-            x[moment_state(w)] = e.moment[w.index()];
+            x[force_state(w)] = e.force[w.index()] - quasi_static[w.index()];
+            x[moment_state(w)] = e.moment[w.index()] - quasi_static[N_WHEELSETS + w.index()];
         }
         for (v, s) in x.iter_mut().zip(&self.scale) {
             *v /= s;
@@ -428,8 +467,8 @@ mod tests {
         // two differ by up to 0.16 in these units from 1 s on, and by up to 1.7e-3 from 2 s on
         // (measured on an 8 s run).
         for k in 4000..estimates.len() {
-            let prior = sm.predict(&sm.scaled_posterior(&estimates[k - 1]));
-            let posterior = sm.scaled_posterior(&estimates[k]);
+            let prior = sm.predict(&sm.scaled_posterior(&estimates[k - 1], &[0.0; 8]), None);
+            let posterior = sm.scaled_posterior(&estimates[k], &[0.0; 8]);
             let frame = samples[k].frame();
             for c in 0..m {
                 let hx: f64 = (0..N_STATES).map(|j| design.h[(c, j)] * prior[j]).sum();
@@ -497,7 +536,7 @@ mod tests {
         let sm = FixedLagSmoother::new(&design, 0).expect("DARE");
         let scaled: Vec<DVector<f64>> = estimates
             .iter()
-            .map(|e| DVector::from_row_slice(&sm.scaled_posterior(e)))
+            .map(|e| DVector::from_row_slice(&sm.scaled_posterior(e, &[0.0; 8])))
             .collect();
         let n = scaled.len();
         let mut next = scaled[n - 1].clone();

@@ -3,10 +3,12 @@
 //! and the wire record of both. Pure: time stamps are the caller's.
 
 use shm_types::ForceEstimate;
+use vehicle_model::quasi_static::CurvingInput;
 use vehicle_model::sensors::Frame;
-use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
+use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams};
 
-use crate::estimate::Estimate;
+use crate::estimate::{Estimate, EstimateHealth};
+use crate::route_input::RouteInputs;
 use crate::smoother::{FixedLagSmoother, SmootherError};
 use crate::wire::{Smoothing, to_wire};
 use crate::{FilterDesign, KalmanFilter, Tuning};
@@ -26,6 +28,9 @@ pub struct StageSettings {
     pub frame_period_s: f64,
     /// Smoother lag (frames); 0: no smoothing.
     pub smoothing_lag: usize,
+    /// The installed route: its curvature and cant under the vehicle's own position enter
+    /// the filter as known inputs ([`crate::route_input`]); `None`: tangent track.
+    pub route: Option<Route>,
 }
 
 impl StageSettings {
@@ -37,6 +42,7 @@ impl StageSettings {
             tuning: None,
             frame_period_s: 1e-3,
             smoothing_lag: SMOOTHING_LAG_FRAMES,
+            route: None,
         }
     }
 }
@@ -57,9 +63,18 @@ pub fn smoother_for(
 /// The record of one filter estimate: the estimate and what the smoother (if any) makes of
 /// it, on the wire.
 pub fn record(smoother: Option<&mut FixedLagSmoother>, e: &Estimate) -> ForceEstimate {
+    record_on(smoother, e, None)
+}
+
+/// [`record`] of an estimate made on a route with the known `input`.
+pub fn record_on(
+    smoother: Option<&mut FixedLagSmoother>,
+    e: &Estimate,
+    input: Option<&CurvingInput>,
+) -> ForceEstimate {
     let smoothing = match smoother {
         None => Smoothing::Off,
-        Some(s) => match s.push(e) {
+        Some(s) => match s.push_on(e, input) {
             None => Smoothing::Filling { lag: s.lag() },
             Some(estimate) => Smoothing::Output {
                 lag: s.lag(),
@@ -97,15 +112,23 @@ pub struct EstimatorStage {
     settings: StageSettings,
     chain: Option<Chain>,
     off_gain_before: u64,
+    route: Option<RouteInputs>,
+    off_route_frames: u64,
 }
 
 impl EstimatorStage {
     /// A stage that builds its filter on the first frame.
     pub fn new(settings: StageSettings) -> Self {
+        let route = settings
+            .route
+            .clone()
+            .map(|r| RouteInputs::new(r, &settings.params));
         EstimatorStage {
             settings,
             chain: None,
             off_gain_before: 0,
+            route,
+            off_route_frames: 0,
         }
     }
 
@@ -145,8 +168,41 @@ impl EstimatorStage {
         let Some(chain) = self.chain.as_mut() else {
             unreachable!("built above")
         };
-        let e = chain.filter.step(frame);
-        Ok(record(chain.smoother.as_mut(), &e))
+        // No route: None. A route: where the frame was taken and the inputs there, None when
+        // off it.
+        let states = chain.filter.state_si();
+        let located = self.route.as_mut().map(|r| {
+            r.locate(frame, sensors)
+                .map(|at| (at, r.input(&at, &states)))
+        });
+        let known = located.as_ref().and_then(|l| l.as_ref().map(|(_, u)| u));
+        let mut e = chain.filter.step_on(frame, known);
+        if matches!(located, Some(None)) {
+            e.health |= EstimateHealth::OFF_ROUTE;
+            self.off_route_frames += 1;
+        }
+        if let Some(Some((at, _))) = &located {
+            e.position = at.position;
+        }
+        let mut rec = record_on(chain.smoother.as_mut(), &e, known);
+        if let Some(r) = &self.route {
+            rec.route_checksum = u64::from(r.route().checksum());
+        }
+        if let Some(Some((at, _))) = &located {
+            rec.position_sd = at.position_sd;
+        }
+        Ok(rec)
+    }
+
+    /// The installed route's inputs (and the odometry's correction), if a route is installed.
+    pub fn route_inputs(&self) -> Option<&RouteInputs> {
+        self.route.as_ref()
+    }
+
+    /// Frames whose position was missing or off the installed route (flagged
+    /// [`EstimateHealth::OFF_ROUTE`]).
+    pub fn off_route_frames(&self) -> u64 {
+        self.off_route_frames
     }
 
     /// Frames whose correction this stage's smoother found off its design's steady gain

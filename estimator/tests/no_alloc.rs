@@ -1,13 +1,13 @@
-//! Once running, a filter step and a smoother push allocate nothing (counting global
-//! allocator). One test, so that no other test allocates while it counts.
+//! Once running, a filter step and a smoother push allocate nothing, nor the whole stage on
+//! a route (counting global allocator). One test, so that no other test allocates while it counts.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use estimator::smoother::FixedLagSmoother;
-use estimator::{FilterDesign, KalmanFilter, Tuning};
+use estimator::{EstimatorStage, FilterDesign, KalmanFilter, StageSettings, Tuning};
 use vehicle_model::sensors::Frame;
-use vehicle_model::{NoiseSigmas, SensorSet, VehicleParams};
+use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams};
 
 struct Counting;
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
@@ -71,6 +71,40 @@ fn filter_step_and_smoother_push_do_not_allocate() {
             after - before,
             0,
             "{} allocations in 2000 steps and pushes ({})",
+            after - before,
+            set.name()
+        );
+    }
+    // The stage on a route through a transition into the curve: the route's inputs, the
+    // bump stops, the odometry's correction and the smoother's known load.
+    for set in [SensorSet::FullState, SensorSet::Onboard] {
+        let mut stage = EstimatorStage::new(StageSettings {
+            route: Some(Route::preset("demo").unwrap()),
+            ..StageSettings::shipped()
+        });
+        let mut values = vec![1e-4; set.n_channels()];
+        let frame_at = |k: u64, values: &mut Vec<f64>| {
+            let position = 380.0 + 0.02 * k as f64;
+            if set == SensorSet::Onboard {
+                values[vehicle_model::onboard::GROUND_SPEED_CHANNEL] = 20.0;
+                values[vehicle_model::onboard::ODOMETRY_CHANNEL] = position;
+                Frame::new(k, k as f64 * 1e-3, f64::NAN, f64::NAN, values)
+            } else {
+                Frame::new(k, k as f64 * 1e-3, 20.0, position, values)
+            }
+        };
+        for k in 0..10 {
+            std::hint::black_box(stage.estimate(&frame_at(k, &mut values), set).unwrap());
+        }
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for k in 10..6010 {
+            std::hint::black_box(stage.estimate(&frame_at(k, &mut values), set).unwrap());
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert_eq!(
+            after - before,
+            0,
+            "{} allocations on the route ({})",
             after - before,
             set.name()
         );

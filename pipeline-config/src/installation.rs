@@ -98,7 +98,23 @@ pub(crate) fn check_installation(config: &Config, r: &mut Reader, resolve: &Reso
     if let Err(e) = (resolve.params)(&config.vehicle.params) {
         r.error("vehicle.params", e);
     }
+    if let Some(route) = &config.vehicle.route
+        && let Err(e) = (resolve.route)(route)
+    {
+        r.error("vehicle.route", e);
+    }
     let source = &config.gateway.source;
+    if let Some(spec) = source.strip_prefix("route:")
+        && config.vehicle.route.as_deref() != Some(spec)
+    {
+        r.warning(
+            "gateway.source",
+            format!(
+                "the gateway simulates route `{spec}` but vehicle.route is {}: the estimator's curving inputs come from vehicle.route",
+                config.vehicle.route.as_deref().map_or("not set".to_string(), |v| format!("`{v}`"))
+            ),
+        );
+    }
     if let Some(spec) = source.strip_prefix("sim:") {
         if let Err(e) = (resolve.scenario)(spec) {
             r.error("gateway.source", e);

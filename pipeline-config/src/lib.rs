@@ -53,6 +53,9 @@ pub struct VehicleConfig {
     pub sensors: String,
     /// Nominal frame rate (Hz).
     pub rate_hz: f64,
+    /// The installed route (preset name or route TOML file) whose curvature and cant the
+    /// estimator looks up by the vehicle's position; `None`: tangent track.
+    pub route: Option<String>,
 }
 
 impl Default for VehicleConfig {
@@ -61,6 +64,7 @@ impl Default for VehicleConfig {
             params: "ward2011".into(),
             sensors: "full-state".into(),
             rate_hz: 1000.0,
+            route: None,
         }
     }
 }

@@ -142,6 +142,10 @@ impl Reader {
         self.report(Severity::Error, key, message.into());
     }
 
+    pub(crate) fn warning(&mut self, key: &str, message: impl Into<String>) {
+        self.report(Severity::Warning, key, message.into());
+    }
+
     /// A problem between `keys`, reported at the first of them that the file writes: one left
     /// at its default has no line to point at.
     fn between(&mut self, severity: Severity, keys: &[&str], message: String) {
@@ -277,7 +281,7 @@ const TOP: &[&str] = &[
     "estimator",
     "monitor",
 ];
-const VEHICLE: &[&str] = &["params", "sensors", "rate_hz"];
+const VEHICLE: &[&str] = &["params", "sensors", "rate_hz", "route"];
 const BUFFERS: &[&str] = &["frames", "estimates", "alerts"];
 const GATEWAY: &[&str] = &[
     "source",
@@ -390,6 +394,16 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     }
     if let Some(x) = r.number(v, "vehicle", "rate_hz", 1.0, 100_000.0) {
         c.vehicle.rate_hz = x;
+    }
+    if let Some(route) = r.string(v, "vehicle", "route") {
+        if route.is_empty() {
+            r.error(
+                "vehicle.route",
+                "must name a route preset or file".to_string(),
+            );
+        } else {
+            c.vehicle.route = Some(route);
+        }
     }
 
     let b = r.section(root, "", "buffers", BUFFERS);

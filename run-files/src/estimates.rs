@@ -7,7 +7,9 @@
 //! the 28 estimated mechanical states, `speed` (m/s), `position` (m), `health` (bit set),
 //! then the smoother's output at this frame: `smoothing` (0 off, 1 filling, 2 unsmoothed,
 //! 3 smoothed), `smoothing_lag` (frames), `smoothed_seq`, `smoothed_t` (the frame it
-//! describes, k − lag), `smoothed_F_* smoothed_M_* smoothed_xi_y_*`. `*` is a wheelset, FF FR
+//! describes, k − lag), `smoothed_F_* smoothed_M_* smoothed_xi_y_*`, and last the route the
+//! position refers to: `position_sd` (m; 0 for a frame's true position, NaN without one) and
+//! `route_checksum` (of the installed route file, 0 without a route). `*` is a wheelset, FF FR
 //! RF RR. Readers need `t`, `seq`, `F_*`, `M_*` and `xi_y_*`; the rest is optional (a file
 //! without the smoothing columns reads as not smoothed).
 
@@ -36,6 +38,7 @@ pub fn estimate_columns() -> Vec<String> {
     for p in ["smoothed_F", "smoothed_M", "smoothed_xi_y"] {
         c.extend(per_wheelset(p));
     }
+    c.extend(["position_sd", "route_checksum"].map(String::from));
     c
 }
 
@@ -64,6 +67,10 @@ pub fn push_row(out: &mut String, e: &ForceEstimate) {
         out.push(',');
         push_f64(out, v);
     }
+    out.push(',');
+    push_f64(out, e.position_sd);
+    out.push(',');
+    push_u64(out, e.route_checksum);
     out.push('\n');
 }
 
@@ -112,6 +119,8 @@ struct Layout {
     position: Option<usize>,
     health: Option<usize>,
     smoothing: Option<Smoothing>,
+    position_sd: Option<usize>,
+    route_checksum: Option<usize>,
 }
 
 #[derive(Clone, Debug)]
@@ -178,6 +187,8 @@ impl<R: BufRead> EstimateReader<R> {
             position: table.index_of("position"),
             health: table.index_of("health"),
             smoothing,
+            position_sd: table.index_of("position_sd"),
+            route_checksum: table.index_of("route_checksum"),
         };
         Ok(EstimateReader {
             table,
@@ -232,6 +243,8 @@ impl<R: BufRead> EstimateReader<R> {
             states: l.states.map_or([f64::NAN; N_MECH], |c| c.map(|i| row[i])),
             health: l.health.map_or(0, |i| row[i] as u32),
             smoothed,
+            position_sd: l.position_sd.map_or(f64::NAN, |i| row[i]),
+            route_checksum: l.route_checksum.map_or(0, |i| row[i] as u64),
             ..ForceEstimate::EMPTY
         };
         if e.t.is_nan() || e.t <= self.last_t {

@@ -29,6 +29,10 @@ bitflags::bitflags! {
         /// The longitudinal estimate ([`LongitudinalEstimate`]) is not computed from these
         /// frames: its fields are NaN.
         const LONGITUDINAL_UNOBSERVED = 1 << 7;
+        /// A route is installed but this frame's position is missing or off it: the filter
+        /// ran without the route's curving inputs, as on tangent track, so in a curve its
+        /// forces are wrong by the quasi-static curving force.
+        const OFF_ROUTE = 1 << 8;
     }
 }
 

@@ -5,8 +5,9 @@
 //! suspension meets its bump stops, and each wheelset's longitudinal creepage carries the
 //! curving term l0 κ (so that the pure-rolling line is y = −r0 l0 κ / λ).
 //!
-//! Not yet here (issue #20, in progress): the spin degree of freedom, traction and braking,
-//! a speed from the force balance, load transfer and per-wheel contact.
+//! The spin degree of freedom, traction and braking and the speed from the force balance are
+//! [`crate::route_simulation`]'s, on top of these equations; [`TrackGeometry`] is shared with
+//! the estimator's known inputs ([`crate::quasi_static`]).
 
 use crate::adhesion::AdhesionSchedule;
 use crate::body::{Body, N_BODIES, N_DOF, N_WHEELSETS, Wheelset};
@@ -52,15 +53,45 @@ pub struct Travel {
 /// (MODEL.md §9).
 pub const CG_HEIGHTS: (f64, f64, f64) = (1.4, 0.6, 0.45);
 
-/// The track's geometry at every body: where each one is and the centreline's offsets.
+/// The track's geometry at every body of a vehicle: where each one is and the centreline's
+/// offsets from the body centre's tangent.
 #[derive(Clone, Copy, Debug)]
-struct Geometry {
-    point: [TrackPoint; N_BODIES],
+pub struct TrackGeometry {
+    /// The track at each body (`Body::index` order; gradient NaN, see
+    /// [`Route::alignment_at`]).
+    pub point: [TrackPoint; N_BODIES],
     /// Centreline lateral position and heading at each body, relative to the body centre's
-    /// tangent (m, rad): the coordinates a body on the centreline would have.
-    q_track: [f64; N_DOF],
-    /// Their rates at speed V.
-    qdot_track: [f64; N_DOF],
+    /// tangent (m, rad, `Body::dof_*` order): the coordinates a body on the centreline would
+    /// have, which deflect the suspension between bodies.
+    pub q_track: [f64; N_DOF],
+    /// Their rates at speed V (m/s, rad/s).
+    pub qdot_track: [f64; N_DOF],
+}
+
+impl TrackGeometry {
+    /// The geometry under a vehicle whose body centre is `s` metres along `route`, at speed
+    /// `v` (m/s), with its bodies `body_x` metres ahead of the centre (`Body::index` order).
+    pub fn at(route: &Route, s: f64, v: f64, body_x: &[f64; N_BODIES]) -> Self {
+        let mut piece = usize::MAX;
+        let point = Body::ALL.map(|b| route.alignment_near(s + body_x[b.index()], &mut piece));
+        let centre = point[Body::V.index()];
+        let mut q_track = [0.0; N_DOF];
+        let mut qdot_track = [0.0; N_DOF];
+        for b in Body::ALL {
+            let p = point[b.index()];
+            let dx = body_x[b.index()];
+            // The rigid motion of the body centre's tangent subtracted: it deflects nothing.
+            q_track[b.dof_y()] = p.lateral - centre.lateral - centre.heading * dx;
+            q_track[b.dof_psi()] = p.heading - centre.heading;
+            qdot_track[b.dof_y()] = v * (p.heading - centre.heading - centre.curvature * dx);
+            qdot_track[b.dof_psi()] = v * (p.curvature - centre.curvature);
+        }
+        TrackGeometry {
+            point,
+            q_track,
+            qdot_track,
+        }
+    }
 }
 
 /// Equations of motion of the vehicle's lateral and yaw states on a route.
@@ -131,28 +162,8 @@ impl CurvingDynamics {
         &self.contact
     }
 
-    fn geometry(&self, travel: &Travel, route: &Route) -> Geometry {
-        let v = travel.v;
-        let mut piece = usize::MAX;
-        let point =
-            Body::ALL.map(|b| route.alignment_near(travel.s + self.body_x[b.index()], &mut piece));
-        let centre = point[Body::V.index()];
-        let mut q_track = [0.0; N_DOF];
-        let mut qdot_track = [0.0; N_DOF];
-        for b in Body::ALL {
-            let p = point[b.index()];
-            let dx = self.body_x[b.index()];
-            // The rigid motion of the body centre's tangent subtracted: it deflects nothing.
-            q_track[b.dof_y()] = p.lateral - centre.lateral - centre.heading * dx;
-            q_track[b.dof_psi()] = p.heading - centre.heading;
-            qdot_track[b.dof_y()] = v * (p.heading - centre.heading - centre.curvature * dx);
-            qdot_track[b.dof_psi()] = v * (p.curvature - centre.curvature);
-        }
-        Geometry {
-            point,
-            q_track,
-            qdot_track,
-        }
+    fn geometry(&self, travel: &Travel, route: &Route) -> TrackGeometry {
+        TrackGeometry::at(route, travel.s, travel.v, &self.body_x)
     }
 
     /// The wheel loads (N, left and right) under the quasi-static lateral load transfer of
@@ -168,7 +179,7 @@ impl CurvingDynamics {
         &self,
         travel: &Travel,
         x: &MechState,
-        geometry: &Geometry,
+        geometry: &TrackGeometry,
         env: &RouteEnvironment,
         mean_creepage: Option<&[f64; N_WHEELSETS]>,
     ) -> [WheelsetContact; N_WHEELSETS] {

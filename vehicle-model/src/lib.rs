@@ -16,7 +16,8 @@
 //! - [`dynamics`], [`simulation`], [`sensors`], [`scenario`]: RK4 simulation, sensor sets and
 //!   noise (§6–7); [`onboard`]: the wheel speeds, torques, radar, odometry of the `onboard`
 //!   set (§11);
-//! - [`linear`]: linearised model, modes and critical speed;
+//! - [`linear`]: linearised model, modes and critical speed; [`quasi_static`]: the route
+//!   geometry's loads and the steady curving solution, the filter's known inputs on a route;
 //! - `wire` (feature `wire`): a frame to and from the shared-memory contract.
 
 pub mod adhesion;
@@ -31,6 +32,7 @@ pub mod longitudinal;
 pub mod onboard;
 pub mod params;
 pub mod polach;
+pub mod quasi_static;
 pub mod route;
 pub mod route_simulation;
 pub mod scenario;

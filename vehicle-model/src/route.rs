@@ -176,6 +176,36 @@ impl Piece {
     }
 }
 
+/// One segment of a route, for scoring and reports by section.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RouteSection {
+    /// Its index in the route file (from 0).
+    pub index: usize,
+    /// Tangent, transition or curve.
+    pub kind: SegmentKind,
+    /// Route positions of its ends (m, `from_m` < `to_m`).
+    pub from_m: f64,
+    /// See `from_m`.
+    pub to_m: f64,
+    /// Radius of a curve (m).
+    pub radius_m: Option<f64>,
+}
+
+impl RouteSection {
+    /// A short name: index, kind and a curve's radius, e.g. `02-curve-R800`.
+    pub fn name(&self) -> String {
+        let kind = match self.kind {
+            SegmentKind::Tangent => "tangent",
+            SegmentKind::Transition => "transition",
+            SegmentKind::Curve => "curve",
+        };
+        match self.radius_m {
+            Some(r) => format!("{:02}-{kind}-R{r:.0}", self.index),
+            None => format!("{:02}-{kind}", self.index),
+        }
+    }
+}
+
 /// The track where the vehicle is, in the frame of travel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackPoint {
@@ -652,6 +682,36 @@ impl Route {
         match self.file.direction {
             Direction::Up => s,
             Direction::Down => self.length - s,
+        }
+    }
+
+    /// The route's segments as sections, in route-position order.
+    pub fn sections(&self) -> Vec<RouteSection> {
+        let mut from = 0.0;
+        self.file
+            .segment
+            .iter()
+            .enumerate()
+            .map(|(index, seg)| {
+                let s = RouteSection {
+                    index,
+                    kind: seg.kind,
+                    from_m: from,
+                    to_m: from + seg.length_m,
+                    radius_m: seg.radius_m,
+                };
+                from = s.to_m;
+                s
+            })
+            .collect()
+    }
+
+    /// The distance from the start (m) at route position `position`: the inverse of
+    /// [`Route::position`].
+    pub fn distance_at(&self, position: f64) -> f64 {
+        match self.file.direction {
+            Direction::Up => position,
+            Direction::Down => self.length - position,
         }
     }
 

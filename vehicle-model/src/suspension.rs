@@ -156,6 +156,11 @@ impl SuspensionModel {
 }
 
 impl SuspensionModel {
+    /// The secondary lateral elements, which meet the bump stops.
+    pub fn bump_stop_elements(&self) -> impl Iterator<Item = &Element> {
+        self.elements.iter().filter(|e| e.name == SECONDARY_LATERAL)
+    }
+
     /// The secondary lateral bump stops: beyond a free play of ±`play` (m) of the secondary
     /// lateral deflection, a spring of `stiffness` (N/m), its forces added into `out`.
     #[inline]

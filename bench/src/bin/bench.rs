@@ -437,6 +437,7 @@ fn pipeline_report(
         vehicle_id: None,
         out_dir: None,
         rss_warmup_s,
+        route: None,
     };
     run_pipeline(&opts, Box::new(|_| {}))
 }
@@ -638,6 +639,37 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             }
         }
     }
+    // The onboard set on the `demo` route: the first 60 s run out of the station, through the
+    // transition and into the curve. The estimator's work per frame with the route installed
+    // (its curving inputs, bump stops, the odometry's correction) and without.
+    let run = RouteRun {
+        sensors: SensorSet::Onboard,
+        duration: Some(60.0),
+        ..RouteRun::standard(Route::preset("demo")?)
+    };
+    let frames: Vec<Frame> = RouteSimulation::new(&params, &run)?
+        .map(|s| s.frame())
+        .collect();
+    for route in [Some(Route::preset("demo")?), None] {
+        let name = if route.is_some() {
+            "onboard-route"
+        } else {
+            "onboard-no-route"
+        };
+        let mut stage = EstimatorStage::new(StageSettings {
+            route,
+            ..StageSettings::shipped()
+        });
+        let mut h = histogram();
+        for fr in &frames {
+            let t = Instant::now();
+            std::hint::black_box(stage.estimate(fr, SensorSet::Onboard)?);
+            h.saturating_record(t.elapsed().as_nanos() as u64);
+        }
+        let name = format!("estimator-{name}");
+        report.insert(name.clone(), step_times(&h));
+        hists.push((name, h));
+    }
     sim_x.sort_by(f64::total_cmp);
     report.insert("simulator_x_realtime".into(), json!(sim_x[sim_x.len() / 2]));
     let report = Value::Object(report);
@@ -653,7 +685,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
                 "filter step"
             };
             print!(
-                "{what} {name:>13}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs",
+                "{what} {name:>24}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs",
                 r["median_us"].as_f64().unwrap_or(0.0),
                 r["p99_us"].as_f64().unwrap_or(0.0),
                 r["max_us"].as_f64().unwrap_or(0.0),

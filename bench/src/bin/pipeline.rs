@@ -46,6 +46,10 @@ struct Args {
     /// Print the final report as one JSON object instead of tables.
     #[arg(long)]
     json: bool,
+    /// The route installed in the estimator, for a recorded route run replayed from a file
+    /// (default: the route of a `route:` source).
+    #[arg(long)]
+    route: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -70,6 +74,7 @@ fn run(a: Args) -> Result<()> {
         vehicle_id: a.vehicle_id,
         out_dir: a.out_dir,
         rss_warmup_s: None,
+        route: a.route,
     };
     let json = a.json;
     let report = run_pipeline(

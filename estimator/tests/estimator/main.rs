@@ -6,3 +6,4 @@ mod calibration;
 mod cli;
 mod filter;
 mod inertial;
+mod route;

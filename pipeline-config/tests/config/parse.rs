@@ -291,6 +291,21 @@ fn a_route_source_needs_a_route() {
     assert_eq!(c.gateway.source, "route:line");
 }
 
+#[test]
+fn the_installed_route_is_a_vehicle_key() {
+    let (c, problems) = parse("[vehicle]\nroute = \"line\"\n");
+    assert!(problems.is_empty(), "{problems:?}");
+    assert_eq!(c.vehicle.route.as_deref(), Some("line"));
+    assert_eq!(parse("").0.vehicle.route, None);
+    let (_, problems) = parse("[vehicle]\nroute = \"\"\n");
+    assert!(
+        problems
+            .iter()
+            .any(|p| p.key == "vehicle.route" && p.line == Some(2)),
+        "{problems:?}"
+    );
+}
+
 fn arb_value() -> impl Strategy<Value = String> {
     prop_oneof![
         any::<i64>().prop_map(|i| i.to_string()),

@@ -24,6 +24,33 @@ fn check_config(binary: &str, config: &Path) -> (i32, String) {
 }
 
 #[test]
+fn check_config_loads_the_installed_route_and_warns_when_the_gateway_runs_another() {
+    let _run = tests::shared();
+    let d = tmp("route");
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, "[vehicle]\nroute = \"no-such-route.toml\"\n").unwrap();
+    let (code, out) = check_config("estimator", &bad);
+    assert_eq!(code, 1, "{out}");
+    assert!(
+        out.contains(&format!("{}:2: error: key `vehicle.route`", s(&bad))),
+        "{out}"
+    );
+    let other = d.join("other.toml");
+    std::fs::write(
+        &other,
+        "[vehicle]\nroute = \"line\"\n[gateway]\nsource = \"route:demo\"\n\
+         [estimator]\ncpu = 0\n[monitor]\ncpu = 0\n",
+    )
+    .unwrap();
+    let (code, out) = check_config("estimator", &other);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("warning: key `gateway.source`") && out.contains("vehicle.route is `line`"),
+        "{out}"
+    );
+}
+
+#[test]
 fn check_config_lists_every_problem_with_key_and_line() {
     let _run = tests::shared();
     let d = tmp("check");

@@ -351,7 +351,7 @@ fn a_route_runs_through_the_pipeline_with_the_onboard_sensors() {
             "--pace",
             "max",
         ],
-        &["--record", s(&d.join("est.csv"))],
+        &["--record", s(&d.join("est.csv")), "--route", "demo"],
     );
     // A replayed pace is lossless: every frame of the 20 s arrives and is estimated.
     assert_eq!(gw["published"].as_u64().unwrap(), 20_001);
@@ -377,6 +377,80 @@ fn a_route_runs_through_the_pipeline_with_the_onboard_sensors() {
         speeds[0]
     );
     assert!(last > 10.0 && last < 20.0, "{last} m/s after 20 s");
+    // Every estimate names the installed route and carries the corrected odometry.
+    let checksum = vehicle_model::Route::preset("demo").unwrap().checksum();
+    let column = |name: &str| -> Vec<String> {
+        let i = header.iter().position(|c| *c == name).unwrap();
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(i).unwrap().to_string())
+            .collect()
+    };
+    assert!(
+        column("route_checksum")
+            .iter()
+            .all(|c| *c == checksum.to_string())
+    );
+    assert!(
+        column("position_sd")
+            .iter()
+            .all(|v| v.parse::<f64>().unwrap().is_finite())
+    );
+}
+
+#[test]
+fn a_recorded_route_run_replayed_through_shared_memory_is_bit_identical_to_offline() {
+    // 45 s of `demo` with the onboard sensors: out of the station, through the transition
+    // and into the 800 m curve, where the route's inputs and the odometry's correction work.
+    let _run = tests::alone();
+    let d = tmp("route-replay");
+    let frames = d.join("frames.csv");
+    run_ok(
+        "sensor-gateway",
+        &[
+            "simulate",
+            "--route",
+            "demo",
+            "--sensors",
+            "onboard",
+            "--seed",
+            "3",
+            "--duration",
+            "45",
+            "--frames",
+            s(&frames),
+        ],
+    );
+    let offline = d.join("offline.csv");
+    run_ok(
+        "estimator",
+        &[
+            "offline",
+            "--frames",
+            s(&frames),
+            "--out",
+            s(&offline),
+            "--route",
+            "demo",
+        ],
+    );
+    let shm = d.join("shm.csv");
+    let (_, est, _) = run_three(
+        &d,
+        "xproc-route-replay",
+        &["--source", s(&frames), "--pace", "max"],
+        &["--record", s(&shm), "--route", "demo"],
+    );
+    assert_eq!(est["frames_received"].as_u64().unwrap(), 45_001);
+    let (a, b) = (
+        std::fs::read(&offline).unwrap(),
+        std::fs::read(&shm).unwrap(),
+    );
+    assert_eq!(a.len(), b.len());
+    assert!(
+        a == b,
+        "the estimates through shared memory differ from offline"
+    );
 }
 
 #[test]
