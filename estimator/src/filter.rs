@@ -207,6 +207,26 @@ impl KalmanFilter {
         self.frames_since_init = 0;
     }
 
+    /// Read every matrix of the recursion once (Φ, Q_d, P, the work matrix, the update's
+    /// buffers), returning a checksum so that the reads are not optimised away: after the
+    /// core slept, the next step then finds them in the cache (docs/performance.md).
+    pub fn warm(&self) -> f64 {
+        let mut sum = 0.0;
+        for m in [
+            &self.phi.0,
+            &self.qd.0,
+            &self.p.0,
+            &self.w.0,
+            &self.bt,
+            &self.input_gain,
+        ] {
+            for v in m.iter() {
+                sum += v;
+            }
+        }
+        sum
+    }
+
     /// The counters so far.
     pub fn counters(&self) -> Counters {
         self.counters

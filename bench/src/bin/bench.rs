@@ -607,6 +607,51 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         times["offline_frames_per_s"] = json!(fps);
         report.insert(set.name().into(), times);
         hists.push((set.name().to_string(), h));
+        // The same steps with what the pipeline does between frames: the core sleeping a
+        // millisecond (as on the WaitSet), or the caches overwritten (a 16 MiB sweep) with the
+        // core kept busy. Which of the two makes the pipeline's compute slower than this
+        // tight loop (docs/performance.md).
+        let mut sweep = vec![0u64; 2 << 20];
+        for mode in [
+            "sleep-1ms",
+            "sleep-1ms-warm",
+            "sleep-1ms-spin-200us",
+            "sleep-1ms-spin-200us-warm",
+            "sleep-1ms-dummy-step",
+            "cache-sweep",
+        ] {
+            let mut f = KalmanFilter::new(&design);
+            let mut dummy = KalmanFilter::new(&design);
+            let mut h = histogram();
+            for (k, fr) in frames.iter().enumerate().take(5000) {
+                if mode.starts_with("sleep-1ms") {
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                    if mode.contains("spin") {
+                        let t = Instant::now();
+                        while t.elapsed() < std::time::Duration::from_micros(200) {
+                            std::hint::spin_loop();
+                        }
+                    }
+                    if mode.ends_with("warm") {
+                        std::hint::black_box(f.warm());
+                    }
+                    if mode.ends_with("dummy-step") {
+                        std::hint::black_box(dummy.step(fr));
+                    }
+                } else {
+                    for v in sweep.iter_mut() {
+                        *v = v.wrapping_add(k as u64);
+                    }
+                    std::hint::black_box(&sweep);
+                }
+                let t = Instant::now();
+                std::hint::black_box(f.step(fr));
+                h.saturating_record(t.elapsed().as_nanos() as u64);
+            }
+            let name = format!("{}-{mode}", set.name());
+            report.insert(name.clone(), step_times(&h));
+            hists.push((name, h));
+        }
         if set == SensorSet::FullState {
             // The estimator's whole work per frame (filter, smoother, wire record), and the
             // monitor's per record, with the shipped smoother and without.
@@ -685,7 +730,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
                 "filter step"
             };
             print!(
-                "{what} {name:>24}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs",
+                "{what} {name:>36}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs",
                 r["median_us"].as_f64().unwrap_or(0.0),
                 r["p99_us"].as_f64().unwrap_or(0.0),
                 r["max_us"].as_f64().unwrap_or(0.0),
