@@ -316,6 +316,7 @@ fn offline(
         .as_deref()
         .map(|spec| load_route(spec).context("--route"))
         .transpose()?;
+    let params_r0 = params.geometry.rolling_radius;
     let mut stage = EstimatorStage::new(StageSettings {
         params,
         tuning: Some(tuning),
@@ -345,6 +346,9 @@ fn offline(
             if skipped == 1 { "" } else { "s" }
         );
     }
+    if let Some(c) = stage.calibration() {
+        eprintln!("estimator: {}", calibration_summary(c, params_r0));
+    }
     if stage.off_route_frames() > 0 {
         eprintln!(
             "estimator: {} frames had no position on the route (flagged off_route, estimated as on tangent track)",
@@ -358,6 +362,25 @@ fn offline(
         );
     }
     Ok(())
+}
+
+/// The radius calibration at the end of a run, one axle after the other.
+fn calibration_summary(c: &estimator::calibration::RadiusCalibration, r0: f64) -> String {
+    let axles: Vec<String> = Wheelset::ALL
+        .iter()
+        .map(|&w| match c.ratio(w) {
+            Some(q) => format!(
+                "{} {:.6} (σ {:.1e}, {} frames{})",
+                w.name(),
+                q.radius / r0,
+                q.sd / q.radius,
+                q.frames,
+                if q.steady { ", steady" } else { "" }
+            ),
+            None => format!("{} not calibrated (never rolled free)", w.name()),
+        })
+        .collect();
+    format!("radius calibration, r_w (1 + k) / r0: {}", axles.join("; "))
 }
 
 fn read_table(path: &str) -> Result<Table> {

@@ -5,13 +5,18 @@
 use shm_types::ForceEstimate;
 use vehicle_model::quasi_static::CurvingInput;
 use vehicle_model::sensors::Frame;
-use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams};
+use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams, Wheelset};
 
+use crate::calibration::{CalibrationSettings, RadiusCalibration};
 use crate::estimate::{Estimate, EstimateHealth};
 use crate::route_input::RouteInputs;
 use crate::smoother::{FixedLagSmoother, SmootherError};
 use crate::wire::{Smoothing, to_wire};
 use crate::{FilterDesign, KalmanFilter, Tuning};
+
+/// An axle's radius counts as calibrated once its σ is this fraction of it (2.5e-5: four σ
+/// within the 1e-4 the creepage needs).
+pub const CALIBRATED_SD: f64 = 2.5e-5;
 
 /// The shipped smoothing lag (frames, 15 ms at 1 kHz): the smoothed force error is then
 /// 49 N rms against the filter's 105 N (docs/estimator.md).
@@ -114,6 +119,8 @@ pub struct EstimatorStage {
     off_gain_before: u64,
     route: Option<RouteInputs>,
     off_route_frames: u64,
+    /// The onboard set's radius calibration, from its first frame on.
+    calibration: Option<RadiusCalibration>,
 }
 
 impl EstimatorStage {
@@ -129,6 +136,7 @@ impl EstimatorStage {
             off_gain_before: 0,
             route,
             off_route_frames: 0,
+            calibration: None,
         }
     }
 
@@ -191,7 +199,27 @@ impl EstimatorStage {
         if let Some(Some((at, _))) = &located {
             rec.position_sd = at.position_sd;
         }
+        if sensors == SensorSet::Onboard {
+            let calibration = self
+                .calibration
+                .get_or_insert_with(|| RadiusCalibration::new(CalibrationSettings::default()));
+            calibration.update(frame);
+            let r0 = self.settings.params.geometry.rolling_radius;
+            for w in Wheelset::ALL {
+                if let Some(q) = calibration.ratio(w) {
+                    rec.longitudinal.radius_ratio[w.index()] = q.radius / r0;
+                    if q.sd <= CALIBRATED_SD * q.radius {
+                        rec.longitudinal.calibrated |= 1 << w.index();
+                    }
+                }
+            }
+        }
         Ok(rec)
+    }
+
+    /// The onboard set's radius calibration so far (`None` before an onboard frame).
+    pub fn calibration(&self) -> Option<&RadiusCalibration> {
+        self.calibration.as_ref()
     }
 
     /// The installed route's inputs (and the odometry's correction), if a route is installed.

@@ -9,7 +9,9 @@
 //! 3 smoothed), `smoothing_lag` (frames), `smoothed_seq`, `smoothed_t` (the frame it
 //! describes, k − lag), `smoothed_F_* smoothed_M_* smoothed_xi_y_*`, and last the route the
 //! position refers to: `position_sd` (m; 0 for a frame's true position, NaN without one) and
-//! `route_checksum` (of the installed route file, 0 without a route). `*` is a wheelset, FF FR
+//! `route_checksum` (of the installed route file, 0 without a route), then the onboard set's
+//! radius calibration: `radius_ratio_*` (r_w (1 + k) / r0, NaN until learnt) and
+//! `calibrated` (bit w: axle w converged). `*` is a wheelset, FF FR
 //! RF RR. Readers need `t`, `seq`, `F_*`, `M_*` and `xi_y_*`; the rest is optional (a file
 //! without the smoothing columns reads as not smoothed).
 
@@ -39,6 +41,8 @@ pub fn estimate_columns() -> Vec<String> {
         c.extend(per_wheelset(p));
     }
     c.extend(["position_sd", "route_checksum"].map(String::from));
+    c.extend(per_wheelset("radius_ratio"));
+    c.push("calibrated".into());
     c
 }
 
@@ -71,6 +75,12 @@ pub fn push_row(out: &mut String, e: &ForceEstimate) {
     push_f64(out, e.position_sd);
     out.push(',');
     push_u64(out, e.route_checksum);
+    for &v in &e.longitudinal.radius_ratio {
+        out.push(',');
+        push_f64(out, v);
+    }
+    out.push(',');
+    push_u64(out, u64::from(e.longitudinal.calibrated));
     out.push('\n');
 }
 
@@ -121,6 +131,8 @@ struct Layout {
     smoothing: Option<Smoothing>,
     position_sd: Option<usize>,
     route_checksum: Option<usize>,
+    radius_ratio: Option<[usize; N_WHEELSETS]>,
+    calibrated: Option<usize>,
 }
 
 #[derive(Clone, Debug)]
@@ -189,6 +201,8 @@ impl<R: BufRead> EstimateReader<R> {
             smoothing,
             position_sd: table.index_of("position_sd"),
             route_checksum: table.index_of("route_checksum"),
+            radius_ratio: per_opt("radius_ratio"),
+            calibrated: table.index_of("calibrated"),
         };
         Ok(EstimateReader {
             table,
@@ -245,6 +259,11 @@ impl<R: BufRead> EstimateReader<R> {
             smoothed,
             position_sd: l.position_sd.map_or(f64::NAN, |i| row[i]),
             route_checksum: l.route_checksum.map_or(0, |i| row[i] as u64),
+            longitudinal: shm_types::LongitudinalEstimate {
+                radius_ratio: opt(l.radius_ratio),
+                calibrated: l.calibrated.map_or(0, |i| row[i] as u32),
+                ..shm_types::LongitudinalEstimate::UNOBSERVED
+            },
             ..ForceEstimate::EMPTY
         };
         if e.t.is_nan() || e.t <= self.last_t {

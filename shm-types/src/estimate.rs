@@ -26,8 +26,9 @@ bitflags::bitflags! {
         /// large as the creepage itself, and must not be used to judge adhesion. The forces
         /// and moments are estimated as usual.
         const CREEPAGE_UNMEASURED = 1 << 6;
-        /// The longitudinal estimate ([`LongitudinalEstimate`]) is not computed from these
-        /// frames: its fields are NaN.
+        /// The longitudinal force, creepage and wear number ([`LongitudinalEstimate`]) are not
+        /// computed from these frames: those fields are NaN. (The onboard set's radius
+        /// calibration, `radius_ratio` and `calibrated`, is filled all the same.)
         const LONGITUDINAL_UNOBSERVED = 1 << 7;
         /// A route is installed but this frame's position is missing or off it: the filter
         /// ran without the route's curving inputs, as on tangent track, so in a curve its
@@ -117,11 +118,12 @@ pub struct LongitudinalEstimate {
     pub creepage: [f64; N_WHEELSETS],
     /// Standard deviation of ξ̄_x.
     pub creepage_sd: [f64; N_WHEELSETS],
-    /// Each axle's rolling radius relative to the ground-speed reference (calibration).
+    /// Each axle's rolling radius in the ground-speed reference's units over the nominal r0,
+    /// r_w (1 + k) / r0 (calibration; NaN until the axle has rolled free for a second).
     pub radius_ratio: [f64; N_WHEELSETS],
     /// Scale of the ground-speed reference against the position fixes.
     pub speed_scale: f64,
-    /// Bit w set when axle w's calibration has converged.
+    /// Bit w set when axle w's calibration has converged (σ within 2.5e-5 of the radius).
     pub calibrated: u32,
     /// Reserved, zero.
     pub reserved: u32,

@@ -21,6 +21,9 @@ struct Run {
     estimated_position: Vec<f64>,
     health: Vec<EstimateHealth>,
     off_route_frames: u64,
+    /// The last record, and each axle's true r_w (1 + k) / r0 (onboard runs).
+    last: Option<shm_types::ForceEstimate>,
+    radius_truth: Option<[f64; 4]>,
 }
 
 /// Simulate `route` with `sensors` and `seed` for `duration` s (or to its end), estimate every
@@ -41,11 +44,19 @@ fn run(
         ..RouteRun::standard(Route::preset(route).unwrap())
     };
     let sim = RouteSimulation::new(&VehicleParams::ward2011(), &sim_run).unwrap();
+    let r0 = VehicleParams::ward2011().geometry.rolling_radius;
+    let radius_truth = sim.sensor_errors().map(|e| {
+        let scale = 1.0 + e.radar_scale;
+        sim.dynamics().radius().map(|r| r * scale / r0)
+    });
     let mut stage = EstimatorStage::new(StageSettings {
         route: installed.map(|r| Route::preset(r).unwrap()),
         ..StageSettings::shipped()
     });
-    let mut r = Run::default();
+    let mut r = Run {
+        radius_truth,
+        ..Run::default()
+    };
     for s in sim {
         let mut frame = s.frame();
         frame.position += position_error;
@@ -62,6 +73,7 @@ fn run(
             .push([f[0], f[1], f[2], f[3], m[0], m[1], m[2], m[3]]);
         r.estimated_position.push(e.position);
         r.health.push(EstimateHealth::from_bits_truncate(e.health));
+        r.last = Some(e);
     }
     r.off_route_frames = stage.off_route_frames();
     r
@@ -180,6 +192,19 @@ fn on_the_demo_route_onboard_estimates_need_the_route_and_score_090_in_every_sec
         "{error} m off at {} m",
         with.position[after]
     );
+    // The radius calibration on the wire: the trailer axles within 1e-4 and converged, the
+    // motored ones (never free under this driver) NaN and not.
+    let last = with.last.unwrap().longitudinal;
+    let truth = with.radius_truth.unwrap();
+    for w in [0, 1] {
+        let e = last.radius_ratio[w] / truth[w] - 1.0;
+        assert!(e.abs() < 1e-4, "axle {w}: {e:e}");
+        assert_ne!(last.calibrated & (1 << w), 0, "axle {w} converged");
+    }
+    for w in [2, 3] {
+        assert!(last.radius_ratio[w].is_nan());
+        assert_eq!(last.calibrated & (1 << w), 0);
+    }
 }
 
 #[test]
