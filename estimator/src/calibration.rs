@@ -24,11 +24,11 @@
 //! Pure: frames in, ratios out; no allocation, no clock.
 
 use vehicle_model::onboard::{GROUND_SPEED_CHANNEL, omega_channel, torque_channel, wsp_channel};
-use vehicle_model::sensors::Frame;
+use vehicle_model::sensors::{Frame, gyro_channel};
 use vehicle_model::{Body, N_WHEELSETS, Wheelset};
 
-/// The body's yaw-rate gyro, the inertial channels' last.
-const BODY_GYRO: usize = 2 * Body::V.index() + 1;
+/// The body's yaw-rate gyro.
+const BODY_GYRO: usize = gyro_channel(Body::V);
 
 /// When an axle counts as rolling free, and what the radar's noise is.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -17,7 +17,7 @@ use nalgebra::DMatrix;
 use vehicle_model::body::{Body, N_BODIES, N_DOF, N_MECH, N_WHEELSETS, Wheelset};
 use vehicle_model::filter_model::{N_STATES, force_state, moment_state};
 use vehicle_model::quasi_static::CurvingInput;
-use vehicle_model::sensors::Frame;
+use vehicle_model::sensors::{Frame, accelerometer_channel};
 
 use crate::design::{FilterDesign, SparseRow};
 use crate::estimate::{Counters, Estimate, EstimateHealth};
@@ -427,9 +427,8 @@ impl KalmanFilter {
         if r >= 2 * N_BODIES {
             return 0.0;
         }
-        // Channels 2k and 2k + 1: body k's accelerometer and gyro.
         let b = Body::ALL[r / 2];
-        if r.is_multiple_of(2) {
+        if r == accelerometer_channel(b) {
             u.cant_deficiency[b.index()] + u.load[b.dof_y()] * self.inverse_mass[b.dof_y()]
         } else {
             u.tangent_yaw_rate[b.index()]

@@ -14,7 +14,7 @@ use vehicle_model::onboard::{
 
 use crate::position::OdometryCorrection;
 use vehicle_model::quasi_static::{CurvingInput, RouteCurving};
-use vehicle_model::sensors::Frame;
+use vehicle_model::sensors::{Frame, gyro_channel};
 use vehicle_model::{Route, SensorSet, VehicleParams};
 
 /// Where a frame was taken on the installed route.
@@ -59,11 +59,6 @@ impl RouteInputs {
     /// The route.
     pub fn route(&self) -> &Route {
         &self.route
-    }
-
-    /// The correction of the odometry so far.
-    pub fn odometry(&self) -> &OdometryCorrection {
-        &self.odometry
     }
 
     /// Where `frame` of `sensors` was taken; `None` when it carries no usable position or
@@ -131,7 +126,7 @@ impl RouteInputs {
         let (mut residual, mut slope, mut n) = (0.0, 0.0, 0);
         let mut piece = usize::MAX;
         for b in Body::ALL {
-            let Some(gyro) = frame.channel(2 * b.index() + 1).filter(|v| v.is_finite()) else {
+            let Some(gyro) = frame.channel(gyro_channel(b)).filter(|v| v.is_finite()) else {
                 continue;
             };
             let p = self

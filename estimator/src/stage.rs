@@ -222,11 +222,6 @@ impl EstimatorStage {
         self.calibration.as_ref()
     }
 
-    /// The installed route's inputs (and the odometry's correction), if a route is installed.
-    pub fn route_inputs(&self) -> Option<&RouteInputs> {
-        self.route.as_ref()
-    }
-
     /// Frames whose position was missing or off the installed route (flagged
     /// [`EstimateHealth::OFF_ROUTE`]).
     pub fn off_route_frames(&self) -> u64 {

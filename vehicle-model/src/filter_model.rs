@@ -8,7 +8,7 @@ use nalgebra::DMatrix;
 use crate::body::{Body, N_MECH, N_WHEELSETS, Wheelset, mechanical_state_names};
 use crate::linear::state_matrix_from;
 use crate::params::VehicleParams;
-use crate::sensors::SensorSet;
+use crate::sensors::{SensorSet, accelerometer_channel, gyro_channel};
 use crate::suspension::{SuspensionModel, mass_diagonal};
 
 /// Number of filter states.
@@ -74,9 +74,9 @@ pub fn measurement_matrix(set: SensorSet, a: &DMatrix<f64>) -> DMatrix<f64> {
         }
         SensorSet::Inertial | SensorSet::Onboard => {
             for b in Body::ALL {
-                let k = b.index();
-                c.row_mut(2 * k).copy_from(&a.row(b.state_ydot()));
-                c[(2 * k + 1, b.state_psidot())] = 1.0;
+                c.row_mut(accelerometer_channel(b))
+                    .copy_from(&a.row(b.state_ydot()));
+                c[(gyro_channel(b), b.state_psidot())] = 1.0;
             }
         }
     }

@@ -66,6 +66,16 @@ impl Frame {
     }
 }
 
+/// Channel of body `b`'s lateral accelerometer in the inertial and onboard sets.
+pub const fn accelerometer_channel(b: Body) -> usize {
+    2 * b.index()
+}
+
+/// Channel of body `b`'s yaw-rate gyro in the inertial and onboard sets.
+pub const fn gyro_channel(b: Body) -> usize {
+    2 * b.index() + 1
+}
+
 /// Which sensors the vehicle carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -193,8 +203,8 @@ impl SensorSet {
             SensorSet::FullState => out[..N_MECH].copy_from_slice(x),
             SensorSet::Inertial | SensorSet::Onboard => {
                 for b in Body::ALL {
-                    out[2 * b.index()] = dx[b.state_ydot()];
-                    out[2 * b.index() + 1] = x[b.state_psidot()];
+                    out[accelerometer_channel(b)] = dx[b.state_ydot()];
+                    out[gyro_channel(b)] = x[b.state_psidot()];
                 }
             }
         }
