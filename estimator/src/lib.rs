@@ -24,6 +24,7 @@ pub mod calibration;
 pub mod design;
 pub mod estimate;
 pub mod filter;
+pub mod longitudinal;
 pub mod observability;
 pub mod position;
 pub mod riccati;

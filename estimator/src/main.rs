@@ -349,6 +349,9 @@ fn offline(
     if let Some(c) = stage.calibration() {
         eprintln!("estimator: {}", calibration_summary(c, params_r0));
     }
+    if let Some(l) = stage.longitudinal() {
+        eprintln!("estimator: {}", longitudinal_summary(l));
+    }
     if stage.off_route_frames() > 0 {
         eprintln!(
             "estimator: {} frames had no position on the route (flagged off_route, estimated as on tangent track)",
@@ -362,6 +365,32 @@ fn offline(
         );
     }
     Ok(())
+}
+
+/// The longitudinal estimation's fitted torque gains, resistance and radar scale at the end
+/// of a run, and its sensor faults.
+fn longitudinal_summary(l: &estimator::longitudinal::LongitudinalEstimator) -> String {
+    let gains: Vec<String> = Wheelset::ALL
+        .iter()
+        .map(|&w| {
+            let g = l.torque_gain(w);
+            format!("{} {:.4} (σ {:.4})", w.name(), g.value, g.sd)
+        })
+        .collect();
+    let r = l.resistance_scale();
+    let radar = l.speed_scale().map_or(
+        "not yet (fewer than two position fixes 100 m apart)".to_string(),
+        |s| format!("{:.5} (σ {:.1e}, {} fixes)", s.scale, s.sd, s.fixes),
+    );
+    format!(
+        "longitudinal: torque gain, true over read: {}; running resistance over Davis's {:.3} (σ {:.3}), from {} blocks; radar over true speed {radar}; {} axle-frames with a failed tachometer, {} without a torque reading",
+        gains.join("; "),
+        r.value,
+        r.sd,
+        l.fitted_blocks(),
+        l.failed_tachometer_frames(),
+        l.missing_torque_frames()
+    )
 }
 
 /// The radius calibration at the end of a run, one axle after the other.
@@ -543,10 +572,21 @@ fn score_by_section(
             .collect();
         kinds.insert(kind.clone(), serde_json::Value::Object(obj));
     }
+    let longitudinal = score_longitudinal(&est, &tru, truth, &pairs)?;
     if json {
+        let mut obj = serde_json::Map::new();
+        for (c, f) in &longitudinal {
+            obj.insert(
+                c.clone(),
+                serde_json::json!({ "r2": f.r2, "rms_error": f.rms_error, "n": f.n }),
+            );
+        }
         println!(
             "{}",
-            serde_json::json!({ "route": route.id(), "sections": by_section, "kinds": kinds })
+            serde_json::json!({
+                "route": route.id(), "sections": by_section, "kinds": kinds,
+                "longitudinal": obj,
+            })
         );
         return Ok(());
     }
@@ -582,6 +622,23 @@ fn score_by_section(
         }
         println!();
     }
+    if longitudinal.iter().all(|(_, f)| f.n == 0) {
+        println!("longitudinal: not estimated (no Fx_* / xi_x_mean_* values in {estimates})");
+    } else {
+        println!(
+            "longitudinal, while braking or in traction (|torque| > {LOADED_TORQUE} N m) above {SECTION_SCORE_MIN_SPEED} m/s, where estimated:"
+        );
+        for (c, f) in &longitudinal {
+            if f.n == 0 {
+                println!("{c:<14} not estimated (ξ̄_x: the axle never calibrated)");
+            } else {
+                println!(
+                    "{c:<14} R² {:>7.4}  rms error {:>9.3e}  {:>7} frames",
+                    f.r2, f.rms_error, f.n
+                );
+            }
+        }
+    }
     println!("mean force and moment in each curve, truth / estimate (N, N m):");
     for (name, _, _, fits) in table.iter().filter(|t| t.0.contains("curve")) {
         print!("{name:<22}");
@@ -591,6 +648,42 @@ fn score_by_section(
         println!();
     }
     Ok(())
+}
+
+/// |Applied torque| (N m) above which an axle counts as braking or in traction.
+const LOADED_TORQUE: f64 = 100.0;
+
+/// F_x and ξ̄_x per axle while it brakes or drives above 5 m/s, over the frames where the
+/// estimate is a number (ξ̄_x: once calibrated); empty fits when the files lack the columns.
+fn score_longitudinal(
+    est: &Table,
+    tru: &Table,
+    truth: &str,
+    pairs: &[(usize, usize)],
+) -> Result<Vec<(String, estimator::score::Fit)>> {
+    let speed = need(tru, truth, "speed")?;
+    let mut out = Vec::new();
+    for w in Wheelset::ALL {
+        let torque = need(tru, truth, &format!("torque_{}", w.name()))?;
+        for p in ["Fx", "xi_x_mean"] {
+            let c = format!("{p}_{}", w.name());
+            let t = need(tru, truth, &c)?;
+            let (ev, tv): (Vec<f64>, Vec<f64>) = match est.column(&c) {
+                None => (Vec::new(), Vec::new()),
+                Some(e) => pairs
+                    .iter()
+                    .filter(|&&(i, j)| {
+                        e[i].is_finite()
+                            && speed[j] >= SECTION_SCORE_MIN_SPEED
+                            && torque[j].abs() > LOADED_TORQUE
+                    })
+                    .map(|&(i, j)| (e[i], t[j]))
+                    .unzip(),
+            };
+            out.push((c, fit(&ev, &tv)));
+        }
+    }
+    Ok(out)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -9,6 +9,7 @@ use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams, Wheelset};
 
 use crate::calibration::{CalibrationSettings, RadiusCalibration};
 use crate::estimate::{Estimate, EstimateHealth};
+use crate::longitudinal::{LongitudinalEstimator, LongitudinalSettings};
 use crate::route_input::RouteInputs;
 use crate::smoother::{FixedLagSmoother, SmootherError};
 use crate::wire::{Smoothing, to_wire};
@@ -121,6 +122,8 @@ pub struct EstimatorStage {
     off_route_frames: u64,
     /// The onboard set's radius calibration, from its first frame on.
     calibration: Option<RadiusCalibration>,
+    /// The onboard set's longitudinal estimation, from its first frame on.
+    longitudinal: Option<LongitudinalEstimator>,
 }
 
 impl EstimatorStage {
@@ -137,6 +140,7 @@ impl EstimatorStage {
             route,
             off_route_frames: 0,
             calibration: None,
+            longitudinal: None,
         }
     }
 
@@ -200,21 +204,65 @@ impl EstimatorStage {
             rec.position_sd = at.position_sd;
         }
         if sensors == SensorSet::Onboard {
-            let calibration = self
-                .calibration
-                .get_or_insert_with(|| RadiusCalibration::new(CalibrationSettings::default()));
-            calibration.update(frame);
-            let r0 = self.settings.params.geometry.rolling_radius;
-            for w in Wheelset::ALL {
-                if let Some(q) = calibration.ratio(w) {
-                    rec.longitudinal.radius_ratio[w.index()] = q.radius / r0;
-                    if q.sd <= CALIBRATED_SD * q.radius {
-                        rec.longitudinal.calibrated |= 1 << w.index();
-                    }
-                }
-            }
+            let gradient = match (&self.route, &located) {
+                (Some(r), Some(Some((at, _)))) => Some(r.route().gradient(at.distance)),
+                _ => None,
+            };
+            self.estimate_longitudinal(frame, gradient, &mut rec);
         }
         Ok(rec)
+    }
+
+    /// The onboard set's longitudinal estimate of `frame` into `rec`: each axle's radius
+    /// calibration, then F_x and ξ̄_x ([`crate::longitudinal`]) with the route's `gradient`
+    /// under the vehicle when known. Tγ stays NaN: the onboard set does not observe the
+    /// lateral creepage.
+    fn estimate_longitudinal(
+        &mut self,
+        frame: &Frame,
+        gradient: Option<f64>,
+        rec: &mut ForceEstimate,
+    ) {
+        let params = &self.settings.params;
+        let calibration = self
+            .calibration
+            .get_or_insert_with(|| RadiusCalibration::new(CalibrationSettings::default()));
+        calibration.update(frame);
+        let ratios = Wheelset::ALL.map(|w| calibration.ratio(w));
+        let longitudinal = self.longitudinal.get_or_insert_with(|| {
+            LongitudinalEstimator::new(
+                params,
+                LongitudinalSettings {
+                    frame_period_s: self.settings.frame_period_s,
+                    ..LongitudinalSettings::default()
+                },
+            )
+        });
+        let axles = longitudinal.update(frame, &ratios, gradient);
+        let r0 = params.geometry.rolling_radius;
+        let l = &mut rec.longitudinal;
+        for w in Wheelset::ALL {
+            let i = w.index();
+            if let Some(q) = ratios[i] {
+                l.radius_ratio[i] = q.radius / r0;
+                if q.sd <= CALIBRATED_SD * q.radius {
+                    l.calibrated |= 1 << i;
+                }
+            }
+            let a = &axles[i];
+            l.force[i] = a.force;
+            l.force_sd[i] = a.force_sd;
+            l.creepage[i] = a.creepage;
+            l.creepage_sd[i] = a.creepage_sd;
+            l.axle_health[i] = a.health.bits();
+        }
+        l.speed_scale = longitudinal.speed_scale().map_or(f64::NAN, |s| s.scale);
+        rec.health &= !EstimateHealth::LONGITUDINAL_UNOBSERVED.bits();
+    }
+
+    /// The onboard set's longitudinal estimation so far (`None` before an onboard frame).
+    pub fn longitudinal(&self) -> Option<&LongitudinalEstimator> {
+        self.longitudinal.as_ref()
     }
 
     /// The onboard set's radius calibration so far (`None` before an onboard frame).

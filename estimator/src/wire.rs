@@ -61,11 +61,16 @@ impl Smoothing {
 
 /// The wire form of `e` with the smoother's output at its frame. Time stamps, flags, the
 /// epoch and the route checksum are left 0 for the caller; the longitudinal estimate is not
-/// computed by this filter (NaN, flagged [`EstimateHealth::LONGITUDINAL_UNOBSERVED`]).
+/// computed by this filter (NaN, flagged [`EstimateHealth::LONGITUDINAL_UNOBSERVED`] and
+/// [`EstimateHealth::WEAR_NUMBER_UNOBSERVED`]): the stage fills it for the onboard set
+/// ([`crate::longitudinal`]).
 pub fn to_wire(e: &Estimate, smoothing: &Smoothing) -> ForceEstimate {
     ForceEstimate {
         version: WIRE_VERSION,
-        health: (e.health | EstimateHealth::LONGITUDINAL_UNOBSERVED).bits(),
+        health: (e.health
+            | EstimateHealth::LONGITUDINAL_UNOBSERVED
+            | EstimateHealth::WEAR_NUMBER_UNOBSERVED)
+            .bits(),
         seq: e.seq,
         t: e.t,
         frame_publish_ns: 0,
@@ -139,7 +144,9 @@ mod tests {
         );
         assert_eq!(
             w.health(),
-            e.health | EstimateHealth::LONGITUDINAL_UNOBSERVED
+            e.health
+                | EstimateHealth::LONGITUDINAL_UNOBSERVED
+                | EstimateHealth::WEAR_NUMBER_UNOBSERVED
         );
         assert_eq!(
             (w.seq, w.t, w.force, w.states),

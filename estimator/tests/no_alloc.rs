@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use estimator::smoother::FixedLagSmoother;
 use estimator::{EstimatorStage, FilterDesign, KalmanFilter, StageSettings, Tuning};
 use vehicle_model::sensors::Frame;
-use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams};
+use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams, Wheelset};
 
 struct Counting;
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
@@ -76,7 +76,8 @@ fn filter_step_and_smoother_push_do_not_allocate() {
         );
     }
     // The stage on a route through a transition into the curve: the route's inputs, the
-    // bump stops, the odometry's correction and the smoother's known load.
+    // bump stops, the odometry's correction and the smoother's known load; onboard, the
+    // radius calibration and the longitudinal estimation too.
     for set in [SensorSet::FullState, SensorSet::Onboard] {
         let mut stage = EstimatorStage::new(StageSettings {
             route: Some(Route::preset("demo").unwrap()),
@@ -86,6 +87,14 @@ fn filter_step_and_smoother_push_do_not_allocate() {
         let frame_at = |k: u64, values: &mut Vec<f64>| {
             let position = 380.0 + 0.02 * k as f64;
             if set == SensorSet::Onboard {
+                // Axles rolling at the radar's speed under a brake torque: the longitudinal
+                // estimation's every path, its block fit included, and the calibration's.
+                for w in Wheelset::ALL {
+                    values[vehicle_model::onboard::omega_channel(w)] = 20.0 / 0.46;
+                    values[vehicle_model::onboard::torque_channel(w)] =
+                        if k % 2000 < 1000 { -1e3 } else { 0.0 };
+                    values[vehicle_model::onboard::wsp_channel(w)] = 0.0;
+                }
                 values[vehicle_model::onboard::GROUND_SPEED_CHANNEL] = 20.0;
                 values[vehicle_model::onboard::ODOMETRY_CHANNEL] = position;
                 Frame::new(k, k as f64 * 1e-3, f64::NAN, f64::NAN, values)
@@ -101,6 +110,10 @@ fn filter_step_and_smoother_push_do_not_allocate() {
             std::hint::black_box(stage.estimate(&frame_at(k, &mut values), set).unwrap());
         }
         let after = ALLOCATIONS.load(Ordering::SeqCst);
+        if set == SensorSet::Onboard {
+            let l = stage.longitudinal().expect("onboard frames");
+            assert!(l.fitted_blocks() > 50 && l.failed_tachometer_frames() == 0);
+        }
         assert_eq!(
             after - before,
             0,

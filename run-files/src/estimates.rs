@@ -11,8 +11,12 @@
 //! position refers to: `position_sd` (m; 0 for a frame's true position, NaN without one) and
 //! `route_checksum` (of the installed route file, 0 without a route), then the onboard set's
 //! radius calibration: `radius_ratio_*` (r_w (1 + k) / r0, NaN until learnt) and
-//! `calibrated` (bit w: axle w converged). `*` is a wheelset, FF FR
-//! RF RR. Readers need `t`, `seq`, `F_*`, `M_*` and `xi_y_*`; the rest is optional (a file
+//! `calibrated` (bit w: axle w converged), and its longitudinal estimate: `Fx_*` (N, + forward)
+//! and `sd_Fx_*`, `xi_x_mean_*` (ξ̄_x, + traction) and `sd_xi_x_mean_*`, `axle_health_*` (bit
+//! set: 1 tachometer failed, 2 torque missing, 4 not calibrated), `speed_scale` (the radar's
+//! reading over the true speed, from the position fixes) and `tgamma_*` (Tγ, J/m; NaN where
+//! the sensor set does not observe it). The longitudinal names are the truth file's. `*` is a
+//! wheelset, FF FR RF RR. Readers need `t`, `seq`, `F_*`, `M_*` and `xi_y_*`; the rest is optional (a file
 //! without the smoothing columns reads as not smoothed).
 
 use std::io::{BufRead, Write};
@@ -43,6 +47,11 @@ pub fn estimate_columns() -> Vec<String> {
     c.extend(["position_sd", "route_checksum"].map(String::from));
     c.extend(per_wheelset("radius_ratio"));
     c.push("calibrated".into());
+    for p in ["Fx", "sd_Fx", "xi_x_mean", "sd_xi_x_mean", "axle_health"] {
+        c.extend(per_wheelset(p));
+    }
+    c.push("speed_scale".into());
+    c.extend(per_wheelset("tgamma"));
     c
 }
 
@@ -79,8 +88,24 @@ pub fn push_row(out: &mut String, e: &ForceEstimate) {
         out.push(',');
         push_f64(out, v);
     }
+    let l = &e.longitudinal;
     out.push(',');
-    push_u64(out, u64::from(e.longitudinal.calibrated));
+    push_u64(out, u64::from(l.calibrated));
+    for &v in [&l.force, &l.force_sd, &l.creepage, &l.creepage_sd]
+        .into_iter()
+        .flatten()
+    {
+        out.push(',');
+        push_f64(out, v);
+    }
+    for &h in &l.axle_health {
+        out.push(',');
+        push_u64(out, u64::from(h));
+    }
+    for &v in std::iter::once(&l.speed_scale).chain(&l.wear_number) {
+        out.push(',');
+        push_f64(out, v);
+    }
     out.push('\n');
 }
 
@@ -133,6 +158,13 @@ struct Layout {
     route_checksum: Option<usize>,
     radius_ratio: Option<[usize; N_WHEELSETS]>,
     calibrated: Option<usize>,
+    longitudinal_force: Option<[usize; N_WHEELSETS]>,
+    longitudinal_force_sd: Option<[usize; N_WHEELSETS]>,
+    longitudinal_creepage: Option<[usize; N_WHEELSETS]>,
+    longitudinal_creepage_sd: Option<[usize; N_WHEELSETS]>,
+    axle_health: Option<[usize; N_WHEELSETS]>,
+    speed_scale: Option<usize>,
+    wear_number: Option<[usize; N_WHEELSETS]>,
 }
 
 #[derive(Clone, Debug)]
@@ -203,6 +235,13 @@ impl<R: BufRead> EstimateReader<R> {
             route_checksum: table.index_of("route_checksum"),
             radius_ratio: per_opt("radius_ratio"),
             calibrated: table.index_of("calibrated"),
+            longitudinal_force: per_opt("Fx"),
+            longitudinal_force_sd: per_opt("sd_Fx"),
+            longitudinal_creepage: per_opt("xi_x_mean"),
+            longitudinal_creepage_sd: per_opt("sd_xi_x_mean"),
+            axle_health: per_opt("axle_health"),
+            speed_scale: table.index_of("speed_scale"),
+            wear_number: per_opt("tgamma"),
         };
         Ok(EstimateReader {
             table,
@@ -260,9 +299,17 @@ impl<R: BufRead> EstimateReader<R> {
             position_sd: l.position_sd.map_or(f64::NAN, |i| row[i]),
             route_checksum: l.route_checksum.map_or(0, |i| row[i] as u64),
             longitudinal: shm_types::LongitudinalEstimate {
+                force: opt(l.longitudinal_force),
+                force_sd: opt(l.longitudinal_force_sd),
+                creepage: opt(l.longitudinal_creepage),
+                creepage_sd: opt(l.longitudinal_creepage_sd),
                 radius_ratio: opt(l.radius_ratio),
+                speed_scale: l.speed_scale.map_or(f64::NAN, |i| row[i]),
                 calibrated: l.calibrated.map_or(0, |i| row[i] as u32),
-                ..shm_types::LongitudinalEstimate::UNOBSERVED
+                axle_health: l
+                    .axle_health
+                    .map_or([0; N_WHEELSETS], |c| c.map(|i| row[i] as u8)),
+                wear_number: opt(l.wear_number),
             },
             ..ForceEstimate::EMPTY
         };
@@ -296,6 +343,15 @@ mod tests {
             creepage: std::array::from_fn(|i| 1e-4 * v(i + 16)),
             states: std::array::from_fn(|i| v(i + 20)),
             health: 0b1001,
+            longitudinal: shm_types::LongitudinalEstimate {
+                force: std::array::from_fn(|i| -5e3 * v(i + 70)),
+                force_sd: std::array::from_fn(|i| 100.0 * v(i + 74)),
+                creepage: std::array::from_fn(|i| -1e-3 * v(i + 78)),
+                creepage_sd: std::array::from_fn(|i| 1e-4 * v(i + 82)),
+                axle_health: [0, 1, 2, 4],
+                speed_scale: 1.0 + v(90),
+                ..shm_types::LongitudinalEstimate::UNOBSERVED
+            },
             smoothed: SmoothedForces {
                 seq: seq.saturating_sub(15),
                 t: seq.saturating_sub(15) as f64 * 1e-3,

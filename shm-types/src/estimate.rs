@@ -26,14 +26,35 @@ bitflags::bitflags! {
         /// large as the creepage itself, and must not be used to judge adhesion. The forces
         /// and moments are estimated as usual.
         const CREEPAGE_UNMEASURED = 1 << 6;
-        /// The longitudinal force, creepage and wear number ([`LongitudinalEstimate`]) are not
-        /// computed from these frames: those fields are NaN. (The onboard set's radius
-        /// calibration, `radius_ratio` and `calibrated`, is filled all the same.)
+        /// The longitudinal force and creepage ([`LongitudinalEstimate`]) are not computed
+        /// from these frames (a sensor set without the longitudinal channels): those fields
+        /// are NaN. (The onboard set's radius calibration, `radius_ratio` and `calibrated`,
+        /// is filled all the same.)
         const LONGITUDINAL_UNOBSERVED = 1 << 7;
         /// A route is installed but this frame's position is missing or off it: the filter
         /// ran without the route's curving inputs, as on tangent track, so in a curve its
         /// forces are wrong by the quasi-static curving force.
         const OFF_ROUTE = 1 << 8;
+        /// The wear number Tγ ([`LongitudinalEstimate::wear_number`]) is NaN: this sensor set
+        /// does not observe both its parts, the longitudinal F_x ξ_x (no longitudinal
+        /// channels: full-state, inertial) and the lateral F_y ξ_y (no lateral creepage:
+        /// inertial, onboard, whose ξ_y rests on the anchor's guess of ψ).
+        const WEAR_NUMBER_UNOBSERVED = 1 << 9;
+    }
+}
+
+bitflags::bitflags! {
+    /// What is wrong with one axle's longitudinal channels ([`LongitudinalEstimate::axle_health`]).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+    pub struct AxleHealth: u8 {
+        /// The tachometer reads (near) zero while the radar says the train moves: failed.
+        /// The axle's F_x and ξ̄_x are NaN, and it leaves the gain fit.
+        const TACHOMETER_FAILED = 1 << 0;
+        /// The torque reading is missing (or invalid) in this frame: F_x is NaN.
+        const TORQUE_MISSING = 1 << 1;
+        /// The axle's radius is not calibrated yet (it has not rolled free long enough):
+        /// ξ̄_x is NaN.
+        const NOT_CALIBRATED = 1 << 2;
     }
 }
 
@@ -125,13 +146,18 @@ pub struct LongitudinalEstimate {
     pub speed_scale: f64,
     /// Bit w set when axle w's calibration has converged (σ within 2.5e-5 of the radius).
     pub calibrated: u32,
-    /// Reserved, zero.
-    pub reserved: u32,
+    /// [`AxleHealth`] bits of each axle.
+    pub axle_health: [u8; N_WHEELSETS],
     /// Wear number Tγ per wheelset, both wheels (J/m).
     pub wear_number: [f64; N_WHEELSETS],
 }
 
 impl LongitudinalEstimate {
+    /// Axle `w`'s health (unknown bits dropped).
+    pub fn axle_health(&self, w: usize) -> AxleHealth {
+        AxleHealth::from_bits_truncate(self.axle_health[w])
+    }
+
     /// Not observed.
     pub const UNOBSERVED: LongitudinalEstimate = LongitudinalEstimate {
         force: [f64::NAN; N_WHEELSETS],
@@ -141,7 +167,7 @@ impl LongitudinalEstimate {
         radius_ratio: [f64::NAN; N_WHEELSETS],
         speed_scale: f64::NAN,
         calibrated: 0,
-        reserved: 0,
+        axle_health: [0; N_WHEELSETS],
         wear_number: [f64::NAN; N_WHEELSETS],
     };
 }

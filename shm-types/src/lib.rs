@@ -25,7 +25,7 @@ pub mod service;
 
 pub use alert::{AdhesionAlert, AdhesionLevel, AlertKind, AlertState, WheelsetMask};
 pub use estimate::{
-    EstimateFlags, EstimateHealth, ForceEstimate, LongitudinalEstimate, SmoothedForces,
+    AxleHealth, EstimateFlags, EstimateHealth, ForceEstimate, LongitudinalEstimate, SmoothedForces,
     SmoothingStatus,
 };
 pub use frame::{FrameFlags, MAX_CHANNELS, SensorFrame};

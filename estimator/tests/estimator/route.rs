@@ -24,6 +24,13 @@ struct Run {
     /// The last record, and each axle's true r_w (1 + k) / r0 (onboard runs).
     last: Option<shm_types::ForceEstimate>,
     radius_truth: Option<[f64; 4]>,
+    /// Per axle, route runs: applied torque, F_x and ξ̄_x true; F_x, its σ and ξ̄_x estimated.
+    torque: Vec<[f64; 4]>,
+    fx_truth: Vec<[f64; 4]>,
+    xi_truth: Vec<[f64; 4]>,
+    fx: Vec<[f64; 4]>,
+    fx_sd: Vec<[f64; 4]>,
+    xi: Vec<[f64; 4]>,
 }
 
 /// Simulate `route` with `sensors` and `seed` for `duration` s (or to its end), estimate every
@@ -73,6 +80,14 @@ fn run(
             .push([f[0], f[1], f[2], f[3], m[0], m[1], m[2], m[3]]);
         r.estimated_position.push(e.position);
         r.health.push(EstimateHealth::from_bits_truncate(e.health));
+        if let Some(l) = &s.truth.longitudinal {
+            r.torque.push(l.torque);
+            r.fx_truth.push(l.longitudinal_force);
+            r.xi_truth.push(l.mean_creepage_x);
+        }
+        r.fx.push(e.longitudinal.force);
+        r.fx_sd.push(e.longitudinal.force_sd);
+        r.xi.push(e.longitudinal.creepage);
         r.last = Some(e);
     }
     r.off_route_frames = stage.off_route_frames();
@@ -114,6 +129,42 @@ impl Run {
             std::array::from_fn(|c| mean(&self.truth, c)),
             std::array::from_fn(|c| mean(&self.estimate, c)),
         )
+    }
+
+    /// Frames after 2 s above 5 m/s where axle `w` brakes or drives (|torque| > 100 N m).
+    fn loaded(&self, w: usize) -> Vec<usize> {
+        (0..self.torque.len())
+            .filter(|&i| {
+                self.t[i] >= 2.0 && self.speed[i] >= 5.0 && self.torque[i][w].abs() > 100.0
+            })
+            .collect()
+    }
+
+    /// Axle `w`'s F_x over its loaded frames: R², and the rms of error over σ.
+    fn longitudinal_force_fit(&self, w: usize) -> (f64, f64) {
+        let m = self.loaded(w);
+        let e: Vec<f64> = m.iter().map(|&i| self.fx[i][w]).collect();
+        let t: Vec<f64> = m.iter().map(|&i| self.fx_truth[i][w]).collect();
+        let z = m
+            .iter()
+            .map(|&i| ((self.fx[i][w] - self.fx_truth[i][w]) / self.fx_sd[i][w]).powi(2))
+            .sum::<f64>()
+            / m.len() as f64;
+        (estimator::score::fit(&e, &t).r2, z.sqrt())
+    }
+
+    /// Axle `w`'s ξ̄_x over its loaded frames where estimated: rms error and frame count.
+    fn longitudinal_creepage_error(&self, w: usize) -> (f64, usize) {
+        let m: Vec<usize> = self
+            .loaded(w)
+            .into_iter()
+            .filter(|&i| self.xi[i][w].is_finite())
+            .collect();
+        let sum = m
+            .iter()
+            .map(|&i| (self.xi[i][w] - self.xi_truth[i][w]).powi(2))
+            .sum::<f64>();
+        ((sum / m.len().max(1) as f64).sqrt(), m.len())
     }
 
     /// rms error of column `c` over the frames `m`.
@@ -204,6 +255,44 @@ fn on_the_demo_route_onboard_estimates_need_the_route_and_score_090_in_every_sec
     for w in [2, 3] {
         assert!(last.radius_ratio[w].is_nan());
         assert_eq!(last.calibrated & (1 << w), 0);
+    }
+    check_longitudinal(&with, "demo, onboard, seed 5");
+}
+
+/// The longitudinal estimate of an onboard run: F_x R² ≥ 0.90 on every axle while it brakes
+/// or drives above 5 m/s (0.98 on the motored bogie, whose torque dominates its force), its σ
+/// honest to a factor of 2, and ξ̄_x only where the axle is calibrated (the trailer axles; the
+/// motored ones never roll free under this driver), within 6e-4 rms there (dominated by the WSP
+/// slides of the low-adhesion patch: docs/estimator.md#longitudinal-estimation).
+fn check_longitudinal(r: &Run, what: &str) {
+    let last = r.last.unwrap();
+    assert!(
+        !last
+            .health()
+            .contains(EstimateHealth::LONGITUDINAL_UNOBSERVED)
+    );
+    assert!(
+        last.health()
+            .contains(EstimateHealth::WEAR_NUMBER_UNOBSERVED)
+    );
+    assert!(last.longitudinal.wear_number.iter().all(|t| t.is_nan()));
+    for w in 0..4 {
+        let (r2, z) = r.longitudinal_force_fit(w);
+        let bound = if w < 2 { 0.90 } else { 0.98 };
+        assert!(r2 >= bound, "{what}: axle {w} F_x R² {r2}");
+        assert!(
+            (0.3..2.0).contains(&z),
+            "{what}: axle {w} F_x error / σ rms {z}"
+        );
+        let (rms, n) = r.longitudinal_creepage_error(w);
+        if w < 2 {
+            assert!(
+                n > 10_000 && rms < 6e-4,
+                "{what}: axle {w} ξ̄_x rms {rms:e} over {n}"
+            );
+        } else {
+            assert_eq!(n, 0, "{what}: axle {w} has a creepage but no calibration");
+        }
     }
 }
 
