@@ -715,6 +715,26 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
     }
+    // The onboard set's longitudinal part alone, on the same frames: the radius calibration
+    // and the longitudinal estimation (four axle filters, the speed filter, the gain fit),
+    // which the stage runs inside `estimator-onboard-*`.
+    {
+        use estimator::calibration::{CalibrationSettings, RadiusCalibration};
+        use estimator::longitudinal::{LongitudinalEstimator, LongitudinalSettings};
+        let mut calibration = RadiusCalibration::new(CalibrationSettings::default());
+        let mut longitudinal = LongitudinalEstimator::new(&params, LongitudinalSettings::default());
+        let mut h = histogram();
+        for fr in &frames {
+            let t = Instant::now();
+            calibration.update(fr);
+            let ratios = vehicle_model::Wheelset::ALL.map(|w| calibration.ratio(w));
+            std::hint::black_box(longitudinal.update(fr, &ratios, Some(0.0)));
+            h.saturating_record(t.elapsed().as_nanos() as u64);
+        }
+        let name = "estimator-onboard-longitudinal".to_string();
+        report.insert(name.clone(), step_times(&h));
+        hists.push((name, h));
+    }
     sim_x.sort_by(f64::total_cmp);
     report.insert("simulator_x_realtime".into(), json!(sim_x[sim_x.len() / 2]));
     let report = Value::Object(report);

@@ -24,6 +24,8 @@ struct Run {
     /// The last record, and each axle's true r_w (1 + k) / r0 (onboard runs).
     last: Option<shm_types::ForceEstimate>,
     radius_truth: Option<[f64; 4]>,
+    /// The radar's true scale, 1 + k (onboard runs).
+    radar_scale: Option<f64>,
     /// Per axle, route runs: applied torque, F_x and ξ̄_x true; F_x, its σ and ξ̄_x estimated.
     torque: Vec<[f64; 4]>,
     fx_truth: Vec<[f64; 4]>,
@@ -62,6 +64,7 @@ fn run(
     });
     let mut r = Run {
         radius_truth,
+        radar_scale: sim.sensor_errors().map(|e| 1.0 + e.radar_scale),
         ..Run::default()
     };
     for s in sim {
@@ -256,15 +259,15 @@ fn on_the_demo_route_onboard_estimates_need_the_route_and_score_090_in_every_sec
         assert!(last.radius_ratio[w].is_nan());
         assert_eq!(last.calibrated & (1 << w), 0);
     }
-    check_longitudinal(&with, "demo, onboard, seed 5");
+    check_longitudinal(&with, "demo, onboard, seed 5", 0.90, 6e-4);
 }
 
-/// The longitudinal estimate of an onboard run: F_x R² ≥ 0.90 on every axle while it brakes
-/// or drives above 5 m/s (0.98 on the motored bogie, whose torque dominates its force), its σ
-/// honest to a factor of 2, and ξ̄_x only where the axle is calibrated (the trailer axles; the
-/// motored ones never roll free under this driver), within 6e-4 rms there (dominated by the WSP
-/// slides of the low-adhesion patch: docs/estimator.md#longitudinal-estimation).
-fn check_longitudinal(r: &Run, what: &str) {
+/// The longitudinal estimate of an onboard run, while an axle brakes or drives above 5 m/s:
+/// F_x R² ≥ `trailer_r2` on the trailer axles (0.98 on the motored bogie, whose torque
+/// dominates its force), its σ honest to a factor of 2, and ξ̄_x only where the axle is
+/// calibrated (the trailer axles; the motored ones never roll free under this driver), within
+/// `creepage_rms` there (docs/estimator.md#longitudinal-estimation says what bounds it).
+fn check_longitudinal(r: &Run, what: &str, trailer_r2: f64, creepage_rms: f64) {
     let last = r.last.unwrap();
     assert!(
         !last
@@ -278,7 +281,7 @@ fn check_longitudinal(r: &Run, what: &str) {
     assert!(last.longitudinal.wear_number.iter().all(|t| t.is_nan()));
     for w in 0..4 {
         let (r2, z) = r.longitudinal_force_fit(w);
-        let bound = if w < 2 { 0.90 } else { 0.98 };
+        let bound = if w < 2 { trailer_r2 } else { 0.98 };
         assert!(r2 >= bound, "{what}: axle {w} F_x R² {r2}");
         assert!(
             (0.3..2.0).contains(&z),
@@ -287,7 +290,7 @@ fn check_longitudinal(r: &Run, what: &str) {
         let (rms, n) = r.longitudinal_creepage_error(w);
         if w < 2 {
             assert!(
-                n > 10_000 && rms < 6e-4,
+                n > 10_000 && rms < creepage_rms,
                 "{what}: axle {w} ξ̄_x rms {rms:e} over {n}"
             );
         } else {
@@ -393,6 +396,16 @@ fn on_the_line_route_the_filter_scores_by_section_on_four_held_out_seeds() {
         let full = run("line", SensorSet::FullState, seed, None, Some("line"), 0.0);
         assert_every_section(&full, "line", 0.94, &format!("full-state seed {seed}"));
         let onboard = run("line", SensorSet::Onboard, seed, None, Some("line"), 0.0);
+        // Longitudinal: F_x R² 0.957–0.973 on the trailer axles and ξ̄_x 2.5e-4 rms on
+        // seeds 2–6 (lab longitudinal); the radar's scale within the 0.2 % at the end.
+        let what = format!("line, onboard, seed {seed}");
+        check_longitudinal(&onboard, &what, 0.93, 3.5e-4);
+        let scale = onboard.last.unwrap().longitudinal.speed_scale;
+        let truth = onboard.radar_scale.unwrap();
+        assert!(
+            (scale / truth - 1.0).abs() < 2e-3,
+            "{what}: radar scale {scale} against {truth}"
+        );
         for s in &line {
             let exempt = |c: usize| match s.index {
                 5..=7 | 18 | 19 => true,
