@@ -35,6 +35,7 @@ pub mod smoother;
 pub mod stage;
 pub mod table3;
 pub mod tuning;
+pub mod wear;
 pub mod wire;
 
 pub use design::FilterDesign;

@@ -408,6 +408,7 @@ impl LongitudinalEstimator {
     ) -> [AxleEstimate; N_WHEELSETS] {
         let s = self.settings;
         let dt = s.frame_period_s;
+        let gradient = gradient.filter(|g| g.is_finite());
         let radar = frame.channel(GROUND_SPEED_CHANNEL);
         let accel = frame.channel(LONGITUDINAL_ACCELERATION_CHANNEL);
         self.update_speed(

@@ -573,8 +573,50 @@ fn score_by_section(
         kinds.insert(kind.clone(), serde_json::Value::Object(obj));
     }
     let longitudinal = score_longitudinal(&est, &tru, truth, &pairs)?;
+    // Tγ's mean per section, truth / estimate (J/m), where estimated: a wear index is read
+    // as an average over the track, not frame by frame.
+    let mut wear = Vec::new();
+    for w in Wheelset::ALL {
+        let c = format!("tgamma_{}", w.name());
+        let (Some(e), Some(t)) = (est.column(&c), tru.column(&c)) else {
+            continue;
+        };
+        let means: Vec<(String, f64, f64, usize)> = sections
+            .iter()
+            .zip(&members)
+            .map(|(section, m)| {
+                let (mut n, mut st, mut se) = (0usize, 0.0, 0.0);
+                for &k in m {
+                    let (i, j) = pairs[k];
+                    if e[i].is_finite() {
+                        n += 1;
+                        st += t[j];
+                        se += e[i];
+                    }
+                }
+                let d = n.max(1) as f64;
+                (section.name(), st / d, se / d, n)
+            })
+            .collect();
+        if means.iter().any(|m| m.3 > 0) {
+            wear.push((c, means));
+        }
+    }
     if json {
         let mut obj = serde_json::Map::new();
+        for (c, means) in &wear {
+            let per: serde_json::Map<String, serde_json::Value> = means
+                .iter()
+                .filter(|m| m.3 > 0)
+                .map(|(name, t, e, n)| {
+                    (
+                        name.clone(),
+                        serde_json::json!({ "mean_truth": t, "mean_estimate": e, "n": n }),
+                    )
+                })
+                .collect();
+            obj.insert(format!("{c}_by_section"), serde_json::Value::Object(per));
+        }
         for (c, f) in &longitudinal {
             obj.insert(
                 c.clone(),
@@ -626,17 +668,39 @@ fn score_by_section(
         println!("longitudinal: not estimated (no Fx_* / xi_x_mean_* values in {estimates})");
     } else {
         println!(
-            "longitudinal, while braking or in traction (|torque| > {LOADED_TORQUE} N m) above {SECTION_SCORE_MIN_SPEED} m/s, where estimated:"
+            "longitudinal, while braking or in traction (|torque| > {LOADED_TORQUE} N m) above {SECTION_SCORE_MIN_SPEED} m/s (Tγ: all frames above it), where estimated:"
         );
         for (c, f) in &longitudinal {
             if f.n == 0 {
-                println!("{c:<14} not estimated (ξ̄_x: the axle never calibrated)");
+                println!(
+                    "{c:<14} not estimated ({})",
+                    if c.starts_with("Fx") {
+                        "no torque reading"
+                    } else if c.starts_with("xi") {
+                        "the axle never calibrated"
+                    } else {
+                        "the set does not observe both creepages, or the axle is not calibrated"
+                    }
+                );
             } else {
                 println!(
                     "{c:<14} R² {:>7.4}  rms error {:>9.3e}  {:>7} frames",
                     f.r2, f.rms_error, f.n
                 );
             }
+        }
+    }
+    if !wear.is_empty() {
+        println!("mean Tγ per section where estimated, truth / estimate (J/m):");
+        for (k, section) in sections.iter().enumerate() {
+            print!("{:<22}", section.name());
+            for (c, means) in &wear {
+                let (_, t, e, n) = &means[k];
+                if *n > 0 {
+                    print!(" {c} {t:>6.2}/{e:<6.2}");
+                }
+            }
+            println!();
         }
     }
     println!("mean force and moment in each curve, truth / estimate (N, N m):");
@@ -653,8 +717,9 @@ fn score_by_section(
 /// |Applied torque| (N m) above which an axle counts as braking or in traction.
 const LOADED_TORQUE: f64 = 100.0;
 
-/// F_x and ξ̄_x per axle while it brakes or drives above 5 m/s, over the frames where the
-/// estimate is a number (ξ̄_x: once calibrated); empty fits when the files lack the columns.
+/// F_x and ξ̄_x per axle while it brakes or drives above 5 m/s, and Tγ above 5 m/s, over the
+/// frames where the estimate is a number (ξ̄_x: once calibrated); empty fits when the files
+/// lack the columns.
 fn score_longitudinal(
     est: &Table,
     tru: &Table,
@@ -682,6 +747,20 @@ fn score_longitudinal(
             };
             out.push((c, fit(&ev, &tv)));
         }
+    }
+    // Tγ wherever the axle runs above 5 m/s: the curves make most of it, braking or not.
+    for w in Wheelset::ALL {
+        let c = format!("tgamma_{}", w.name());
+        let t = need(tru, truth, &c)?;
+        let (ev, tv): (Vec<f64>, Vec<f64>) = match est.column(&c) {
+            None => (Vec::new(), Vec::new()),
+            Some(e) => pairs
+                .iter()
+                .filter(|&&(i, j)| e[i].is_finite() && speed[j] >= SECTION_SCORE_MIN_SPEED)
+                .map(|&(i, j)| (e[i], t[j]))
+                .unzip(),
+        };
+        out.push((c, fit(&ev, &tv)));
     }
     Ok(out)
 }

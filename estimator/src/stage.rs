@@ -12,8 +12,10 @@ use crate::estimate::{Estimate, EstimateHealth};
 use crate::longitudinal::{LongitudinalEstimator, LongitudinalSettings};
 use crate::route_input::RouteInputs;
 use crate::smoother::{FixedLagSmoother, SmootherError};
+use crate::wear::{WheelsetWear, wear_number};
 use crate::wire::{Smoothing, to_wire};
 use crate::{FilterDesign, KalmanFilter, Tuning};
+use vehicle_model::contact::{ContactModel, WheelsetMotion};
 
 /// An axle's radius counts as calibrated once its σ is this fraction of it (2.5e-5: four σ
 /// within the 1e-4 the creepage needs).
@@ -106,6 +108,36 @@ pub fn records(
         .collect())
 }
 
+/// `frame` in the onboard set's layout for the longitudinal estimation: its longitudinal
+/// channels moved back by `offset` ([`SensorSet::longitudinal_offset`]), and for a
+/// full-state-onboard frame the body's gyro reading made from its yaw rate relative to the
+/// track and the route's `curvature` there (1/m; the calibration's straight-track gate; left
+/// invalid without a route). An onboard frame (offset 0) is itself.
+fn onboard_view(frame: &Frame, offset: usize, curvature: Option<f64>) -> Frame {
+    if offset == 0 {
+        return *frame;
+    }
+    let mut view = Frame {
+        values: [0.0; vehicle_model::sensors::MAX_CHANNELS],
+        valid: 0,
+        ..*frame
+    };
+    let first = vehicle_model::onboard::omega_channel(Wheelset::FF);
+    for c in first..vehicle_model::onboard::N_ONBOARD_CHANNELS {
+        view.values[c] = frame.values[c + offset];
+        if frame.is_valid(c + offset) {
+            view.valid |= 1 << c;
+        }
+    }
+    let gyro = vehicle_model::sensors::gyro_channel(vehicle_model::Body::V);
+    let yaw_rate = frame.channel(vehicle_model::Body::V.state_psidot());
+    if let (Some(r), Some(k)) = (yaw_rate, curvature) {
+        view.values[gyro] = r + frame.speed * k;
+        view.valid |= 1 << gyro;
+    }
+    view
+}
+
 /// The filter and smoother for the current sensor set.
 struct Chain {
     sensors: SensorSet,
@@ -124,6 +156,8 @@ pub struct EstimatorStage {
     calibration: Option<RadiusCalibration>,
     /// The onboard set's longitudinal estimation, from its first frame on.
     longitudinal: Option<LongitudinalEstimator>,
+    /// The contact's kinematic constants, for Tγ.
+    contact: Option<ContactModel>,
 }
 
 impl EstimatorStage {
@@ -141,6 +175,7 @@ impl EstimatorStage {
             off_route_frames: 0,
             calibration: None,
             longitudinal: None,
+            contact: None,
         }
     }
 
@@ -203,17 +238,24 @@ impl EstimatorStage {
         if let Some(Some((at, _))) = &located {
             rec.position_sd = at.position_sd;
         }
-        if sensors == SensorSet::Onboard {
-            let gradient = match (&self.route, &located) {
-                (Some(r), Some(Some((at, _)))) => Some(r.route().gradient(at.distance)),
+        if let Some(offset) = sensors.longitudinal_offset() {
+            let track = match (&self.route, &located) {
+                (Some(r), Some(Some((at, _)))) => Some(r.route().at(at.distance)),
                 _ => None,
             };
-            self.estimate_longitudinal(frame, gradient, &mut rec);
+            let view = onboard_view(frame, offset, track.map(|p| p.curvature));
+            self.estimate_longitudinal(&view, track.map(|p| p.gradient), &mut rec);
+            if !sensors.is_inertial() {
+                let distance = located
+                    .as_ref()
+                    .and_then(|l| l.as_ref().map(|(at, _)| at.distance));
+                self.estimate_wear(distance, &mut rec);
+            }
         }
         Ok(rec)
     }
 
-    /// The onboard set's longitudinal estimate of `frame` into `rec`: each axle's radius
+    /// The longitudinal estimate of `frame` (in the onboard layout) into `rec`: each axle's radius
     /// calibration, then F_x and ξ̄_x ([`crate::longitudinal`]) with the route's `gradient`
     /// under the vehicle when known. Tγ stays NaN: the onboard set does not observe the
     /// lateral creepage.
@@ -258,6 +300,38 @@ impl EstimatorStage {
         }
         l.speed_scale = longitudinal.speed_scale().map_or(f64::NAN, |s| s.scale);
         rec.health &= !EstimateHealth::LONGITUDINAL_UNOBSERVED.bits();
+    }
+
+    /// Tγ of each wheelset ([`crate::wear`]) into `rec`, from its lateral and longitudinal
+    /// estimates, for a set that measures the lateral creepage (full-state-onboard), with the
+    /// route's curvature under each wheelset at the body centre's `distance` (tangent track
+    /// without one). NaN where ξ̄_x is (an axle not calibrated).
+    fn estimate_wear(&mut self, distance: Option<f64>, rec: &mut ForceEstimate) {
+        let params = &self.settings.params;
+        let contact = self
+            .contact
+            .get_or_insert_with(|| ContactModel::new(params));
+        let route = self.route.as_ref().map(RouteInputs::route);
+        for w in Wheelset::ALL {
+            let i = w.index();
+            let curvature = match (route, distance) {
+                (Some(r), Some(d)) => r.alignment_at(d + params.body_x(w.body())).curvature,
+                _ => 0.0,
+            };
+            rec.longitudinal.wear_number[i] = wear_number(
+                contact,
+                &WheelsetWear {
+                    motion: WheelsetMotion::of_state(&rec.states, w),
+                    speed: rec.speed,
+                    curvature,
+                    force: rec.force[i],
+                    moment: rec.moment[i],
+                    longitudinal_force: rec.longitudinal.force[i],
+                    mean_creepage: rec.longitudinal.creepage[i],
+                },
+            );
+        }
+        rec.health &= !EstimateHealth::WEAR_NUMBER_UNOBSERVED.bits();
     }
 
     /// The onboard set's longitudinal estimation so far (`None` before an onboard frame).

@@ -151,7 +151,9 @@ impl Tuning {
     /// inertial and onboard sets (the filter uses the same 14 lateral channels of both).
     pub fn for_sensors(set: vehicle_model::SensorSet) -> Self {
         match set {
-            vehicle_model::SensorSet::FullState => Self::tuned_default(),
+            vehicle_model::SensorSet::FullState | vehicle_model::SensorSet::FullStateOnboard => {
+                Self::tuned_default()
+            }
             vehicle_model::SensorSet::Inertial | vehicle_model::SensorSet::Onboard => {
                 Self::inertial()
             }

@@ -43,7 +43,10 @@ fn filter_step_and_smoother_push_do_not_allocate() {
         // The inertial set without the anchors of its own tuning has no steady state (absolute
         // position unobservable), so no smoother.
         let mut smoother = FixedLagSmoother::new(&d, 15).ok();
-        assert_eq!(smoother.is_some(), set == SensorSet::FullState);
+        assert_eq!(
+            smoother.is_some(),
+            set.lateral_set() == SensorSet::FullState
+        );
         let values = vec![1e-4; set.n_channels()];
         let mut frame = Frame::new(0, 0.0, 20.0, 0.0, &values);
         for k in 0..10 {
@@ -78,7 +81,12 @@ fn filter_step_and_smoother_push_do_not_allocate() {
     // The stage on a route through a transition into the curve: the route's inputs, the
     // bump stops, the odometry's correction and the smoother's known load; onboard, the
     // radius calibration and the longitudinal estimation too.
-    for set in [SensorSet::FullState, SensorSet::Onboard] {
+    // Full-state-onboard: the full-state filter, the longitudinal estimation and Tγ.
+    for set in [
+        SensorSet::FullState,
+        SensorSet::Onboard,
+        SensorSet::FullStateOnboard,
+    ] {
         let mut stage = EstimatorStage::new(StageSettings {
             route: Some(Route::preset("demo").unwrap()),
             ..StageSettings::shipped()
@@ -86,20 +94,22 @@ fn filter_step_and_smoother_push_do_not_allocate() {
         let mut values = vec![1e-4; set.n_channels()];
         let frame_at = |k: u64, values: &mut Vec<f64>| {
             let position = 380.0 + 0.02 * k as f64;
-            if set == SensorSet::Onboard {
+            if let Some(o) = set.longitudinal_offset() {
                 // Axles rolling at the radar's speed under a brake torque: the longitudinal
                 // estimation's every path, its block fit included, and the calibration's.
                 for w in Wheelset::ALL {
-                    values[vehicle_model::onboard::omega_channel(w)] = 20.0 / 0.46;
-                    values[vehicle_model::onboard::torque_channel(w)] =
+                    values[vehicle_model::onboard::omega_channel(w) + o] = 20.0 / 0.46;
+                    values[vehicle_model::onboard::torque_channel(w) + o] =
                         if k % 2000 < 1000 { -1e3 } else { 0.0 };
-                    values[vehicle_model::onboard::wsp_channel(w)] = 0.0;
+                    values[vehicle_model::onboard::wsp_channel(w) + o] = 0.0;
                 }
-                values[vehicle_model::onboard::GROUND_SPEED_CHANNEL] = 20.0;
-                values[vehicle_model::onboard::ODOMETRY_CHANNEL] = position;
-                Frame::new(k, k as f64 * 1e-3, f64::NAN, f64::NAN, values)
-            } else {
+                values[vehicle_model::onboard::GROUND_SPEED_CHANNEL + o] = 20.0;
+                values[vehicle_model::onboard::ODOMETRY_CHANNEL + o] = position;
+            }
+            if set.carries_true_kinematics() {
                 Frame::new(k, k as f64 * 1e-3, 20.0, position, values)
+            } else {
+                Frame::new(k, k as f64 * 1e-3, f64::NAN, f64::NAN, values)
             }
         };
         for k in 0..10 {
@@ -110,8 +120,8 @@ fn filter_step_and_smoother_push_do_not_allocate() {
             std::hint::black_box(stage.estimate(&frame_at(k, &mut values), set).unwrap());
         }
         let after = ALLOCATIONS.load(Ordering::SeqCst);
-        if set == SensorSet::Onboard {
-            let l = stage.longitudinal().expect("onboard frames");
+        if set.longitudinal_offset().is_some() {
+            let l = stage.longitudinal().expect("longitudinal channels");
             assert!(l.fitted_blocks() > 50 && l.failed_tachometer_frames() == 0);
         }
         assert_eq!(

@@ -545,11 +545,17 @@ mod tests {
             .err()
             .unwrap();
         assert!(e.to_string().contains("missing columns: yawrate_FF"), "{e}");
-        // A longitudinal channel beside the full-state set is no set's.
+        // A longitudinal channel beside the full-state set makes the reference set
+        // full-state-onboard, the other longitudinal channels missing.
         let full = SensorSet::FullState.channel_names().join(",");
-        let e = FrameReader::new(format!("t,seq,{full},omega_FF\n").as_bytes(), "mix.csv")
+        let text = format!("t,seq,{full},omega_FF\n");
+        let r = FrameReader::new(text.as_bytes(), "ref.csv").unwrap();
+        assert_eq!(r.sensors(), SensorSet::FullStateOnboard);
+        assert_eq!(r.missing_channels().len(), 14);
+        // An accelerometer beside the full-state set is no set's.
+        let e = FrameReader::new(format!("t,seq,{full},ay_FF\n").as_bytes(), "mix.csv")
             .err()
             .unwrap();
-        assert!(e.to_string().contains("(`omega_FF`)"), "{e}");
+        assert!(e.to_string().contains("(`ay_FF`)"), "{e}");
     }
 }

@@ -182,7 +182,8 @@ struct SimulateArgs {
     /// Sensor set: full-state (28 displacements, velocities, yaws, yaw rates), inertial
     /// (lateral acceleration and yaw rate of each body) or, with `--route`, onboard (inertial
     /// plus tachometers, torque commands, WSP flags, radar, longitudinal accelerometer and
-    /// odometry; no true speed or position).
+    /// odometry; no true speed or position) or full-state-onboard (full-state plus the same
+    /// longitudinal channels, for reference runs).
     #[arg(long)]
     sensors: Option<String>,
     /// Forward speed in m/s (default: the scenario's).

@@ -422,5 +422,21 @@ fn simulate_runs_a_route_with_its_options_and_refuses_a_prescribed_speed() {
         frames.to_str().unwrap(),
     ]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("needs a route"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("need a route"), "{}", stderr(&o));
+
+    // The reference set: the full-state channels, the longitudinal ones, speed and position.
+    let o = args(&["--sensors", "full-state-onboard"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, _) = csv_rows(&frames);
+    for name in [
+        "y_FF",
+        "psidot_V",
+        "omega_RR",
+        "odo_position",
+        "speed",
+        "position",
+    ] {
+        assert!(header.iter().any(|c| c == name), "{name} in {header:?}");
+    }
+    assert_eq!(header.len(), 2 + 43 + 2);
 }

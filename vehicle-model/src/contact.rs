@@ -139,9 +139,10 @@ impl ContactModel {
         }
     }
 
-    /// The creepages and the gravitational and flange forces of a wheelset; no creep force.
+    /// The creepages and the gravitational and flange forces of a wheelset; no creep force
+    /// (what the kinematics alone decide, whatever the adhesion).
     #[inline]
-    fn without_creep(&self, m: &WheelsetMotion, speed: f64) -> WheelsetContact {
+    pub fn without_creep(&self, m: &WheelsetMotion, speed: f64) -> WheelsetContact {
         let (xi_x, xi_y) = self.creepages(m, speed);
         let l0 = self.half_contact_distance;
         let y_r = m.y - m.track_y;

@@ -67,7 +67,7 @@ pub fn measurement_matrix(set: SensorSet, a: &DMatrix<f64>) -> DMatrix<f64> {
     let m = set.lateral_channels();
     let mut c = DMatrix::zeros(m, N_STATES);
     match set {
-        SensorSet::FullState => {
+        SensorSet::FullState | SensorSet::FullStateOnboard => {
             for i in 0..N_MECH {
                 c[(i, i)] = 1.0;
             }

@@ -39,6 +39,9 @@ pub const LONGITUDINAL_ACCELERATION_CHANNEL: usize = GROUND_SPEED_CHANNEL + 1;
 pub const ODOMETRY_CHANNEL: usize = GROUND_SPEED_CHANNEL + 2;
 /// Number of channels of the `onboard` set.
 pub const N_ONBOARD_CHANNELS: usize = ODOMETRY_CHANNEL + 1;
+/// Number of longitudinal channels (after the lateral ones, in the onboard and
+/// full-state-onboard sets).
+pub const N_LONGITUDINAL_CHANNELS: usize = N_ONBOARD_CHANNELS - FIRST;
 
 /// Largest seeded gain error of an axle's torque reading (MODEL.md §11: ±15 %).
 pub const TORQUE_GAIN_ERROR: f64 = 0.15;
@@ -151,18 +154,20 @@ impl OnboardSensors {
         self.odometer.distance
     }
 
-    /// Noise-free readings into `out[FIRST..N_ONBOARD_CHANNELS]` (the odometry channel gets
-    /// the odometer's distance; the caller maps it to a route position).
-    pub fn read(&self, x: &LongitudinalState, out: &mut [f64]) {
+    /// Noise-free readings into the channels of this module moved by `offset`
+    /// ([`crate::SensorSet::longitudinal_offset`]: 0 for the onboard set), the odometry
+    /// channel the odometer's distance (the caller maps it to a route position).
+    pub fn read(&self, x: &LongitudinalState, out: &mut [f64], offset: usize) {
         for w in Wheelset::ALL {
             let i = w.index();
-            out[omega_channel(w)] = x.omega[i];
-            out[torque_channel(w)] = (1.0 + self.errors.torque_gain[i]) * x.command[i];
-            out[wsp_channel(w)] = if x.protection_active[i] { 1.0 } else { 0.0 };
+            out[omega_channel(w) + offset] = x.omega[i];
+            out[torque_channel(w) + offset] = (1.0 + self.errors.torque_gain[i]) * x.command[i];
+            out[wsp_channel(w) + offset] = if x.protection_active[i] { 1.0 } else { 0.0 };
         }
-        out[GROUND_SPEED_CHANNEL] = (1.0 + self.errors.radar_scale) * x.speed;
-        out[LONGITUDINAL_ACCELERATION_CHANNEL] = x.acceleration + self.gravity * x.gradient;
-        out[ODOMETRY_CHANNEL] = self.odometer.distance;
+        out[GROUND_SPEED_CHANNEL + offset] = (1.0 + self.errors.radar_scale) * x.speed;
+        out[LONGITUDINAL_ACCELERATION_CHANNEL + offset] =
+            x.acceleration + self.gravity * x.gradient;
+        out[ODOMETRY_CHANNEL + offset] = self.odometer.distance;
     }
 
     /// Advance the odometer over a frame of `period` (s) in which the odometer axle turned
@@ -241,7 +246,7 @@ mod tests {
             gradient: 0.01,
         };
         let mut out = [0.0; 48];
-        s.read(&x, &mut out);
+        s.read(&x, &mut out, 0);
         assert_eq!(out[torque_channel(Wheelset::FF)], -1100.0);
         assert_eq!(out[torque_channel(Wheelset::FR)], -900.0);
         assert_eq!(out[wsp_channel(Wheelset::FR)], 1.0);

@@ -496,7 +496,7 @@ impl RouteSimulation {
         let steps_per_frame = (frame_period / run.max_step).ceil().max(1.0) as usize;
         let mut noise = ChaCha8Rng::seed_from_u64(run.seed);
         noise.set_stream(1);
-        let onboard = (run.sensors == SensorSet::Onboard).then(|| {
+        let onboard = run.sensors.needs_route().then(|| {
             let mut errors = ChaCha8Rng::seed_from_u64(run.seed);
             errors.set_stream(3);
             OnboardSensors::new(
@@ -551,7 +551,8 @@ impl RouteSimulation {
         }
     }
 
-    /// The onboard set's seeded sensor errors (`None` for the other sets).
+    /// The longitudinal sensors' seeded errors (onboard, full-state-onboard; `None` for the
+    /// other sets).
     pub fn sensor_errors(&self) -> Option<&SensorErrors> {
         self.onboard.as_ref().map(OnboardSensors::errors)
     }
@@ -607,8 +608,9 @@ impl RouteSimulation {
                 acceleration: forces.vdot,
                 gradient: centre.gradient,
             };
-            onboard.read(&longitudinal, &mut channels);
-            channels[ODOMETRY_CHANNEL] = self.route.position(channels[ODOMETRY_CHANNEL]);
+            let k = self.sensors.longitudinal_offset().unwrap_or(0);
+            onboard.read(&longitudinal, &mut channels, k);
+            channels[ODOMETRY_CHANNEL + k] = self.route.position(channels[ODOMETRY_CHANNEL + k]);
         }
         for (c, &sigma) in channels.iter_mut().zip(&self.sigmas) {
             let z: f64 = StandardNormal.sample(&mut self.noise);
@@ -1020,6 +1022,38 @@ mod tests {
         assert!(drift.abs() > 1.0, "a radius error to see: {drift} m");
         assert!(after_fix.unwrap().abs() < 0.05, "{after_fix:?}");
         assert!(protected > 0, "the leaf patch brings WSP in");
+    }
+
+    #[test]
+    fn the_full_state_onboard_set_is_the_states_then_the_onboard_sets_longitudinal_channels() {
+        let p = VehicleParams::ward2011();
+        let runs = [SensorSet::Onboard, SensorSet::FullStateOnboard].map(|sensors| {
+            let run = RouteRun {
+                sensors,
+                noise: NoiseSigmas::default().scaled(0.0),
+                duration: Some(20.0),
+                ..RouteRun::standard(Route::preset("demo").unwrap())
+            };
+            RouteSimulation::new(&p, &run).unwrap()
+        });
+        let [onboard, reference] = runs;
+        assert_eq!(onboard.sensor_errors(), reference.sensor_errors());
+        let k = SensorSet::FullStateOnboard.longitudinal_offset().unwrap();
+        assert_eq!(k, N_MECH - 2 * crate::N_BODIES);
+        let first = crate::onboard::omega_channel(Wheelset::FF);
+        let mut n = 0;
+        for (a, b) in onboard.zip(reference) {
+            let frame = b.frame();
+            assert_eq!((frame.speed, frame.position), (b.speed, b.position));
+            assert_eq!(&b.channels[..N_MECH], &b.truth.state[..]);
+            // The same vehicle, the same seeded errors: the same longitudinal readings.
+            for c in first..crate::onboard::N_ONBOARD_CHANNELS {
+                assert_eq!(b.channels[c + k], a.channels[c], "channel {c}");
+            }
+            n += 1;
+        }
+        assert!(n > 19_000);
+        assert!(SensorSet::FullStateOnboard.needs_route() && !SensorSet::FullState.needs_route());
     }
 
     /// What a route run did, gathered frame by frame (a `line` run is 600 000 frames).

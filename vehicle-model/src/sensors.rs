@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::body::{Body, N_BODIES, N_MECH, Wheelset};
 use crate::dynamics::MechState;
 use crate::error::ModelError;
-use crate::onboard::{self, N_ONBOARD_CHANNELS};
+use crate::onboard::{self, N_LONGITUDINAL_CHANNELS, N_ONBOARD_CHANNELS};
 
 /// Most channels a frame carries: room for the full-state set with the longitudinal channels
 /// (28 + 15) and the on-board set (29); the wire's `shm_types::MAX_CHANNELS`.
@@ -89,14 +89,20 @@ pub enum SensorSet {
     /// `odo_position` (29 channels; see [`crate::onboard`]). Its frames carry no true speed
     /// or position.
     Onboard,
+    /// The full-state set's 28 channels, then the onboard set's 15 longitudinal channels
+    /// (MODEL.md §11: "the same longitudinal channels can be added to the full-state set for
+    /// reference runs"; route runs only): 43 channels. Its frames carry the true speed and
+    /// position, as full-state ones do.
+    FullStateOnboard,
 }
 
 impl SensorSet {
     /// Every set.
-    pub const ALL: [SensorSet; 3] = [
+    pub const ALL: [SensorSet; 4] = [
         SensorSet::FullState,
         SensorSet::Inertial,
         SensorSet::Onboard,
+        SensorSet::FullStateOnboard,
     ];
 
     /// Name on the command line and in files.
@@ -105,29 +111,33 @@ impl SensorSet {
             SensorSet::FullState => "full-state",
             SensorSet::Inertial => "inertial",
             SensorSet::Onboard => "onboard",
+            SensorSet::FullStateOnboard => "full-state-onboard",
         }
     }
 
-    /// Parse `full-state`, `inertial` or `onboard`.
+    /// Parse `full-state`, `inertial`, `onboard` or `full-state-onboard`.
     pub fn from_name(name: &str) -> Result<Self, ModelError> {
         match name {
             "full-state" => Ok(SensorSet::FullState),
             "inertial" => Ok(SensorSet::Inertial),
             "onboard" => Ok(SensorSet::Onboard),
+            "full-state-onboard" => Ok(SensorSet::FullStateOnboard),
             other => Err(ModelError::UnknownPreset {
                 kind: "sensor set",
                 name: other.into(),
-                known: "full-state, inertial, onboard".into(),
+                known: "full-state, inertial, onboard, full-state-onboard".into(),
             }),
         }
     }
 
-    /// Small integer id for wire formats: 1 full-state, 2 inertial, 3 onboard.
+    /// Small integer id for wire formats: 1 full-state, 2 inertial, 3 onboard, 4
+    /// full-state-onboard.
     pub const fn id(self) -> u8 {
         match self {
             SensorSet::FullState => 1,
             SensorSet::Inertial => 2,
             SensorSet::Onboard => 3,
+            SensorSet::FullStateOnboard => 4,
         }
     }
 
@@ -142,6 +152,18 @@ impl SensorSet {
             SensorSet::FullState => N_MECH,
             SensorSet::Inertial => 2 * N_BODIES,
             SensorSet::Onboard => N_ONBOARD_CHANNELS,
+            SensorSet::FullStateOnboard => N_MECH + N_LONGITUDINAL_CHANNELS,
+        }
+    }
+
+    /// Where its longitudinal channels (the onboard set's tachometers, torques, WSP flags,
+    /// radar, longitudinal accelerometer and odometry) sit, as an offset to add to the
+    /// [`onboard`] module's channel numbers; `None` for a set without them.
+    pub const fn longitudinal_offset(self) -> Option<usize> {
+        match self {
+            SensorSet::Onboard => Some(0),
+            SensorSet::FullStateOnboard => Some(N_MECH - 2 * N_BODIES),
+            SensorSet::FullState | SensorSet::Inertial => None,
         }
     }
 
@@ -150,8 +172,18 @@ impl SensorSet {
     /// onboard.
     pub const fn lateral_channels(self) -> usize {
         match self {
-            SensorSet::FullState => N_MECH,
+            SensorSet::FullState | SensorSet::FullStateOnboard => N_MECH,
             SensorSet::Inertial | SensorSet::Onboard => 2 * N_BODIES,
+        }
+    }
+
+    /// The set whose lateral channels it has: full-state for full-state-onboard, inertial for
+    /// onboard, itself otherwise. The 36-state filter is the same for both of a pair.
+    pub const fn lateral_set(self) -> SensorSet {
+        match self {
+            SensorSet::FullState | SensorSet::FullStateOnboard => SensorSet::FullState,
+            SensorSet::Inertial => SensorSet::Inertial,
+            SensorSet::Onboard => SensorSet::Onboard,
         }
     }
 
@@ -167,16 +199,23 @@ impl SensorSet {
         !matches!(self, SensorSet::Onboard)
     }
 
+    /// Whether its channels come from a route run's spin and speed (onboard,
+    /// full-state-onboard): these need a route.
+    pub const fn needs_route(self) -> bool {
+        self.longitudinal_offset().is_some()
+    }
+
     /// Quantities measured on each body, in channel order.
     const fn body_quantities(self) -> &'static [&'static str] {
         match self {
-            SensorSet::FullState => &["y", "ydot", "psi", "psidot"],
+            SensorSet::FullState | SensorSet::FullStateOnboard => &["y", "ydot", "psi", "psidot"],
             SensorSet::Inertial | SensorSet::Onboard => &["ay", "yawrate"],
         }
     }
 
-    /// Channel names: `<quantity>_<body>`, bodies in eq 55 order; for onboard then
-    /// `omega_<ws>`, `torque_<ws>`, `wsp_<ws>`, `v_ground`, `ax_V`, `odo_position`.
+    /// Channel names: `<quantity>_<body>`, bodies in eq 55 order; for onboard and
+    /// full-state-onboard then `omega_<ws>`, `torque_<ws>`, `wsp_<ws>`, `v_ground`, `ax_V`,
+    /// `odo_position`.
     pub fn channel_names(self) -> Vec<String> {
         let mut names = Vec::with_capacity(self.n_channels());
         for b in Body::ALL {
@@ -184,7 +223,7 @@ impl SensorSet {
                 names.push(format!("{q}_{}", b.name()));
             }
         }
-        if self == SensorSet::Onboard {
+        if self.longitudinal_offset().is_some() {
             for q in ["omega", "torque", "wsp"] {
                 for w in Wheelset::ALL {
                     names.push(format!("{q}_{}", w.name()));
@@ -200,7 +239,7 @@ impl SensorSet {
     /// from the state `x` and its derivative `dx`: the states, or ÿ and ψ̇ of each body.
     pub fn measure(self, x: &MechState, dx: &MechState, out: &mut [f64]) {
         match self {
-            SensorSet::FullState => out[..N_MECH].copy_from_slice(x),
+            SensorSet::FullState | SensorSet::FullStateOnboard => out[..N_MECH].copy_from_slice(x),
             SensorSet::Inertial | SensorSet::Onboard => {
                 for b in Body::ALL {
                     out[accelerometer_channel(b)] = dx[b.state_ydot()];
@@ -215,7 +254,7 @@ impl SensorSet {
     /// error is its drift and the position fixes'.
     pub fn channel_sigmas(self, noise: &NoiseSigmas) -> Vec<f64> {
         let per_body: Vec<f64> = match self {
-            SensorSet::FullState => vec![
+            SensorSet::FullState | SensorSet::FullStateOnboard => vec![
                 noise.displacement,
                 noise.velocity,
                 noise.yaw,
@@ -226,13 +265,14 @@ impl SensorSet {
         let mut sigmas: Vec<f64> = (0..N_BODIES)
             .flat_map(|_| per_body.iter().copied())
             .collect();
-        if self == SensorSet::Onboard {
-            sigmas.resize(N_ONBOARD_CHANNELS, 0.0);
+        if let Some(k) = self.longitudinal_offset() {
+            sigmas.resize(self.n_channels(), 0.0);
             for w in Wheelset::ALL {
-                sigmas[onboard::omega_channel(w)] = noise.tachometer;
+                sigmas[onboard::omega_channel(w) + k] = noise.tachometer;
             }
-            sigmas[onboard::GROUND_SPEED_CHANNEL] = noise.ground_speed;
-            sigmas[onboard::LONGITUDINAL_ACCELERATION_CHANNEL] = noise.longitudinal_acceleration;
+            sigmas[onboard::GROUND_SPEED_CHANNEL + k] = noise.ground_speed;
+            sigmas[onboard::LONGITUDINAL_ACCELERATION_CHANNEL + k] =
+                noise.longitudinal_acceleration;
         }
         sigmas
     }

@@ -131,11 +131,11 @@ impl Simulation {
     ) -> Result<Self, ModelError> {
         params.validate()?;
         scenario.validate()?;
-        if scenario.sensors.set == SensorSet::Onboard {
+        if scenario.sensors.set.needs_route() {
             return Err(ModelError::invalid(
                 "sensors.set",
-                "the onboard set needs a route (its wheel speeds, torques and odometry come \
-                 from the spin and speed of a route run): run it with --route",
+                "the onboard sets need a route (their wheel speeds, torques and odometry come \
+                 from the spin and speed of a route run): run them with --route",
             ));
         }
         if !(duration.is_finite() && duration > 0.0) {

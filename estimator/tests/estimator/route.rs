@@ -33,6 +33,9 @@ struct Run {
     fx: Vec<[f64; 4]>,
     fx_sd: Vec<[f64; 4]>,
     xi: Vec<[f64; 4]>,
+    /// Tγ of each wheelset, both wheels: true and estimated.
+    tgamma_truth: Vec<[f64; 4]>,
+    tgamma: Vec<[f64; 4]>,
 }
 
 /// Simulate `route` with `sensors` and `seed` for `duration` s (or to its end), estimate every
@@ -87,7 +90,9 @@ fn run(
             r.torque.push(l.torque);
             r.fx_truth.push(l.longitudinal_force);
             r.xi_truth.push(l.mean_creepage_x);
+            r.tgamma_truth.push(l.wear_number.map(|w| w[0] + w[1]));
         }
+        r.tgamma.push(e.longitudinal.wear_number);
         r.fx.push(e.longitudinal.force);
         r.fx_sd.push(e.longitudinal.force_sd);
         r.xi.push(e.longitudinal.creepage);
@@ -260,6 +265,56 @@ fn on_the_demo_route_onboard_estimates_need_the_route_and_score_090_in_every_sec
         assert_eq!(last.calibrated & (1 << w), 0);
     }
     check_longitudinal(&with, "demo, onboard, seed 5", 0.90, 6e-4);
+    let last = with.last.unwrap();
+    assert!(
+        last.health()
+            .contains(EstimateHealth::WEAR_NUMBER_UNOBSERVED)
+    );
+    assert!(last.longitudinal.wear_number.iter().all(|t| t.is_nan()));
+}
+
+#[test]
+fn on_the_demo_route_full_state_with_the_longitudinal_channels_estimates_the_wear_number() {
+    // The reference set: full-state's 28 channels and onboard's longitudinal ones. The
+    // lateral creepage is measured, so Tγ is estimated where ξ̄_x is (the trailer axles).
+    let r = run(
+        "demo",
+        SensorSet::FullStateOnboard,
+        5,
+        None,
+        Some("demo"),
+        0.0,
+    );
+    assert_every_section(&r, "demo", 0.95, "full-state-onboard, seed 5");
+    check_longitudinal(&r, "demo, full-state-onboard, seed 5", 0.90, 6e-4);
+    let last = r.last.unwrap();
+    assert!(
+        !last
+            .health()
+            .contains(EstimateHealth::WEAR_NUMBER_UNOBSERVED)
+    );
+    // In the 800 m curve (truth 7.9 and 2.5 J/m on the trailer axles) the mean within 5 %.
+    let curve = r.members(&sections("demo")[2]);
+    for w in 0..4 {
+        let estimated: Vec<usize> = curve
+            .iter()
+            .copied()
+            .filter(|&i| r.tgamma[i][w].is_finite())
+            .collect();
+        if w >= 2 {
+            assert!(estimated.is_empty(), "axle {w}: Tγ without a calibration");
+            continue;
+        }
+        assert_eq!(estimated.len(), curve.len(), "axle {w}");
+        let mean = |v: &Vec<[f64; 4]>| {
+            estimated.iter().map(|&i| v[i][w]).sum::<f64>() / estimated.len() as f64
+        };
+        let (t, e) = (mean(&r.tgamma_truth), mean(&r.tgamma));
+        assert!(
+            t > 1.0 && (e - t).abs() < 0.05 * t,
+            "axle {w}: Tγ {e} against {t} J/m"
+        );
+    }
 }
 
 /// The longitudinal estimate of an onboard run, while an axle brakes or drives above 5 m/s:
@@ -274,11 +329,6 @@ fn check_longitudinal(r: &Run, what: &str, trailer_r2: f64, creepage_rms: f64) {
             .health()
             .contains(EstimateHealth::LONGITUDINAL_UNOBSERVED)
     );
-    assert!(
-        last.health()
-            .contains(EstimateHealth::WEAR_NUMBER_UNOBSERVED)
-    );
-    assert!(last.longitudinal.wear_number.iter().all(|t| t.is_nan()));
     for w in 0..4 {
         let (r2, z) = r.longitudinal_force_fit(w);
         let bound = if w < 2 { trailer_r2 } else { 0.98 };
