@@ -1,20 +1,24 @@
 //! Longitudinal estimation per axle (MODEL.md §10–§11, issue #21): the creep force F_x and
 //! the mean creepage ξ̄_x of each axle, with their standard deviations, from the `onboard`
-//! set's tachometers, torque readings, WSP flags, radar and longitudinal accelerometer.
+//! set's tachometers, torque readings, WSP flags, radar and longitudinal accelerometer (and
+//! the same channels of the `full-state-onboard` reference set).
 //!
 //! Four small pieces, each a Kalman filter or a least-squares fit of a few states:
 //!
-//! - **the axle**, J_w Ω̇ = c_w T_w − r0 F_x: a two-state filter (Ω, F_x) on the
-//!   tachometer, F_x a random walk like the lateral force states, the torque reading T_w
-//!   scaled by the axle's estimated gain c_w (the reading is (1 + e_w) × the true torque,
-//!   e_w up to ±15 %, MODEL.md §11). Ω̇ needs no differencing: the filter's model carries it.
+//! - **the axle**, J_w Ω̇ = c_w T_w − r0 F_x: a three-state filter (Ω, d, ḋ) on the
+//!   tachometer, with F_x = F_qs + d. F_qs = c_w T_w / r0 − J_w V̇ / r0² is the force that keeps
+//!   the axle rolling with the vehicle (T_w the torque reading, c_w the axle's estimated gain:
+//!   the reading is (1 + e_w) × the true torque, e_w up to ±15 %, MODEL.md §11), so a torque
+//!   step moves F_qs and not d; d, what the creep dynamics add, is a random walk with a
+//!   drift ḋ, faster while WSP acts. Ω̇ needs no differencing: the filter's model carries it.
 //! - **the gains and the running resistance**, anchored by the body's balance: the
 //!   longitudinal accelerometer reads V̇ + g·gradient, so m a_x = Σ F_x − R(V) whatever the
 //!   gradient, and with each axle's equation
 //!   m a_x + Σ J_w Ω̇_w / r0 = Σ c_w T_w / r0 − s R_nom(V),
 //!   linear in the four gains c_w and the resistance's scale s (Davis R_nom ±30 %). A
-//!   recursive least-squares fit over blocks of frames (the equation integrated between
-//!   block means, so the tachometers' noise averages out), from a prior of 1 ± the seeded
+//!   recursive least-squares fit over blocks of frames (the equation weighted by a triangle
+//!   over two blocks, so that the spin's term is the difference of their mean spins and the
+//!   tachometers' noise averages out), from a prior of 1 ± the seeded
 //!   spread ([`LongitudinalSettings::gain_prior_sd`]). What tells the axles apart is only
 //!   what differs between them: traction on the motored bogie against braking on all four,
 //!   and WSP releasing one axle. Where they never differ, the fit knows their sum only, and

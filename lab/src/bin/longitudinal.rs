@@ -3,7 +3,8 @@
 //! braking or in traction above 5 m/s (ξ̄_x once the axle is calibrated), how honest their σ
 //! are (rms of error / σ), the fitted torque gains and resistance scale against the truth, and
 //! the radar's scale after 5 km and at the end. Run with
-//! `cargo run --release -p lab --bin longitudinal -- line 2,3,4,5,6`.
+//! `cargo run --release -p lab --bin longitudinal -- line 2,3,4,5,6` (`CREEP_LAW=polach2005`
+//! for the other creep law).
 
 use estimator::calibration::{CalibrationSettings, RadiusCalibration};
 use estimator::longitudinal::{LongitudinalEstimator, LongitudinalSettings};
@@ -77,6 +78,13 @@ fn knob(name: &str, default: f64) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (route, seeds) = lab::route_and_seeds(&args);
+    // CREEP_LAW=polach2005 runs the route under the other creep-law preset (MODEL.md §12).
+    let route = match std::env::var("CREEP_LAW") {
+        Ok(law) => route
+            .with_creep_law(CreepLaw::from_name(&law).expect("a creep law preset"))
+            .expect("the route takes it"),
+        Err(_) => route,
+    };
     let settings = LongitudinalSettings {
         force_walk_sd: knob("FORCE_WALK", LongitudinalSettings::default().force_walk_sd),
         protection_walk_sd: knob(
