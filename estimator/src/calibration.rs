@@ -74,6 +74,10 @@ impl Default for CalibrationSettings {
     }
 }
 
+/// An axle's radius counts as calibrated once its σ is this fraction of it (2.5e-5: four σ
+/// within the 1e-4 the creepage needs).
+pub const CALIBRATED_SD: f64 = 2.5e-5;
+
 /// One axle's calibration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RadiusRatio {
@@ -85,6 +89,13 @@ pub struct RadiusRatio {
     pub frames: u64,
     /// Learnt from steady blocks on straight track only (else from every free-rolling frame).
     pub steady: bool,
+}
+
+impl RadiusRatio {
+    /// Converged: σ within [`CALIBRATED_SD`] of the radius.
+    pub fn is_calibrated(&self) -> bool {
+        self.sd <= CALIBRATED_SD * self.radius
+    }
 }
 
 /// One axle's block of frames being gathered.

@@ -50,7 +50,7 @@ use vehicle_model::{N_WHEELSETS, VehicleParams, Wheelset};
 use shm_types::AxleHealth;
 
 use crate::calibration::RadiusRatio;
-use crate::position::{FIX_SD, RESET_JUMP};
+use crate::position::{FIX_SD, is_position_fix};
 
 /// σ of an axle's force at the start (N).
 const INITIAL_FORCE_SD: f64 = 20e3;
@@ -65,11 +65,6 @@ const INITIAL_GRAVITY_SD: f64 = 0.1;
 const N_PARAMS: usize = N_WHEELSETS + 1;
 /// Index of the resistance's scale among the parameters.
 const RESISTANCE: usize = N_WHEELSETS;
-
-/// Whether a radius counts as calibrated ([`crate::stage::CALIBRATED_SD`]).
-fn calibrated(q: &RadiusRatio) -> bool {
-    q.sd <= crate::stage::CALIBRATED_SD * q.radius
-}
 
 /// Noise levels, priors and thresholds of the longitudinal estimation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -322,7 +317,7 @@ impl RadarScale {
         self.distance += v * dt;
         let Some(odo) = odometry else { return };
         let last = self.last_odometry.replace(odo);
-        if last.is_some_and(|last| ((odo - last) - v * dt).abs() > RESET_JUMP) {
+        if last.is_some_and(|last| is_position_fix(odo - last, v * dt)) {
             let at = (odo, self.distance);
             self.first.get_or_insert(at);
             self.latest = Some(at);
@@ -415,10 +410,9 @@ impl LongitudinalEstimator {
         let gradient = gradient.filter(|g| g.is_finite());
         let radar = frame.channel(GROUND_SPEED_CHANNEL);
         let accel = frame.channel(LONGITUDINAL_ACCELERATION_CHANNEL);
-        self.update_speed(
-            radar,
-            accel.map(|a| a - gradient.map_or(0.0, |g| self.gravity * g)),
-        );
+        // The accelerometer less the route's gravity term, when known.
+        let along = accel.map(|a| a - gradient.map_or(0.0, |g| self.gravity * g));
+        self.update_speed(radar, along);
         let v = self.speed.map(|f| f.x[0]);
         if let Some(v) = v {
             self.radar.advance(frame.channel(ODOMETRY_CHANNEL), v, dt);
@@ -426,19 +420,18 @@ impl LongitudinalEstimator {
         let moving = v.is_some_and(|v| v >= s.min_speed);
         // The vehicle's acceleration V̇ (m/s²): the accelerometer less the gravity terms, raw
         // for the spin's prediction and low-passed for the force's quasi-static part.
-        let rate = match (accel, self.speed) {
-            (Some(a), Some(f)) => a - gradient.map_or(0.0, |g| self.gravity * g) - f.x[1],
+        let rate = match (along, self.speed) {
+            (Some(a), Some(f)) => a - f.x[1],
             _ => 0.0,
         };
         self.rate_lp += ACCELERATION_LOW_PASS * (rate - self.rate_lp);
         let rate_lp = self.rate_lp;
         let mut out = [AxleEstimate::NONE; N_WHEELSETS];
-        let mut torques = [None; N_WHEELSETS];
+        let omegas = Wheelset::ALL.map(|w| frame.channel(omega_channel(w)));
+        let torques = Wheelset::ALL.map(|w| frame.channel(torque_channel(w)));
         for w in Wheelset::ALL {
             let i = w.index();
-            let omega = frame.channel(omega_channel(w));
-            let torque = frame.channel(torque_channel(w));
-            torques[i] = torque;
+            let (omega, torque) = (omegas[i], torques[i]);
             let e = &mut out[i];
             if self.watch_tachometer(i, omega, v) {
                 e.health |= AxleHealth::TACHOMETER_FAILED;
@@ -492,7 +485,7 @@ impl LongitudinalEstimator {
                 e.force_sd = (axle.p[1][1] + gain_part * gain_part).max(0.0).sqrt();
             }
             match (calibration[i], self.speed) {
-                (Some(q), Some(speed)) if moving && calibrated(&q) => {
+                (Some(q), Some(speed)) if moving && q.is_calibrated() => {
                     let (omega, v) = (axle.x[0], speed.x[0]);
                     e.creepage = omega * q.radius / v - 1.0;
                     let rel = (axle.sd(0) / omega).powi(2)
@@ -501,13 +494,13 @@ impl LongitudinalEstimator {
                     e.creepage_sd = (1.0 + e.creepage) * rel.sqrt();
                 }
                 (q, _) => {
-                    if !q.is_some_and(|q| calibrated(&q)) {
+                    if !q.is_some_and(|q| q.is_calibrated()) {
                         e.health |= AxleHealth::NOT_CALIBRATED;
                     }
                 }
             }
         }
-        self.gather(frame, v, accel, &torques, &out);
+        self.gather(v, accel, &omegas, &torques, &out);
         out
     }
 
@@ -577,9 +570,9 @@ impl LongitudinalEstimator {
     /// Gather the frame into the gain fit's block; fit the block when it is full.
     fn gather(
         &mut self,
-        frame: &Frame,
         v: Option<f64>,
         accel: Option<f64>,
+        omegas: &[Option<f64>; N_WHEELSETS],
         torques: &[Option<f64>; N_WHEELSETS],
         out: &[AxleEstimate; N_WHEELSETS],
     ) {
@@ -601,11 +594,9 @@ impl LongitudinalEstimator {
             }
             _ => b.usable = false,
         }
-        for w in Wheelset::ALL {
-            let i = w.index();
-            let omega = frame.channel(omega_channel(w));
+        for i in 0..N_WHEELSETS {
             let failed = out[i].health.contains(AxleHealth::TACHOMETER_FAILED);
-            match (torques[i], omega) {
+            match (torques[i], omegas[i]) {
                 (Some(t), Some(omega)) if !failed => {
                     b.torque[i].add(t, weight);
                     b.omega[i] += omega;
@@ -709,6 +700,15 @@ mod tests {
     }
 
     impl Braking {
+        /// The `ward2011` vehicle with exact torque readings and radar.
+        fn exact() -> Self {
+            Braking {
+                params: VehicleParams::ward2011(),
+                gain: [1.0; N_WHEELSETS],
+                radar_scale: 0.0,
+            }
+        }
+
         fn frames(
             &self,
             seconds: f64,
@@ -748,9 +748,8 @@ mod tests {
     #[test]
     fn the_body_balance_learns_each_torque_gain_when_the_axles_torques_differ() {
         let b = Braking {
-            params: VehicleParams::ward2011(),
             gain: [0.9, 1.12, 0.95, 1.05],
-            radar_scale: 0.0,
+            ..Braking::exact()
         };
         // Each axle's brake force varies in its own rhythm, as WSP and the blending make it.
         let frames = b.frames(40.0, |t, w| {
@@ -787,9 +786,8 @@ mod tests {
     #[test]
     fn with_equal_torques_only_their_sum_is_learnt_and_each_force_sd_covers_its_error() {
         let b = Braking {
-            params: VehicleParams::ward2011(),
             gain: [0.9, 1.12, 0.95, 1.05],
-            radar_scale: 0.0,
+            ..Braking::exact()
         };
         // The same torque reading on every axle: the forces differ by the gains alone.
         let read = 2.5e3;
@@ -821,11 +819,7 @@ mod tests {
 
     #[test]
     fn a_tachometer_reading_zero_at_speed_fails_its_axle_alone_and_recovers() {
-        let b = Braking {
-            params: VehicleParams::ward2011(),
-            gain: [1.0; N_WHEELSETS],
-            radar_scale: 0.0,
-        };
+        let b = Braking::exact();
         let mut frames = b.frames(3.0, |_, _| -3e3);
         let ff = omega_channel(Wheelset::FF);
         for (f, _) in &mut frames[1000..2000] {
@@ -852,11 +846,7 @@ mod tests {
 
     #[test]
     fn a_missing_torque_reading_is_flagged_and_gives_no_force() {
-        let b = Braking {
-            params: VehicleParams::ward2011(),
-            gain: [1.0; N_WHEELSETS],
-            radar_scale: 0.0,
-        };
+        let b = Braking::exact();
         let mut frames = b.frames(1.0, |_, _| -3e3);
         let rr = torque_channel(Wheelset::RR);
         for (f, _) in &mut frames[500..600] {
@@ -878,9 +868,8 @@ mod tests {
     #[test]
     fn the_radar_scale_comes_from_the_fixes_and_the_creepage_from_the_calibrated_radius() {
         let b = Braking {
-            params: VehicleParams::ward2011(),
-            gain: [1.0; N_WHEELSETS],
             radar_scale: 0.004,
+            ..Braking::exact()
         };
         let frames = b.frames(25.0, |_, _| -3e3);
         let r0 = b.params.geometry.rolling_radius;

@@ -727,40 +727,35 @@ fn score_longitudinal(
     pairs: &[(usize, usize)],
 ) -> Result<Vec<(String, estimator::score::Fit)>> {
     let speed = need(tru, truth, "speed")?;
+    // Column `c`'s fit over the paired frames above 5 m/s where the estimate is a number and
+    // `keep` holds for the truth row.
+    let fit_column = |c: &str, keep: &dyn Fn(usize) -> bool| -> Result<estimator::score::Fit> {
+        let t = need(tru, truth, c)?;
+        let (ev, tv): (Vec<f64>, Vec<f64>) = match est.column(c) {
+            None => (Vec::new(), Vec::new()),
+            Some(e) => pairs
+                .iter()
+                .filter(|&&(i, j)| {
+                    e[i].is_finite() && speed[j] >= SECTION_SCORE_MIN_SPEED && keep(j)
+                })
+                .map(|&(i, j)| (e[i], t[j]))
+                .unzip(),
+        };
+        Ok(fit(&ev, &tv))
+    };
     let mut out = Vec::new();
     for w in Wheelset::ALL {
         let torque = need(tru, truth, &format!("torque_{}", w.name()))?;
+        let loaded = |j: usize| torque[j].abs() > LOADED_TORQUE;
         for p in ["Fx", "xi_x_mean"] {
             let c = format!("{p}_{}", w.name());
-            let t = need(tru, truth, &c)?;
-            let (ev, tv): (Vec<f64>, Vec<f64>) = match est.column(&c) {
-                None => (Vec::new(), Vec::new()),
-                Some(e) => pairs
-                    .iter()
-                    .filter(|&&(i, j)| {
-                        e[i].is_finite()
-                            && speed[j] >= SECTION_SCORE_MIN_SPEED
-                            && torque[j].abs() > LOADED_TORQUE
-                    })
-                    .map(|&(i, j)| (e[i], t[j]))
-                    .unzip(),
-            };
-            out.push((c, fit(&ev, &tv)));
+            out.push((c.clone(), fit_column(&c, &loaded)?));
         }
     }
     // Tγ wherever the axle runs above 5 m/s: the curves make most of it, braking or not.
     for w in Wheelset::ALL {
         let c = format!("tgamma_{}", w.name());
-        let t = need(tru, truth, &c)?;
-        let (ev, tv): (Vec<f64>, Vec<f64>) = match est.column(&c) {
-            None => (Vec::new(), Vec::new()),
-            Some(e) => pairs
-                .iter()
-                .filter(|&&(i, j)| e[i].is_finite() && speed[j] >= SECTION_SCORE_MIN_SPEED)
-                .map(|&(i, j)| (e[i], t[j]))
-                .unzip(),
-        };
-        out.push((c, fit(&ev, &tv)));
+        out.push((c.clone(), fit_column(&c, &|_| true)?));
     }
     Ok(out)
 }

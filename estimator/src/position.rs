@@ -28,6 +28,12 @@ pub const MIN_CURVATURE_SLOPE: f64 = 1e-7;
 pub const MIN_MATCHING_SPEED: f64 = 5.0;
 /// An odometry step this far (m) from what the speed explains is a reset to a position fix.
 pub const RESET_JUMP: f64 = 0.25;
+/// Whether an odometry step of `step` metres, where the speed explains `expected`, is a
+/// reset to a position fix.
+pub fn is_position_fix(step: f64, expected: f64) -> bool {
+    (step - expected).abs() > RESET_JUMP
+}
+
 /// σ of a position fix (m), MODEL.md §11.
 pub const FIX_SD: f64 = 1.0;
 
@@ -99,7 +105,7 @@ impl OdometryCorrection {
         };
         let step = odometry - last;
         let expected = speed * dt;
-        if (step - expected).abs() > RESET_JUMP {
+        if is_position_fix(step, expected) {
             // A fix: the jump (less the distance run) measures the odometry's offset before
             // it, δ, with the fix's error; then the odometry carries the correction itself.
             let jump = step - expected;

@@ -30,6 +30,8 @@ pub struct RoutePosition {
     pub speed: f64,
     /// Acceleration (m/s²).
     pub acceleration: f64,
+    /// The route's gradient there (+ uphill, rise over run).
+    pub gradient: f64,
 }
 
 /// The installed route and the model of its known inputs.
@@ -99,8 +101,9 @@ impl RouteInputs {
         if !(0.0..=self.route.length()).contains(&position) {
             return None;
         }
+        let gradient = self.route.gradient(distance);
         let acceleration = match measured(LONGITUDINAL_ACCELERATION_CHANNEL) {
-            Some(a) => a - self.gravity * self.route.gradient(distance),
+            Some(a) => a - self.gravity * gradient,
             None => match previous {
                 Some((seq, t, v)) if seq + 1 == frame.seq && frame.t > t => {
                     (speed - v) / (frame.t - t)
@@ -114,6 +117,7 @@ impl RouteInputs {
             position_sd,
             speed,
             acceleration,
+            gradient,
         })
     }
 

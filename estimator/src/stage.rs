@@ -17,9 +17,7 @@ use crate::wire::{Smoothing, to_wire};
 use crate::{FilterDesign, KalmanFilter, Tuning};
 use vehicle_model::contact::{ContactModel, WheelsetMotion};
 
-/// An axle's radius counts as calibrated once its σ is this fraction of it (2.5e-5: four σ
-/// within the 1e-4 the creepage needs).
-pub const CALIBRATED_SD: f64 = 2.5e-5;
+pub use crate::calibration::CALIBRATED_SD;
 
 /// The shipped smoothing lag (frames, 15 ms at 1 kHz): the smoothed force error is then
 /// 49 N rms against the filter's 105 N (docs/estimator.md).
@@ -108,15 +106,12 @@ pub fn records(
         .collect())
 }
 
-/// `frame` in the onboard set's layout for the longitudinal estimation: its longitudinal
-/// channels moved back by `offset` ([`SensorSet::longitudinal_offset`]), and for a
-/// full-state-onboard frame the body's gyro reading made from its yaw rate relative to the
-/// track and the route's `curvature` there (1/m; the calibration's straight-track gate; left
-/// invalid without a route). An onboard frame (offset 0) is itself.
+/// A frame with the longitudinal channels `offset` channels after the onboard set's
+/// ([`SensorSet::longitudinal_offset`]: full-state-onboard) in the onboard set's layout, for
+/// the longitudinal estimation: those channels moved back, and the body's gyro reading made
+/// from its yaw rate relative to the track and the route's `curvature` there (1/m; the
+/// calibration's straight-track gate; left invalid without a route).
 fn onboard_view(frame: &Frame, offset: usize, curvature: Option<f64>) -> Frame {
-    if offset == 0 {
-        return *frame;
-    }
     let mut view = Frame {
         values: [0.0; vehicle_model::sensors::MAX_CHANNELS],
         valid: 0,
@@ -239,17 +234,20 @@ impl EstimatorStage {
             rec.position_sd = at.position_sd;
         }
         if let Some(offset) = sensors.longitudinal_offset() {
-            let track = match (&self.route, &located) {
-                (Some(r), Some(Some((at, _)))) => Some(r.route().at(at.distance)),
-                _ => None,
-            };
-            let view = onboard_view(frame, offset, track.map(|p| p.curvature));
-            self.estimate_longitudinal(&view, track.map(|p| p.gradient), &mut rec);
+            let at = located.as_ref().and_then(|l| l.as_ref().map(|(at, _)| *at));
+            let gradient = at.map(|at| at.gradient);
+            if offset == 0 {
+                self.estimate_longitudinal(frame, gradient, &mut rec);
+            } else {
+                let curvature = match (&self.route, at) {
+                    (Some(r), Some(at)) => Some(r.route().alignment_at(at.distance).curvature),
+                    _ => None,
+                };
+                let view = onboard_view(frame, offset, curvature);
+                self.estimate_longitudinal(&view, gradient, &mut rec);
+            }
             if !sensors.is_inertial() {
-                let distance = located
-                    .as_ref()
-                    .and_then(|l| l.as_ref().map(|(at, _)| at.distance));
-                self.estimate_wear(distance, &mut rec);
+                self.estimate_wear(at.map(|at| at.distance), &mut rec);
             }
         }
         Ok(rec)
@@ -287,7 +285,7 @@ impl EstimatorStage {
             let i = w.index();
             if let Some(q) = ratios[i] {
                 l.radius_ratio[i] = q.radius / r0;
-                if q.sd <= CALIBRATED_SD * q.radius {
+                if q.is_calibrated() {
                     l.calibrated |= 1 << i;
                 }
             }
@@ -312,10 +310,15 @@ impl EstimatorStage {
             .contact
             .get_or_insert_with(|| ContactModel::new(params));
         let route = self.route.as_ref().map(RouteInputs::route);
+        // The wheelsets lie a few metres apart, almost always on one piece of the route.
+        let mut piece = usize::MAX;
         for w in Wheelset::ALL {
             let i = w.index();
             let curvature = match (route, distance) {
-                (Some(r), Some(d)) => r.alignment_at(d + params.body_x(w.body())).curvature,
+                (Some(r), Some(d)) => {
+                    r.alignment_near(d + params.body_x(w.body()), &mut piece)
+                        .curvature
+                }
                 _ => 0.0,
             };
             rec.longitudinal.wear_number[i] = wear_number(

@@ -43,10 +43,7 @@ fn filter_step_and_smoother_push_do_not_allocate() {
         // The inertial set without the anchors of its own tuning has no steady state (absolute
         // position unobservable), so no smoother.
         let mut smoother = FixedLagSmoother::new(&d, 15).ok();
-        assert_eq!(
-            smoother.is_some(),
-            set.lateral_set() == SensorSet::FullState
-        );
+        assert_eq!(smoother.is_some(), !set.is_inertial());
         let values = vec![1e-4; set.n_channels()];
         let mut frame = Frame::new(0, 0.0, 20.0, 0.0, &values);
         for k in 0..10 {

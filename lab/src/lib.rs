@@ -28,6 +28,30 @@ pub fn route_and_seeds(args: &[String]) -> (vehicle_model::Route, Vec<u64>) {
 
 pub use creepage_delay::CreepageDelay;
 
+/// The `ward2011` vehicle on `route` with the onboard sensors and `seed`, as
+/// [`vehicle_model::route_simulation::RouteRun::standard`] runs it.
+pub fn onboard_simulation(
+    route: &vehicle_model::Route,
+    seed: u64,
+) -> vehicle_model::route_simulation::RouteSimulation {
+    use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
+    let run = RouteRun {
+        seed,
+        sensors: vehicle_model::SensorSet::Onboard,
+        ..RouteRun::standard(route.clone())
+    };
+    RouteSimulation::new(&vehicle_model::VehicleParams::ward2011(), &run)
+        .expect("a preset route runs")
+}
+
+/// The number in the environment variable `name`, else `default`.
+pub fn env_number(name: &str, default: f64) -> f64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 use adhesion_monitor::{
     AdhesionClassifier, AlertConfig, AlertEvent, AlertLogic, ClassifierConfig, EstimateInput,
     WindowDecision,

@@ -177,16 +177,6 @@ impl SensorSet {
         }
     }
 
-    /// The set whose lateral channels it has: full-state for full-state-onboard, inertial for
-    /// onboard, itself otherwise. The 36-state filter is the same for both of a pair.
-    pub const fn lateral_set(self) -> SensorSet {
-        match self {
-            SensorSet::FullState | SensorSet::FullStateOnboard => SensorSet::FullState,
-            SensorSet::Inertial => SensorSet::Inertial,
-            SensorSet::Onboard => SensorSet::Onboard,
-        }
-    }
-
     /// Whether the accelerometers and gyros read in space (specific force in the track plane,
     /// yaw rate with the curve's V κ), as real ones do, rather than track-relative states.
     pub const fn is_inertial(self) -> bool {

@@ -7,7 +7,6 @@
 
 use estimator::calibration::{CalibrationSettings, RadiusCalibration};
 use rayon::prelude::*;
-use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::*;
 
 const CHECKPOINTS: [f64; 4] = [30.0, 60.0, 120.0, 300.0];
@@ -18,12 +17,7 @@ fn main() {
     let rows: Vec<String> = seeds
         .par_iter()
         .map(|&seed| {
-            let run = RouteRun {
-                seed,
-                sensors: SensorSet::Onboard,
-                ..RouteRun::standard(route.clone())
-            };
-            let mut sim = RouteSimulation::new(&VehicleParams::ward2011(), &run).unwrap();
+            let mut sim = lab::onboard_simulation(&route, seed);
             let scale = 1.0 + sim.sensor_errors().unwrap().radar_scale;
             let truth = sim.dynamics().radius().map(|r| r * scale);
             let mut c = RadiusCalibration::new(CalibrationSettings::default());

@@ -10,7 +10,6 @@ use estimator::calibration::{CalibrationSettings, RadiusCalibration};
 use estimator::longitudinal::{LongitudinalEstimator, LongitudinalSettings};
 use estimator::score::fit;
 use rayon::prelude::*;
-use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::*;
 
 /// |applied torque| above which an axle counts as braking or in traction (N m).
@@ -68,13 +67,6 @@ fn wiener_mse(x: &[f64], noise: f64) -> (f64, f64) {
     (mse, mean)
 }
 
-fn knob(name: &str, default: f64) -> f64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (route, seeds) = lab::route_and_seeds(&args);
@@ -86,16 +78,16 @@ fn main() {
         Err(_) => route,
     };
     let settings = LongitudinalSettings {
-        force_walk_sd: knob("FORCE_WALK", LongitudinalSettings::default().force_walk_sd),
-        protection_walk_sd: knob(
+        force_walk_sd: lab::env_number("FORCE_WALK", LongitudinalSettings::default().force_walk_sd),
+        protection_walk_sd: lab::env_number(
             "PROTECTION_WALK",
             LongitudinalSettings::default().protection_walk_sd,
         ),
-        gradient_walk_sd: knob(
+        gradient_walk_sd: lab::env_number(
             "GRADIENT_WALK",
             LongitudinalSettings::default().gradient_walk_sd,
         ),
-        force_rate_walk_sd: knob(
+        force_rate_walk_sd: lab::env_number(
             "RATE_WALK",
             LongitudinalSettings::default().force_rate_walk_sd,
         ),
@@ -104,13 +96,8 @@ fn main() {
     let rows: Vec<String> = seeds
         .par_iter()
         .map(|&seed| {
-            let run = RouteRun {
-                seed,
-                sensors: SensorSet::Onboard,
-                ..RouteRun::standard(route.clone())
-            };
             let params = VehicleParams::ward2011();
-            let mut sim = RouteSimulation::new(&params, &run).unwrap();
+            let mut sim = lab::onboard_simulation(&route, seed);
             let errors = *sim.sensor_errors().unwrap();
             let radius = sim.dynamics().radius();
             let r0 = params.geometry.rolling_radius;

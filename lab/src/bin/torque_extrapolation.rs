@@ -9,7 +9,6 @@
 
 use rayon::prelude::*;
 use vehicle_model::onboard::{GROUND_SPEED_CHANNEL, omega_channel, torque_channel, wsp_channel};
-use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::*;
 
 const CHECKPOINTS: [f64; 3] = [60.0, 120.0, 300.0];
@@ -45,19 +44,11 @@ impl Line {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (route, seeds) = lab::route_and_seeds(&args);
-    let t_max: f64 = std::env::var("TMAX")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(5000.0);
+    let t_max = lab::env_number("TMAX", 5000.0);
     let rows: Vec<String> = seeds
         .par_iter()
         .map(|&seed| {
-            let run = RouteRun {
-                seed,
-                sensors: SensorSet::Onboard,
-                ..RouteRun::standard(route.clone())
-            };
-            let mut sim = RouteSimulation::new(&VehicleParams::ward2011(), &run).unwrap();
+            let mut sim = lab::onboard_simulation(&route, seed);
             let scale = 1.0 + sim.sensor_errors().unwrap().radar_scale;
             let truth = sim.dynamics().radius().map(|r| r * scale);
             let mut lines = [Line::default(); N_WHEELSETS];
