@@ -14,18 +14,27 @@
 //! run: a radius changes by wear over months, not within one.
 //!
 //! Two things make a free axle creep a little, and so bias q̂_w: the train's acceleration
-//! (the creep force J Ω̇ / r that turns the axle, about −2e-5 at 0.5 m/s² on dry rail) and
-//! curves (the leading axle's yaw and the load transfer leave a mean creepage of the same
-//! order). So the learning is in two tiers: every free-rolling frame at first, which converges
-//! within the first minute of a run, biased by up to a few 1e-5; and, once enough of them have
-//! been seen, only blocks of frames in which the axle's spin was steady and the body's gyro
-//! saw straight track ([`RadiusRatio::steady`] says which tier a ratio comes from).
+//! and curves (the leading axle's yaw and the load transfer leave a mean creepage of a few
+//! 1e-5). A free axle needs the creep force F_x = −J Ω̇ / r to turn it, so it creeps by
+//! ξ̄_x = −J Ω̇ / (r K), K the axle's initial creep slope: about −2e-5 per rad/s² on a
+//! trailer axle (120 kg m²) and −1.6e-4 on a geared motored one (1000 kg m²) on dry rail, more
+//! on wet under `polach2005`. A coasting train decelerates by 0.05–0.1 m/s², so a motored axle
+//! rolling free creeps by −2e-5 to −4e-5. To first order v = q_w Ω + β Ω Ω̇ with β = q_w J / (r K)
+//! ≈ J / K (s²), and the regression fits β beside q_w, with a prior on β from the dry slope.
+//!
+//! So the learning is in two tiers: every free-rolling frame at first (the regression through
+//! the origin), which converges within the first minute of a run, biased by up to a few 1e-5;
+//! and, once enough of them have been seen, only blocks of frames in which the body's gyro
+//! saw straight track, with the spin's acceleration over the block as the second regressor
+//! ([`RadiusRatio::steady`] says which tier a ratio comes from).
 //!
 //! Pure: frames in, ratios out; no allocation, no clock.
 
+use vehicle_model::longitudinal::Equipment;
 use vehicle_model::onboard::{GROUND_SPEED_CHANNEL, omega_channel, torque_channel, wsp_channel};
+use vehicle_model::polach::{AdhesionLevel, ContactPatch};
 use vehicle_model::sensors::{Frame, gyro_channel};
-use vehicle_model::{Body, N_WHEELSETS, Wheelset};
+use vehicle_model::{Body, N_WHEELSETS, VehicleParams, Wheelset};
 
 /// The body's yaw-rate gyro.
 const BODY_GYRO: usize = gyro_channel(Body::V);
@@ -36,11 +45,15 @@ pub struct CalibrationSettings {
     /// Frames per block: an axle learns from a block of consecutive frames at once, when it
     /// rolled free in all of them and its spin changed little from the block before.
     pub block_frames: u32,
-    /// Largest |Ω̇| (rad/s²) between the mean spins of two consecutive blocks: a free axle
-    /// that the train accelerates needs a creep force J Ω̇ / r to turn it, so it creeps
-    /// (0.5 m/s² gives about −2e-5 on dry rail, more on wet), and only a steady axle rolls at
-    /// the radar's speed.
+    /// Largest |Ω̇| (rad/s²) between the mean spins of two consecutive blocks: beyond it the
+    /// creepage that turns the axle is no longer small against the 1e-4 the calibration is for.
     pub max_spin_rate: f64,
+    /// Prior of each axle's β = J / K (s²), the creepage per rad/s² of spin acceleration times
+    /// the radius: the axle's spin inertia over its initial creep slope (both wheels) on dry
+    /// rail.
+    pub spin_compliance: [f64; N_WHEELSETS],
+    /// The prior's σ, as a fraction of it: wet rail under `polach2005` has 3.5 times it.
+    pub spin_compliance_sd: f64,
     /// Largest |curvature| (1/m) the body's gyro may show over a steady block, |ψ̇_V| / v.
     pub max_curvature: f64,
     /// Steady frames after which only they are used.
@@ -57,13 +70,24 @@ pub struct CalibrationSettings {
 }
 
 impl Default for CalibrationSettings {
-    /// Blocks of 100 frames, 0.1 rad/s² (0.045 m/s² at the rim), curvature 1e-4 /m (a
-    /// 10 km radius), 10 s of steady frames, 1 N m, 5 m/s, MODEL.md §11's 0.05 m/s, 1 s of
-    /// frames at 1 kHz.
+    /// [`CalibrationSettings::for_vehicle`] of `ward2011` with MODEL.md §10's equipment.
     fn default() -> Self {
+        CalibrationSettings::for_vehicle(&VehicleParams::ward2011(), &Equipment::standard())
+    }
+}
+
+impl CalibrationSettings {
+    /// Blocks of 100 frames, 1 rad/s² (0.46 m/s² at the rim), β's prior from the vehicle's
+    /// contact patch and the axles' spin inertia (σ twice it), curvature 1e-4 /m (a 10 km
+    /// radius), 10 s of block frames, 1 N m, 5 m/s, MODEL.md §11's 0.05 m/s, 1 s of frames at
+    /// 1 kHz.
+    pub fn for_vehicle(params: &VehicleParams, equipment: &Equipment) -> Self {
+        let (f11, _) = ContactPatch::new(params).initial_slope(&AdhesionLevel::Dry.params());
         CalibrationSettings {
-            block_frames: 100,
-            max_spin_rate: 0.1,
+            block_frames: 250,
+            max_spin_rate: 1.0,
+            spin_compliance: equipment.spin_inertia.map(|j| j / (2.0 * f11)),
+            spin_compliance_sd: 2.0,
             max_curvature: 1e-4,
             min_steady_frames: 10_000,
             max_torque: 1.0,
@@ -87,8 +111,12 @@ pub struct RadiusRatio {
     pub sd: f64,
     /// Frames it was learnt from.
     pub frames: u64,
-    /// Learnt from steady blocks on straight track only (else from every free-rolling frame).
+    /// Learnt from blocks on straight track with the spin acceleration's creepage fitted
+    /// (else from every free-rolling frame, through the origin).
     pub steady: bool,
+    /// β (s²), the fitted creepage per rad/s² of spin acceleration times the radius, in the
+    /// block tier (NaN in the first).
+    pub spin_compliance: f64,
 }
 
 impl RadiusRatio {
@@ -113,6 +141,19 @@ struct Block {
     sum_omega2: f64,
 }
 
+/// A free-rolling block, waiting for the next one to give its spin's rate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct DoneBlock {
+    /// Mean time (s) and spin (rad/s).
+    t: f64,
+    omega: f64,
+    v_omega: f64,
+    omega2: f64,
+    frames: u32,
+    /// The body's gyro saw straight track.
+    straight: bool,
+}
+
 /// Σ v Ω, Σ Ω² and the frame count of one tier.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Sums {
@@ -129,15 +170,51 @@ impl Sums {
     }
 }
 
+/// The normal equations of v = q Ω + β Ω Ω̇ over the block tier's frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct BlockSums {
+    /// Σ Ω², Σ Ω² Ω̇, Σ Ω² Ω̇².
+    omega2: [f64; 3],
+    /// Σ v Ω, Σ v Ω Ω̇.
+    v_omega: [f64; 2],
+    frames: u64,
+}
+
+impl BlockSums {
+    /// A block of `frames` frames with Σ v Ω, Σ Ω² and the spin acceleration `rate`.
+    fn add(&mut self, v_omega: f64, omega2: f64, rate: f64, frames: u64) {
+        self.omega2[0] += omega2;
+        self.omega2[1] += omega2 * rate;
+        self.omega2[2] += omega2 * rate * rate;
+        self.v_omega[0] += v_omega;
+        self.v_omega[1] += v_omega * rate;
+        self.frames += frames;
+    }
+
+    /// (q, σ_q, β) with the prior β ~ N(`prior`, `prior_sd`²), for the radar's noise
+    /// `noise_sd`.
+    fn solve(&self, noise_sd: f64, prior: f64, prior_sd: f64) -> (f64, f64, f64) {
+        let w = (noise_sd / prior_sd).powi(2);
+        let (a11, a12, a22) = (self.omega2[0], self.omega2[1], self.omega2[2] + w);
+        let (b1, b2) = (self.v_omega[0], self.v_omega[1] + w * prior);
+        let det = a11 * a22 - a12 * a12;
+        let q = (b1 * a22 - a12 * b2) / det;
+        let beta = (a11 * b2 - a12 * b1) / det;
+        (q, noise_sd * (a22 / det).sqrt(), beta)
+    }
+}
+
 /// The radius calibration of the four axles.
 #[derive(Clone, Debug)]
 pub struct RadiusCalibration {
     settings: CalibrationSettings,
     every: [Sums; N_WHEELSETS],
-    steady: [Sums; N_WHEELSETS],
+    steady: [BlockSums; N_WHEELSETS],
     block: [Block; N_WHEELSETS],
-    /// The previous block's mean time and spin, when it was free rolling.
-    previous: [Option<(f64, f64)>; N_WHEELSETS],
+    /// The last two blocks, when they were free rolling, newest last: a block is learnt
+    /// once the one after it is in, with the spin's rate from its neighbours' mean spins (a
+    /// centred difference, whose noise is independent of the block's own).
+    previous: [[Option<DoneBlock>; 2]; N_WHEELSETS],
 }
 
 impl RadiusCalibration {
@@ -146,19 +223,20 @@ impl RadiusCalibration {
         RadiusCalibration {
             settings,
             every: [Sums::default(); N_WHEELSETS],
-            steady: [Sums::default(); N_WHEELSETS],
+            steady: [BlockSums::default(); N_WHEELSETS],
             block: [Block::default(); N_WHEELSETS],
-            previous: [None; N_WHEELSETS],
+            previous: [[None; 2]; N_WHEELSETS],
         }
     }
 
     /// Learn from one frame of the `onboard` set. An axle's frame is free rolling when its
     /// tachometer, torque and WSP flag are valid, with no torque and no WSP, at a valid radar
     /// speed above the minimum; it is learnt at once in the first tier. Frames also gather in
-    /// blocks; a block whose frames were all free rolling, with the mean spin within
-    /// [`CalibrationSettings::max_spin_rate`] of the block before (also free rolling) and the
-    /// body's gyro within [`CalibrationSettings::max_curvature`], is learnt in the steady
-    /// tier. Returns which axles learnt a steady block at this frame (bit `w.index()`).
+    /// blocks; a block whose frames were all free rolling, with the mean spin's rate from the
+    /// block before (also free rolling) within [`CalibrationSettings::max_spin_rate`] and the
+    /// body's gyro within [`CalibrationSettings::max_curvature`], is learnt in the block tier
+    /// with that rate as Ω̇. Returns which axles learnt a block at this frame (bit
+    /// `w.index()`).
     pub fn update(&mut self, frame: &Frame) -> u8 {
         let v = frame
             .channel(GROUND_SPEED_CHANNEL)
@@ -209,20 +287,33 @@ impl RadiusCalibration {
             let done = *b;
             b.frames = 0;
             if !done.free {
-                self.previous[i] = None;
+                self.previous[i] = [None; 2];
                 continue;
             }
             let n = f64::from(done.frames);
-            let (t, omega) = (done.sum_t / n, done.sum_omega / n);
-            let steady = self.previous[i].is_some_and(|(t0, o0)| {
-                t > t0 && ((omega - o0) / (t - t0)).abs() <= self.settings.max_spin_rate
-            });
-            let straight = done.yaw_frames > 0
-                && (done.sum_yaw_rate / f64::from(done.yaw_frames)).abs()
-                    <= self.settings.max_curvature * done.sum_v / n;
-            self.previous[i] = Some((t, omega));
-            if steady && straight {
-                self.steady[i].add(done.sum_v_omega, done.sum_omega2, u64::from(done.frames));
+            let block = DoneBlock {
+                t: done.sum_t / n,
+                omega: done.sum_omega / n,
+                v_omega: done.sum_v_omega,
+                omega2: done.sum_omega2,
+                frames: done.frames,
+                straight: done.yaw_frames > 0
+                    && (done.sum_yaw_rate / f64::from(done.yaw_frames)).abs()
+                        <= self.settings.max_curvature * done.sum_v / n,
+            };
+            let [before, middle] = self.previous[i];
+            self.previous[i] = [middle, Some(block)];
+            let (Some(before), Some(middle)) = (before, middle) else {
+                continue;
+            };
+            let rate = (block.omega - before.omega) / (block.t - before.t);
+            if middle.straight && block.t > before.t && rate.abs() <= self.settings.max_spin_rate {
+                self.steady[i].add(
+                    middle.v_omega,
+                    middle.omega2,
+                    rate,
+                    u64::from(middle.frames),
+                );
                 learnt |= 1 << i;
             }
         }
@@ -232,17 +323,26 @@ impl RadiusCalibration {
     /// Axle `w`'s ratio, once it has rolled free for [`CalibrationSettings::min_frames`].
     pub fn ratio(&self, w: Wheelset) -> Option<RadiusRatio> {
         let i = w.index();
-        let steady = self.steady[i].frames >= self.settings.min_steady_frames.max(1);
-        let sums = if steady {
-            self.steady[i]
-        } else {
-            self.every[i]
-        };
-        (sums.frames >= self.settings.min_frames.max(1)).then(|| RadiusRatio {
+        let s = &self.settings;
+        let blocks = &self.steady[i];
+        if blocks.frames >= s.min_steady_frames.max(1) {
+            let prior = s.spin_compliance[i];
+            let (radius, sd, beta) = blocks.solve(s.radar_sd, prior, s.spin_compliance_sd * prior);
+            return Some(RadiusRatio {
+                radius,
+                sd,
+                frames: blocks.frames,
+                steady: true,
+                spin_compliance: beta,
+            });
+        }
+        let sums = self.every[i];
+        (sums.frames >= s.min_frames.max(1)).then(|| RadiusRatio {
             radius: sums.v_omega / sums.omega2,
-            sd: self.settings.radar_sd / sums.omega2.sqrt(),
+            sd: s.radar_sd / sums.omega2.sqrt(),
             frames: sums.frames,
-            steady,
+            steady: false,
+            spin_compliance: f64::NAN,
         })
     }
 
@@ -284,6 +384,7 @@ mod tests {
             min_frames: 3,
             block_frames: 2,
             min_steady_frames: 4,
+            spin_compliance_sd: 1e6,
             ..CalibrationSettings::default()
         });
         let mut t = 0.0;
@@ -293,18 +394,19 @@ mod tests {
             f.t = t;
             c.update(&f)
         };
-        // FF free, FR braked, RF under WSP, RR free, at a steady speed: the first block is
-        // only the reference for the second's spin rate.
+        // FF free, FR braked, RF under WSP, RR free, at a steady speed: a block is learnt
+        // when the one after it is in (its spin's rate is the centred difference).
         let (torque, wsp) = ([0.0, -800.0, 0.0, 0.5], [0.0, 0.0, 1.0, 0.0]);
-        let learnt: Vec<u8> = (0..6).map(|_| step(&mut c, 20.0, torque, wsp)).collect();
-        assert_eq!(learnt, [0, 0, 0, 0b1001, 0, 0b1001]);
+        let learnt: Vec<u8> = (0..8).map(|_| step(&mut c, 20.0, torque, wsp)).collect();
+        assert_eq!(learnt, [0, 0, 0, 0, 0, 0b1001, 0, 0b1001]);
         assert_eq!(
             c.ratio(Wheelset::FF).map(|q| (q.frames, q.steady)),
             Some((4, true))
         );
-        // Accelerating at 1 m/s²: Ω̇ over 2 rad/s², nothing learnt.
+        // Accelerating at 10 m/s²: Ω̇ over 5 rad/s² (also across the last steady block and
+        // the first accelerating one), nothing learnt.
         let learnt: Vec<u8> = (0..4)
-            .map(|k| step(&mut c, 20.001 + 1e-3 * k as f64, torque, wsp))
+            .map(|k| step(&mut c, 20.01 + 1e-2 * k as f64, torque, wsp))
             .collect();
         assert_eq!(learnt, [0; 4]);
         assert_eq!(step(&mut c, 4.0, [0.0; 4], [0.0; 4]), 0);
@@ -317,5 +419,37 @@ mod tests {
         let xi = c.mean_creepage(Wheelset::RR, &f).unwrap();
         assert!((xi - 1e-3).abs() < 1e-12, "{xi}");
         assert!(c.mean_creepage(Wheelset::FR, &f).is_none());
+    }
+
+    #[test]
+    fn the_creepage_of_a_free_axles_spin_acceleration_is_fitted_beside_its_radius() {
+        // v = q Ω + β Ω Ω̇ without noise, Ω̇ sweeping from −0.5 to +0.5 rad/s² on a straight
+        // track: the fit recovers q and β (the prior made negligible).
+        let (q, beta) = (0.4512, 3.0e-4);
+        let settings = CalibrationSettings {
+            block_frames: 10,
+            min_steady_frames: 1000,
+            spin_compliance_sd: 1e6,
+            ..CalibrationSettings::default()
+        };
+        let mut c = RadiusCalibration::new(settings);
+        let (omega0, sweep) = (40.0, 20.0);
+        for k in 0..20_000 {
+            let t = k as f64 * 1e-3;
+            let rate = -0.5 + t / sweep;
+            let omega = omega0 - 0.5 * t + 0.5 * t * t / sweep;
+            let mut f = frame(
+                q * omega + beta * omega * rate,
+                [omega; 4],
+                [0.0; 4],
+                [0.0; 4],
+            );
+            f.t = t;
+            c.update(&f);
+        }
+        let r = c.ratio(Wheelset::FF).unwrap();
+        assert!(r.steady && r.frames > 19_000, "{r:?}");
+        assert!((r.radius / q - 1.0).abs() < 1e-8, "{r:?}");
+        assert!((r.spin_compliance / beta - 1.0).abs() < 1e-3, "{r:?}");
     }
 }

@@ -880,6 +880,7 @@ mod tests {
             sd: 1e-6 * r0,
             frames: 10_000,
             steady: true,
+            spin_compliance: 0.0,
         };
         let mut l = estimator();
         let mut last = [AxleEstimate::NONE; N_WHEELSETS];

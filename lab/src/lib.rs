@@ -29,15 +29,19 @@ pub fn route_and_seeds(args: &[String]) -> (vehicle_model::Route, Vec<u64>) {
 pub use creepage_delay::CreepageDelay;
 
 /// The `ward2011` vehicle on `route` with the onboard sensors and `seed`, as
-/// [`vehicle_model::route_simulation::RouteRun::standard`] runs it.
+/// [`vehicle_model::route_simulation::RouteRun::standard`] runs it, with the driver the
+/// environment variable `DRIVER` names (`tracking`, the default, or `coasting`).
 pub fn onboard_simulation(
     route: &vehicle_model::Route,
     seed: u64,
 ) -> vehicle_model::route_simulation::RouteSimulation {
-    use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
+    use vehicle_model::route_simulation::{DriverStyle, RouteRun, RouteSimulation};
+    let driver =
+        std::env::var("DRIVER").map_or(Ok(DriverStyle::Tracking), |d| DriverStyle::from_name(&d));
     let run = RouteRun {
         seed,
         sensors: vehicle_model::SensorSet::Onboard,
+        driver: driver.expect("DRIVER: tracking or coasting"),
         ..RouteRun::standard(route.clone())
     };
     RouteSimulation::new(&vehicle_model::VehicleParams::ward2011(), &run)

@@ -186,6 +186,11 @@ struct SimulateArgs {
     /// longitudinal channels, for reference runs).
     #[arg(long)]
     sensors: Option<String>,
+    /// With `--route`: how the driver drives, tracking (power or brake at every frame, the
+    /// default) or coasting (an energy-saving ATO that coasts on level stretches of the plan,
+    /// with jerk-limited traction; the motored axles then roll free and can be calibrated).
+    #[arg(long, requires = "route")]
+    driver: Option<String>,
     /// Forward speed in m/s (default: the scenario's).
     #[arg(long)]
     speed: Option<f64>,
@@ -384,7 +389,7 @@ fn simulate_route(
     scenario: &vehicle_model::Scenario,
     params: &vehicle_model::VehicleParams,
 ) -> Result<()> {
-    use vehicle_model::route_simulation::RouteRun;
+    use vehicle_model::route_simulation::{DriverStyle, RouteRun};
     let mut route = load_route(spec)?;
     if let Some(s) = &a.schedule {
         route = route
@@ -415,6 +420,10 @@ fn simulate_route(
         sensors: scenario.sensors.set,
         noise: scenario.sensors.noise,
         duration: a.duration,
+        driver: match &a.driver {
+            Some(d) => DriverStyle::from_name(d).context("--driver")?,
+            None => DriverStyle::Tracking,
+        },
     };
     let frames =
         create_output(&a.frames).with_context(|| format!("{}: cannot create", a.frames))?;

@@ -69,6 +69,44 @@ pub struct RouteRun {
     pub noise: NoiseSigmas,
     /// Cut the run after this long (s); `None`: until the train stops at the route's end.
     pub duration: Option<f64>,
+    /// How the driver (or ATO) drives.
+    pub driver: DriverStyle,
+}
+
+/// How the driver (or ATO) follows the speed plan.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DriverStyle {
+    /// Proportional on the speed error, power or brake at every frame above 5 m/s (the
+    /// motored axles never roll free); the shipped figures use it.
+    #[default]
+    Tracking,
+    /// An energy-saving ATO: where the plan is level it switches the power off and coasts
+    /// until 1 m/s below the plan, then motors back; the traction force ramped at 80 kN/s (a
+    /// traction controller's jerk limit). The motored axles roll free while it coasts.
+    Coasting,
+}
+
+impl DriverStyle {
+    /// `tracking` or `coasting`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            DriverStyle::Tracking => "tracking",
+            DriverStyle::Coasting => "coasting",
+        }
+    }
+
+    /// Parse [`DriverStyle::name`].
+    pub fn from_name(name: &str) -> Result<Self, ModelError> {
+        match name {
+            "tracking" => Ok(DriverStyle::Tracking),
+            "coasting" => Ok(DriverStyle::Coasting),
+            other => Err(ModelError::UnknownPreset {
+                kind: "driver",
+                name: other.into(),
+                known: "tracking, coasting".into(),
+            }),
+        }
+    }
 }
 
 impl RouteRun {
@@ -84,6 +122,7 @@ impl RouteRun {
             sensors: SensorSet::FullState,
             noise: NoiseSigmas::default(),
             duration: None,
+            driver: DriverStyle::Tracking,
         }
     }
 }
@@ -278,6 +317,13 @@ pub struct Driver {
     gravity: f64,
     /// The plan's braking rate (m/s²).
     plan_brake: f64,
+    style: DriverStyle,
+    /// Cruising with the power off, until the speed falls [`Driver::COAST_BAND`] below the
+    /// plan's.
+    coasting: bool,
+    /// The traction force being applied, before traction control (N): it follows the
+    /// demand at most [`Driver::TRACTION_RAMP`].
+    traction_force: f64,
     finished: bool,
 }
 
@@ -291,9 +337,22 @@ impl Driver {
     const STOP_WINDOW: (f64, f64) = (5.0, 0.3);
     /// Within this distance of a stop's point, or past it, the driver brakes to rest (m).
     const OVERRUN_FROM: f64 = 0.5;
+    /// [`DriverStyle::Coasting`]: where the plan is level (its rate below this, m/s²) and the
+    /// speed within [`Driver::COAST_FROM`] of it, the ATO switches the power off and coasts
+    /// until the speed has fallen [`Driver::COAST_BAND`] below the plan's (m/s), as energy-saving
+    /// ATOs do; then it motors back. Braking to hold the plan (downhill) is not affected.
+    const COAST_LEVEL: f64 = 1e-3;
+    const COAST_FROM: f64 = 0.1;
+    const COAST_BAND: f64 = 1.0;
+    /// [`DriverStyle::Coasting`]: the traction force's largest rate of change (N/s): the full
+    /// 40 kN over half a second,
+    /// a traction controller's jerk limit. Switching the power on or off in one frame would
+    /// make the forces depend on which frame the switch fell in. The brakes are not ramped:
+    /// the stopping logic needs them at once, and they switch on only from a braking demand.
+    const TRACTION_RAMP: f64 = 80e3;
 
-    /// A driver for `route` on `params`' vehicle.
-    pub fn new(route: &Route, params: &VehicleParams) -> Self {
+    /// A driver of `style` for `route` on `params`' vehicle.
+    pub fn new(route: &Route, params: &VehicleParams, style: DriverStyle) -> Self {
         let mass = Equipment::standard().effective_mass(params);
         let mut stops: Vec<(f64, f64)> = route.stops().iter().map(|s| (s.s, s.dwell_s)).collect();
         stops.push((route.length(), 0.0));
@@ -301,6 +360,9 @@ impl Driver {
         Driver {
             plan: SpeedPlan::new(route, limits),
             plan_brake: limits.brake,
+            style,
+            coasting: false,
+            traction_force: 0.0,
             stops,
             next: 0,
             dwell_until: None,
@@ -348,10 +410,12 @@ impl Driver {
             protection_active: [false; N_WHEELSETS],
         };
         if self.finished {
+            self.traction_force = 0.0;
             return hold;
         }
         if let Some(until) = self.dwell_until {
             if t < until {
+                self.traction_force = 0.0;
                 return hold;
             }
             self.dwell_until = None;
@@ -382,26 +446,47 @@ impl Driver {
         // On the braking curve to a stop, brake for the distance left: v² / (2 d) lands
         // there (adhesion allowing), where tracking the plan would lag and overrun.
         let stopping = v * v / (2.0 * to_go.max(0.5));
+        let mut stopping_brake = false;
         if overrun {
             accel = -stopping.max(self.plan_brake);
+            stopping_brake = true;
         } else if to_go > 0.0 && stopping > 0.9 * self.plan_brake {
             accel = -stopping;
+            stopping_brake = true;
+        }
+        let level = slope.abs() < Self::COAST_LEVEL;
+        let may_coast = self.style == DriverStyle::Coasting;
+        if !may_coast || !level || stopping_brake || v < target - Self::COAST_BAND {
+            self.coasting = false;
+        } else if v >= target - Self::COAST_FROM {
+            self.coasting = true;
         }
         let force = m * accel + running_resistance(v) + m * self.gravity * gradient;
         let mut traction = [0.0; N_WHEELSETS];
         let mut brake = [0.0; N_WHEELSETS];
         let braking = force < 0.0;
+        let demand = if braking || self.coasting {
+            0.0
+        } else {
+            force
+                .min(equipment.max_traction)
+                .min(equipment.max_power / v.max(1.0))
+        };
         if braking {
+            // Power off at once when the brakes are called for.
+            self.traction_force = 0.0;
             let f = (-force).min(m * equipment.service_brake);
             brake = [f / 4.0 * r0; N_WHEELSETS];
         } else {
-            let f = force
-                .min(equipment.max_traction)
-                .min(equipment.max_power / v.max(1.0));
+            let step = match self.style {
+                DriverStyle::Coasting => Self::TRACTION_RAMP * period,
+                DriverStyle::Tracking => f64::INFINITY,
+            };
+            self.traction_force += (demand - self.traction_force).clamp(-step, step);
             let motored = equipment.motored.iter().filter(|m| **m).count() as f64;
             for (i, t) in traction.iter_mut().enumerate() {
                 if equipment.motored[i] {
-                    *t = f / motored * r0;
+                    *t = self.traction_force / motored * r0;
                 }
             }
         }
@@ -459,6 +544,7 @@ pub struct RouteSimulation {
     slope: Option<(RouteState, RouteForces)>,
     state: RouteState,
     command: AxleCommand,
+
     seq: u64,
     frame_period: f64,
     steps_per_frame: usize,
@@ -488,7 +574,7 @@ impl RouteSimulation {
         let radius =
             std::array::from_fn(|_| r0 * (1.0 + rng.random_range(-RADIUS_OFFSET..=RADIUS_OFFSET)));
         let dynamics = RouteDynamics::new(params, radius);
-        let driver = Driver::new(&run.route, params);
+        let driver = Driver::new(&run.route, params, run.driver);
         let reach = 20.0;
         let irregularity =
             TrackAlignment::new(run.track, run.seed).tabulate(-reach, run.route.length() + reach);
@@ -877,6 +963,7 @@ mod tests {
             sensors: SensorSet::FullState,
             noise: NoiseSigmas::default(),
             duration: None,
+            driver: DriverStyle::Tracking,
         };
         let p = VehicleParams::ward2011();
         let (m, g) = (p.total_mass(), p.geometry.gravity);
@@ -1210,6 +1297,45 @@ mod tests {
         // traction control's 0.1.
         assert!(log.slow_slip < 0.2, "slip below 5 m/s {}", log.slow_slip);
         assert!((32.5..=33.1).contains(&log.top), "top speed {}", log.top);
+    }
+
+    #[test]
+    fn the_coasting_ato_lets_the_motored_axles_roll_free_and_ramps_its_traction() {
+        let run = RouteRun {
+            driver: DriverStyle::Coasting,
+            ..RouteRun::standard(Route::preset("demo").unwrap())
+        };
+        let (mut moving, mut free, mut largest_step) = (0usize, 0usize, 0.0f64);
+        let mut last: Option<f64> = None;
+        let mut end = 0.0;
+        for s in RouteSimulation::new(&VehicleParams::ward2011(), &run).unwrap() {
+            let l = s.truth.longitudinal.unwrap();
+            end = s.position;
+            if s.speed < 5.0 {
+                last = None;
+                continue;
+            }
+            moving += 1;
+            let motor = l.command[Wheelset::RF.index()];
+            free += usize::from(motor == 0.0 && !l.protection_active[Wheelset::RF.index()]);
+            if let (Some(previous), true) = (last, motor > 0.0) {
+                largest_step = largest_step.max(motor - previous);
+            }
+            last = (motor >= 0.0).then_some(motor);
+        }
+        let share = free as f64 / moving as f64;
+        assert!(
+            share > 0.1,
+            "the motored axles rolled free in {share:.3} of the frames"
+        );
+        // 80 kN/s over the two motored axles at the rim: 40 N per axle and frame, 18.4 N m.
+        let limit = 80e3 * 1e-3 / 2.0 * VehicleParams::ward2011().geometry.rolling_radius;
+        assert!(
+            largest_step <= limit * (1.0 + 1e-9),
+            "{largest_step} N m in a frame"
+        );
+        // It stops, past the end as the tracking driver does (the leaf patch).
+        assert!(end > 1600.0 && end < 1750.0, "stopped at {end} m");
     }
 
     /// The lumped forces of a whole `line` run at RK4 step `h`, one row per frame.

@@ -1,15 +1,21 @@
 //! The radius calibration against the radar on simulated routes with the onboard set.
 
 use estimator::calibration::{CalibrationSettings, RadiusCalibration};
-use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
+use vehicle_model::route_simulation::{DriverStyle, RouteRun, RouteSimulation};
 use vehicle_model::*;
 
-/// The calibration at `at` seconds and at the end of a run of `route` with seed `seed`, and
-/// each axle's true radius in radar units, r_w (1 + k).
-fn calibrate(route: &str, seed: u64, at: f64) -> (RadiusCalibration, RadiusCalibration, [f64; 4]) {
+/// The calibration at `at` seconds and at the end of a run of `route` with seed `seed` and
+/// `driver`, and each axle's true radius in radar units, r_w (1 + k).
+fn calibrate(
+    route: &str,
+    seed: u64,
+    at: f64,
+    driver: DriverStyle,
+) -> (RadiusCalibration, RadiusCalibration, [f64; 4]) {
     let run = RouteRun {
         seed,
         sensors: SensorSet::Onboard,
+        driver,
         ..RouteRun::standard(Route::preset(route).unwrap())
     };
     let mut sim = RouteSimulation::new(&VehicleParams::ward2011(), &run).unwrap();
@@ -30,7 +36,7 @@ fn calibrate(route: &str, seed: u64, at: f64) -> (RadiusCalibration, RadiusCalib
 fn free_rolling_axles_learn_their_radius_in_radar_units_to_a_ten_thousandth_within_a_minute() {
     // Settings chosen on `demo` and `line` with seed 1; the lab's `calibration` program
     // reports seeds 2–6 on `line` (docs/estimator.md).
-    let (at_60, end, truth) = calibrate("demo", 1, 60.0);
+    let (at_60, end, truth) = calibrate("demo", 1, 60.0, DriverStyle::Tracking);
     for w in [Wheelset::FF, Wheelset::FR] {
         let q = at_60
             .ratio(w)
@@ -48,9 +54,28 @@ fn free_rolling_axles_learn_their_radius_in_radar_units_to_a_ten_thousandth_with
 }
 
 #[test]
+fn under_a_coasting_ato_the_motored_axles_are_calibrated_with_their_spin_deceleration_fitted() {
+    // `demo` seed 1 with the coasting driver: the motored axles roll free while it coasts
+    // (19 % of the frames). `demo` is too short for the block tier's 10 s, so this is the
+    // first tier, which takes the coasting deceleration's creepage (2e-5 to 4e-5 with their
+    // 1000 kg m²) for radius: within 6.2e-5 on seeds 1–6 (`DRIVER=coasting lab calibration
+    // demo`); on `line` the block tier fits it (docs/estimator.md#radius-calibration).
+    let (_, end, truth) = calibrate("demo", 1, 60.0, DriverStyle::Coasting);
+    for w in Wheelset::ALL {
+        let q = end.ratio(w).expect("every axle rolls free while coasting");
+        let error = q.radius / truth[w.index()] - 1.0;
+        assert!(q.is_calibrated(), "{w:?}: {q:?}");
+        assert!(
+            error.abs() < 1e-4 && error.abs() < 4.0 * q.sd / q.radius,
+            "{w:?}: {error:.2e} ({q:?})"
+        );
+    }
+}
+
+#[test]
 #[ignore = "long suite: a 10-minute run of the line route"]
 fn on_the_line_route_the_steady_tier_removes_the_acceleration_and_curve_bias() {
-    let (at_60, end, truth) = calibrate("line", 1, 60.0);
+    let (at_60, end, truth) = calibrate("line", 1, 60.0, DriverStyle::Tracking);
     for w in [Wheelset::FF, Wheelset::FR] {
         let early = at_60.ratio(w).unwrap();
         let q = end.ratio(w).unwrap();

@@ -43,7 +43,12 @@ fn main() {
                     Some(q) => {
                         let e = q.radius / truth[i] - 1.0;
                         (
-                            format!("{e:+.1e} ({})", if q.steady { "steady" } else { "every" }),
+                            format!(
+                                "{e:+.1e} ({}, β {:.2} of the prior)",
+                                if q.steady { "blocks" } else { "every" },
+                                q.spin_compliance
+                                    / CalibrationSettings::default().spin_compliance[i]
+                            ),
                             format!("{:+.1}", e / (q.sd / q.radius)),
                             q.frames as f64 / moving.max(1) as f64,
                         )
