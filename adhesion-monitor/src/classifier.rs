@@ -424,12 +424,16 @@ impl AdhesionClassifier {
         let (ux, uy) = (xi_x / s, xi_y / s);
         out.evidence = true;
         out.informative = mag >= c.min_force;
+        let point = CurvePoint {
+            force: mag,
+            sigma_force: sigma_f,
+            creepage: s,
+            sigma_creepage: sigma_s,
+            direction: (ux, uy),
+            speed: e.speed,
+        };
         for (r, adh) in out.residual.iter_mut().zip(&self.levels) {
-            let dist2 = |s2: f64| {
-                let pred = 2.0 * self.patch.force(ux * s2, uy * s2, e.speed, adh);
-                ((s2 - s) / sigma_s).powi(2) + ((mag - pred) / sigma_f).powi(2)
-            };
-            let z = golden_min(dist2, (s - 4.0 * sigma_s).max(0.0), s + 4.0 * sigma_s).sqrt();
+            let z = point.distance(&self.patch, adh);
             *r = if z <= c.huber {
                 0.5 * z * z
             } else {
@@ -590,6 +594,39 @@ impl AdhesionClassifier {
             low_evidence: self.low_evidence(),
             wheelset_evidence: self.wheelset_evidence,
         }
+    }
+}
+
+/// A measured point of a wheelset's creep curve, both coordinates uncertain.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurvePoint {
+    /// Force magnitude, both wheels (N).
+    pub force: f64,
+    /// Its σ (N).
+    pub sigma_force: f64,
+    /// Combined creepage s (dimensionless).
+    pub creepage: f64,
+    /// Its σ.
+    pub sigma_creepage: f64,
+    /// Unit creepage direction (ξ_x / s, ξ_y / s).
+    pub direction: (f64, f64),
+    /// Speed (m/s), for the Polach law's slip-velocity dependence of μ.
+    pub speed: f64,
+}
+
+impl CurvePoint {
+    /// The normalised distance from the point to the level `adhesion`'s curve 2 F(s) of
+    /// `patch`, minimised along the curve within 4 σ of the creepage (orthogonal distance
+    /// regression, by golden-section search): errors in both variables, so that the concave
+    /// curves do not bias a plain force residual at the noisy s.
+    pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
+        let (ux, uy) = self.direction;
+        let (s, sigma_s) = (self.creepage, self.sigma_creepage);
+        let dist2 = |s2: f64| {
+            let pred = 2.0 * patch.force(ux * s2, uy * s2, self.speed, adhesion);
+            ((s2 - s) / sigma_s).powi(2) + ((self.force - pred) / self.sigma_force).powi(2)
+        };
+        golden_min(dist2, (s - 4.0 * sigma_s).max(0.0), s + 4.0 * sigma_s).sqrt()
     }
 }
 

@@ -4,6 +4,8 @@
 //! - [`monitor`]: the classifier and the alerts in one, fed the estimator's records (the
 //!   smoothed estimate classified where the estimator smooths);
 //! - [`classifier`]: bank of Polach models over a sliding window, with a confidence;
+//! - [`longitudinal`]: each axle's adhesion level from its longitudinal force and creepage
+//!   while it brakes or drives;
 //! - [`alerts`]: raise/clear logic with hysteresis;
 //! - [`service`]: the monitor process's handling of the estimates stream and liveness,
 //!   without its shared memory;
@@ -14,6 +16,7 @@ pub mod alerts;
 pub mod classifier;
 pub mod evaluate;
 pub mod latency;
+pub mod longitudinal;
 pub mod monitor;
 pub mod service;
 

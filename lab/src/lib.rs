@@ -48,6 +48,17 @@ pub fn onboard_simulation(
         .expect("a preset route runs")
 }
 
+/// `route` under the creep law the environment variable `CREEP_LAW` names (MODEL.md §12),
+/// else as it is.
+pub fn route_with_env_creep_law(route: vehicle_model::Route) -> vehicle_model::Route {
+    match std::env::var("CREEP_LAW") {
+        Ok(law) => route
+            .with_creep_law(vehicle_model::CreepLaw::from_name(&law).expect("a creep law preset"))
+            .expect("the route takes it"),
+        Err(_) => route,
+    }
+}
+
 /// The number in the environment variable `name`, else `default`.
 pub fn env_number(name: &str, default: f64) -> f64 {
     std::env::var(name)

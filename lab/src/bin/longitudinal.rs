@@ -71,12 +71,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (route, seeds) = lab::route_and_seeds(&args);
     // CREEP_LAW=polach2005 runs the route under the other creep-law preset (MODEL.md §12).
-    let route = match std::env::var("CREEP_LAW") {
-        Ok(law) => route
-            .with_creep_law(CreepLaw::from_name(&law).expect("a creep law preset"))
-            .expect("the route takes it"),
-        Err(_) => route,
-    };
+    let route = lab::route_with_env_creep_law(route);
     let settings = LongitudinalSettings {
         force_walk_sd: lab::env_number("FORCE_WALK", LongitudinalSettings::default().force_walk_sd),
         protection_walk_sd: lab::env_number(

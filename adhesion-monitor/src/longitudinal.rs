@@ -1,0 +1,511 @@
+//! Longitudinal adhesion evidence (issue #22, item 1): what each axle's estimated longitudinal
+//! creep force and mean creepage say of the adhesion level while it brakes or drives.
+//!
+//! Physics: an axle's (F_x, ξ̄_x) is a point of its creep curve, F_x = 2 F(|ξ̄_x|) on both
+//! wheels on straight track. The estimator gives both coordinates with their σ; each level's
+//! Polach curve is scored by the point's orthogonal distance to it
+//! ([`crate::classifier::CurvePoint`]), a Huber loss summed over a window and divided by the
+//! estimates per independent sample (the estimates are correlated over the filter's
+//! bandwidth). The levels within [`LongitudinalConfig::margin`] of the best are held: one
+//! level is a [`Verdict::Level`], two neighbours a [`Verdict::Pair`] (under `table1` the
+//! initial slope is the same on dry and wet rail, so below saturation they are one curve:
+//! `dry_or_wet`), more an [`Verdict::Unknown`] with [`Unknown::Ambiguous`].
+//!
+//! Where the physics gives no answer the verdict says why ([`Unknown`]): an axle that
+//! neither brakes nor drives carries no longitudinal evidence (its force is below
+//! [`LongitudinalConfig::min_force`]); an axle whose radius is not calibrated has no
+//! creepage; a flagged axle or estimate is not used. In a curve each wheel also carries the
+//! curving yaw creepage ±l0 κ (7.5e-4 in a 1000 m curve, as large as a braking creepage) and
+//! a lateral creepage, so the mean creepage no longer places the point on the straight-track
+//! curve: measured on `line`, braking at 33 m/s in the wet 1000 m curve read as low adhesion
+//! in every seed. Samples where the track within the vehicle's length curves more than
+//! [`LongitudinalConfig::max_curvature`] are not used.
+//!
+//! Beside the level, the adhesion in use |F_x| / (2 Q) is a lower bound of μ wherever the
+//! axle does not slide.
+//!
+//! Pure and deterministic: samples in, judgements out; no allocation per sample, no clock.
+
+use crate::classifier::CurvePoint;
+use shm_types::{AxleHealth, EstimateHealth, ForceEstimate};
+use vehicle_model::body::{N_WHEELSETS, Wheelset};
+use vehicle_model::{AdhesionLevel, ContactPatch, CreepLaw, PolachParams, Route, VehicleParams};
+
+/// Settings of the longitudinal evidence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LongitudinalConfig {
+    /// Window of one judgement (s).
+    pub window_s: f64,
+    /// Levels whose tempered loss is within this of the best are held.
+    pub margin: f64,
+    /// Estimates per independent sample.
+    pub samples_per_independent: f64,
+    /// Smallest |F_x| of an axle that brakes or drives (N).
+    pub min_force: f64,
+    /// Relative model error of the force, beside the estimate's σ.
+    pub relative_error: f64,
+    /// Huber threshold of the normalised distance.
+    pub huber: f64,
+    /// Lowest speed of a sample (m/s).
+    pub min_speed: f64,
+    /// Largest |curvature| (1/m) of the track under the vehicle.
+    pub max_curvature: f64,
+    /// Fewest samples of a window for a verdict.
+    pub min_samples: u32,
+}
+
+impl Default for LongitudinalConfig {
+    /// 0.2 s windows, margin 3, 200 estimates per independent sample, 1 kN, 5 %, Huber 2,
+    /// 5 m/s, radius above 5 km, half the window's frames at 1 kHz. Chosen on `line` and
+    /// `demo` seed 1 (`cargo run --release -p lab --bin longitudinal_levels`).
+    fn default() -> Self {
+        LongitudinalConfig {
+            window_s: 0.2,
+            margin: 3.0,
+            samples_per_independent: 200.0,
+            min_force: 1000.0,
+            relative_error: 0.05,
+            huber: 2.0,
+            min_speed: 5.0,
+            max_curvature: 2e-4,
+            min_samples: 100,
+        }
+    }
+}
+
+/// Why an axle's adhesion is not judged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Unknown {
+    /// The axle neither brakes nor drives: its creep force is below the minimum.
+    NoExcitation,
+    /// The axle's radius is not calibrated: no creepage.
+    NotCalibrated,
+    /// The axle or the estimate is flagged (failed tachometer, missing torque, off the
+    /// route, a reset; [`UNUSABLE`]).
+    Flagged,
+    /// The track under the vehicle curves.
+    InCurve,
+    /// Below the lowest speed.
+    Slow,
+    /// Three or more levels fit as well.
+    Ambiguous,
+}
+
+impl Unknown {
+    /// Name used in files and JSON.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Unknown::NoExcitation => "no_excitation",
+            Unknown::NotCalibrated => "not_calibrated",
+            Unknown::Flagged => "flagged",
+            Unknown::InCurve => "in_curve",
+            Unknown::Slow => "slow",
+            Unknown::Ambiguous => "ambiguous",
+        }
+    }
+}
+
+/// One axle's judgement over a window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Verdict {
+    /// One level fits best by the margin.
+    Level(AdhesionLevel),
+    /// Two neighbouring levels fit; the drier of the two.
+    Pair(AdhesionLevel),
+    /// No level: why.
+    Unknown(Unknown),
+}
+
+impl Verdict {
+    /// Whether `level` is what the verdict holds (a pair holds both of its levels).
+    pub fn holds(&self, level: AdhesionLevel) -> bool {
+        match *self {
+            Verdict::Level(l) => l == level,
+            Verdict::Pair(l) => l == level || l as usize + 1 == level as usize,
+            Verdict::Unknown(_) => false,
+        }
+    }
+
+    /// `dry`, `dry_or_wet`, …, `unknown`.
+    pub fn name(&self) -> &'static str {
+        match *self {
+            Verdict::Level(l) => l.name(),
+            Verdict::Pair(AdhesionLevel::Dry) => "dry_or_wet",
+            Verdict::Pair(AdhesionLevel::Wet) => "wet_or_low",
+            Verdict::Pair(_) => "low_or_very_low",
+            Verdict::Unknown(_) => "unknown",
+        }
+    }
+}
+
+/// One axle's judgement and what it rests on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AxleJudgement {
+    /// The verdict.
+    pub verdict: Verdict,
+    /// Largest adhesion in use |F_x| / (2 Q) of the window's samples (NaN without one).
+    pub adhesion_in_use: f64,
+    /// Samples used.
+    pub samples: u32,
+}
+
+/// What the evidence needs of one estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LongitudinalSample {
+    /// Time (s).
+    pub t: f64,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Largest |curvature| of the track under the vehicle (1/m); NaN when unknown (no route).
+    pub curvature: f64,
+    /// F_x per axle (N), + forward.
+    pub force: [f64; N_WHEELSETS],
+    /// Its σ (N).
+    pub force_sd: [f64; N_WHEELSETS],
+    /// ξ̄_x per axle, NaN where not calibrated.
+    pub creepage: [f64; N_WHEELSETS],
+    /// Its σ.
+    pub creepage_sd: [f64; N_WHEELSETS],
+    /// Per-axle health.
+    pub axle_health: [AxleHealth; N_WHEELSETS],
+    /// The estimate's health.
+    pub health: EstimateHealth,
+}
+
+/// Estimate flags under which no axle is judged: no longitudinal channels, off the installed
+/// route (no curvature known, the route's gradient missing from the speed filter), a reset,
+/// a source restart or a prediction without measurements. (The lateral filter's own settling,
+/// `CONVERGING`, does not touch the longitudinal estimate.)
+pub const UNUSABLE: EstimateHealth = EstimateHealth::LONGITUDINAL_UNOBSERVED
+    .union(EstimateHealth::OFF_ROUTE)
+    .union(EstimateHealth::RESET)
+    .union(EstimateHealth::RESTART)
+    .union(EstimateHealth::PREDICT_ONLY);
+
+impl LongitudinalSample {
+    /// From an estimator record, with the track's largest |curvature| under the vehicle
+    /// ([`curvature_under`]).
+    pub fn from_record(e: &ForceEstimate, curvature: f64) -> Self {
+        let l = &e.longitudinal;
+        LongitudinalSample {
+            t: e.t,
+            speed: e.speed,
+            curvature,
+            force: l.force,
+            force_sd: l.force_sd,
+            creepage: l.creepage,
+            creepage_sd: l.creepage_sd,
+            axle_health: std::array::from_fn(|w| l.axle_health(w)),
+            health: e.health(),
+        }
+    }
+}
+
+/// The largest |curvature| (1/m) of `route` within `half_length` (m) of the route position
+/// `position`, sampled every 5 m: the track under a vehicle whose position is known to a few
+/// metres.
+pub fn curvature_under(route: &Route, position: f64, half_length: f64) -> f64 {
+    let centre = route.distance_at(position);
+    let steps = (2.0 * half_length / 5.0).ceil().max(1.0) as usize;
+    (0..=steps)
+        .map(|k| {
+            let s = centre - half_length + 2.0 * half_length * k as f64 / steps as f64;
+            route.alignment_at(s).curvature.abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// One axle's window being gathered.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Window {
+    loss: [f64; 4],
+    samples: u32,
+    adhesion_in_use: f64,
+    /// Why the window's samples were not used, counted.
+    unused: [u32; 6],
+}
+
+/// The longitudinal evidence of the four axles. Pure and deterministic.
+#[derive(Clone, Debug)]
+pub struct LongitudinalEvidence {
+    config: LongitudinalConfig,
+    patch: ContactPatch,
+    levels: [PolachParams; 4],
+    axle_load: f64,
+    windows: [Window; N_WHEELSETS],
+    window_end: Option<f64>,
+}
+
+impl LongitudinalEvidence {
+    /// The evidence for the vehicle `params` under the creep law `law`.
+    pub fn new(params: &VehicleParams, law: CreepLaw, config: LongitudinalConfig) -> Self {
+        LongitudinalEvidence {
+            config,
+            patch: ContactPatch::new(params),
+            levels: AdhesionLevel::ALL.map(|l| law.params(l)),
+            axle_load: 2.0 * params.wheel_load(),
+            windows: [Window::default(); N_WHEELSETS],
+            window_end: None,
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &LongitudinalConfig {
+        &self.config
+    }
+
+    /// Each level's Huber loss (dry, wet, low, very low) for axle `w` of one sample, or why
+    /// it is not used.
+    pub fn sample_losses(&self, e: &LongitudinalSample, w: Wheelset) -> Result<[f64; 4], Unknown> {
+        let c = &self.config;
+        let i = w.index();
+        if e.health.intersects(UNUSABLE)
+            || e.axle_health[i]
+                .intersects(AxleHealth::TACHOMETER_FAILED.union(AxleHealth::TORQUE_MISSING))
+        {
+            return Err(Unknown::Flagged);
+        }
+        if e.speed.is_nan() || e.speed < c.min_speed {
+            return Err(Unknown::Slow);
+        }
+        let (force, creepage) = (e.force[i], e.creepage[i]);
+        if force.is_nan() || force.abs() < c.min_force {
+            return Err(Unknown::NoExcitation);
+        }
+        if !creepage.is_finite() || !e.creepage_sd[i].is_finite() {
+            return Err(Unknown::NotCalibrated);
+        }
+        if e.curvature.is_nan() || e.curvature.abs() > c.max_curvature {
+            return Err(Unknown::InCurve);
+        }
+        let point = CurvePoint {
+            force: force.abs(),
+            sigma_force: e.force_sd[i].hypot(c.relative_error * force.abs()),
+            creepage: creepage.abs(),
+            sigma_creepage: e.creepage_sd[i],
+            direction: (1.0, 0.0),
+            speed: e.speed,
+        };
+        Ok(self.levels.map(|adh| {
+            let z = point.distance(&self.patch, &adh);
+            if z <= c.huber {
+                0.5 * z * z
+            } else {
+                c.huber * (z - 0.5 * c.huber)
+            }
+        }))
+    }
+
+    /// Add one sample; at the end of each window, every axle's judgement.
+    pub fn push(&mut self, e: &LongitudinalSample) -> Option<[AxleJudgement; N_WHEELSETS]> {
+        let end = *self.window_end.get_or_insert(e.t + self.config.window_s);
+        for w in Wheelset::ALL {
+            let losses = self.sample_losses(e, w);
+            let window = &mut self.windows[w.index()];
+            match losses {
+                Ok(loss) => {
+                    for (sum, l) in window.loss.iter_mut().zip(loss) {
+                        *sum += l;
+                    }
+                    window.samples += 1;
+                    let in_use = e.force[w.index()].abs() / self.axle_load;
+                    window.adhesion_in_use = window.adhesion_in_use.max(in_use);
+                }
+                Err(why) => window.unused[why as usize] += 1,
+            }
+        }
+        if e.t < end {
+            return None;
+        }
+        self.window_end = Some(end + self.config.window_s);
+        Some(std::array::from_fn(|i| {
+            let window = std::mem::take(&mut self.windows[i]);
+            self.judge(&window)
+        }))
+    }
+
+    fn judge(&self, window: &Window) -> AxleJudgement {
+        let c = &self.config;
+        let verdict = if window.samples < c.min_samples.max(1) {
+            // The reason most of the window's samples were not used.
+            let reasons = [
+                Unknown::NoExcitation,
+                Unknown::NotCalibrated,
+                Unknown::Flagged,
+                Unknown::InCurve,
+                Unknown::Slow,
+                Unknown::Ambiguous,
+            ];
+            let most = reasons
+                .into_iter()
+                .max_by_key(|r| window.unused[*r as usize])
+                .unwrap_or(Unknown::NoExcitation);
+            Verdict::Unknown(most)
+        } else {
+            let score = window.loss.map(|l| l / c.samples_per_independent);
+            let best = score.iter().copied().fold(f64::INFINITY, f64::min);
+            let held = score.map(|s| s - best < c.margin);
+            let first = held.iter().position(|h| *h).unwrap_or(0);
+            let count = held.iter().filter(|h| **h).count();
+            match count {
+                1 => Verdict::Level(AdhesionLevel::ALL[first]),
+                2 if held.get(first + 1) == Some(&true) => Verdict::Pair(AdhesionLevel::ALL[first]),
+                _ => Verdict::Unknown(Unknown::Ambiguous),
+            }
+        };
+        AxleJudgement {
+            verdict,
+            adhesion_in_use: if window.samples > 0 {
+                window.adhesion_in_use
+            } else {
+                f64::NAN
+            },
+            samples: window.samples,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Samples of every axle at (F_x, ξ̄_x) on the curve of `level` under `law` at creepage
+    /// `xi` (braking), 30 m/s, straight track, noise-free but with typical σ.
+    fn on_curve(law: CreepLaw, level: AdhesionLevel, xi: f64, t: f64) -> LongitudinalSample {
+        let params = VehicleParams::ward2011();
+        let patch = ContactPatch::new(&params);
+        let f = -2.0 * patch.force(xi, 0.0, 30.0, &law.params(level));
+        LongitudinalSample {
+            t,
+            speed: 30.0,
+            curvature: 0.0,
+            force: [f; N_WHEELSETS],
+            force_sd: [150.0; N_WHEELSETS],
+            creepage: [-xi; N_WHEELSETS],
+            creepage_sd: [8e-5; N_WHEELSETS],
+            axle_health: [AxleHealth::empty(); N_WHEELSETS],
+            health: EstimateHealth::empty(),
+        }
+    }
+
+    fn judge(
+        law: CreepLaw,
+        mut sample: impl FnMut(f64) -> LongitudinalSample,
+    ) -> [AxleJudgement; N_WHEELSETS] {
+        let mut e = LongitudinalEvidence::new(
+            &VehicleParams::ward2011(),
+            law,
+            LongitudinalConfig::default(),
+        );
+        let mut last = None;
+        for k in 0..=400 {
+            if let Some(j) = e.push(&sample(k as f64 * 1e-3)) {
+                last = Some(j);
+            }
+        }
+        last.expect("two windows of 0.2 s")
+    }
+
+    #[test]
+    fn a_braking_point_on_a_levels_curve_is_judged_that_level_where_the_law_separates_it() {
+        // Under polach2005 wet rail's slope is 0.29 of dry's: a braking creepage of 1e-3
+        // tells them apart. Under table1 dry and wet share the slope below saturation: a pair.
+        for level in [AdhesionLevel::Dry, AdhesionLevel::Wet] {
+            let j = judge(CreepLaw::Polach2005, |t| {
+                on_curve(CreepLaw::Polach2005, level, 1e-3, t)
+            });
+            assert!(
+                j.iter().all(|j| j.verdict == Verdict::Level(level)),
+                "{level:?}: {j:?}"
+            );
+            let j = judge(CreepLaw::Table1, |t| {
+                on_curve(CreepLaw::Table1, level, 1e-3, t)
+            });
+            assert!(
+                j.iter()
+                    .all(|j| j.verdict == Verdict::Pair(AdhesionLevel::Dry)),
+                "{level:?}: {j:?}"
+            );
+            assert_eq!(j[0].verdict.name(), "dry_or_wet");
+            assert!(j[0].verdict.holds(level) && !j[0].verdict.holds(AdhesionLevel::Low));
+        }
+        // A slide on low adhesion (creepage 0.02) under either law: low, and the adhesion in
+        // use is the force over the axle load, below μ0 = 0.06.
+        for law in CreepLaw::ALL {
+            let j = judge(law, |t| on_curve(law, AdhesionLevel::Low, 0.02, t));
+            assert!(
+                j.iter()
+                    .all(|j| j.verdict == Verdict::Level(AdhesionLevel::Low)),
+                "{j:?}"
+            );
+            assert!(
+                j[0].adhesion_in_use > 0.03 && j[0].adhesion_in_use < 0.06,
+                "{j:?}"
+            );
+            assert_eq!(j[0].samples, 200);
+        }
+    }
+
+    #[test]
+    fn where_the_physics_gives_no_answer_the_verdict_says_why() {
+        type Change = fn(&mut LongitudinalSample);
+        let law = CreepLaw::Polach2005;
+        let base = |t| on_curve(law, AdhesionLevel::Dry, 1e-3, t);
+        let cases: [(Unknown, Change); 5] = [
+            (Unknown::NoExcitation, |s| s.force = [300.0; N_WHEELSETS]),
+            (Unknown::NotCalibrated, |s| {
+                s.creepage = [f64::NAN; N_WHEELSETS]
+            }),
+            (Unknown::InCurve, |s| s.curvature = 1.0 / 1000.0),
+            (Unknown::Slow, |s| s.speed = 3.0),
+            (Unknown::Flagged, |s| s.health = EstimateHealth::OFF_ROUTE),
+        ];
+        for (why, change) in cases {
+            let j = judge(law, |t| {
+                let mut s = base(t);
+                change(&mut s);
+                s
+            });
+            assert!(
+                j.iter().all(|j| j.verdict == Verdict::Unknown(why)),
+                "{why:?}: {j:?}"
+            );
+            assert!(j[0].adhesion_in_use.is_nan() && j[0].samples == 0);
+        }
+        // A failed tachometer on one axle: that axle alone.
+        let j = judge(law, |t| {
+            let mut s = base(t);
+            s.axle_health[2] = AxleHealth::TACHOMETER_FAILED;
+            s
+        });
+        assert_eq!(j[2].verdict, Verdict::Unknown(Unknown::Flagged));
+        assert!(j[0].verdict == Verdict::Level(AdhesionLevel::Dry), "{j:?}");
+        // Noise alone, the point 1 σ off every curve at a small force: more than two levels
+        // hold, or a pair; never a single wrong level.
+        let j = judge(CreepLaw::Table1, |t| {
+            let mut s = on_curve(CreepLaw::Table1, AdhesionLevel::Dry, 1e-4, t);
+            s.force_sd = [2000.0; N_WHEELSETS];
+            s.creepage_sd = [5e-4; N_WHEELSETS];
+            s.force = s.force.map(|f| f.copysign(-1.0).min(-1000.0));
+            s
+        });
+        assert!(
+            j.iter().all(|j| matches!(
+                j.verdict,
+                Verdict::Unknown(Unknown::Ambiguous) | Verdict::Pair(_)
+            )),
+            "{j:?}"
+        );
+    }
+
+    #[test]
+    fn the_curvature_under_the_vehicle_is_the_largest_within_its_span() {
+        let route = Route::preset("demo").unwrap();
+        // demo: tangent to 400 m, the transition to 480 m, the 800 m curve to 980 m.
+        assert_eq!(curvature_under(&route, 100.0, 15.0), 0.0);
+        assert!((curvature_under(&route, 700.0, 15.0) - 1.0 / 800.0).abs() < 1e-9);
+        // 10 m before the transition, the front of a 15 m half-span is already in it.
+        let k = curvature_under(&route, 390.0, 15.0);
+        assert!(k > 0.0 && k < 1.0 / 800.0, "{k}");
+    }
+}
