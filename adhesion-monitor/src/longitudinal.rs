@@ -92,6 +92,16 @@ pub enum Unknown {
 }
 
 impl Unknown {
+    /// Every reason, in declaration order.
+    pub const ALL: [Unknown; 6] = [
+        Unknown::NoExcitation,
+        Unknown::NotCalibrated,
+        Unknown::Flagged,
+        Unknown::InCurve,
+        Unknown::Slow,
+        Unknown::Ambiguous,
+    ];
+
     /// Name used in files and JSON.
     pub const fn name(self) -> &'static str {
         match self {
@@ -215,6 +225,62 @@ pub fn curvature_under(route: &Route, position: f64, half_length: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Seconds of each verdict per axle over a run: the summary of a replay.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VerdictTally {
+    /// Per axle: seconds of each level, of each pair (by its drier level), and of `unknown`
+    /// by reason ([`Unknown`] order).
+    levels: [[f64; 4]; N_WHEELSETS],
+    pairs: [[f64; 3]; N_WHEELSETS],
+    unknown: [[f64; 6]; N_WHEELSETS],
+}
+
+impl VerdictTally {
+    /// Count one window of `window_s` seconds.
+    pub fn record(&mut self, judged: &[AxleJudgement; N_WHEELSETS], window_s: f64) {
+        for (i, j) in judged.iter().enumerate() {
+            match j.verdict {
+                Verdict::Level(l) => self.levels[i][l as usize] += window_s,
+                Verdict::Pair(l) => self.pairs[i][(l as usize).min(2)] += window_s,
+                Verdict::Unknown(why) => self.unknown[i][why as usize] += window_s,
+            }
+        }
+    }
+
+    /// One line per axle: `FF: low 7.6 s, dry_or_wet 16.0 s, unknown 60.2 s (no_excitation
+    /// 50.0 s, in_curve 10.2 s)`, verdicts with no time left out.
+    pub fn lines(&self) -> Vec<String> {
+        Wheelset::ALL
+            .iter()
+            .map(|w| {
+                let i = w.index();
+                let mut parts: Vec<String> = Vec::new();
+                for (k, t) in self.levels[i].iter().enumerate() {
+                    if *t > 0.0 {
+                        parts.push(format!("{} {t:.1} s", AdhesionLevel::ALL[k].name()));
+                    }
+                }
+                for (k, t) in self.pairs[i].iter().enumerate() {
+                    if *t > 0.0 {
+                        let name = Verdict::Pair(AdhesionLevel::ALL[k]).name();
+                        parts.push(format!("{name} {t:.1} s"));
+                    }
+                }
+                let unknown: f64 = self.unknown[i].iter().sum();
+                if unknown > 0.0 {
+                    let why: Vec<String> = Unknown::ALL
+                        .iter()
+                        .filter(|r| self.unknown[i][**r as usize] > 0.0)
+                        .map(|r| format!("{} {:.1} s", r.name(), self.unknown[i][*r as usize]))
+                        .collect();
+                    parts.push(format!("unknown {unknown:.1} s ({})", why.join(", ")));
+                }
+                format!("{}: {}", w.name(), parts.join(", "))
+            })
+            .collect()
+    }
+}
+
 /// One axle's window being gathered.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Window {
@@ -328,15 +394,7 @@ impl LongitudinalEvidence {
         let c = &self.config;
         let verdict = if window.samples < c.min_samples.max(1) {
             // The reason most of the window's samples were not used.
-            let reasons = [
-                Unknown::NoExcitation,
-                Unknown::NotCalibrated,
-                Unknown::Flagged,
-                Unknown::InCurve,
-                Unknown::Slow,
-                Unknown::Ambiguous,
-            ];
-            let most = reasons
+            let most = Unknown::ALL
                 .into_iter()
                 .max_by_key(|r| window.unused[*r as usize])
                 .unwrap_or(Unknown::NoExcitation);

@@ -48,6 +48,14 @@ enum Command {
         /// Also write every window's level and confidence as CSV.
         #[arg(long)]
         levels: Option<String>,
+        /// The route the estimates were made on (preset or file): also judge each axle from
+        /// its longitudinal force and creepage while it brakes or drives, and print the
+        /// seconds of each verdict per axle (the estimates must carry this route's checksum).
+        #[arg(long)]
+        route: Option<String>,
+        /// With `--route`: write every axle's longitudinal verdict per 0.2 s window as CSV.
+        #[arg(long, requires = "route")]
+        axles: Option<String>,
         #[command(flatten)]
         model: ModelArgs,
     },
@@ -100,8 +108,16 @@ fn run(cli: Cli) -> Result<()> {
             estimates,
             out,
             levels,
+            route,
+            axles,
             model,
-        } => offline(&estimates, &out, levels.as_deref(), &model),
+        } => {
+            let replay = match route {
+                Some(r) => Some(LongitudinalReplay::new(&r, axles.as_deref(), &model)?),
+                None => None,
+            };
+            offline(&estimates, &out, levels.as_deref(), &model, replay)
+        }
         Command::Evaluate {
             truth,
             estimates,
@@ -115,6 +131,7 @@ fn run(cli: Cli) -> Result<()> {
 fn monitor_file(
     path: &str,
     model: &ModelArgs,
+    mut on_estimate: impl FnMut(u64, &shm_types::ForceEstimate) -> Result<()>,
     mut on_decision: impl FnMut(&WindowDecision) -> Result<()>,
     mut on_alert: impl FnMut(&AlertEvent) -> Result<()>,
 ) -> Result<ClassifierConfig> {
@@ -125,20 +142,21 @@ fn monitor_file(
     let mut first = Vec::new();
     while first.len() < 2 {
         match reader.next_estimate() {
-            Some(r) => first.push(r?.1),
+            Some(r) => first.push(r?),
             None => break,
         }
     }
     if first.is_empty() {
         bail!("{name}: no estimates after the header");
     }
-    let rate = if let [a, b] = first.as_slice() {
+    let rate = if let [(_, a), (_, b)] = first.as_slice() {
         1.0 / ((b.t - a.t) / (b.seq.saturating_sub(a.seq)).max(1) as f64)
     } else {
         1000.0
     };
     let mut monitor = Monitor::new(&params, rate, MonitorSettings::shipped());
-    let mut handle = |e: &shm_types::ForceEstimate| -> Result<()> {
+    let mut handle = |line: u64, e: &shm_types::ForceEstimate| -> Result<()> {
+        on_estimate(line, e)?;
         let (d, a) = monitor.push_estimate(e);
         if let Some(d) = d {
             on_decision(&d)?;
@@ -149,13 +167,14 @@ fn monitor_file(
         Ok(())
     };
     let mut estimates = 0u64;
-    for e in &first {
+    for (line, e) in &first {
         estimates += 1;
-        handle(e)?;
+        handle(*line, e)?;
     }
     while let Some(r) = reader.next_estimate() {
         estimates += 1;
-        handle(&r?.1)?;
+        let (line, e) = r?;
+        handle(line, &e)?;
     }
     let counts = monitor.counts();
     if counts.unassessable > 0 {
@@ -180,7 +199,13 @@ fn monitor_file(
     Ok(monitor.classifier_config())
 }
 
-fn offline(estimates: &str, out: &str, levels: Option<&str>, model: &ModelArgs) -> Result<()> {
+fn offline(
+    estimates: &str,
+    out: &str,
+    levels: Option<&str>,
+    model: &ModelArgs,
+    mut replay: Option<LongitudinalReplay>,
+) -> Result<()> {
     let mut alerts = create_output(out).with_context(|| format!("{out}: cannot create"))?;
     let mut level_out = match levels {
         Some(p) => {
@@ -196,6 +221,10 @@ fn offline(estimates: &str, out: &str, levels: Option<&str>, model: &ModelArgs) 
     monitor_file(
         estimates,
         model,
+        |line, e| match replay.as_mut() {
+            Some(r) => r.push(estimates, line, e),
+            None => Ok(()),
+        },
         |d| {
             if let Some(w) = level_out.as_mut() {
                 let p = d.probabilities;
@@ -226,7 +255,106 @@ fn offline(estimates: &str, out: &str, levels: Option<&str>, model: &ModelArgs) 
     if let Some(mut w) = level_out {
         w.flush()?;
     }
+    if let Some(r) = replay {
+        r.finish(estimates)?;
+    }
     Ok(())
+}
+
+/// Half the span of track under the vehicle whose curvature gates the longitudinal evidence
+/// (m), beside three σ of the position estimate: the vehicle's half length and a margin.
+const VEHICLE_HALF_SPAN: f64 = 12.0;
+
+/// The longitudinal evidence over estimates made on a route: every axle's verdict per
+/// window to a CSV, the seconds of each verdict per axle to stderr at the end.
+struct LongitudinalReplay {
+    route: vehicle_model::Route,
+    evidence: adhesion_monitor::longitudinal::LongitudinalEvidence,
+    tally: adhesion_monitor::longitudinal::VerdictTally,
+    out: Option<Box<dyn Write>>,
+}
+
+impl LongitudinalReplay {
+    fn new(route: &str, axles: Option<&str>, model: &ModelArgs) -> Result<Self> {
+        use adhesion_monitor::longitudinal::{LongitudinalConfig, LongitudinalEvidence};
+        let params = load_params(&model.params)?;
+        let route =
+            pipeline_config::inputs::load_route(route).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let evidence =
+            LongitudinalEvidence::new(&params, route.creep_law(), LongitudinalConfig::default());
+        let out = match axles {
+            Some(p) => {
+                let mut w = create_output(p).with_context(|| format!("{p}: cannot create"))?;
+                writeln!(w, "t,position,axle,verdict,reason,adhesion_in_use,samples")?;
+                Some(w)
+            }
+            None => None,
+        };
+        Ok(LongitudinalReplay {
+            route,
+            evidence,
+            tally: Default::default(),
+            out,
+        })
+    }
+
+    /// One estimate, from line `line` of `name`.
+    fn push(&mut self, name: &str, line: u64, e: &shm_types::ForceEstimate) -> Result<()> {
+        use adhesion_monitor::longitudinal::{LongitudinalSample, Verdict, curvature_under};
+        let expected = u64::from(self.route.checksum());
+        if e.route_checksum != expected {
+            bail!(
+                "{name}: line {line}: route_checksum {:#x} is not route `{}`'s {expected:#x}: the estimates were made with another route",
+                e.route_checksum,
+                self.route.id()
+            );
+        }
+        let half = VEHICLE_HALF_SPAN + 3.0 * e.position_sd.max(0.0);
+        let curvature = if e.position.is_finite() {
+            curvature_under(&self.route, e.position, half)
+        } else {
+            f64::NAN
+        };
+        let sample = LongitudinalSample::from_record(e, curvature);
+        let Some(judged) = self.evidence.push(&sample) else {
+            return Ok(());
+        };
+        self.tally.record(&judged, self.evidence.config().window_s);
+        if let Some(w) = self.out.as_mut() {
+            for (wheelset, j) in vehicle_model::Wheelset::ALL.iter().zip(&judged) {
+                let reason = match j.verdict {
+                    Verdict::Unknown(why) => why.name(),
+                    _ => "",
+                };
+                writeln!(
+                    w,
+                    "{},{},{},{},{reason},{},{}",
+                    e.t,
+                    e.position,
+                    wheelset.name(),
+                    j.verdict.name(),
+                    j.adhesion_in_use,
+                    j.samples
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(self, name: &str) -> Result<()> {
+        if let Some(mut w) = self.out {
+            w.flush()?;
+        }
+        eprintln!(
+            "adhesion-monitor: {name}: longitudinal evidence on route `{}` ({}), seconds of each verdict per axle:",
+            self.route.id(),
+            self.route.creep_law().name()
+        );
+        for l in self.tally.lines() {
+            eprintln!("  {l}");
+        }
+        Ok(())
+    }
 }
 
 fn evaluate_cmd(truth: &str, estimates: &str, model: &ModelArgs, json: bool) -> Result<()> {
@@ -258,6 +386,7 @@ fn evaluate_cmd(truth: &str, estimates: &str, model: &ModelArgs, json: bool) -> 
     let config = monitor_file(
         estimates,
         model,
+        |_, _| Ok(()),
         |d| {
             decisions.push(*d);
             Ok(())

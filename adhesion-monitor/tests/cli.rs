@@ -218,3 +218,103 @@ fn malformed_estimates_give_file_line_and_column() {
         assert!(!err.contains("panicked"));
     }
 }
+
+#[test]
+fn on_a_route_each_axle_is_judged_from_its_longitudinal_estimate_and_another_route_is_refused() {
+    // `demo` with the onboard set, seed 4: the trailer axles brake on the leaf patch (from
+    // 1300 m) and read low there, nowhere else; the motored axles are never calibrated under
+    // this driver and say so.
+    let dir = TestDir::new("mon-cli", "longitudinal");
+    let (f, e, axles) = (
+        dir.join("frames.csv"),
+        dir.join("est.csv"),
+        dir.join("axles.csv"),
+    );
+    let o = run(
+        "sensor-gateway",
+        &[
+            "simulate",
+            "--route",
+            "demo",
+            "--sensors",
+            "onboard",
+            "--seed",
+            "4",
+            "--frames",
+            s(&f),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(
+        "estimator",
+        &[
+            "offline",
+            "--frames",
+            s(&f),
+            "--out",
+            s(&e),
+            "--route",
+            "demo",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(
+        "adhesion-monitor",
+        &[
+            "offline",
+            "--estimates",
+            s(&e),
+            "--out",
+            "-",
+            "--route",
+            "demo",
+            "--axles",
+            s(&axles),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("longitudinal evidence on route `demo`")
+            && stderr.contains("RF: unknown")
+            && stderr.contains("not_calibrated"),
+        "{stderr}"
+    );
+    let text = std::fs::read_to_string(&axles).unwrap();
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert!(!rows.is_empty());
+    let lowish = |v: &str| matches!(v, "low" | "very_low" | "low_or_very_low" | "wet_or_low");
+    let mut on_patch = 0;
+    for r in &rows {
+        let (position, axle, verdict) = (r[1].parse::<f64>().unwrap(), r[2], r[3]);
+        if lowish(verdict) {
+            // The front wheelset leads the body centre by 10.25 m.
+            assert!(position > 1280.0, "{axle} read {verdict} at {position} m");
+            on_patch += 1;
+        }
+        if matches!(axle, "RF" | "RR") {
+            assert_eq!(verdict, "unknown", "{r:?}");
+        }
+    }
+    assert!(on_patch >= 20, "{on_patch} low windows on the leaf patch");
+    // The same estimates against another route: refused, naming the line.
+    let o = run(
+        "adhesion-monitor",
+        &[
+            "offline",
+            "--estimates",
+            s(&e),
+            "--out",
+            "-",
+            "--route",
+            "line",
+        ],
+    );
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("line 2: route_checksum"), "{stderr}");
+}
