@@ -478,11 +478,14 @@ impl Driver {
             let f = (-force).min(m * equipment.service_brake);
             brake = [f / 4.0 * r0; N_WHEELSETS];
         } else {
-            let step = match self.style {
-                DriverStyle::Coasting => Self::TRACTION_RAMP * period,
-                DriverStyle::Tracking => f64::INFINITY,
+            self.traction_force = match self.style {
+                DriverStyle::Coasting => {
+                    let step = Self::TRACTION_RAMP * period;
+                    self.traction_force + (demand - self.traction_force).clamp(-step, step)
+                }
+                // The demand itself, bit for bit as before the coasting driver existed.
+                DriverStyle::Tracking => demand,
             };
-            self.traction_force += (demand - self.traction_force).clamp(-step, step);
             let motored = equipment.motored.iter().filter(|m| **m).count() as f64;
             for (i, t) in traction.iter_mut().enumerate() {
                 if equipment.motored[i] {
