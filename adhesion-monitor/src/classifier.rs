@@ -433,12 +433,7 @@ impl AdhesionClassifier {
             speed: e.speed,
         };
         for (r, adh) in out.residual.iter_mut().zip(&self.levels) {
-            let z = point.distance(&self.patch, adh);
-            *r = if z <= c.huber {
-                0.5 * z * z
-            } else {
-                c.huber * z - 0.5 * c.huber * c.huber
-            };
+            *r = point.loss(&self.patch, adh, c.huber);
         }
         out
     }
@@ -627,6 +622,17 @@ impl CurvePoint {
             ((s2 - s) / sigma_s).powi(2) + ((self.force - pred) / self.sigma_force).powi(2)
         };
         golden_min(dist2, (s - 4.0 * sigma_s).max(0.0), s + 4.0 * sigma_s).sqrt()
+    }
+
+    /// The Huber loss with threshold `huber` of [`CurvePoint::distance`]: quadratic near the
+    /// curve, linear beyond, so that an outlier (a flange impact) weighs as a few samples.
+    pub fn loss(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
+        let z = self.distance(patch, adhesion);
+        if z <= huber {
+            0.5 * z * z
+        } else {
+            huber * z - 0.5 * huber * huber
+        }
     }
 }
 

@@ -83,7 +83,7 @@ pub enum Unknown {
     /// The axle or the estimate is flagged (failed tachometer, missing torque, off the
     /// route, a reset; [`UNUSABLE`]).
     Flagged,
-    /// The track under the vehicle curves.
+    /// The track under the vehicle curves (or its curvature is not known: no position).
     InCurve,
     /// Below the lowest speed.
     Slow,
@@ -217,10 +217,12 @@ impl LongitudinalSample {
 pub fn curvature_under(route: &Route, position: f64, half_length: f64) -> f64 {
     let centre = route.distance_at(position);
     let steps = (2.0 * half_length / 5.0).ceil().max(1.0) as usize;
+    // The samples lie a few metres apart, mostly on one piece of the route.
+    let mut piece = usize::MAX;
     (0..=steps)
         .map(|k| {
             let s = centre - half_length + 2.0 * half_length * k as f64 / steps as f64;
-            route.alignment_at(s).curvature.abs()
+            route.alignment_near(s, &mut piece).curvature.abs()
         })
         .fold(0.0, f64::max)
 }
@@ -320,9 +322,8 @@ impl LongitudinalEvidence {
         &self.config
     }
 
-    /// Each level's Huber loss (dry, wet, low, very low) for axle `w` of one sample, or why
-    /// it is not used.
-    pub fn sample_losses(&self, e: &LongitudinalSample, w: Wheelset) -> Result<[f64; 4], Unknown> {
+    /// Whether axle `w`'s part of one sample is used, or why not.
+    pub fn usable(&self, e: &LongitudinalSample, w: Wheelset) -> Result<(), Unknown> {
         let c = &self.config;
         let i = w.index();
         if e.health.intersects(UNUSABLE)
@@ -334,32 +335,36 @@ impl LongitudinalEvidence {
         if e.speed.is_nan() || e.speed < c.min_speed {
             return Err(Unknown::Slow);
         }
-        let (force, creepage) = (e.force[i], e.creepage[i]);
-        if force.is_nan() || force.abs() < c.min_force {
+        if e.force[i].is_nan() || e.force[i].abs() < c.min_force {
             return Err(Unknown::NoExcitation);
         }
-        if !creepage.is_finite() || !e.creepage_sd[i].is_finite() {
+        if !e.creepage[i].is_finite() || !e.creepage_sd[i].is_finite() {
             return Err(Unknown::NotCalibrated);
         }
         if e.curvature.is_nan() || e.curvature.abs() > c.max_curvature {
             return Err(Unknown::InCurve);
         }
+        Ok(())
+    }
+
+    /// Each level's Huber loss (dry, wet, low, very low) for axle `w` of one sample, or why
+    /// it is not used.
+    pub fn sample_losses(&self, e: &LongitudinalSample, w: Wheelset) -> Result<[f64; 4], Unknown> {
+        self.usable(e, w)?;
+        let c = &self.config;
+        let i = w.index();
+        let force = e.force[i].abs();
         let point = CurvePoint {
-            force: force.abs(),
-            sigma_force: e.force_sd[i].hypot(c.relative_error * force.abs()),
-            creepage: creepage.abs(),
+            force,
+            sigma_force: e.force_sd[i].hypot(c.relative_error * force),
+            creepage: e.creepage[i].abs(),
             sigma_creepage: e.creepage_sd[i],
             direction: (1.0, 0.0),
             speed: e.speed,
         };
-        Ok(self.levels.map(|adh| {
-            let z = point.distance(&self.patch, &adh);
-            if z <= c.huber {
-                0.5 * z * z
-            } else {
-                c.huber * (z - 0.5 * c.huber)
-            }
-        }))
+        Ok(self
+            .levels
+            .map(|adh| point.loss(&self.patch, &adh, c.huber)))
     }
 
     /// Add one sample; at the end of each window, every axle's judgement.

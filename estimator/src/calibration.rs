@@ -16,11 +16,13 @@
 //! Two things make a free axle creep a little, and so bias q̂_w: the train's acceleration
 //! and curves (the leading axle's yaw and the load transfer leave a mean creepage of a few
 //! 1e-5). A free axle needs the creep force F_x = −J Ω̇ / r to turn it, so it creeps by
-//! ξ̄_x = −J Ω̇ / (r K), K the axle's initial creep slope: about −2e-5 per rad/s² on a
-//! trailer axle (120 kg m²) and −1.6e-4 on a geared motored one (1000 kg m²) on dry rail, more
-//! on wet under `polach2005`. A coasting train decelerates by 0.05–0.1 m/s², so a motored axle
-//! rolling free creeps by −2e-5 to −4e-5. To first order v = q_w Ω + β Ω Ω̇ with β = q_w J / (r K)
-//! ≈ J / K (s²), and the regression fits β beside q_w, with a prior on β from the dry slope.
+//! ξ̄_x = −J Ω̇ / (r K), K the axle's initial creep slope (1.06e7 N on dry rail, both wheels):
+//! 2.5e-5 per rad/s² of spin change on a trailer axle (120 kg m²) and 2.1e-4 on a geared
+//! motored one (1000 kg m²), more on wet under `polach2005`. A coasting train decelerates by
+//! 0.05–0.1 m/s² (0.1–0.2 rad/s²), so a motored axle rolling free runs 2e-5 to 4e-5 ahead of
+//! the train, and a fit through the origin reads its radius that much short. To first order
+//! v = q_w Ω + β Ω Ω̇ with β = q_w J / (r K) ≈ J / K (s²), and the regression fits β beside
+//! q_w, with a prior on β from the dry slope.
 //!
 //! So the learning is in two tiers: every free-rolling frame at first (the regression through
 //! the origin), which converges within the first minute of a run, biased by up to a few 1e-5;
@@ -43,10 +45,11 @@ const BODY_GYRO: usize = gyro_channel(Body::V);
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CalibrationSettings {
     /// Frames per block: an axle learns from a block of consecutive frames at once, when it
-    /// rolled free in all of them and its spin changed little from the block before.
+    /// rolled free in all of them and in the blocks either side, which give its Ω̇.
     pub block_frames: u32,
-    /// Largest |Ω̇| (rad/s²) between the mean spins of two consecutive blocks: beyond it the
-    /// creepage that turns the axle is no longer small against the 1e-4 the calibration is for.
+    /// Largest |Ω̇| (rad/s²), the centred difference of the neighbouring blocks' mean spins:
+    /// beyond it the creepage that turns the axle is no longer small against the 1e-4 the
+    /// calibration is for.
     pub max_spin_rate: f64,
     /// Prior of each axle's β = J / K (s²), the creepage per rad/s² of spin acceleration times
     /// the radius: the axle's spin inertia over its initial creep slope (both wheels) on dry
@@ -77,7 +80,7 @@ impl Default for CalibrationSettings {
 }
 
 impl CalibrationSettings {
-    /// Blocks of 100 frames, 1 rad/s² (0.46 m/s² at the rim), β's prior from the vehicle's
+    /// Blocks of 250 frames, 1 rad/s² (0.45 m/s² at the rim), β's prior from the vehicle's
     /// contact patch and the axles' spin inertia (σ twice it), curvature 1e-4 /m (a 10 km
     /// radius), 10 s of block frames, 1 N m, 5 m/s, MODEL.md §11's 0.05 m/s, 1 s of frames at
     /// 1 kHz.
@@ -232,11 +235,11 @@ impl RadiusCalibration {
     /// Learn from one frame of the `onboard` set. An axle's frame is free rolling when its
     /// tachometer, torque and WSP flag are valid, with no torque and no WSP, at a valid radar
     /// speed above the minimum; it is learnt at once in the first tier. Frames also gather in
-    /// blocks; a block whose frames were all free rolling, with the mean spin's rate from the
-    /// block before (also free rolling) within [`CalibrationSettings::max_spin_rate`] and the
-    /// body's gyro within [`CalibrationSettings::max_curvature`], is learnt in the block tier
-    /// with that rate as Ω̇. Returns which axles learnt a block at this frame (bit
-    /// `w.index()`).
+    /// blocks; a block whose frames were all free rolling, as were those of the blocks either
+    /// side, with the body's gyro within [`CalibrationSettings::max_curvature`] and its Ω̇ (the
+    /// centred difference of its neighbours' mean spins) within
+    /// [`CalibrationSettings::max_spin_rate`], is learnt in the block tier once the block after
+    /// it is in. Returns which axles learnt a block at this frame (bit `w.index()`).
     pub fn update(&mut self, frame: &Frame) -> u8 {
         let v = frame
             .channel(GROUND_SPEED_CHANNEL)
@@ -306,8 +309,9 @@ impl RadiusCalibration {
             let (Some(before), Some(middle)) = (before, middle) else {
                 continue;
             };
+            // Consecutive blocks: their mean times are two blocks apart.
             let rate = (block.omega - before.omega) / (block.t - before.t);
-            if middle.straight && block.t > before.t && rate.abs() <= self.settings.max_spin_rate {
+            if middle.straight && rate.abs() <= self.settings.max_spin_rate {
                 self.steady[i].add(
                     middle.v_omega,
                     middle.omega2,

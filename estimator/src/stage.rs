@@ -17,8 +17,6 @@ use crate::wire::{Smoothing, to_wire};
 use crate::{FilterDesign, KalmanFilter, Tuning};
 use vehicle_model::contact::{ContactModel, WheelsetMotion};
 
-pub use crate::calibration::CALIBRATED_SD;
-
 /// The shipped smoothing lag (frames, 15 ms at 1 kHz): the smoothed force error is then
 /// 49 N rms against the filter's 105 N (docs/estimator.md).
 pub const SMOOTHING_LAG_FRAMES: usize = 15;

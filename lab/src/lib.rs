@@ -35,17 +35,24 @@ pub fn onboard_simulation(
     route: &vehicle_model::Route,
     seed: u64,
 ) -> vehicle_model::route_simulation::RouteSimulation {
-    use vehicle_model::route_simulation::{DriverStyle, RouteRun, RouteSimulation};
-    let driver =
-        std::env::var("DRIVER").map_or(Ok(DriverStyle::Tracking), |d| DriverStyle::from_name(&d));
+    use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
     let run = RouteRun {
         seed,
         sensors: vehicle_model::SensorSet::Onboard,
-        driver: driver.expect("DRIVER: tracking or coasting"),
+        driver: env_driver(),
         ..RouteRun::standard(route.clone())
     };
     RouteSimulation::new(&vehicle_model::VehicleParams::ward2011(), &run)
         .expect("a preset route runs")
+}
+
+/// The driver the environment variable `DRIVER` names (`tracking`, the default, or
+/// `coasting`).
+pub fn env_driver() -> vehicle_model::route_simulation::DriverStyle {
+    use vehicle_model::route_simulation::DriverStyle;
+    std::env::var("DRIVER")
+        .map_or(Ok(DriverStyle::Tracking), |d| DriverStyle::from_name(&d))
+        .expect("DRIVER: tracking or coasting")
 }
 
 /// `route` under the creep law the environment variable `CREEP_LAW` names (MODEL.md §12),

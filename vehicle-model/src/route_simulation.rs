@@ -344,11 +344,11 @@ impl Driver {
     const COAST_LEVEL: f64 = 1e-3;
     const COAST_FROM: f64 = 0.1;
     const COAST_BAND: f64 = 1.0;
-    /// [`DriverStyle::Coasting`]: the traction force's largest rate of change (N/s): the full
-    /// 40 kN over half a second,
-    /// a traction controller's jerk limit. Switching the power on or off in one frame would
-    /// make the forces depend on which frame the switch fell in. The brakes are not ramped:
-    /// the stopping logic needs them at once, and they switch on only from a braking demand.
+    /// [`DriverStyle::Coasting`]: the traction force's largest rate of change (N/s), the full
+    /// 40 kN over half a second, a traction controller's jerk limit. Switching the power on
+    /// or off in one frame would make the forces depend on which frame the switch fell in.
+    /// The brakes are not ramped: the stopping logic needs them at once, and they switch on
+    /// only from a braking demand.
     const TRACTION_RAMP: f64 = 80e3;
 
     /// A driver of `style` for `route` on `params`' vehicle.

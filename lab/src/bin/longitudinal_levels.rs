@@ -102,7 +102,7 @@ fn main() {
                 };
                 for w in Wheelset::ALL {
                     let i = w.index();
-                    if evidence.sample_losses(&sample, w).is_ok() {
+                    if evidence.usable(&sample, w).is_ok() {
                         let mu0 = s.truth.adhesion[i].mu0;
                         let level = AdhesionLevel::nearest(mu0);
                         if (mu0 - level.params().mu0).abs() > 0.005 {
@@ -163,8 +163,9 @@ fn main() {
         }
     }
     println!(
-        "creep law {}, {config:?}; axle-seconds of judged windows ({:.1} s in the schedule's blends left out)",
+        "creep law {}, driver {}, {config:?}; axle-seconds of judged windows ({:.1} s in the schedule's blends left out)",
         law.name(),
+        lab::env_driver().name(),
         results.iter().map(|r| r.blended).sum::<f64>()
     );
     println!("| true level | {} | right |", DECISIONS.join(" | "));
