@@ -3,7 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 pub use shm_types::AlertState;
-use shm_types::{AdhesionAlert, AlertKind, WIRE_VERSION, WheelsetMask};
+use shm_types::{
+    AdhesionAlert, AlertKind, TravelDirection, UnknownReason, WIRE_VERSION, WheelsetMask,
+};
 use vehicle_model::AdhesionLevel;
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
 
@@ -66,6 +68,11 @@ pub struct AlertEvent {
     pub state: AlertState,
     /// Monotonic number of the event within this monitor's run.
     pub id: u64,
+    /// The episode: the id of the raise that opened it; numbered with the ids, by
+    /// [`Episodes`] (0 until then).
+    pub episode: u64,
+    /// Which way the vehicle ran at the decision.
+    pub direction: TravelDirection,
     /// Adhesion level (low, very low; for `cleared` the level now in force).
     pub level: shm_types::AdhesionLevel,
     /// Probability of low adhesion (raised, updated) or of not-low adhesion (cleared), 0–1.
@@ -83,14 +90,22 @@ pub struct AlertEvent {
     pub span_m: (f64, f64),
     /// The reported level's adhesion coefficient μ0 (Table 1), NaN when cleared.
     pub mu: f64,
+    /// The band of μ: the range of μ0 of the levels the evidence holds, its lower end raised
+    /// to the adhesion in use; NaN when not estimated (the paper's tangent runs).
+    pub mu_band: (f64, f64),
+    /// Each wheelset's level at the decision; `unknown` where not judged, and for the alerts
+    /// of the paper's tangent runs, which judge the vehicle as a whole.
+    pub wheelset_levels: [shm_types::AdhesionLevel; N_WHEELSETS],
+    /// Why each `unknown` wheelset is unknown.
+    pub wheelset_reasons: [UnknownReason; N_WHEELSETS],
     /// Seq of the estimate that triggered the event.
     pub seq: u64,
 }
 
 impl AlertEvent {
-    /// The wire form, decided at `decision_ns` (CLOCK_MONOTONIC). The μ band is not
-    /// estimated (NaN).
-    pub fn to_wire(&self, decision_ns: u64) -> AdhesionAlert {
+    /// The wire form, decided at `decision_ns` (CLOCK_MONOTONIC), about the route of
+    /// `route_checksum` (0 without a route).
+    pub fn to_wire(&self, decision_ns: u64, route_checksum: u64) -> AdhesionAlert {
         AdhesionAlert {
             version: WIRE_VERSION,
             kind: self.kind.to_wire(),
@@ -105,27 +120,28 @@ impl AlertEvent {
             position_sd_m: f64::NAN,
             confidence: self.confidence,
             mu: self.mu,
-            mu_low: f64::NAN,
-            mu_high: f64::NAN,
+            mu_low: self.mu_band.0,
+            mu_high: self.mu_band.1,
             wheelsets: self.wheelsets.bits(),
-            reserved: 0,
+            direction: self.direction.to_wire(),
+            wheelset_levels: self.wheelset_levels.map(|l| l.to_wire()),
+            wheelset_reasons: self.wheelset_reasons.map(|r| r.to_wire()),
             decision_ns,
-            route_checksum: 0,
+            route_checksum,
+            episode: self.episode,
         }
     }
 
     /// The named wheelsets, eq 55 order.
     pub fn wheelset_names(&self) -> Vec<&'static str> {
-        Wheelset::ALL
-            .iter()
-            .filter(|w| self.wheelsets.contains(WheelsetMask::of(w.index())))
-            .map(|w| w.name())
-            .collect()
+        self.wheelsets.names()
     }
 }
 
-/// The JSON line: `alert`, `state`, `id`, `level`, `confidence`, `wheelsets` (names),
-/// `t_s`, `position_m`, `span_start_m`, `span_end_m`, `mu` (null when unknown), `seq`.
+/// The JSON line: `alert`, `state`, `id`, `episode`, `direction`, `level`, `category` (the driver's: `good`,
+/// `expected`, `reportable`, or null), `confidence`, `wheelsets` (names), `t_s`,
+/// `position_m`, `span_start_m`, `span_end_m`, `mu`, `mu_low`, `mu_high` (null when
+/// unknown), `wheelset_levels` (name → level, or `unknown (reason)`), `seq`.
 impl Serialize for AlertEvent {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         #[derive(Serialize)]
@@ -133,7 +149,10 @@ impl Serialize for AlertEvent {
             alert: &'a str,
             state: &'a str,
             id: u64,
+            episode: u64,
+            direction: &'a str,
             level: &'a str,
+            category: Option<&'a str>,
             confidence: f64,
             wheelsets: Vec<&'static str>,
             t_s: f64,
@@ -141,13 +160,19 @@ impl Serialize for AlertEvent {
             span_start_m: f64,
             span_end_m: f64,
             mu: f64,
+            mu_low: f64,
+            mu_high: f64,
+            wheelset_levels: std::collections::BTreeMap<&'static str, String>,
             seq: u64,
         }
         Line {
             alert: self.kind.name(),
             state: self.state.name(),
             id: self.id,
+            episode: self.episode,
+            direction: self.direction.name(),
             level: self.level.name(),
+            category: self.level.driver_category().map(|c| c.name()),
             confidence: self.confidence,
             wheelsets: self.wheelset_names(),
             t_s: self.t_s,
@@ -155,6 +180,23 @@ impl Serialize for AlertEvent {
             span_start_m: self.span_m.0,
             span_end_m: self.span_m.1,
             mu: self.mu,
+            mu_low: self.mu_band.0,
+            mu_high: self.mu_band.1,
+            wheelset_levels: Wheelset::ALL
+                .iter()
+                .map(|w| {
+                    let (l, r) = (
+                        self.wheelset_levels[w.index()],
+                        self.wheelset_reasons[w.index()],
+                    );
+                    let text = if r == UnknownReason::None {
+                        l.name().to_string()
+                    } else {
+                        format!("{} ({})", l.name(), r.name())
+                    };
+                    (w.name(), text)
+                })
+                .collect(),
             seq: self.seq,
         }
         .serialize(s)
@@ -205,6 +247,8 @@ impl AlertLogic {
             kind: AlertKind::LowAdhesion,
             state,
             id,
+            episode: 0,
+            direction: TravelDirection::Unknown,
             level: level.into(),
             confidence,
             wheelsets: low_wheelsets(d, self.config.evidence_threshold / N_WHEELSETS as f64),
@@ -216,6 +260,11 @@ impl AlertLogic {
             } else {
                 level.params().mu0
             },
+            mu_band: (f64::NAN, f64::NAN),
+            wheelset_levels: d
+                .per_wheelset
+                .map(|l| l.map_or(shm_types::AdhesionLevel::Unknown, Into::into)),
+            wheelset_reasons: [UnknownReason::None; N_WHEELSETS],
             seq: d.seq,
         }
     }
@@ -279,6 +328,34 @@ impl AlertLogic {
             }
         } else {
             None
+        }
+    }
+}
+
+/// The episode of each alert event: the id of the raise that opened it. One open episode
+/// per alert kind; an update or clear with none open (its raise came before a restart)
+/// is its own episode.
+#[derive(Clone, Debug, Default)]
+pub struct Episodes {
+    open: Vec<(AlertKind, u64)>,
+}
+
+impl Episodes {
+    /// The episode of the event `id` of `kind` in `state`.
+    pub fn of(&mut self, kind: AlertKind, state: AlertState, id: u64) -> u64 {
+        let at = self.open.iter().position(|(k, _)| *k == kind);
+        match (state, at) {
+            (AlertState::Raised, Some(i)) => {
+                self.open[i].1 = id;
+                id
+            }
+            (AlertState::Raised, None) => {
+                self.open.push((kind, id));
+                id
+            }
+            (AlertState::Updated, Some(i)) => self.open[i].1,
+            (AlertState::Cleared, Some(i)) => self.open.swap_remove(i).1,
+            (AlertState::Updated | AlertState::Cleared, None) => id,
         }
     }
 }
@@ -358,6 +435,8 @@ mod tests {
         let e = logic.push(&d).expect("raised by the evidence");
         assert_eq!(e.state, AlertState::Raised);
         assert_eq!(e.wheelset_names(), ["FR"]);
+        // The wire's names are the model's.
+        assert_eq!(Wheelset::ALL.map(|w| w.name()), WheelsetMask::NAMES);
         // A wheelset whose own window reads low is named as well.
         let mut logic = AlertLogic::new(AlertConfig::default());
         d.per_wheelset[0] = Some(AdhesionLevel::VeryLow);
@@ -365,5 +444,25 @@ mod tests {
             logic.push(&d).expect("raised").wheelsets,
             WheelsetMask::FF | WheelsetMask::FR
         );
+    }
+
+    #[test]
+    fn an_episode_is_the_id_of_its_raise_per_kind() {
+        use AlertKind::{EstimatorStale, LowAdhesion};
+        use AlertState::{Cleared, Raised, Updated};
+        let mut e = Episodes::default();
+        // An update whose raise came before a restart is its own episode.
+        assert_eq!(e.of(LowAdhesion, Updated, 3), 3);
+        assert_eq!(e.of(LowAdhesion, Raised, 4), 4);
+        assert_eq!(e.of(EstimatorStale, Raised, 5), 5);
+        assert_eq!(e.of(LowAdhesion, Updated, 6), 4);
+        assert_eq!(e.of(EstimatorStale, Cleared, 7), 5);
+        assert_eq!(e.of(LowAdhesion, Cleared, 8), 4);
+        assert_eq!(
+            e.of(LowAdhesion, Cleared, 9),
+            9,
+            "a second clear opens nothing"
+        );
+        assert_eq!(e.of(LowAdhesion, Raised, 10), 10);
     }
 }

@@ -377,6 +377,12 @@ impl AdhesionClassifier {
         }
     }
 
+    /// The classifier with its bank's levels under the creep law `law` (`table1` by default).
+    pub fn with_creep_law(mut self, law: vehicle_model::CreepLaw) -> Self {
+        self.levels = AdhesionLevel::ALL.map(|l| law.params(l));
+        self
+    }
+
     /// The settings.
     pub fn config(&self) -> &ClassifierConfig {
         &self.config

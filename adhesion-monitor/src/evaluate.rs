@@ -20,7 +20,7 @@ pub struct TruthAdhesion {
 }
 
 /// The preset level whose parameters match exactly, or `None` inside a transition.
-fn steady_level(mu0: f64, b: f64) -> Option<AdhesionLevel> {
+pub(crate) fn steady_level(mu0: f64, b: f64) -> Option<AdhesionLevel> {
     AdhesionLevel::ALL
         .into_iter()
         .find(|l| (l.params().mu0 - mu0).abs() < 1e-12 && (l.params().b - b).abs() < 1e-12)
@@ -36,7 +36,8 @@ impl TruthAdhesion {
             .then_some(first)
     }
 
-    fn index_at(&self, t: f64) -> usize {
+    /// The first sample at or after `t` (the last one past the end).
+    pub(crate) fn index_at(&self, t: f64) -> usize {
         self.t
             .partition_point(|&x| x < t)
             .min(self.t.len().saturating_sub(1))
@@ -192,26 +193,36 @@ pub fn evaluate(
             })
         })
         .count();
-    let duration_s = if n > 1 {
-        truth.t[n - 1] - truth.t[0]
-    } else {
-        0.0
-    };
+    let duration_s = span_s(&truth.t);
     Evaluation {
         accuracy,
         decisions: total,
         transitions,
         false_alerts,
-        false_alerts_per_hour: if duration_s > 0.0 {
-            false_alerts as f64 * 3600.0 / duration_s
-        } else {
-            0.0
-        },
+        false_alerts_per_hour: per_hour(false_alerts, duration_s),
         duration_s,
     }
 }
 
-fn alert_active_at(alerts: &[AlertEvent], t: f64) -> bool {
+/// The time from the first to the last of `t` (s), 0 with fewer than two.
+pub(crate) fn span_s(t: &[f64]) -> f64 {
+    match (t.first(), t.last()) {
+        (Some(a), Some(b)) if t.len() > 1 => b - a,
+        _ => 0.0,
+    }
+}
+
+/// `count` events in `duration_s` seconds, per hour (0 for no time).
+pub(crate) fn per_hour(count: usize, duration_s: f64) -> f64 {
+    if duration_s > 0.0 {
+        count as f64 * 3600.0 / duration_s
+    } else {
+        0.0
+    }
+}
+
+/// Whether `LOW_ADHESION` is active at `t`: the last event before it is not a clear.
+pub(crate) fn alert_active_at(alerts: &[AlertEvent], t: f64) -> bool {
     let mut active = false;
     for a in alerts.iter().take_while(|a| a.t_s < t) {
         active = a.state != AlertState::Cleared;

@@ -6,18 +6,26 @@
 //! - [`classifier`]: bank of Polach models over a sliding window, with a confidence;
 //! - [`longitudinal`]: each axle's adhesion level from its longitudinal force and creepage
 //!   while it brakes or drives;
-//! - [`alerts`]: raise/clear logic with hysteresis;
+//! - [`judgement`]: one adhesion judgement per wheelset on a route, the longitudinal and the
+//!   lateral evidence fused, with μ and its band;
+//! - [`alerts`]: raise/clear logic with hysteresis (the paper's tangent runs);
+//! - [`patch_alerts`]: the alerts on a route, from the judgements per wheelset;
 //! - [`service`]: the monitor process's handling of the estimates stream and liveness,
 //!   without its shared memory;
 //! - [`latency`]: latency histograms of every pipeline stage;
-//! - [`evaluate`]: accuracy, detection delay and false alerts against a truth file.
+//! - [`evaluate`]: accuracy, detection delay and false alerts against a truth file;
+//! - [`route_evaluation`]: on a route, by adhesion section, the confusion of levels and the
+//!   false alerts.
 
 pub mod alerts;
 pub mod classifier;
 pub mod evaluate;
+pub mod judgement;
 pub mod latency;
 pub mod longitudinal;
 pub mod monitor;
+pub mod patch_alerts;
+pub mod route_evaluation;
 pub mod service;
 
 pub use alerts::{AlertConfig, AlertEvent, AlertLogic, AlertState};
@@ -25,4 +33,5 @@ pub use classifier::{
     AdhesionClassifier, ClassifierConfig, EstimateInput, EvidencePooling, InferredCreepage,
     KnownCreepageX, WindowDecision,
 };
-pub use monitor::{Monitor, MonitorCounts, MonitorSettings};
+pub use judgement::{VehicleJudgement, WheelsetJudgement};
+pub use monitor::{Monitor, MonitorCounts, MonitorSettings, MonitorStep};

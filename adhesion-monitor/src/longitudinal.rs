@@ -21,13 +21,13 @@
 //! in every seed. Samples where the track within the vehicle's length curves more than
 //! [`LongitudinalConfig::max_curvature`] are not used.
 //!
-//! Beside the level, the adhesion in use |F_x| / (2 Q) is a lower bound of μ wherever the
-//! axle does not slide.
+//! Beside the level, the adhesion in use |F_x| / (2 Q) is a lower bound of μ0, slide or not:
+//! Polach's μ falls from μ0 with the slip velocity.
 //!
 //! Pure and deterministic: samples in, judgements out; no allocation per sample, no clock.
 
 use crate::classifier::CurvePoint;
-use shm_types::{AxleHealth, EstimateHealth, ForceEstimate};
+use shm_types::{AxleHealth, EstimateHealth, ForceEstimate, UnknownReason};
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
 use vehicle_model::{AdhesionLevel, ContactPatch, CreepLaw, PolachParams, Route, VehicleParams};
 
@@ -102,16 +102,21 @@ impl Unknown {
         Unknown::Ambiguous,
     ];
 
+    /// The reason on the wire.
+    pub const fn reason(self) -> UnknownReason {
+        match self {
+            Unknown::NoExcitation => UnknownReason::NoExcitation,
+            Unknown::NotCalibrated => UnknownReason::NotCalibrated,
+            Unknown::Flagged => UnknownReason::Flagged,
+            Unknown::InCurve => UnknownReason::InCurve,
+            Unknown::Slow => UnknownReason::Slow,
+            Unknown::Ambiguous => UnknownReason::Ambiguous,
+        }
+    }
+
     /// Name used in files and JSON.
     pub const fn name(self) -> &'static str {
-        match self {
-            Unknown::NoExcitation => "no_excitation",
-            Unknown::NotCalibrated => "not_calibrated",
-            Unknown::Flagged => "flagged",
-            Unknown::InCurve => "in_curve",
-            Unknown::Slow => "slow",
-            Unknown::Ambiguous => "ambiguous",
-        }
+        self.reason().name()
     }
 }
 
@@ -129,22 +134,24 @@ pub enum Verdict {
 impl Verdict {
     /// Whether `level` is what the verdict holds (a pair holds both of its levels).
     pub fn holds(&self, level: AdhesionLevel) -> bool {
+        self.level().members() & shm_types::AdhesionLevel::from(level).members() != 0
+    }
+
+    /// The verdict as a level on the wire: a level, a pair, or `unknown`.
+    pub fn level(&self) -> shm_types::AdhesionLevel {
+        use shm_types::AdhesionLevel as L;
         match *self {
-            Verdict::Level(l) => l == level,
-            Verdict::Pair(l) => l == level || l as usize + 1 == level as usize,
-            Verdict::Unknown(_) => false,
+            Verdict::Level(l) => l.into(),
+            Verdict::Pair(AdhesionLevel::Dry) => L::DryOrWet,
+            Verdict::Pair(AdhesionLevel::Wet) => L::WetOrLow,
+            Verdict::Pair(_) => L::LowOrVeryLow,
+            Verdict::Unknown(_) => L::Unknown,
         }
     }
 
     /// `dry`, `dry_or_wet`, …, `unknown`.
     pub fn name(&self) -> &'static str {
-        match *self {
-            Verdict::Level(l) => l.name(),
-            Verdict::Pair(AdhesionLevel::Dry) => "dry_or_wet",
-            Verdict::Pair(AdhesionLevel::Wet) => "wet_or_low",
-            Verdict::Pair(_) => "low_or_very_low",
-            Verdict::Unknown(_) => "unknown",
-        }
+        self.level().name()
     }
 }
 
@@ -153,10 +160,16 @@ impl Verdict {
 pub struct AxleJudgement {
     /// The verdict.
     pub verdict: Verdict,
-    /// Largest adhesion in use |F_x| / (2 Q) of the window's samples (NaN without one).
+    /// Largest adhesion in use of the window's samples, at its 3 σ lower bound:
+    /// (|F_x| − 3 σ_F) / (2 Q), at least 0 (NaN without a sample). A wheel's creep force
+    /// cannot exceed μ0 Q (the Polach μ falls from μ0 with the slip), so no level whose μ0 lies
+    /// below it can be the rail's.
     pub adhesion_in_use: f64,
     /// Samples used.
     pub samples: u32,
+    /// The probability of the held levels, the levels' losses read as log-likelihoods
+    /// (the tempered losses' softmax); NaN without a verdict.
+    pub confidence: f64,
 }
 
 /// What the evidence needs of one estimate.
@@ -225,62 +238,6 @@ pub fn curvature_under(route: &Route, position: f64, half_length: f64) -> f64 {
             route.alignment_near(s, &mut piece).curvature.abs()
         })
         .fold(0.0, f64::max)
-}
-
-/// Seconds of each verdict per axle over a run: the summary of a replay.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct VerdictTally {
-    /// Per axle: seconds of each level, of each pair (by its drier level), and of `unknown`
-    /// by reason ([`Unknown`] order).
-    levels: [[f64; 4]; N_WHEELSETS],
-    pairs: [[f64; 3]; N_WHEELSETS],
-    unknown: [[f64; 6]; N_WHEELSETS],
-}
-
-impl VerdictTally {
-    /// Count one window of `window_s` seconds.
-    pub fn record(&mut self, judged: &[AxleJudgement; N_WHEELSETS], window_s: f64) {
-        for (i, j) in judged.iter().enumerate() {
-            match j.verdict {
-                Verdict::Level(l) => self.levels[i][l as usize] += window_s,
-                Verdict::Pair(l) => self.pairs[i][(l as usize).min(2)] += window_s,
-                Verdict::Unknown(why) => self.unknown[i][why as usize] += window_s,
-            }
-        }
-    }
-
-    /// One line per axle: `FF: low 7.6 s, dry_or_wet 16.0 s, unknown 60.2 s (no_excitation
-    /// 50.0 s, in_curve 10.2 s)`, verdicts with no time left out.
-    pub fn lines(&self) -> Vec<String> {
-        Wheelset::ALL
-            .iter()
-            .map(|w| {
-                let i = w.index();
-                let mut parts: Vec<String> = Vec::new();
-                for (k, t) in self.levels[i].iter().enumerate() {
-                    if *t > 0.0 {
-                        parts.push(format!("{} {t:.1} s", AdhesionLevel::ALL[k].name()));
-                    }
-                }
-                for (k, t) in self.pairs[i].iter().enumerate() {
-                    if *t > 0.0 {
-                        let name = Verdict::Pair(AdhesionLevel::ALL[k]).name();
-                        parts.push(format!("{name} {t:.1} s"));
-                    }
-                }
-                let unknown: f64 = self.unknown[i].iter().sum();
-                if unknown > 0.0 {
-                    let why: Vec<String> = Unknown::ALL
-                        .iter()
-                        .filter(|r| self.unknown[i][**r as usize] > 0.0)
-                        .map(|r| format!("{} {:.1} s", r.name(), self.unknown[i][*r as usize]))
-                        .collect();
-                    parts.push(format!("unknown {unknown:.1} s ({})", why.join(", ")));
-                }
-                format!("{}: {}", w.name(), parts.join(", "))
-            })
-            .collect()
-    }
 }
 
 /// One axle's window being gathered.
@@ -379,7 +336,9 @@ impl LongitudinalEvidence {
                         *sum += l;
                     }
                     window.samples += 1;
-                    let in_use = e.force[w.index()].abs() / self.axle_load;
+                    let i = w.index();
+                    let in_use =
+                        ((e.force[i].abs() - 3.0 * e.force_sd[i]) / self.axle_load).max(0.0);
                     window.adhesion_in_use = window.adhesion_in_use.max(in_use);
                 }
                 Err(why) => window.unused[why as usize] += 1,
@@ -397,6 +356,7 @@ impl LongitudinalEvidence {
 
     fn judge(&self, window: &Window) -> AxleJudgement {
         let c = &self.config;
+        let mut confidence = f64::NAN;
         let verdict = if window.samples < c.min_samples.max(1) {
             // The reason most of the window's samples were not used.
             let most = Unknown::ALL
@@ -408,6 +368,9 @@ impl LongitudinalEvidence {
             let score = window.loss.map(|l| l / c.samples_per_independent);
             let best = score.iter().copied().fold(f64::INFINITY, f64::min);
             let held = score.map(|s| s - best < c.margin);
+            let weight = score.map(|s| (best - s).exp());
+            let held_weight: f64 = (0..4).filter(|&k| held[k]).map(|k| weight[k]).sum();
+            confidence = held_weight / weight.iter().sum::<f64>();
             let first = held.iter().position(|h| *h).unwrap_or(0);
             let count = held.iter().filter(|h| **h).count();
             match count {
@@ -424,6 +387,7 @@ impl LongitudinalEvidence {
                 f64::NAN
             },
             samples: window.samples,
+            confidence,
         }
     }
 }

@@ -3,8 +3,13 @@
 use std::io::Write;
 use std::process::ExitCode;
 
+use adhesion_monitor::alerts::Episodes;
 use adhesion_monitor::evaluate::{TruthAdhesion, evaluate};
-use adhesion_monitor::{AlertEvent, ClassifierConfig, Monitor, MonitorSettings, WindowDecision};
+use adhesion_monitor::judgement::JudgementTally;
+use adhesion_monitor::route_evaluation::{
+    RouteEvaluation, RouteEvaluationConfig, RouteTruth, evaluate_route,
+};
+use adhesion_monitor::{Monitor, MonitorSettings, MonitorStep};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use pipeline_config::load_params;
@@ -48,14 +53,11 @@ enum Command {
         /// Also write every window's level and confidence as CSV.
         #[arg(long)]
         levels: Option<String>,
-        /// The route the estimates were made on (preset or file): also judge each axle from
-        /// its longitudinal force and creepage while it brakes or drives, and print the
-        /// seconds of each verdict per axle (the estimates must carry this route's checksum).
-        #[arg(long)]
-        route: Option<String>,
-        /// With `--route`: write every axle's longitudinal verdict per 0.2 s window as CSV.
+        #[command(flatten)]
+        route: RouteOpts,
+        /// With `--route`: write every wheelset's judgement per 0.2 s window as CSV.
         #[arg(long, requires = "route")]
-        axles: Option<String>,
+        judgements: Option<String>,
         #[command(flatten)]
         model: ModelArgs,
     },
@@ -69,10 +71,26 @@ enum Command {
         estimates: String,
         #[command(flatten)]
         model: ModelArgs,
+        #[command(flatten)]
+        route: RouteOpts,
         /// Print JSON.
         #[arg(long)]
         json: bool,
     },
+}
+
+/// The route of a run.
+#[derive(clap::Args, Clone)]
+struct RouteOpts {
+    /// The route the estimates were made on (preset or file): judge each wheelset from its
+    /// longitudinal and (where the sensor set observes it) lateral evidence, raise the alerts
+    /// from those judgements, and print the seconds of each level per wheelset (the
+    /// estimates must carry this route's checksum).
+    #[arg(long)]
+    route: Option<String>,
+    /// The creep law of the adhesion levels [default: the route's own].
+    #[arg(long, requires = "route")]
+    creep_law: Option<String>,
 }
 
 /// The vehicle model of the Polach bank.
@@ -97,44 +115,71 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
         Command::CheckConfig { config } => {
-            let (report, ok) = pipeline_config::check_config(&config, None);
-            println!("{report}");
-            if !ok {
-                anyhow::bail!("{}: not a usable config", config.display());
-            }
-            Ok(())
+            pipeline_config::check_config_command(&config, None).map_err(anyhow::Error::msg)
         }
         Command::Offline {
             estimates,
             out,
             levels,
             route,
-            axles,
+            judgements,
             model,
         } => {
-            let replay = match route {
-                Some(r) => Some(LongitudinalReplay::new(&r, axles.as_deref(), &model)?),
-                None => None,
-            };
-            offline(&estimates, &out, levels.as_deref(), &model, replay)
+            let route = RouteArgs::load(route.route.as_deref(), route.creep_law.as_deref())?;
+            offline(
+                &estimates,
+                &out,
+                levels.as_deref(),
+                &model,
+                route,
+                judgements.as_deref(),
+            )
         }
         Command::Evaluate {
             truth,
             estimates,
             model,
+            route,
             json,
-        } => evaluate_cmd(&truth, &estimates, &model, json),
+        } => {
+            let route = RouteArgs::load(route.route.as_deref(), route.creep_law.as_deref())?;
+            evaluate_cmd(&truth, &estimates, &model, route, json)
+        }
     }
 }
 
-/// Run the monitor over an estimates file; calls back with every decision and alert.
+/// The route a file's estimates were made on, and the creep law of its levels.
+pub(crate) struct RouteArgs {
+    pub(crate) route: vehicle_model::Route,
+    pub(crate) law: vehicle_model::CreepLaw,
+}
+
+impl RouteArgs {
+    /// The route `route` names (preset or file) with the creep law `creep_law` names (default
+    /// the route's own); none without a route.
+    pub(crate) fn load(route: Option<&str>, creep_law: Option<&str>) -> Result<Option<Self>> {
+        let Some(spec) = route else {
+            return Ok(None);
+        };
+        let route = pipeline_config::load_route(spec)
+            .map_err(|e| anyhow::anyhow!("{e}"))
+            .context("--route")?;
+        let law = match creep_law {
+            Some(name) => vehicle_model::CreepLaw::from_name(name).context("--creep-law")?,
+            None => route.creep_law(),
+        };
+        Ok(Some(RouteArgs { route, law }))
+    }
+}
+
+/// Run the monitor over an estimates file; calls back with what every estimate gave. On a
+/// route, an estimate made with another route (its checksum) is an error naming its line.
 fn monitor_file(
     path: &str,
     model: &ModelArgs,
-    mut on_estimate: impl FnMut(u64, &shm_types::ForceEstimate) -> Result<()>,
-    mut on_decision: impl FnMut(&WindowDecision) -> Result<()>,
-    mut on_alert: impl FnMut(&AlertEvent) -> Result<()>,
-) -> Result<ClassifierConfig> {
+    route: Option<&RouteArgs>,
+    mut on_step: impl FnMut(&shm_types::ForceEstimate, &MonitorStep) -> Result<()>,
+) -> Result<Monitor> {
     let params = load_params(&model.params)?;
     let (input, name) = open_input(path).with_context(|| format!("{path}: cannot open"))?;
     let mut reader = EstimateReader::new(input, &name)?;
@@ -154,17 +199,24 @@ fn monitor_file(
     } else {
         1000.0
     };
-    let mut monitor = Monitor::new(&params, rate, MonitorSettings::shipped());
+    let settings = MonitorSettings::shipped();
+    let mut monitor = match route {
+        Some(r) => Monitor::on_route(&params, rate, settings, r.route.clone(), r.law),
+        None => Monitor::new(&params, rate, settings),
+    };
+    let expected = monitor.route_checksum();
     let mut handle = |line: u64, e: &shm_types::ForceEstimate| -> Result<()> {
-        on_estimate(line, e)?;
-        let (d, a) = monitor.push_estimate(e);
-        if let Some(d) = d {
-            on_decision(&d)?;
+        if let Some(r) = route
+            && e.route_checksum != expected
+        {
+            bail!(
+                "{name}: line {line}: route_checksum {:#x} is not route `{}`'s {expected:#x}: the estimates were made with another route",
+                e.route_checksum,
+                r.route.id()
+            );
         }
-        if let Some(a) = a {
-            on_alert(&a)?;
-        }
-        Ok(())
+        let step = monitor.push_estimate(e);
+        on_step(e, &step)
     };
     let mut estimates = 0u64;
     for (line, e) in &first {
@@ -178,8 +230,13 @@ fn monitor_file(
     }
     let counts = monitor.counts();
     if counts.unassessable > 0 {
+        let and_route = if route.is_some() {
+            "; on the route each wheelset is judged from its longitudinal evidence alone"
+        } else {
+            ""
+        };
         eprintln!(
-            "adhesion-monitor: warning: {name}: {} estimates come from a sensor set that measures no yaw relative to the track (inertial, onboard); adhesion was not judged from them",
+            "adhesion-monitor: {name}: {} estimates come from a sensor set that measures no yaw relative to the track (inertial, onboard): their lateral creepage is not observed{and_route}",
             counts.unassessable
         );
     }
@@ -196,7 +253,17 @@ fn monitor_file(
             counts.other_lag
         );
     }
-    Ok(monitor.classifier_config())
+    Ok(monitor)
+}
+
+/// An optional CSV output with its header line.
+fn csv_output(path: Option<&str>, header: &str) -> Result<Option<Box<dyn Write>>> {
+    let Some(p) = path else {
+        return Ok(None);
+    };
+    let mut w = create_output(p).with_context(|| format!("{p}: cannot create"))?;
+    writeln!(w, "{header}")?;
+    Ok(Some(w))
 }
 
 fn offline(
@@ -204,160 +271,97 @@ fn offline(
     out: &str,
     levels: Option<&str>,
     model: &ModelArgs,
-    mut replay: Option<LongitudinalReplay>,
+    route: Option<RouteArgs>,
+    judgements: Option<&str>,
 ) -> Result<()> {
     let mut alerts = create_output(out).with_context(|| format!("{out}: cannot create"))?;
-    let mut level_out = match levels {
-        Some(p) => {
-            let mut w = create_output(p).with_context(|| format!("{p}: cannot create"))?;
+    let mut level_out = csv_output(
+        levels,
+        "t,seq,position,level,confidence,p_dry,p_wet,p_low,p_very_low,samples,low_evidence",
+    )?;
+    let mut judgement_out = csv_output(
+        judgements,
+        "t,position,wheelset,level,reason,source,confidence,mu,mu_low,mu_high",
+    )?;
+    let mut tally = JudgementTally::default();
+    let mut episodes = Episodes::default();
+    let monitor = monitor_file(estimates, model, route.as_ref(), |_, step| {
+        if let (Some(w), Some(d)) = (level_out.as_mut(), &step.decision) {
+            let p = d.probabilities;
             writeln!(
                 w,
-                "t,seq,position,level,confidence,p_dry,p_wet,p_low,p_very_low,samples,low_evidence"
+                "{},{},{},{},{},{},{},{},{},{},{}",
+                d.t,
+                d.seq,
+                d.position,
+                d.level.map_or("unknown", |l| l.name()),
+                d.confidence,
+                p[0],
+                p[1],
+                p[2],
+                p[3],
+                d.informative,
+                d.low_evidence
             )?;
-            Some(w)
         }
-        None => None,
-    };
-    monitor_file(
-        estimates,
-        model,
-        |line, e| match replay.as_mut() {
-            Some(r) => r.push(estimates, line, e),
-            None => Ok(()),
-        },
-        |d| {
-            if let Some(w) = level_out.as_mut() {
-                let p = d.probabilities;
-                writeln!(
-                    w,
-                    "{},{},{},{},{},{},{},{},{},{},{}",
-                    d.t,
-                    d.seq,
-                    d.position,
-                    d.level.map_or("unknown", |l| l.name()),
-                    d.confidence,
-                    p[0],
-                    p[1],
-                    p[2],
-                    p[3],
-                    d.informative,
-                    d.low_evidence
-                )?;
+        if let Some(j) = &step.judgement {
+            tally.record(j);
+            if let Some(w) = judgement_out.as_mut() {
+                for (wheelset, x) in Wheelset::ALL.iter().zip(&j.wheelsets) {
+                    writeln!(
+                        w,
+                        "{},{},{},{},{},{},{},{},{},{}",
+                        j.t,
+                        j.position,
+                        wheelset.name(),
+                        x.level.name(),
+                        x.reason.name(),
+                        x.source.name(),
+                        x.confidence,
+                        x.mu,
+                        x.mu_band.0,
+                        x.mu_band.1
+                    )?;
+                }
             }
-            Ok(())
-        },
-        |a| {
-            writeln!(alerts, "{}", serde_json::to_string(a)?)?;
-            Ok(())
-        },
-    )?;
+        }
+        if let Some(a) = &step.alert {
+            let mut a = a.clone();
+            a.episode = episodes.of(a.kind, a.state, a.id);
+            writeln!(alerts, "{}", serde_json::to_string(&a)?)?;
+        }
+        Ok(())
+    })?;
     alerts.flush()?;
     if let Some(mut w) = level_out {
         w.flush()?;
     }
-    if let Some(r) = replay {
-        r.finish(estimates)?;
+    if let Some(mut w) = judgement_out {
+        w.flush()?;
+    }
+    if let Some(r) = &route {
+        let c = monitor.counts();
+        eprintln!(
+            "adhesion-monitor: {estimates}: judged on route `{}` ({}), {} windows, {} wheelset-windows where the lateral and longitudinal evidence disagreed; seconds of each level per wheelset:",
+            r.route.id(),
+            r.law.name(),
+            c.windows,
+            c.conflicts
+        );
+        for l in tally.lines(monitor.judgement_window_s().unwrap_or(0.0)) {
+            eprintln!("  {l}");
+        }
     }
     Ok(())
 }
 
-/// Half the span of track under the vehicle whose curvature gates the longitudinal evidence
-/// (m), beside three σ of the position estimate: the vehicle's half length and a margin.
-const VEHICLE_HALF_SPAN: f64 = 12.0;
-
-/// The longitudinal evidence over estimates made on a route: every axle's verdict per
-/// window to a CSV, the seconds of each verdict per axle to stderr at the end.
-struct LongitudinalReplay {
-    route: vehicle_model::Route,
-    evidence: adhesion_monitor::longitudinal::LongitudinalEvidence,
-    tally: adhesion_monitor::longitudinal::VerdictTally,
-    out: Option<Box<dyn Write>>,
-}
-
-impl LongitudinalReplay {
-    fn new(route: &str, axles: Option<&str>, model: &ModelArgs) -> Result<Self> {
-        use adhesion_monitor::longitudinal::{LongitudinalConfig, LongitudinalEvidence};
-        let params = load_params(&model.params)?;
-        let route =
-            pipeline_config::inputs::load_route(route).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let evidence =
-            LongitudinalEvidence::new(&params, route.creep_law(), LongitudinalConfig::default());
-        let out = match axles {
-            Some(p) => {
-                let mut w = create_output(p).with_context(|| format!("{p}: cannot create"))?;
-                writeln!(w, "t,position,axle,verdict,reason,adhesion_in_use,samples")?;
-                Some(w)
-            }
-            None => None,
-        };
-        Ok(LongitudinalReplay {
-            route,
-            evidence,
-            tally: Default::default(),
-            out,
-        })
-    }
-
-    /// One estimate, from line `line` of `name`.
-    fn push(&mut self, name: &str, line: u64, e: &shm_types::ForceEstimate) -> Result<()> {
-        use adhesion_monitor::longitudinal::{LongitudinalSample, Verdict, curvature_under};
-        let expected = u64::from(self.route.checksum());
-        if e.route_checksum != expected {
-            bail!(
-                "{name}: line {line}: route_checksum {:#x} is not route `{}`'s {expected:#x}: the estimates were made with another route",
-                e.route_checksum,
-                self.route.id()
-            );
-        }
-        let half = VEHICLE_HALF_SPAN + 3.0 * e.position_sd.max(0.0);
-        let curvature = if e.position.is_finite() {
-            curvature_under(&self.route, e.position, half)
-        } else {
-            f64::NAN
-        };
-        let sample = LongitudinalSample::from_record(e, curvature);
-        let Some(judged) = self.evidence.push(&sample) else {
-            return Ok(());
-        };
-        self.tally.record(&judged, self.evidence.config().window_s);
-        if let Some(w) = self.out.as_mut() {
-            for (wheelset, j) in vehicle_model::Wheelset::ALL.iter().zip(&judged) {
-                let reason = match j.verdict {
-                    Verdict::Unknown(why) => why.name(),
-                    _ => "",
-                };
-                writeln!(
-                    w,
-                    "{},{},{},{},{reason},{},{}",
-                    e.t,
-                    e.position,
-                    wheelset.name(),
-                    j.verdict.name(),
-                    j.adhesion_in_use,
-                    j.samples
-                )?;
-            }
-        }
-        Ok(())
-    }
-
-    fn finish(self, name: &str) -> Result<()> {
-        if let Some(mut w) = self.out {
-            w.flush()?;
-        }
-        eprintln!(
-            "adhesion-monitor: {name}: longitudinal evidence on route `{}` ({}), seconds of each verdict per axle:",
-            self.route.id(),
-            self.route.creep_law().name()
-        );
-        for l in self.tally.lines() {
-            eprintln!("  {l}");
-        }
-        Ok(())
-    }
-}
-
-fn evaluate_cmd(truth: &str, estimates: &str, model: &ModelArgs, json: bool) -> Result<()> {
+fn evaluate_cmd(
+    truth: &str,
+    estimates: &str,
+    model: &ModelArgs,
+    route: Option<RouteArgs>,
+    json: bool,
+) -> Result<()> {
     let (r, name) = open_input(truth).with_context(|| format!("{truth}: cannot open"))?;
     let table = Table::read(r, &name)?;
     let col = |c: &str| {
@@ -365,38 +369,57 @@ fn evaluate_cmd(truth: &str, estimates: &str, model: &ModelArgs, json: bool) -> 
             .column(c)
             .with_context(|| format!("{name}: missing column `{c}`"))
     };
-    let mut ta = TruthAdhesion {
-        t: col("t")?.to_vec(),
-        ..Default::default()
+    let per_wheelset = |prefix: &str| -> Result<Vec<[f64; 4]>> {
+        let cols: Vec<&[f64]> = Wheelset::ALL
+            .iter()
+            .map(|w| col(&format!("{prefix}_{}", w.name())))
+            .collect::<Result<_>>()?;
+        Ok((0..table.n_rows())
+            .map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]])
+            .collect())
     };
-    let mu0: Vec<&[f64]> = Wheelset::ALL
-        .iter()
-        .map(|w| col(&format!("mu0_{}", w.name())))
-        .collect::<Result<_>>()?;
-    let b: Vec<&[f64]> = Wheelset::ALL
-        .iter()
-        .map(|w| col(&format!("B_{}", w.name())))
-        .collect::<Result<_>>()?;
-    for i in 0..table.n_rows() {
-        ta.mu0.push([mu0[0][i], mu0[1][i], mu0[2][i], mu0[3][i]]);
-        ta.b.push([b[0][i], b[1][i], b[2][i], b[3][i]]);
+    let adhesion = TruthAdhesion {
+        t: col("t")?.to_vec(),
+        mu0: per_wheelset("mu0")?,
+        b: per_wheelset("B")?,
+    };
+    if let Some(route) = route {
+        let rt = RouteTruth {
+            adhesion,
+            position: col("position")?.to_vec(),
+            speed: col("speed")?.to_vec(),
+            fx: per_wheelset("Fx")?,
+        };
+        let (mut judgements, mut alerts) = (Vec::new(), Vec::new());
+        let monitor = monitor_file(estimates, model, Some(&route), |_, step| {
+            judgements.extend(step.judgement);
+            alerts.extend(step.alert.clone());
+            Ok(())
+        })?;
+        let report = evaluate_route(
+            &rt,
+            &judgements,
+            &alerts,
+            monitor.judgement_window_s().unwrap_or(0.0),
+            monitor.wheelset_x(),
+            RouteEvaluationConfig::default(),
+        );
+        if json {
+            println!("{}", serde_json::to_string(&report)?);
+        } else {
+            print_route_evaluation(&route, &report);
+        }
+        return Ok(());
     }
     let mut decisions = Vec::new();
     let mut alerts = Vec::new();
-    let config = monitor_file(
-        estimates,
-        model,
-        |_, _| Ok(()),
-        |d| {
-            decisions.push(*d);
-            Ok(())
-        },
-        |a| {
-            alerts.push(a.clone());
-            Ok(())
-        },
-    )?;
-    let report = evaluate(&ta, &decisions, &alerts, config.window_s);
+    let monitor = monitor_file(estimates, model, None, |_, step| {
+        decisions.extend(step.decision);
+        alerts.extend(step.alert.clone());
+        Ok(())
+    })?;
+    let config = monitor.classifier_config();
+    let report = evaluate(&adhesion, &decisions, &alerts, config.window_s);
     if json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -430,4 +453,64 @@ fn evaluate_cmd(truth: &str, estimates: &str, model: &ModelArgs, json: bool) -> 
         );
     }
     Ok(())
+}
+
+fn print_route_evaluation(route: &RouteArgs, r: &RouteEvaluation) {
+    let opt = |x: Option<f64>| x.map_or("—".to_string(), |d| format!("{d:.2} s"));
+    println!(
+        "route `{}` ({}): adhesion sections (the leading wheelset's entry and exit):",
+        route.route.id(),
+        route.law.name()
+    );
+    println!(
+        "   start m    end m  level     reported          judged/on s  alert delay  from braking"
+    );
+    for s in &r.sections {
+        let missed = if s.missed { "  MISSED" } else { "" };
+        println!(
+            "  {:>8.0} {:>8.0}  {:<9} {:<16} {:>6.1}/{:<6.1} {:>11}  {:>11}{missed}",
+            s.start_m,
+            s.end_m,
+            s.level,
+            s.reported,
+            s.judged_s,
+            s.on_s,
+            opt(s.alert_delay_s),
+            opt(s.alert_delay_braked_s)
+        );
+    }
+    for (title, m) in [
+        ("all running", &r.confusion),
+        ("braked or traction time", &r.confusion_excited),
+    ] {
+        println!("confusion, wheelset-seconds ({title}): true → reported");
+        for (truth, row) in m {
+            let cells: Vec<String> = row.iter().map(|(k, v)| format!("{k} {v:.1}")).collect();
+            println!("  {truth:<9} {}", cells.join(", "));
+        }
+    }
+    for (level, share) in &r.right_excited {
+        println!(
+            "  {level}: {:.1} % of its braked or traction time reported as a level or pair holding it, {:.1} % as {level} itself",
+            100.0 * share,
+            100.0 * r.exact_excited.get(level).copied().unwrap_or(0.0)
+        );
+    }
+    let why: Vec<String> = r
+        .unknown_excited
+        .iter()
+        .map(|(k, v)| format!("{k} {v:.1} s"))
+        .collect();
+    println!(
+        "  unknown in braked or traction time: {}",
+        if why.is_empty() {
+            "none".to_string()
+        } else {
+            why.join(", ")
+        }
+    );
+    println!(
+        "wrong (a level or pair not holding the truth): {:.1} wheelset-s; false LOW_ADHESION alerts: {} in {:.0} s ({:.2} per hour)",
+        r.wrong_s, r.false_alerts, r.duration_s, r.false_alerts_per_hour
+    );
 }

@@ -7,10 +7,19 @@
 
 use shm_types::{EstimateHealth, ForceEstimate};
 use vehicle_model::VehicleParams;
-use vehicle_model::body::{N_WHEELSETS, Wheelset, body_x};
+use vehicle_model::body::{N_WHEELSETS, Wheelset};
 
 use crate::alerts::{AlertConfig, AlertEvent, AlertLogic};
 use crate::classifier::{AdhesionClassifier, ClassifierConfig, EstimateInput, WindowDecision};
+use crate::judgement::{
+    Conditions, Fusion, FusionConfig, LateralView, VehicleJudgement, WheelsetJudgement,
+};
+use crate::longitudinal::{
+    LongitudinalConfig, LongitudinalEvidence, LongitudinalSample, curvature_under,
+};
+use crate::patch_alerts::{PatchAlertConfig, PatchAlertLogic};
+use shm_types::UnknownReason;
+use vehicle_model::{CreepLaw, Route};
 
 /// What the monitor is set up with; the classifier's settings follow the smoothing lag of
 /// the estimates ([`ClassifierConfig::for_smoothing_lag`]).
@@ -57,6 +66,48 @@ pub struct MonitorCounts {
     /// Estimates smoothed over another lag than the first ones (an estimator restarted with
     /// another setting): not classified.
     pub other_lag: u64,
+    /// On a route: estimates made with another route, or none (their route checksum is not
+    /// the installed route's): every wheelset judged `unknown` (flagged).
+    pub other_route: u64,
+    /// On a route: judgement windows.
+    pub windows: u64,
+    /// On a route: wheelset-windows judged (not `unknown`).
+    pub wheelsets_judged: u64,
+    /// On a route: wheelset-windows `unknown` because the estimate or axle was flagged.
+    pub wheelsets_flagged: u64,
+    /// On a route: wheelset-windows where the lateral and longitudinal evidence disagreed
+    /// (the longitudinal kept).
+    pub conflicts: u64,
+}
+
+/// What one estimate gave the monitor.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MonitorStep {
+    /// The lateral classifier's window decision (every hop).
+    pub decision: Option<WindowDecision>,
+    /// On a route: the judgement per wheelset (every longitudinal window).
+    pub judgement: Option<VehicleJudgement>,
+    /// The alert event it caused.
+    pub alert: Option<AlertEvent>,
+}
+
+/// Half the span of track under the vehicle whose curvature gates the longitudinal evidence
+/// (m), beside three σ of the position estimate: the vehicle's half length and a margin.
+pub const VEHICLE_HALF_SPAN: f64 = 12.0;
+
+/// The judgement on a route: longitudinal evidence, its fusion with the lateral, the alerts.
+struct RouteJudge {
+    route: Route,
+    checksum: u64,
+    evidence: LongitudinalEvidence,
+    fusion: Fusion,
+    alerts: PatchAlertLogic,
+    /// The classifier's latest decision, when the sensor set observes the creepage.
+    lateral: Option<WindowDecision>,
+    /// An estimate of the current window had another route's checksum.
+    other_route_in_window: bool,
+    /// The track under the vehicle curved (or was unknown) during the current window.
+    curve_in_window: bool,
 }
 
 /// Classifier and alert logic for one smoothing lag.
@@ -75,32 +126,166 @@ pub struct Monitor {
     counts: MonitorCounts,
     /// Each wheelset's position ahead of the body centre (m).
     wheelset_x: [f64; N_WHEELSETS],
+    route: Option<RouteJudge>,
+    /// The creep law of the lateral bank's levels.
+    law: CreepLaw,
 }
 
 impl Monitor {
     /// A monitor for estimates arriving at `rate` (Hz).
     pub fn new(params: &VehicleParams, rate: f64, settings: MonitorSettings) -> Self {
-        let g = &params.geometry;
         Monitor {
             params: params.clone(),
             rate,
             settings,
             chain: None,
             counts: MonitorCounts::default(),
-            wheelset_x: Wheelset::ALL
-                .map(|w| body_x(w.body(), g.bogie_semi_spacing, g.semi_wheelbase)),
+            wheelset_x: params.wheelset_x(),
+            route: None,
+            law: CreepLaw::Table1,
         }
     }
 
-    /// Take one record of the estimator: the window decision (every hop) and the alert event
-    /// it caused. The classifier sees [`EstimateInput::from_record`]: at frame k the smoothed
+    /// A monitor for estimates made on `route` (the estimator's installed route: the
+    /// estimates must carry its checksum), its adhesion levels under the creep law `law`
+    /// (the route's own, or another to replay a run simulated under it). The alerts come
+    /// from the judgement per wheelset ([`crate::judgement`], [`crate::patch_alerts`]), which
+    /// uses the lateral classifier where the sensor set observes the creepage.
+    pub fn on_route(
+        params: &VehicleParams,
+        rate: f64,
+        settings: MonitorSettings,
+        route: Route,
+        law: CreepLaw,
+    ) -> Self {
+        let mut m = Monitor::new(params, rate, settings);
+        m.law = law;
+        let evidence = LongitudinalEvidence::new(params, law, LongitudinalConfig::default());
+        let window_s = evidence.config().window_s;
+        m.route = Some(RouteJudge {
+            checksum: u64::from(route.checksum()),
+            fusion: Fusion::new(law, FusionConfig::for_alerts(&settings.alert)),
+            alerts: PatchAlertLogic::new(PatchAlertConfig::default(), window_s, m.wheelset_x),
+            evidence,
+            route,
+            lateral: None,
+            other_route_in_window: false,
+            curve_in_window: false,
+        });
+        m
+    }
+
+    /// The monitor with another fusion of the lateral and longitudinal evidence (on a route;
+    /// for experiments).
+    pub fn with_fusion(mut self, config: FusionConfig) -> Self {
+        if let Some(r) = self.route.as_mut() {
+            r.fusion = Fusion::new(self.law, config);
+        }
+        self
+    }
+
+    /// The installed route, if any.
+    pub fn route(&self) -> Option<&Route> {
+        self.route.as_ref().map(|r| &r.route)
+    }
+
+    /// Each wheelset's position ahead of the body centre (m), eq 55 order.
+    pub fn wheelset_x(&self) -> [f64; N_WHEELSETS] {
+        self.wheelset_x
+    }
+
+    /// On a route, the length of a judgement window (s).
+    pub fn judgement_window_s(&self) -> Option<f64> {
+        self.route.as_ref().map(|r| r.evidence.config().window_s)
+    }
+
+    /// The installed route's checksum, 0 without a route (as on the wire).
+    pub fn route_checksum(&self) -> u64 {
+        self.route.as_ref().map_or(0, |r| r.checksum)
+    }
+
+    /// Take one record of the estimator: the window decision (every hop), on a route the
+    /// judgement per wheelset (every longitudinal window), and the alert event they caused.
+    /// The classifier sees [`EstimateInput::from_record`]: at frame k the smoothed
     /// estimate of frame k − lag, the first moment it is known, stamped with frame k, so
     /// decisions and alerts carry the frame at which they were made and their delays include
     /// the lag. An input marked not smoothed is not used (it still moves the window on).
-    pub fn push_estimate(
-        &mut self,
-        e: &ForceEstimate,
-    ) -> (Option<WindowDecision>, Option<AlertEvent>) {
+    pub fn push_estimate(&mut self, e: &ForceEstimate) -> MonitorStep {
+        let (decision, lateral_alert) = self.push_lateral(e);
+        let Some(judge) = self.route.as_mut() else {
+            return MonitorStep {
+                decision,
+                judgement: None,
+                alert: lateral_alert,
+            };
+        };
+        // The latest decision (one of estimates whose creepage is unmeasured judges no
+        // wheelset, so it gives no view).
+        if decision.is_some() {
+            judge.lateral = decision;
+        }
+        let other_route = e.route_checksum != judge.checksum;
+        if other_route {
+            self.counts.other_route += 1;
+            judge.other_route_in_window = true;
+        }
+        let curvature = if e.position.is_finite() && !other_route {
+            let half = VEHICLE_HALF_SPAN + 3.0 * e.position_sd.max(0.0);
+            curvature_under(&judge.route, e.position, half)
+        } else {
+            f64::NAN
+        };
+        if curvature.is_nan() || curvature > judge.evidence.config().max_curvature {
+            judge.curve_in_window = true;
+        }
+        let sample = LongitudinalSample::from_record(e, curvature);
+        let Some(axles) = judge.evidence.push(&sample) else {
+            return MonitorStep {
+                decision,
+                judgement: None,
+                alert: None,
+            };
+        };
+        let window_s = judge.evidence.config().window_s;
+        // The lateral view counts when its window ended within this one.
+        let lateral = judge.lateral.filter(|d| e.t - d.t < window_s);
+        let flagged = std::mem::take(&mut judge.other_route_in_window);
+        let at = Conditions {
+            speed: e.speed,
+            in_curve: std::mem::take(&mut judge.curve_in_window),
+        };
+        let wheelsets = Wheelset::ALL.map(|w| {
+            if flagged {
+                return WheelsetJudgement::unknown(UnknownReason::Flagged);
+            }
+            let view = lateral.as_ref().and_then(|d| LateralView::of(d, w));
+            judge.fusion.fuse(w, &axles[w.index()], view, at)
+        });
+        let j = VehicleJudgement {
+            t: e.t,
+            seq: e.seq,
+            position: e.position,
+            speed: e.speed,
+            wheelsets,
+        };
+        self.counts.windows += 1;
+        for w in &wheelsets {
+            if w.reason == UnknownReason::None {
+                self.counts.wheelsets_judged += 1;
+            } else if w.reason == UnknownReason::Flagged {
+                self.counts.wheelsets_flagged += 1;
+            }
+        }
+        let alert = judge.alerts.push(&j);
+        MonitorStep {
+            decision,
+            judgement: Some(j),
+            alert,
+        }
+    }
+
+    /// The lateral classifier and, off a route, its alerts.
+    fn push_lateral(&mut self, e: &ForceEstimate) -> (Option<WindowDecision>, Option<AlertEvent>) {
         let lag = e.smoothed.lag as usize;
         let input = EstimateInput::from_record(e);
         if input.health.contains(EstimateHealth::CREEPAGE_UNMEASURED) {
@@ -114,19 +299,24 @@ impl Monitor {
             self.counts.other_lag += 1;
             return (None, None);
         }
-        let (params, rate, settings) = (&self.params, self.rate, &self.settings);
+        let (params, rate, settings, law) = (&self.params, self.rate, &self.settings, self.law);
         let chain = self.chain.get_or_insert_with(|| Chain {
             lag,
             classifier: AdhesionClassifier::new(
                 params,
                 ClassifierConfig::for_smoothing_lag(lag),
                 rate,
-            ),
+            )
+            .with_creep_law(law),
             alerts: AlertLogic::new(settings.alert_config(lag)),
         });
         let Some(d) = chain.classifier.push(&input) else {
             return (None, None);
         };
+        if self.route.is_some() {
+            // On a route the alerts come from the judgements.
+            return (Some(d), None);
+        }
         let window_m = chain.classifier.config().window_s * input.speed;
         let event = chain.alerts.push(&d).map(|mut a| {
             a.span_m = span(&self.wheelset_x, &a, window_m);
@@ -150,7 +340,10 @@ impl Monitor {
 
     /// What happened to the estimates so far.
     pub fn counts(&self) -> MonitorCounts {
-        self.counts
+        MonitorCounts {
+            conflicts: self.route.as_ref().map_or(0, |r| r.fusion.conflicts()),
+            ..self.counts
+        }
     }
 }
 
@@ -169,4 +362,80 @@ fn span(wheelset_x: &[f64; N_WHEELSETS], a: &AlertEvent, window_m: f64) -> (f64,
         return (f64::NAN, f64::NAN);
     }
     (a.position_m + lo - window_m, a.position_m + hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shm_types::{AdhesionLevel, AxleHealth, EstimateFlags};
+    use vehicle_model::ContactPatch;
+
+    /// An onboard estimate at frame `k` (1 kHz) of every axle braking on dry rail under
+    /// `polach2005` at creepage 1e-3, 30 m/s, on `demo`'s first tangent.
+    fn braking(k: u64, route_checksum: u64) -> ForceEstimate {
+        let params = VehicleParams::ward2011();
+        let law = CreepLaw::Polach2005;
+        let f = -2.0
+            * ContactPatch::new(&params).force(
+                1e-3,
+                0.0,
+                30.0,
+                &law.params(vehicle_model::AdhesionLevel::Dry),
+            );
+        let mut e = ForceEstimate::signal(EstimateFlags::empty(), k, k as f64 * 1e-3, 1);
+        e.health = EstimateHealth::CREEPAGE_UNMEASURED.bits();
+        e.speed = 30.0;
+        e.position = 100.0 + 30.0 * e.t;
+        e.position_sd = 1.0;
+        e.route_checksum = route_checksum;
+        let l = &mut e.longitudinal;
+        l.force = [f; N_WHEELSETS];
+        l.force_sd = [150.0; N_WHEELSETS];
+        l.creepage = [-1e-3; N_WHEELSETS];
+        l.creepage_sd = [8e-5; N_WHEELSETS];
+        l.axle_health = [0; N_WHEELSETS];
+        e
+    }
+
+    #[test]
+    fn on_a_route_a_flagged_axle_and_another_routes_estimates_are_unknown_and_counted() {
+        let route = Route::preset("demo").unwrap();
+        let checksum = u64::from(route.checksum());
+        let mut m = Monitor::on_route(
+            &VehicleParams::ward2011(),
+            1000.0,
+            MonitorSettings::shipped(),
+            route,
+            CreepLaw::Polach2005,
+        );
+        let mut judged = Vec::new();
+        for k in 0..1800 {
+            let mut e = braking(k, if k < 1000 { checksum } else { 0xbad });
+            if (500..1000).contains(&k) {
+                e.longitudinal.axle_health[2] = AxleHealth::TACHOMETER_FAILED.bits();
+            }
+            let step = m.push_estimate(&e);
+            assert!(step.alert.is_none(), "{step:?}");
+            judged.extend(step.judgement.map(|j| (k, j)));
+        }
+        use AdhesionLevel::{Dry, Unknown};
+        let levels = |k: u64| {
+            let (_, j) = judged.iter().find(|(at, _)| *at >= k).unwrap();
+            j.wheelsets.map(|w| (w.level, w.reason))
+        };
+        let dry = (Dry, UnknownReason::None);
+        let flagged = (Unknown, UnknownReason::Flagged);
+        // Braking on dry rail: every wheelset dry (polach2005 separates dry from wet).
+        assert_eq!(levels(300), [dry; 4]);
+        // A failed tachometer on RF: that wheelset alone is unknown.
+        assert_eq!(levels(800), [dry, dry, flagged, dry]);
+        // Estimates made with another route: every wheelset unknown, counted.
+        assert_eq!(levels(1500), [flagged; 4]);
+        let c = m.counts();
+        assert_eq!(c.other_route, 800);
+        assert_eq!(c.windows as usize, judged.len());
+        assert!(c.wheelsets_flagged >= 4 * 3 + 2, "{c:?}");
+        assert!(c.wheelsets_judged > 0);
+        assert_eq!(c.conflicts, 0);
+    }
 }

@@ -11,7 +11,9 @@ use adhesion_monitor::{AlertConfig, Monitor, MonitorSettings};
 use anyhow::{Context, Result, anyhow, bail};
 use pipeline_config::load_params;
 
+use crate::RouteArgs;
 use crate::alert_ids::AlertIds;
+use adhesion_monitor::alerts::Episodes;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriter, IntervalLogWriterBuilder, Tag};
 use runtime::event_loop::{self, Flow};
@@ -52,6 +54,14 @@ pub struct RunArgs {
     /// [`vehicle.params`; default ward2011].
     #[arg(long)]
     pub params: Option<String>,
+    /// The installed route (preset or route TOML file): judge each wheelset on it from its
+    /// longitudinal and lateral evidence, and raise the alerts from those judgements
+    /// [`vehicle.route`; default none: the paper's tangent-track judgement].
+    #[arg(long)]
+    pub route: Option<String>,
+    /// The creep law of the adhesion levels on the route [default: the route's own].
+    #[arg(long, requires = "route")]
+    pub creep_law: Option<String>,
     /// Pin to this CPU core [`monitor.cpu`].
     #[arg(long)]
     pub cpu: Option<usize>,
@@ -81,6 +91,7 @@ struct Settings {
     summary_every: f64,
     rate: f64,
     params: VehicleParams,
+    route: Option<RouteArgs>,
     cpu: Option<usize>,
     exit_on_eos: bool,
     summary_json: Option<PathBuf>,
@@ -103,6 +114,11 @@ impl Settings {
             bail!("--rate: must be > 0 Hz, got {rate}");
         }
         let t = c.monitor.alert;
+        let route = RouteArgs::load(
+            a.route.or(c.vehicle.route).as_deref(),
+            a.creep_law.as_deref(),
+        )
+        .context("the installed route (--route, vehicle.route)")?;
         Ok(Settings {
             vehicle_id: a.vehicle_id.unwrap_or(c.vehicle_id),
             alerts: a.alerts.or(c.monitor.alerts),
@@ -111,6 +127,7 @@ impl Settings {
             summary_every: a.summary_every.unwrap_or(c.monitor.summary_every_s),
             rate,
             params,
+            route,
             cpu: a.cpu.or(c.monitor.cpu),
             exit_on_eos: a.exit_on_eos,
             summary_json: a.summary_json.or(c.monitor.summary_json),
@@ -140,6 +157,7 @@ struct Shell {
     outlet: Outlet<AdhesionAlert>,
     alerts_file: Option<std::fs::File>,
     ids: AlertIds,
+    episodes: Episodes,
 }
 
 impl Shell {
@@ -160,7 +178,8 @@ impl Shell {
     fn emit_liveness(&mut self, events: &LivenessEvents) -> Result<()> {
         for ev in events.iter().flatten() {
             let id = self.ids.take()?;
-            self.emit(&ev.to_json(id), ev.to_wire(id))?;
+            let episode = self.episodes.of(ev.kind, ev.state, id);
+            self.emit(&ev.to_json(id, episode), ev.to_wire(id, episode))?;
         }
         Ok(())
     }
@@ -173,12 +192,18 @@ impl Shell {
             Backpressure::Lossless
         } else {
             Backpressure::Live
-        })?;
+        });
         self.emit_liveness(&step.cleared)?;
         if step.first_unassessable {
-            eprintln!(
-                "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial, onboard); adhesion cannot be judged and no LOW_ADHESION alert will be raised from them"
-            );
+            if self.service.monitor().route().is_some() {
+                eprintln!(
+                    "adhesion-monitor: the estimates' sensor set measures no yaw relative to the track (onboard): the lateral creepage is unobserved, and each wheelset is judged from its longitudinal force and creepage while it brakes or drives"
+                );
+            } else {
+                eprintln!(
+                    "adhesion-monitor: warning: the estimates' sensor set measures no yaw relative to the track (inertial, onboard) and no route is installed; adhesion cannot be judged and no LOW_ADHESION alert will be raised from them (install the route: --route, vehicle.route)"
+                );
+            }
         }
         if !step.of_frame {
             return Ok(());
@@ -187,15 +212,21 @@ impl Shell {
         self.latency.record(e, now, decided);
         if let Some(mut ev) = step.alert {
             ev.id = self.ids.take()?;
+            ev.episode = self.episodes.of(ev.kind, ev.state, ev.id);
             let line = serde_json::to_string(&ev)?;
-            self.emit(&line, ev.to_wire(decided))?;
+            let route = self.service.monitor().route_checksum();
+            self.emit(&line, ev.to_wire(decided, route))?;
         }
         Ok(())
     }
 
+    /// The liveness check, every 10 ms; with it, a subscriber that came since (the fleet
+    /// uplink, restarted) is connected and given the alerts' history.
     fn check_liveness(&mut self) -> Result<()> {
         let raised = self.service.check_liveness(monotonic_ns());
-        self.emit_liveness(&raised)
+        self.emit_liveness(&raised)?;
+        self.outlet.update_connections()?;
+        Ok(())
     }
 }
 
@@ -229,7 +260,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         a.alerts_buffer,
         Backpressure::Live,
     )?;
-    let monitor = Monitor::new(&a.params, a.rate, a.monitor);
+    let monitor = match &a.route {
+        Some(r) => Monitor::on_route(&a.params, a.rate, a.monitor, r.route.clone(), r.law),
+        None => Monitor::new(&a.params, a.rate, a.monitor),
+    };
     let alerts_file = match &a.alerts {
         Some(p) => Some(
             std::fs::OpenOptions::new()
@@ -271,6 +305,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         outlet,
         alerts_file,
         ids,
+        episodes: Episodes::default(),
     };
     let started = Instant::now();
     let mut interval_start = Duration::ZERO;
@@ -347,6 +382,16 @@ pub fn run(a: RunArgs) -> Result<()> {
             counts.smoothed, counts.not_smoothed
         );
     }
+    if monitor.route().is_some() {
+        eprintln!(
+            "adhesion-monitor: {} judgement windows: {} wheelset-windows judged, {} unknown as flagged ({} estimates of another route); {} where the lateral and longitudinal evidence disagreed",
+            counts.windows,
+            counts.wheelsets_judged,
+            counts.wheelsets_flagged,
+            counts.other_route,
+            counts.conflicts
+        );
+    }
     if let Some(path) = &a.summary_json {
         let mut v = serde_json::to_value(c)?;
         v["process"] = "adhesion-monitor".into();
@@ -355,6 +400,11 @@ pub fn run(a: RunArgs) -> Result<()> {
         v["estimates_smoothed"] = counts.smoothed.into();
         v["estimates_not_smoothed"] = counts.not_smoothed.into();
         v["estimates_other_lag"] = counts.other_lag.into();
+        v["estimates_other_route"] = counts.other_route.into();
+        v["judgement_windows"] = counts.windows.into();
+        v["wheelsets_judged"] = counts.wheelsets_judged.into();
+        v["wheelsets_flagged"] = counts.wheelsets_flagged.into();
+        v["evidence_conflicts"] = counts.conflicts.into();
         v["latency"] = st.latency.to_json();
         v["cpu_s"] = cpu_s.into();
         v["peak_rss_kib"] = os::peak_rss_kib().into();

@@ -6,7 +6,7 @@
 use serde::Serialize;
 use shm_types::{
     AdhesionAlert, AdhesionLevel, AlertKind, EstimateFlags, EstimateHealth, ForceEstimate,
-    WIRE_VERSION,
+    TravelDirection, WIRE_VERSION,
 };
 
 use crate::alerts::{AlertEvent, AlertState};
@@ -42,12 +42,14 @@ pub struct LivenessEvent {
 }
 
 impl LivenessEvent {
-    /// The JSON line, numbered `id`: `alert`, `state`, `id`, `t_s`, `last_seq`, `silence_ms`.
-    pub fn to_json(&self, id: u64) -> String {
+    /// The JSON line, numbered `id`, of `episode`: `alert`, `state`, `id`, `episode`, `t_s`,
+    /// `last_seq`, `silence_ms`.
+    pub fn to_json(&self, id: u64, episode: u64) -> String {
         serde_json::json!({
             "alert": self.kind.name(),
             "state": self.state.name(),
             "id": id,
+            "episode": episode,
             "t_s": self.t_s,
             "last_seq": self.last_seq,
             "silence_ms": self.silence_ms,
@@ -55,8 +57,8 @@ impl LivenessEvent {
         .to_string()
     }
 
-    /// The wire form, numbered `id`: no level, position, span or μ.
-    pub fn to_wire(&self, id: u64) -> AdhesionAlert {
+    /// The wire form, numbered `id`, of `episode`: no level, position, span or μ.
+    pub fn to_wire(&self, id: u64, episode: u64) -> AdhesionAlert {
         AdhesionAlert {
             version: WIRE_VERSION,
             kind: self.kind.to_wire(),
@@ -74,9 +76,12 @@ impl LivenessEvent {
             mu_low: f64::NAN,
             mu_high: f64::NAN,
             wheelsets: 0,
-            reserved: 0,
+            direction: TravelDirection::Unknown.to_wire(),
+            wheelset_levels: [AdhesionLevel::Unknown.to_wire(); 4],
+            wheelset_reasons: [0; 4],
             decision_ns: self.decision_ns,
             route_checksum: 0,
+            episode,
         }
     }
 }
@@ -206,7 +211,7 @@ impl MonitorService {
             self.counts.estimates_missing += e.seq - seq - 1;
         }
         self.last_seq = Some((e.estimator_epoch, e.seq));
-        let (_, alert) = self.monitor.push_estimate(e);
+        let alert = self.monitor.push_estimate(e).alert;
         if alert
             .as_ref()
             .is_some_and(|a| a.state == AlertState::Raised)
@@ -339,10 +344,10 @@ mod tests {
             (2, 1, 15)
         );
         assert_eq!(c.liveness_events, 4);
-        let w = step.cleared[0].unwrap().to_wire(42);
+        let w = step.cleared[0].unwrap().to_wire(42, 42);
         assert_eq!((w.id, w.seq), (42, 1));
         let line: serde_json::Value =
-            serde_json::from_str(&step.cleared[1].unwrap().to_json(43)).unwrap();
+            serde_json::from_str(&step.cleared[1].unwrap().to_json(43, 43)).unwrap();
         assert_eq!(line["alert"], "SENSOR_STALE");
         assert_eq!(line["state"], "cleared");
     }

@@ -220,15 +220,16 @@ fn malformed_estimates_give_file_line_and_column() {
 }
 
 #[test]
-fn on_a_route_each_axle_is_judged_from_its_longitudinal_estimate_and_another_route_is_refused() {
+fn on_a_route_each_wheelset_is_judged_and_alerted_and_another_route_is_refused() {
     // `demo` with the onboard set, seed 4: the trailer axles brake on the leaf patch (from
     // 1300 m) and read low there, nowhere else; the motored axles are never calibrated under
-    // this driver and say so.
+    // this driver and say so. The alerts come from those judgements.
     let dir = TestDir::new("mon-cli", "longitudinal");
-    let (f, e, axles) = (
+    let (f, t, e, judgements) = (
         dir.join("frames.csv"),
+        dir.join("truth.csv"),
         dir.join("est.csv"),
-        dir.join("axles.csv"),
+        dir.join("judgements.csv"),
     );
     let o = run(
         "sensor-gateway",
@@ -242,6 +243,8 @@ fn on_a_route_each_axle_is_judged_from_its_longitudinal_estimate_and_another_rou
             "4",
             "--frames",
             s(&f),
+            "--truth",
+            s(&t),
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -268,19 +271,27 @@ fn on_a_route_each_axle_is_judged_from_its_longitudinal_estimate_and_another_rou
             "-",
             "--route",
             "demo",
-            "--axles",
-            s(&axles),
+            "--judgements",
+            s(&judgements),
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stderr.contains("longitudinal evidence on route `demo`")
+        stderr.contains("judged on route `demo`")
             && stderr.contains("RF: unknown")
             && stderr.contains("not_calibrated"),
         "{stderr}"
     );
-    let text = std::fs::read_to_string(&axles).unwrap();
+    // One LOW_ADHESION episode, raised on the patch.
+    let alerts: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let raised: Vec<_> = alerts.iter().filter(|a| a["state"] == "raised").collect();
+    assert_eq!(raised.len(), 1, "{alerts:?}");
+    assert!(raised[0]["span_start_m"].as_f64().unwrap() > 1290.0);
+    let text = std::fs::read_to_string(&judgements).unwrap();
     let rows: Vec<Vec<&str>> = text
         .lines()
         .skip(1)
@@ -290,17 +301,63 @@ fn on_a_route_each_axle_is_judged_from_its_longitudinal_estimate_and_another_rou
     let lowish = |v: &str| matches!(v, "low" | "very_low" | "low_or_very_low" | "wet_or_low");
     let mut on_patch = 0;
     for r in &rows {
-        let (position, axle, verdict) = (r[1].parse::<f64>().unwrap(), r[2], r[3]);
-        if lowish(verdict) {
+        let (position, wheelset, level) = (r[1].parse::<f64>().unwrap(), r[2], r[3]);
+        if lowish(level) {
             // The front wheelset leads the body centre by 10.25 m.
-            assert!(position > 1280.0, "{axle} read {verdict} at {position} m");
+            assert!(position > 1280.0, "{wheelset} read {level} at {position} m");
             on_patch += 1;
         }
-        if matches!(axle, "RF" | "RR") {
-            assert_eq!(verdict, "unknown", "{r:?}");
+        if matches!(wheelset, "RF" | "RR") {
+            assert_eq!(level, "unknown", "{r:?}");
         }
     }
     assert!(on_patch >= 20, "{on_patch} low windows on the leaf patch");
+    // The evaluation against the truth: the leaf patch alerted within 1 s of the first
+    // braked wheelset on it, no false alert, no wrong level.
+    let o = run(
+        "adhesion-monitor",
+        &[
+            "evaluate",
+            "--truth",
+            s(&t),
+            "--estimates",
+            s(&e),
+            "--route",
+            "demo",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "sections",
+        "confusion",
+        "false_alerts",
+        "false_alerts_per_hour",
+    ] {
+        assert!(!report[key].is_null(), "{key} missing: {report}");
+    }
+    assert_eq!(report["false_alerts"], 0);
+    assert_eq!(report["wrong_s"], 0.0);
+    let sections = report["sections"].as_array().unwrap();
+    let patch = sections.last().unwrap();
+    for key in [
+        "start_m",
+        "end_m",
+        "level",
+        "reported",
+        "alert_delay_s",
+        "missed",
+    ] {
+        assert!(patch.get(key).is_some(), "{key} missing: {patch}");
+    }
+    assert_eq!(patch["level"], "low");
+    assert_eq!(patch["missed"], false);
+    assert!(
+        patch["alert_delay_braked_s"].as_f64().unwrap() <= 1.0,
+        "{patch}"
+    );
+    assert!(report["confusion"]["low"]["low"].as_f64().unwrap() > 0.0);
     // The same estimates against another route: refused, naming the line.
     let o = run(
         "adhesion-monitor",

@@ -191,8 +191,8 @@ pub fn read_summary(path: &Path) -> Result<serde_json::Value> {
 pub struct PipelineOptions {
     /// Scenario of the simulated vehicle (when no `source`).
     pub scenario: String,
-    /// Duration of the simulated run (s).
-    pub duration: f64,
+    /// Duration of the simulated run (s); default the scenario's, or a route's whole run.
+    pub duration: Option<f64>,
     /// A frames CSV to replay instead, or another gateway source (`route:demo`).
     pub source: Option<String>,
     /// Gateway pace.
@@ -236,25 +236,35 @@ pub fn run_pipeline(
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let rate = a.rate.unwrap_or(1000.0).to_string();
     let log = |n: &str| out.join(format!("{n}.log"));
+    let installed = a.route.clone().or_else(|| {
+        a.source
+            .as_deref()
+            .and_then(|s| s.strip_prefix("route:"))
+            .map(str::to_string)
+    });
+    let mut mon_args = s(&[
+        "run",
+        "--vehicle-id",
+        &vehicle,
+        "--cpu",
+        "0",
+        "--exit-on-eos",
+        "--rate",
+        &rate,
+        "--alerts",
+        &p("alerts.jsonl"),
+        "--hist-log",
+        &p("latency.hlog"),
+        "--summary-json",
+        &p("monitor.json"),
+    ]);
+    if let Some(route) = &installed {
+        mon_args.extend(s(&["--route", route]));
+    }
     let mut monitor = Proc::spawn_logged(
         &dir,
         "adhesion-monitor",
-        &s(&[
-            "run",
-            "--vehicle-id",
-            &vehicle,
-            "--cpu",
-            "0",
-            "--exit-on-eos",
-            "--rate",
-            &rate,
-            "--alerts",
-            &p("alerts.jsonl"),
-            "--hist-log",
-            &p("latency.hlog"),
-            "--summary-json",
-            &p("monitor.json"),
-        ]),
+        &mon_args,
         Some(on_alert),
         Some(&log("adhesion-monitor")),
     )?;
@@ -275,12 +285,6 @@ pub fn run_pipeline(
     if a.spin {
         est_args.push("--spin".into());
     }
-    let installed = a.route.clone().or_else(|| {
-        a.source
-            .as_deref()
-            .and_then(|s| s.strip_prefix("route:"))
-            .map(str::to_string)
-    });
     if let Some(route) = &installed {
         est_args.extend(s(&["--route", route]));
     }
@@ -310,7 +314,9 @@ pub fn run_pipeline(
         .as_deref()
         .is_none_or(|s| s.starts_with("sim:") || s.starts_with("route:"));
     if simulated {
-        gw_args.extend(s(&["--duration", &a.duration.to_string()]));
+        if let Some(d) = a.duration {
+            gw_args.extend(s(&["--duration", &d.to_string()]));
+        }
         if let Some(set) = &a.sensors {
             gw_args.extend(s(&["--sensors", set]));
         }
@@ -391,12 +397,13 @@ pub fn run_pipeline(
             "missing_in_sequence": est["frames_missing"],
         },
         "estimates": { "published": est["estimates_published"], "received": mon["estimates_received"], "missing": mon["estimates_missing"], "unassessable": mon["estimates_unassessable"], "smoothing_lag_frames": mon["smoothing_lag_frames"], "smoothed": mon["estimates_smoothed"], "not_smoothed": mon["estimates_not_smoothed"], "frames_off_gain": est["frames_off_gain"] },
+        "judgement": { "windows": mon["judgement_windows"], "wheelsets_judged": mon["wheelsets_judged"], "wheelsets_flagged": mon["wheelsets_flagged"], "estimates_other_route": mon["estimates_other_route"], "evidence_conflicts": mon["evidence_conflicts"] },
         "alerts_raised": mon["alerts_raised"],
         "liveness_events": mon["liveness_events"],
         "latency_us": mon["latency"],
         "cpu_s": { "sensor-gateway": gw["cpu_s"], "estimator": est["cpu_s"], "adhesion-monitor": mon["cpu_s"] },
         "peak_rss_kib": { "sensor-gateway": gw["peak_rss_kib"], "estimator": est["peak_rss_kib"], "adhesion-monitor": mon["peak_rss_kib"] },
-        "rss_kib": rss.report(a.rss_warmup_s.unwrap_or(60.0_f64.min(a.duration / 2.0))),
+        "rss_kib": rss.report(a.rss_warmup_s.unwrap_or(60.0_f64.min(a.duration.unwrap_or(60.0) / 2.0))),
         "out_dir": out.display().to_string(),
         "wall_s": wall.elapsed().as_secs_f64(),
     });

@@ -236,12 +236,7 @@ fn run(cli: Cli) -> Result<()> {
 
 fn check_config(path: &std::path::Path) -> Result<()> {
     let tuning = |spec: &str| Tuning::load(spec).map(|_| ());
-    let (report, ok) = pipeline_config::check_config(path, Some(&tuning));
-    println!("{report}");
-    if !ok {
-        bail!("{}: not a usable config", path.display());
-    }
-    Ok(())
+    pipeline_config::check_config_command(path, Some(&tuning)).map_err(anyhow::Error::msg)
 }
 
 fn load_tuning_for(spec: &str, sensors: SensorSet) -> Result<Tuning> {

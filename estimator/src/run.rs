@@ -195,7 +195,7 @@ impl Worker {
                 Backpressure::Lossless
             } else {
                 Backpressure::Live
-            })?;
+            });
         }
         match step.output {
             FrameOutput::Rejected => Ok(()),

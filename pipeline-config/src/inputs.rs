@@ -141,3 +141,15 @@ pub fn check_config(path: &Path, tuning: Option<crate::Loader<'_>>) -> (String, 
     };
     crate::check_report(path, &resolvers)
 }
+
+/// A process's `check-config`: [`check_config`], its report printed on stdout; `Err` says the
+/// config is not usable (the report has every problem).
+pub fn check_config_command(path: &Path, tuning: Option<crate::Loader<'_>>) -> Result<(), String> {
+    let (report, ok) = check_config(path, tuning);
+    println!("{report}");
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("{}: not a usable config", path.display()))
+    }
+}

@@ -142,6 +142,7 @@ pub(crate) fn check_installation(config: &Config, r: &mut Reader, resolve: &Reso
         ("gateway.cpu", config.gateway.cpu),
         ("estimator.cpu", config.estimator.cpu),
         ("monitor.cpu", config.monitor.cpu),
+        ("uplink.cpu", config.uplink.cpu),
     ] {
         if let Some(c) = cpu
             && c >= cpus
@@ -158,6 +159,28 @@ pub(crate) fn check_installation(config: &Config, r: &mut Reader, resolve: &Reso
     for (key, path) in config.outputs() {
         if let Some(p) = path {
             check_writable(r, key, p);
+        }
+    }
+    if let Some(tls) = &config.uplink.tls {
+        for (key, p) in [
+            ("uplink.tls_ca", &tls.ca),
+            ("uplink.tls_cert", &tls.cert),
+            ("uplink.tls_key", &tls.key),
+        ] {
+            check_readable(r, key, &p.to_string_lossy());
+        }
+    }
+    if let Some(dir) = &config.uplink.queue_dir {
+        if dir.is_dir() {
+            if !access(dir, libc::W_OK) {
+                r.error(
+                    "uplink.queue_dir",
+                    format!("`{}`: not writable by this user", dir.display()),
+                );
+            }
+        } else {
+            // Created on start: its parent must be writable.
+            check_writable(r, "uplink.queue_dir", dir);
         }
     }
 }

@@ -1,5 +1,5 @@
-//! The installation's configuration: one TOML file read by `sensor-gateway`, `estimator` and
-//! `adhesion-monitor` (`--config <file>`; their command-line flags override it).
+//! The installation's configuration: one TOML file read by `sensor-gateway`, `estimator`,
+//! `adhesion-monitor` and `fleet-uplink` (`--config <file>`; their command-line flags override it).
 //!
 //! [`parse`] reads the text and checks every key. Unlike a serde derive, which stops at the
 //! first error, it reports *every* problem, each with its dotted key and line, so that
@@ -18,7 +18,10 @@ pub mod inputs;
 mod installation;
 mod parse;
 
-pub use inputs::{InputError, check_config, load_params, load_route, load_scenario, load_schedule};
+pub use inputs::{
+    InputError, check_config, check_config_command, load_params, load_route, load_scenario,
+    load_schedule,
+};
 pub use installation::{Loader, Resolvers, online_cpus};
 pub use parse::{Problem, Severity, parse};
 
@@ -235,6 +238,69 @@ impl Default for MonitorConfig {
     }
 }
 
+/// The client certificate of the uplink's TLS link to the broker (rustls; PEM files).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct UplinkTls {
+    /// The CA that signed the broker's certificate.
+    pub ca: PathBuf,
+    /// This vehicle's certificate (its common name is the vehicle id; the broker's ACL
+    /// lets it publish only under its own topics).
+    pub cert: PathBuf,
+    /// This vehicle's private key.
+    pub key: PathBuf,
+}
+
+/// `fleet-uplink run`: the monitor's alerts to the fleet's MQTT broker.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UplinkConfig {
+    /// Core to pin to (normal priority, beside the gateway and monitor).
+    pub cpu: Option<usize>,
+    /// The broker's host name or address.
+    pub broker_host: String,
+    /// The broker's port (1883 plain, 8883 TLS).
+    pub broker_port: u16,
+    /// The fleet: topics are `creepforce/<fleet>/<vehicle_id>/{alerts,summary,status,ack}`.
+    pub fleet: String,
+    /// The route's name in the fleet's messages (the map draws each route apart); default
+    /// the `vehicle.route` key.
+    pub route_id: Option<String>,
+    /// Directory of the on-disk queue (kept until the map acknowledges).
+    pub queue_dir: Option<PathBuf>,
+    /// Events the queue holds at most; beyond, summaries go first, then the oldest alerts
+    /// (counted, reported on `status`).
+    pub queue_max_events: usize,
+    /// Seconds between `status` messages.
+    pub status_every_s: f64,
+    /// MQTT keep-alive (s): a dead link is noticed within 1.5 × this.
+    pub keep_alive_s: u64,
+    /// Queued events are sent again after this long without an acknowledgement (s): a
+    /// broker that lost them while the link stayed up, or a map that was away.
+    pub resend_after_s: f64,
+    /// TLS with a client certificate; `None`: plain TCP (loopback tests).
+    pub tls: Option<UplinkTls>,
+    /// Final counters as JSON.
+    pub summary_json: Option<PathBuf>,
+}
+
+impl Default for UplinkConfig {
+    fn default() -> Self {
+        UplinkConfig {
+            cpu: None,
+            broker_host: "127.0.0.1".into(),
+            broker_port: 1883,
+            fleet: "fleet".into(),
+            route_id: None,
+            queue_dir: None,
+            queue_max_events: 10_000,
+            status_every_s: 10.0,
+            keep_alive_s: 5,
+            resend_after_s: 30.0,
+            tls: None,
+            summary_json: None,
+        }
+    }
+}
+
 /// The whole installation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
@@ -250,6 +316,8 @@ pub struct Config {
     pub estimator: EstimatorConfig,
     /// `[monitor]`.
     pub monitor: MonitorConfig,
+    /// `[uplink]`.
+    pub uplink: UplinkConfig,
 }
 
 impl Default for Config {
@@ -261,13 +329,14 @@ impl Default for Config {
             gateway: GatewayConfig::default(),
             estimator: EstimatorConfig::default(),
             monitor: MonitorConfig::default(),
+            uplink: UplinkConfig::default(),
         }
     }
 }
 
 impl Config {
     /// Every file the processes write, with its key.
-    pub fn outputs(&self) -> [(&'static str, &Option<PathBuf>); 7] {
+    pub fn outputs(&self) -> [(&'static str, &Option<PathBuf>); 8] {
         [
             ("gateway.summary_json", &self.gateway.summary_json),
             ("estimator.record", &self.estimator.record),
@@ -276,6 +345,7 @@ impl Config {
             ("monitor.hist_log", &self.monitor.hist_log),
             ("monitor.alert_ids", &self.monitor.alert_ids),
             ("monitor.summary_json", &self.monitor.summary_json),
+            ("uplink.summary_json", &self.uplink.summary_json),
         ]
     }
 }

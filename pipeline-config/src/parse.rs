@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use toml::{Table, Value};
 
-use crate::{BadRowPolicy, Config};
+use crate::{BadRowPolicy, Config, UplinkTls};
 
 /// How bad a problem is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -280,6 +280,7 @@ const TOP: &[&str] = &[
     "gateway",
     "estimator",
     "monitor",
+    "uplink",
 ];
 const VEHICLE: &[&str] = &["params", "sensors", "rate_hz", "route"];
 const BUFFERS: &[&str] = &["frames", "estimates", "alerts"];
@@ -312,6 +313,22 @@ const MONITOR: &[&str] = &[
     "estimator_stale_ms",
     "sensor_stale_ms",
     "alert",
+    "summary_json",
+];
+const UPLINK: &[&str] = &[
+    "cpu",
+    "broker_host",
+    "broker_port",
+    "fleet",
+    "route_id",
+    "queue_dir",
+    "queue_max_events",
+    "status_every_s",
+    "keep_alive_s",
+    "resend_after_s",
+    "tls_ca",
+    "tls_cert",
+    "tls_key",
     "summary_json",
 ];
 const ALERT: &[&str] = &[
@@ -515,6 +532,58 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
         c.monitor.alert.single_wheelset_confidence = x;
     }
     c.monitor.alert.evidence_threshold = r.number(a, path, "evidence_threshold", 1.0, 1000.0);
+
+    let u = r.section(root, "", "uplink", UPLINK);
+    let path = "uplink";
+    c.uplink.cpu = r.cpu(u, path);
+    if let Some(h) = r.string(u, path, "broker_host") {
+        c.uplink.broker_host = h;
+    }
+    if let Some(p) = r.integer(u, path, "broker_port", 1, 65_535) {
+        c.uplink.broker_port = p as u16;
+    }
+    for key in ["fleet", "route_id"] {
+        if let Some(name) = r.string(u, path, key) {
+            if name.contains(['/', '+', '#']) || name.chars().any(char::is_whitespace) {
+                r.error(
+                    &join(path, key),
+                    format!("`{name}` is part of an MQTT topic: no `/`, `+`, `#` or spaces"),
+                );
+            } else if key == "fleet" {
+                c.uplink.fleet = name;
+            } else {
+                c.uplink.route_id = Some(name);
+            }
+        }
+    }
+    c.uplink.queue_dir = r.path(u, path, "queue_dir");
+    if let Some(n) = r.integer(u, path, "queue_max_events", 16, 10_000_000) {
+        c.uplink.queue_max_events = n as usize;
+    }
+    if let Some(x) = r.number(u, path, "status_every_s", 0.1, 3600.0) {
+        c.uplink.status_every_s = x;
+    }
+    if let Some(n) = r.integer(u, path, "keep_alive_s", 1, 3600) {
+        c.uplink.keep_alive_s = n as u64;
+    }
+    if let Some(x) = r.number(u, path, "resend_after_s", 0.5, 86_400.0) {
+        c.uplink.resend_after_s = x;
+    }
+    let tls = [
+        r.path(u, path, "tls_ca"),
+        r.path(u, path, "tls_cert"),
+        r.path(u, path, "tls_key"),
+    ];
+    match tls {
+        [Some(ca), Some(cert), Some(key)] => c.uplink.tls = Some(UplinkTls { ca, cert, key }),
+        [None, None, None] => {}
+        _ => r.between(
+            Severity::Error,
+            &["uplink.tls_ca", "uplink.tls_cert", "uplink.tls_key"],
+            "TLS needs all three of uplink.tls_ca, uplink.tls_cert and uplink.tls_key, or none (plain TCP)".into(),
+        ),
+    }
+    c.uplink.summary_json = r.path(u, path, "summary_json");
 
     cross_checks(&c, &mut r);
     (c, r)

@@ -4,12 +4,15 @@
 
 use core::fmt::Debug;
 use core::time::Duration;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
@@ -44,6 +47,7 @@ fn sized(stream: Stream, subscriber_buffer: Option<usize>) -> ServiceSettings {
     if let Some(n) = subscriber_buffer {
         s.subscriber_buffer = n.max(1);
     }
+    s.history = s.history.min(s.subscriber_buffer);
     s
 }
 
@@ -57,7 +61,7 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
         .publish_subscribe::<T>()
         .enable_safe_overflow(false)
         .subscriber_max_buffer_size(s.subscriber_buffer)
-        .history_size(0)
+        .history_size(s.history)
         .max_publishers(s.max_publishers)
         .max_subscribers(s.max_subscribers)
         .max_nodes(s.max_nodes)
@@ -109,26 +113,36 @@ pub enum Backpressure {
 }
 
 /// The publishing end of a stream.
+///
+/// It keeps one publisher for its whole life; the backpressure is a flag its backpressure
+/// handler reads on every full subscriber buffer. (Replacing the publisher to change the
+/// strategy, as an earlier version did, opens a new connection to every subscriber that a
+/// subscriber only attaches to on its next receive; until then iceoryx2 discards what
+/// overflows it as "no connected receiver", even when lossless. CI caught it: 2 estimates of
+/// a 60 001-frame lossless replay not delivered to a slow reader.)
 pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
     service: PortFactory<ipc::Service, T, ()>,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
-    backpressure: Backpressure,
+    lossless: Arc<AtomicBool>,
     name: String,
 }
 
 fn publisher<T: Debug + ZeroCopySend + 'static>(
     service: &PortFactory<ipc::Service, T, ()>,
     name: &str,
-    backpressure: Backpressure,
+    lossless: Arc<AtomicBool>,
 ) -> Result<Publisher<ipc::Service, T, ()>, IpcError> {
-    let strategy = match backpressure {
-        Backpressure::Lossless => BackpressureStrategy::RetryUntilDelivered,
-        Backpressure::Live => BackpressureStrategy::DiscardData,
-    };
     service
         .publisher_builder()
-        .backpressure_strategy(strategy)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .set_backpressure_handler(move |_: &BackpressureInfo| {
+            if lossless.load(Ordering::Relaxed) {
+                BackpressureAction::Retry
+            } else {
+                BackpressureAction::DiscardData
+            }
+        })
         .create()
         .map_err(|e| err(&format!("creating a publisher on {name}"), e))
 }
@@ -146,7 +160,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outlet<T> {
         let name = service_name(vehicle, stream);
         let s = sized(stream, subscriber_buffer);
         let service = pubsub::<T>(node, &name, s)?;
-        let publisher = publisher(&service, &name, backpressure)?;
+        let lossless = Arc::new(AtomicBool::new(backpressure == Backpressure::Lossless));
+        let publisher = publisher(&service, &name, lossless.clone())?;
         let notifier = event(node, &name, s)?
             .notifier_builder()
             .create()
@@ -155,26 +170,26 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outlet<T> {
             service,
             publisher,
             notifier,
-            backpressure,
+            lossless,
             name,
         })
     }
 
     /// The backpressure in force.
     pub fn backpressure(&self) -> Backpressure {
-        self.backpressure
+        if self.lossless.load(Ordering::Relaxed) {
+            Backpressure::Lossless
+        } else {
+            Backpressure::Live
+        }
     }
 
-    /// Switch the backpressure (a stage downstream of a replay follows its source): the
-    /// publisher is replaced by one with the other strategy, connected to the same
-    /// subscribers. Nothing is in flight: every sample was delivered or discarded by `send`.
-    pub fn set_backpressure(&mut self, backpressure: Backpressure) -> Result<(), IpcError> {
-        if backpressure != self.backpressure {
-            self.publisher = publisher(&self.service, &self.name, backpressure)?;
-            let _ = self.publisher.update_connections();
-            self.backpressure = backpressure;
-        }
-        Ok(())
+    /// Switch the backpressure (a stage downstream of a replay follows its source). The same
+    /// publisher and its connections stay; the next full subscriber buffer is waited for or
+    /// discarded accordingly.
+    pub fn set_backpressure(&mut self, backpressure: Backpressure) {
+        self.lossless
+            .store(backpressure == Backpressure::Lossless, Ordering::Relaxed);
     }
 
     /// Publish a copy of `value` and wake the subscribers. Returns how many subscribers got it.
@@ -191,6 +206,15 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outlet<T> {
             .notify()
             .map_err(|e| err(&format!("notify on {}", self.name), e))?;
         Ok(delivered)
+    }
+
+    /// Connect subscribers that came since the last send, delivering the stream's history to
+    /// them: for a publisher that sends rarely (the alerts), so a late subscriber gets what
+    /// it missed without waiting for the next event.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| err(&format!("connecting subscribers to {}", self.name), e))
     }
 
     /// Subscribers currently connected to the stream.

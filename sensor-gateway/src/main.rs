@@ -222,12 +222,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
         Command::CheckConfig { config } => {
-            let (report, ok) = pipeline_config::check_config(&config, None);
-            println!("{report}");
-            if !ok {
-                bail!("{}: not a usable config", config.display());
-            }
-            Ok(())
+            pipeline_config::check_config_command(&config, None).map_err(anyhow::Error::msg)
         }
         Command::Simulate(a) => simulate(a),
         Command::CreepCurves {

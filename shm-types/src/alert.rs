@@ -44,20 +44,125 @@ wire_enum! {
         DryOrWet = 4 => "dry_or_wet",
         /// Low or very low.
         LowOrVeryLow = 5 => "low_or_very_low",
+        /// Wet or low.
+        WetOrLow = 6 => "wet_or_low",
         /// No judgement: the sensors give no answer here.
         Unknown = 255 => "unknown",
     }
 }
 
 impl AdhesionLevel {
+    /// Bit k of the levels it holds: dry 1, wet 2, low 4, very low 8; a pair both of its
+    /// levels; `unknown` none.
+    pub const fn members(self) -> u8 {
+        use AdhesionLevel::*;
+        match self {
+            Dry => 0b0001,
+            Wet => 0b0010,
+            Low => 0b0100,
+            VeryLow => 0b1000,
+            DryOrWet => 0b0011,
+            WetOrLow => 0b0110,
+            LowOrVeryLow => 0b1100,
+            Unknown => 0,
+        }
+    }
+
+    /// The level or pair holding exactly the levels of `members` ([`AdhesionLevel::members`]);
+    /// `unknown` for none, for three or more, and for two that are not neighbours.
+    pub fn of_members(members: u8) -> Self {
+        Self::ALL
+            .iter()
+            .copied()
+            .find(|l| *l != AdhesionLevel::Unknown && l.members() == members)
+            .unwrap_or(AdhesionLevel::Unknown)
+    }
+
     /// Whether the level holds `other` (a pair holds its two members; a level itself).
     pub fn holds(self, other: AdhesionLevel) -> bool {
+        other == self || (other.members() != 0 && other.members() & !self.members() == 0)
+    }
+
+    /// Whether the level is low, very low or their pair: what raises `LOW_ADHESION`.
+    pub fn is_low(self) -> bool {
+        self.members() != 0 && self.members() & !AdhesionLevel::LowOrVeryLow.members() == 0
+    }
+
+    /// Whether the level is dry, wet or their pair: what clears it.
+    pub fn is_not_low(self) -> bool {
+        self.members() != 0 && self.members() & !AdhesionLevel::DryOrWet.members() == 0
+    }
+
+    /// The driver's category of the level: dry rail is good, wet rail expected, low
+    /// adhesion reportable; `wet_or_low` and `unknown` have none.
+    pub fn driver_category(self) -> Option<DriverCategory> {
         use AdhesionLevel::*;
-        self == other
-            || matches!(
-                (self, other),
-                (DryOrWet, Dry) | (DryOrWet, Wet) | (LowOrVeryLow, Low) | (LowOrVeryLow, VeryLow)
-            )
+        match self {
+            Dry | DryOrWet => Some(DriverCategory::Good),
+            Wet => Some(DriverCategory::Expected),
+            Low | VeryLow | LowOrVeryLow => Some(DriverCategory::Reportable),
+            WetOrLow | Unknown => None,
+        }
+    }
+}
+
+wire_enum! {
+    /// The drivers' categories of rail adhesion: good, expected (wet rail: the timetable
+    /// allows for it), reportable (low adhesion: report it to the signaller).
+    DriverCategory, "category" {
+        /// Good adhesion.
+        Good = 1 => "good",
+        /// Expected low adhesion (wet rail).
+        Expected = 2 => "expected",
+        /// Exceptional low adhesion, to be reported.
+        Reportable = 3 => "reportable",
+    }
+}
+
+wire_enum! {
+    /// Why a wheelset's adhesion is `unknown`.
+    UnknownReason, "reason" {
+        /// Judged: not unknown.
+        None = 0 => "",
+        /// The axle neither brakes nor drives, and the sensor set observes no lateral
+        /// creepage (coasting with inertial sensors).
+        NoExcitation = 1 => "no_excitation",
+        /// The axle's wheel radius is not calibrated: no longitudinal creepage.
+        NotCalibrated = 2 => "not_calibrated",
+        /// The estimate or the axle is flagged (failed tachometer, missing torque, off the
+        /// route, another route, a reset).
+        Flagged = 3 => "flagged",
+        /// The track under the vehicle curves.
+        InCurve = 4 => "in_curve",
+        /// Below the lowest speed judged.
+        Slow = 5 => "slow",
+        /// Three or more levels fit as well.
+        Ambiguous = 6 => "ambiguous",
+    }
+}
+
+wire_enum! {
+    /// Which way the vehicle runs along the route's positions when an alert is decided.
+    TravelDirection, "direction" {
+        /// Not known: at rest, no route, or the paper's tangent runs.
+        Unknown = 0 => "unknown",
+        /// Towards larger positions (speed > 0).
+        Increasing = 1 => "increasing",
+        /// Towards smaller positions.
+        Decreasing = 2 => "decreasing",
+    }
+}
+
+impl TravelDirection {
+    /// The direction of a speed along the route (m/s): unknown below 0.1 m/s or NaN.
+    pub fn of_speed(speed: f64) -> Self {
+        if speed > 0.1 {
+            TravelDirection::Increasing
+        } else if speed < -0.1 {
+            TravelDirection::Decreasing
+        } else {
+            TravelDirection::Unknown
+        }
     }
 }
 
@@ -77,16 +182,27 @@ bitflags::bitflags! {
 }
 
 impl WheelsetMask {
+    /// The wheelsets' names, eq 55 order (the model's `Wheelset::name`).
+    pub const NAMES: [&'static str; 4] = ["FF", "FR", "RF", "RR"];
+
     /// The mask of wheelset index `w` (0–3).
     pub fn of(w: usize) -> Self {
         WheelsetMask::from_bits_truncate(1 << w)
+    }
+
+    /// The names of the wheelsets in the set, eq 55 order.
+    pub fn names(self) -> Vec<&'static str> {
+        (0..Self::NAMES.len())
+            .filter(|&w| self.contains(Self::of(w)))
+            .map(|w| Self::NAMES[w])
+            .collect()
     }
 }
 
 /// An alert event.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("creepforce::AdhesionAlert::v2")]
+#[type_name("creepforce::AdhesionAlert::v3")]
 pub struct AdhesionAlert {
     /// [`crate::WIRE_VERSION`].
     pub version: u32,
@@ -96,7 +212,8 @@ pub struct AdhesionAlert {
     pub state: u32,
     /// [`AdhesionLevel`].
     pub level: u32,
-    /// Event number within the monitor's run (kept over restarts with an id file).
+    /// Event number within the monitor's installation (kept over restarts with an id file):
+    /// increasing, never repeated, with gaps after a restart.
     pub id: u64,
     /// Seq of the triggering estimate.
     pub seq: u64,
@@ -120,12 +237,21 @@ pub struct AdhesionAlert {
     pub mu_high: f64,
     /// [`WheelsetMask`] of the wheelsets that point to low adhesion.
     pub wheelsets: u32,
-    /// Reserved, zero.
-    pub reserved: u32,
+    /// [`TravelDirection`] at the decision.
+    pub direction: u32,
+    /// Each wheelset's [`AdhesionLevel`] at the decision (eq 55 order); `unknown` where
+    /// not judged, and for the alerts of the paper's tangent runs, which judge the vehicle.
+    pub wheelset_levels: [u32; 4],
+    /// Each wheelset's [`UnknownReason`] where its level is `unknown`, else 0.
+    pub wheelset_reasons: [u32; 4],
     /// CLOCK_MONOTONIC time of the decision (ns).
     pub decision_ns: u64,
     /// Checksum of the installed route the positions refer to; 0 without a route.
     pub route_checksum: u64,
+    /// The episode: the `id` of the raise that opened it (raise, updates and clear share
+    /// it). An update or clear of an episode raised before the monitor restarted carries
+    /// its own id.
+    pub episode: u64,
 }
 
 impl AdhesionAlert {
@@ -142,6 +268,16 @@ impl AdhesionAlert {
     /// The level.
     pub fn level(&self) -> Result<AdhesionLevel, crate::UnknownValue> {
         AdhesionLevel::from_wire(self.level)
+    }
+
+    /// Wheelset `w`'s level (`w` in 0–3).
+    pub fn wheelset_level(&self, w: usize) -> Result<AdhesionLevel, crate::UnknownValue> {
+        AdhesionLevel::from_wire(self.wheelset_levels[w])
+    }
+
+    /// The direction of travel.
+    pub fn direction(&self) -> Result<TravelDirection, crate::UnknownValue> {
+        TravelDirection::from_wire(self.direction)
     }
 
     /// The wheelsets (unknown bits dropped).

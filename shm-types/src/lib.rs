@@ -23,7 +23,10 @@ pub mod estimate;
 pub mod frame;
 pub mod service;
 
-pub use alert::{AdhesionAlert, AdhesionLevel, AlertKind, AlertState, WheelsetMask};
+pub use alert::{
+    AdhesionAlert, AdhesionLevel, AlertKind, AlertState, DriverCategory, TravelDirection,
+    UnknownReason, WheelsetMask,
+};
 pub use estimate::{
     AxleHealth, EstimateFlags, EstimateHealth, ForceEstimate, LongitudinalEstimate, SmoothedForces,
     SmoothingStatus,
@@ -32,7 +35,7 @@ pub use frame::{FrameFlags, MAX_CHANNELS, SensorFrame};
 pub use service::{ServiceSettings, Stream, service_name, settings};
 
 /// Version of the wire types; bump on any layout change (the type names change with it).
-pub const WIRE_VERSION: u32 = 2;
+pub const WIRE_VERSION: u32 = 3;
 
 /// Wheelsets per vehicle (FF, FR, RF, RR).
 pub const N_WHEELSETS: usize = 4;
@@ -91,6 +94,27 @@ macro_rules! wire_enum {
                 f.write_str(self.name())
             }
         }
+
+        /// As its name.
+        impl serde::Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.name())
+            }
+        }
+
+        /// From its name; any other string is an error that lists the names.
+        impl<'de> serde::Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let text = <std::borrow::Cow<'de, str> as serde::Deserialize>::deserialize(d)?;
+                $name::from_name(&text).ok_or_else(|| {
+                    serde::de::Error::custom(format!(
+                        "unknown {} `{text}`; expected one of: {}",
+                        $field,
+                        [$($text),+].join(", ")
+                    ))
+                })
+            }
+        }
     };
 }
 pub(crate) use wire_enum;
@@ -114,8 +138,11 @@ mod tests {
         assert_eq!(offset_of!(ForceEstimate, smoothed), 456);
         assert_eq!(offset_of!(ForceEstimate, longitudinal), 576);
         assert_eq!(size_of::<ForceEstimate>(), 840);
-        assert_eq!(size_of::<AdhesionAlert>(), 128);
-        assert_eq!(offset_of!(AdhesionAlert, decision_ns), 112);
+        assert_eq!(size_of::<AdhesionAlert>(), 168);
+        assert_eq!(offset_of!(AdhesionAlert, wheelset_levels), 112);
+        assert_eq!(offset_of!(AdhesionAlert, wheelset_reasons), 128);
+        assert_eq!(offset_of!(AdhesionAlert, decision_ns), 144);
+        assert_eq!(offset_of!(AdhesionAlert, episode), 160);
     }
 
     #[test]
@@ -131,7 +158,7 @@ mod tests {
         );
         assert_eq!(
             unsafe { AdhesionAlert::type_name() },
-            "creepforce::AdhesionAlert::v2"
+            "creepforce::AdhesionAlert::v3"
         );
         assert_eq!(service_name("42", Stream::Frames), "train/42/frames");
     }
@@ -148,6 +175,28 @@ mod tests {
         }
         assert!(AdhesionLevel::DryOrWet.holds(AdhesionLevel::Wet));
         assert!(!AdhesionLevel::DryOrWet.holds(AdhesionLevel::Low));
+        assert!(AdhesionLevel::WetOrLow.holds(AdhesionLevel::Low));
+        assert!(AdhesionLevel::Unknown.holds(AdhesionLevel::Unknown));
+        assert!(!AdhesionLevel::Unknown.holds(AdhesionLevel::Dry));
+        assert!(!AdhesionLevel::Dry.holds(AdhesionLevel::Unknown));
+        assert!(!AdhesionLevel::Low.holds(AdhesionLevel::LowOrVeryLow));
+        for l in AdhesionLevel::ALL {
+            assert_eq!(AdhesionLevel::of_members(l.members()), *l);
+        }
+        // Dry and low are not neighbours: no pair holds them.
+        assert_eq!(AdhesionLevel::of_members(0b0101), AdhesionLevel::Unknown);
+        assert!(AdhesionLevel::LowOrVeryLow.is_low() && AdhesionLevel::VeryLow.is_low());
+        assert!(AdhesionLevel::DryOrWet.is_not_low() && !AdhesionLevel::Unknown.is_not_low());
+        assert!(!AdhesionLevel::WetOrLow.is_low() && !AdhesionLevel::WetOrLow.is_not_low());
+        assert_eq!(AdhesionLevel::WetOrLow.driver_category(), None);
+        assert_eq!(
+            AdhesionLevel::LowOrVeryLow.driver_category(),
+            Some(DriverCategory::Reportable)
+        );
+        assert_eq!(
+            AdhesionLevel::Wet.driver_category(),
+            Some(DriverCategory::Expected)
+        );
         assert_eq!(
             AlertState::from_wire(7),
             Err(UnknownValue {

@@ -39,6 +39,10 @@ pub struct ServiceSettings {
     pub max_subscribers: usize,
     /// Most nodes.
     pub max_nodes: usize,
+    /// Samples the publisher keeps and delivers to a subscriber that connects later (at most
+    /// the subscriber buffer): 0 for the 1 kHz streams; the alerts keep theirs, so the fleet
+    /// uplink, restarted, receives what was raised while it was down.
+    pub history: usize,
 }
 
 /// The default settings of a stream.
@@ -49,12 +53,14 @@ pub const fn settings(stream: Stream) -> ServiceSettings {
             max_publishers: 2,
             max_subscribers: 8,
             max_nodes: 16,
+            history: 0,
         },
         Stream::Alerts => ServiceSettings {
             subscriber_buffer: 256,
             max_publishers: 2,
             max_subscribers: 8,
             max_nodes: 16,
+            history: 128,
         },
     }
 }

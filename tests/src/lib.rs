@@ -236,3 +236,15 @@ pub fn alone() -> std::sync::RwLockWriteGuard<'static, ()> {
 pub fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
     RUN_LOCK.read().unwrap_or_else(|e| e.into_inner())
 }
+
+/// Poll `probe` every 50 ms until it gives `Some`, or panic with `what` after `limit`.
+pub fn eventually<T>(what: &str, limit: Duration, mut probe: impl FnMut() -> Option<T>) -> T {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = probe() {
+            return v;
+        }
+        assert!(start.elapsed() < limit, "{what}: not within {limit:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}

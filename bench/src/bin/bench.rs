@@ -130,6 +130,29 @@ enum Cmd {
         #[command(flatten)]
         out: Output,
     },
+    /// N simulated vehicles (the product's uplink session each, its own MQTT connection,
+    /// the `demo` route's recorded alerts time-shifted) through `embedded-broker` into
+    /// `adhesion-map`: alert-to-map latency, messages per second, loss; faults on request.
+    Fleet {
+        /// Simulated vehicles.
+        #[arg(long, default_value_t = 10)]
+        vehicles: usize,
+        /// Seconds over which the vehicles start and repeat their alert streams.
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// Cut every vehicle's link (a loopback proxy) at a third of the duration, this long (s).
+        #[arg(long)]
+        cut_link: Option<f64>,
+        /// SIGKILL the broker at two thirds of the duration; restart it 1 s later.
+        #[arg(long)]
+        kill_broker: bool,
+        /// The vehicles' re-send interval without acknowledgement (s).
+        #[arg(long, default_value_t = 5.0)]
+        resend_after: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// (internal) The subscriber process of `bench latency`.
     #[command(hide = true)]
     Peer {
@@ -183,6 +206,24 @@ fn run(cli: Cli) -> Result<()> {
             duration,
             out,
         } => simulator(&route, repeats, duration, &out),
+        Cmd::Fleet {
+            vehicles,
+            duration,
+            cut_link,
+            kill_broker,
+            resend_after,
+            json,
+        } => fleet(
+            &bench::fleet::FleetOptions {
+                vehicles,
+                duration_s: duration,
+                cut_link_s: cut_link,
+                kill_broker,
+                resend_after_s: resend_after,
+                drain_timeout_s: 120.0,
+            },
+            json,
+        ),
         Cmd::Peer {
             transport,
             name,
@@ -190,6 +231,36 @@ fn run(cli: Cli) -> Result<()> {
             hist_out,
         } => peer(&transport, &name, payload, &hist_out),
     }
+}
+
+fn fleet(o: &bench::fleet::FleetOptions, json_out: bool) -> Result<()> {
+    let scratch = bench::fleet::scratch_dir()?;
+    let r = bench::fleet::run_fleet(o, &bench::fleet::sibling_dir()?, scratch.path())?;
+    if json_out {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "fleet: {} vehicles, {} alert events sent, {} in the map ({} re-sends de-duplicated), {} dropped by full queues; {}",
+            r.vehicles,
+            r.alerts_sent,
+            r.alerts_received_unique,
+            r.alerts_duplicates,
+            r.alerts_dropped,
+            if r.drained {
+                "every queue drained"
+            } else {
+                "NOT every queue drained"
+            }
+        );
+        println!(
+            "alert → map: p50 {:.0} ms, p99 {:.0} ms, max {:.0} ms; {:.1} messages/s over {:.1} s",
+            r.p50_ms, r.p99_ms, r.max_ms, r.msgs_per_s, r.elapsed_s
+        );
+        for f in &r.faults {
+            println!("fault: {f}");
+        }
+    }
+    Ok(())
 }
 
 /// Median, p99 and largest of per-step times recorded in ns, as µs.
@@ -428,7 +499,7 @@ fn pipeline_report(
 ) -> Result<Value> {
     let opts = PipelineOptions {
         scenario: "dry".into(),
-        duration,
+        duration: Some(duration),
         source,
         pace: None,
         rate: Some(rate),
@@ -714,6 +785,42 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         let name = format!("estimator-{name}");
         report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
+    }
+    // The main job: all of `demo` with the onboard set (the braking onto the leaf patch
+    // included), the estimator's work per frame and the route monitor's per record (the
+    // longitudinal evidence, the curvature under the vehicle, the fusion, the alerts) side by
+    // side.
+    {
+        let demo = Route::preset("demo")?;
+        let run = RouteRun {
+            sensors: SensorSet::Onboard,
+            ..RouteRun::standard(demo.clone())
+        };
+        let mut stage = EstimatorStage::new(StageSettings {
+            route: Some(demo.clone()),
+            ..StageSettings::shipped()
+        });
+        let mut h = histogram();
+        let mut records = Vec::new();
+        for s in RouteSimulation::new(&params, &run)? {
+            let fr = s.frame();
+            let t = Instant::now();
+            let r = std::hint::black_box(stage.estimate(&fr, SensorSet::Onboard)?);
+            h.saturating_record(t.elapsed().as_nanos() as u64);
+            records.push(r);
+        }
+        report.insert("estimator-onboard-demo-run".into(), step_times(&h));
+        hists.push(("estimator-onboard-demo-run".into(), h));
+        let law = demo.creep_law();
+        let mut m = Monitor::on_route(&params, 1e3, MonitorSettings::shipped(), demo, law);
+        let mut h = histogram();
+        for r in &records {
+            let t = Instant::now();
+            std::hint::black_box(m.push_estimate(r));
+            h.saturating_record(t.elapsed().as_nanos() as u64);
+        }
+        report.insert("monitor-onboard-demo-route".into(), step_times(&h));
+        hists.push(("monitor-onboard-demo-route".into(), h));
     }
     // The onboard set's longitudinal part alone, on the same frames: the radius calibration
     // and the longitudinal estimation (four axle filters, the speed filter, the gain fit),

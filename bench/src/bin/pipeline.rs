@@ -1,6 +1,8 @@
 //! `pipeline`: the main job. Starts the three processes pinned for 2 cores (gateway and
-//! monitor on core 0, estimator on core 1), runs a scenario, prints the alerts as they arrive
-//! and the latency and frame-accounting summary at the end, and stops all three cleanly.
+//! monitor on core 0, estimator on core 1), runs the `demo` route with the onboard sensors (or
+//! a scenario of the paper, or a recorded run), prints the alerts as they arrive with their
+//! position and μ, and the latency and frame-accounting summary at the end, and stops all
+//! three cleanly.
 
 use std::path::PathBuf;
 
@@ -17,21 +19,23 @@ use clap::Parser;
     about = "Run sensor-gateway → estimator → adhesion-monitor over iceoryx2 on a simulated or recorded run."
 )]
 struct Args {
-    /// Scenario of the simulated vehicle: dry, wet, low, very-low, switching or a scenario file.
-    #[arg(long, default_value = "switching")]
-    scenario: String,
-    /// Duration of the simulated run (s).
-    #[arg(long, default_value_t = 40.0)]
-    duration: f64,
-    /// Replay this frames CSV instead of simulating (at `--pace`, default max), or run a route
-    /// live: `route:demo`, `route:line` or `route:<file>` (the onboard sensors unless
-    /// `--sensors`; `--duration` cuts it).
+    /// Run a scenario of the paper on tangent track instead of the route: dry, wet, low,
+    /// very-low, switching (40 s of the paper's Fig 5 run) or a scenario file.
+    #[arg(long, conflicts_with = "source")]
+    scenario: Option<String>,
+    /// Duration of the simulated run (s) [default: the whole route; 40 s for a scenario].
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The source: a route run live, `route:demo` (the default), `route:line` or
+    /// `route:<file>` (the onboard sensors unless `--sensors`; `--duration` cuts it), or a
+    /// frames CSV to replay (at `--pace`, default max).
     #[arg(long)]
     source: Option<String>,
     /// Pace: realtime, max or a speed-up factor.
     #[arg(long)]
     pace: Option<String>,
-    /// Sensor set of the simulated vehicle: full-state or inertial.
+    /// Sensor set of the simulated vehicle: onboard, full-state-onboard (routes); full-state
+    /// or inertial (scenarios).
     #[arg(long)]
     sensors: Option<String>,
     /// Estimator busy-polls instead of sleeping on its WaitSet.
@@ -62,11 +66,65 @@ fn main() -> ExitCode {
     }
 }
 
+/// One alert as the driver's display would show it: kind, state, level and category,
+/// position and span, wheelsets, μ and its band. A line that is not an alert is printed as
+/// it came.
+fn alert_line(line: &str) -> String {
+    let Ok(a) = serde_json::from_str::<serde_json::Value>(line) else {
+        return format!("ALERT {line}");
+    };
+    let num = |k: &str| a[k].as_f64();
+    let text = |k: &str| a[k].as_str().unwrap_or("");
+    let mut out = format!(
+        "ALERT #{} {} {} t {:.1} s",
+        a["id"],
+        text("alert"),
+        text("state"),
+        num("t_s").unwrap_or(f64::NAN)
+    );
+    if text("alert") != "LOW_ADHESION" {
+        return out;
+    }
+    out += &format!(" level {}", text("level"));
+    if let Some(c) = a["category"].as_str() {
+        out += &format!(" ({c})");
+    }
+    if let Some(p) = num("position_m") {
+        out += &format!(" at {p:.0} m");
+    }
+    if let (Some(s), Some(e)) = (num("span_start_m"), num("span_end_m")) {
+        out += &format!(" span {s:.0}–{e:.0} m");
+    }
+    let wheelsets: Vec<&str> = a["wheelsets"]
+        .as_array()
+        .map(|w| w.iter().filter_map(|x| x.as_str()).collect())
+        .unwrap_or_default();
+    if !wheelsets.is_empty() {
+        out += &format!(" wheelsets {}", wheelsets.join(" "));
+    }
+    if let Some(mu) = num("mu") {
+        out += &format!(" μ {mu:.3}");
+        if let (Some(lo), Some(hi)) = (num("mu_low"), num("mu_high")) {
+            out += &format!(" [{lo:.3}, {hi:.3}]");
+        }
+    }
+    out
+}
+
 fn run(a: Args) -> Result<()> {
+    // The route by default; a scenario runs 40 s unless told.
+    let (scenario, source, duration) = match (a.scenario, a.source) {
+        (Some(sc), _) => (sc, None, Some(a.duration.unwrap_or(40.0))),
+        (None, source) => (
+            String::new(),
+            Some(source.unwrap_or_else(|| "route:demo".into())),
+            a.duration,
+        ),
+    };
     let opts = PipelineOptions {
-        scenario: a.scenario,
-        duration: a.duration,
-        source: a.source,
+        scenario,
+        duration,
+        source,
         pace: a.pace,
         rate: None,
         sensors: a.sensors,
@@ -81,7 +139,7 @@ fn run(a: Args) -> Result<()> {
         &opts,
         Box::new(move |line| {
             if !json {
-                println!("ALERT {line}");
+                println!("{}", alert_line(&line));
             }
         }),
     )?;
@@ -128,9 +186,25 @@ fn run(a: Args) -> Result<()> {
              on a shared VM, a process can be descheduled for longer than the 50 ms threshold"
         );
     }
-    if e["unassessable"].as_u64().unwrap_or(0) > 0 {
+    let j = &report["judgement"];
+    let windows = v(&j["windows"]);
+    if windows > 0 {
         println!(
-            "adhesion not judged from {} estimates: their sensor set measures no yaw relative to the track (inertial, onboard)",
+            "judgement on the route: {windows} windows of 0.2 s, {} of {} wheelset-windows judged (the rest unknown: coasting, in curves, slow, not calibrated), {} flagged ({} estimates of another route), {} where the lateral and longitudinal evidence disagreed",
+            v(&j["wheelsets_judged"]),
+            4 * windows,
+            v(&j["wheelsets_flagged"]),
+            v(&j["estimates_other_route"]),
+            v(&j["evidence_conflicts"])
+        );
+        if e["unassessable"].as_u64().unwrap_or(0) > 0 {
+            println!(
+                "the sensor set measures no yaw relative to the track (onboard): the lateral creepage is unobserved, and each wheelset is judged from its longitudinal force and creepage while it brakes or drives"
+            );
+        }
+    } else if e["unassessable"].as_u64().unwrap_or(0) > 0 {
+        println!(
+            "adhesion not judged from {} estimates: their sensor set measures no yaw relative to the track (inertial, onboard), and no route is installed",
             v(&e["unassessable"])
         );
     }

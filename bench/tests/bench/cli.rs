@@ -160,3 +160,26 @@ fn throughput_reports_replay_and_live_rates() {
     assert!(live[0]["lost"].as_u64().is_some() && live[0]["published"].as_u64().unwrap() > 900);
     assert!(number(&v, "live_max_zero_loss_hz") >= 0.0);
 }
+
+#[test]
+fn fleet_reports_every_alert_in_the_map_and_its_latency() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let v = bench(&["fleet", "--vehicles", "3", "--duration", "6", "--json"]);
+    for key in [
+        "alerts_sent",
+        "alerts_received_unique",
+        "summaries_sent",
+        "summaries_received",
+        "summaries_dropped",
+        "p50_ms",
+        "p99_ms",
+        "msgs_per_s",
+    ] {
+        assert!(v.get(key).is_some(), "`{key}` missing in {v}");
+    }
+    let sent = number(&v, "alerts_sent");
+    assert!(sent > 0.0, "{v}");
+    assert_eq!(number(&v, "alerts_received_unique"), sent, "{v}");
+    assert_eq!(v["drained"], true, "{v}");
+    assert!(number(&v, "p50_ms") <= number(&v, "p99_ms"), "{v}");
+}

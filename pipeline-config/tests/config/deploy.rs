@@ -27,6 +27,7 @@ fn units_match_the_example_config() {
         ("gateway", "sensor-gateway", c.gateway.cpu),
         ("estimator", "estimator", c.estimator.cpu),
         ("monitor", "adhesion-monitor", c.monitor.cpu),
+        ("uplink", "fleet-uplink", c.uplink.cpu),
     ] {
         let u = unit(name);
         let bin = format!("/opt/creepforce/bin/{binary}");
@@ -55,6 +56,21 @@ fn units_match_the_example_config() {
         c.estimator.cpu, c.gateway.cpu,
         "the estimator has its own core"
     );
+    assert_ne!(
+        c.estimator.cpu, c.uplink.cpu,
+        "the uplink stays off the estimator's core"
+    );
+    let target = std::fs::read_to_string(format!(
+        "{}/../deploy/creepforce.target",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .expect("creepforce.target");
+    for name in ["gateway", "estimator", "monitor", "uplink"] {
+        assert!(
+            target.contains(&format!("creepforce-{name}.service")),
+            "the target wants {name}"
+        );
+    }
     assert_eq!(
         value(&unit("estimator"), "LimitRTPRIO"),
         ["99"],

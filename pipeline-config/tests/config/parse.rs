@@ -37,6 +37,11 @@ fn the_example_in_deploy_parses_without_problems() {
     d.monitor.alerts = None;
     d.monitor.hist_log = None;
     d.monitor.alert_ids = None;
+    d.uplink.cpu = None;
+    d.uplink.broker_host = "127.0.0.1".into();
+    d.uplink.broker_port = 1883;
+    d.uplink.queue_dir = None;
+    d.uplink.tls = None;
     assert_eq!(d, Config::default());
 }
 
@@ -86,9 +91,45 @@ update_after_s = 0.3
 min_confidence = 0.9
 single_wheelset_confidence = 0.95
 evidence_threshold = 12
+[uplink]
+cpu = 0
+broker_host = "mqtt.local"
+broker_port = 8883
+fleet = "north"
+route_id = "line"
+queue_dir = "q"
+queue_max_events = 500
+status_every_s = 2
+keep_alive_s = 7
+resend_after_s = 12
+tls_ca = "ca.pem"
+tls_cert = "v.pem"
+tls_key = "v.key"
+summary_json = "u.json"
 "#;
     let (c, problems) = parse(text);
     assert!(problems.is_empty(), "{problems:?}");
+    let u = &c.uplink;
+    assert_eq!(
+        (
+            u.cpu,
+            u.broker_host.as_str(),
+            u.broker_port,
+            u.fleet.as_str(),
+            u.route_id.as_deref()
+        ),
+        (Some(0), "mqtt.local", 8883, "north", Some("line"))
+    );
+    assert_eq!(
+        (
+            u.queue_max_events,
+            u.status_every_s,
+            u.keep_alive_s,
+            u.resend_after_s
+        ),
+        (500, 2.0, 7, 12.0)
+    );
+    assert!(u.queue_dir.is_some() && u.tls.is_some() && u.summary_json.is_some());
     assert_eq!(c.vehicle_id, "ice-7");
     assert_eq!(
         (
@@ -382,4 +423,16 @@ proptest! {
             prop_assert_eq!(format!("{:?}", c.vehicle_id), v.clone());
         }
     }
+}
+
+#[test]
+fn uplink_keys_are_checked() {
+    let (_, problems) = parse("[uplink]\nfleet = \"a/b\"\ntls_ca = \"ca.pem\"\nbroker_port = 0\n");
+    let keys: Vec<&str> = problems.iter().map(|p| p.key.as_str()).collect();
+    assert!(keys.contains(&"uplink.fleet"), "{problems:?}");
+    assert!(keys.contains(&"uplink.broker_port"), "{problems:?}");
+    assert!(
+        problems.iter().any(|p| p.message.contains("all three")),
+        "TLS needs all three files: {problems:?}"
+    );
 }

@@ -2,11 +2,14 @@
 //! side): the real binaries over iceoryx2 shared memory, the examples, bad input, the fuzz
 //! run and the alert targets. Each test holds [`tests::alone`] or [`tests::shared`].
 
+mod backpressure;
 mod bad_input;
 mod config;
 mod examples;
+mod fleet;
 mod fuzz;
 mod liveness;
 mod pipeline;
+mod route_targets;
 mod targets;
 mod wakeups;

@@ -263,23 +263,32 @@ fn run_three(
     gateway_source: &[&str],
     estimator_extra: &[&str],
 ) -> (serde_json::Value, serde_json::Value, serde_json::Value) {
+    run_three_with(d, v, gateway_source, estimator_extra, &[])
+}
+
+/// [`run_three`] with more arguments for the monitor.
+fn run_three_with(
+    d: &Path,
+    v: &str,
+    gateway_source: &[&str],
+    estimator_extra: &[&str],
+    monitor_extra: &[&str],
+) -> (serde_json::Value, serde_json::Value, serde_json::Value) {
     let summary = |name: &str| d.join(name);
     let (mon_json, est_json, gw_json) =
         (summary("mon.json"), summary("est.json"), summary("gw.json"));
-    let mut mon = spawn(
-        "adhesion-monitor",
-        &[
-            "run",
-            "--vehicle-id",
-            v,
-            "--exit-on-eos",
-            "--cpu",
-            "0",
-            "--summary-json",
-            s(&mon_json),
-        ],
-        Some(&d.join("alerts.jsonl")),
-    );
+    let mut mon_args = vec![
+        "run",
+        "--vehicle-id",
+        v,
+        "--exit-on-eos",
+        "--cpu",
+        "0",
+        "--summary-json",
+        s(&mon_json),
+    ];
+    mon_args.extend_from_slice(monitor_extra);
+    let mut mon = spawn("adhesion-monitor", &mon_args, Some(&d.join("alerts.jsonl")));
     let mut est_args = vec![
         "run",
         "--vehicle-id",
@@ -396,6 +405,72 @@ fn a_route_runs_through_the_pipeline_with_the_onboard_sensors() {
             .iter()
             .all(|v| v.parse::<f64>().unwrap().is_finite())
     );
+}
+
+#[test]
+fn the_demo_route_raises_low_adhesion_on_its_leaf_patch_through_shared_memory_as_offline() {
+    // The main job's run: all of `demo` with the onboard sensors, live from the gateway's
+    // simulation. The trailer axles brake onto the leaf patch from 1300 m: LOW_ADHESION
+    // raised there with its span, wheelsets and μ, nowhere else; the alerts through shared
+    // memory are those of the recorded estimates replayed offline.
+    let _run = tests::alone();
+    let d = tmp("route-alerts");
+    let (_, est, mon) = run_three_with(
+        &d,
+        "xproc-route-alerts",
+        &["--source", "route:demo", "--pace", "max"],
+        &["--record", s(&d.join("est.csv")), "--route", "demo"],
+        &["--route", "demo"],
+    );
+    assert!(est["frames_received"].as_u64().unwrap() > 100_000);
+    assert!(mon["judgement_windows"].as_u64().unwrap() > 500);
+    assert!(mon["wheelsets_judged"].as_u64().unwrap() > 100);
+    assert_eq!(mon["estimates_other_route"], 0);
+    let live: Vec<serde_json::Value> = std::fs::read_to_string(d.join("alerts.jsonl"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .filter(|a: &serde_json::Value| a["alert"] == "LOW_ADHESION")
+        .collect();
+    let raised: Vec<_> = live.iter().filter(|a| a["state"] == "raised").collect();
+    assert_eq!(raised.len(), 1, "{live:?}");
+    let a = raised[0];
+    let (start, end) = (
+        a["span_start_m"].as_f64().unwrap(),
+        a["span_end_m"].as_f64().unwrap(),
+    );
+    assert!(start > 1290.0 && end < 1400.0 && start < end, "{a}");
+    assert!(matches!(
+        a["level"].as_str().unwrap(),
+        "low" | "low_or_very_low"
+    ));
+    assert_eq!(a["category"], "reportable");
+    assert!(a["mu"].as_f64().unwrap() <= 0.06, "{a}");
+    assert!(!a["wheelsets"].as_array().unwrap().is_empty());
+    // The same estimates replayed offline give the same alerts, field for field but the id
+    // (the process numbers its liveness alerts in the same sequence).
+    let no_id = |mut a: serde_json::Value| {
+        a.as_object_mut().unwrap().remove("id");
+        a
+    };
+    let live: Vec<_> = live.into_iter().map(no_id).collect();
+    let o = Command::new(bin("adhesion-monitor"))
+        .args([
+            "offline",
+            "--estimates",
+            s(&d.join("est.csv")),
+            "--route",
+            "demo",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let offline: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| no_id(serde_json::from_str(l).unwrap()))
+        .collect();
+    assert_eq!(live, offline);
 }
 
 #[test]

@@ -25,9 +25,9 @@ fn run(
     let mut m = Monitor::new(&p, scenario.rate, MonitorSettings::shipped());
     let (mut decisions, mut alerts) = (Vec::new(), Vec::new());
     for r in &records {
-        let (d, a) = m.push_estimate(r);
-        decisions.extend(d);
-        alerts.extend(a);
+        let step = m.push_estimate(r);
+        decisions.extend(step.decision);
+        alerts.extend(step.alert);
     }
     // The smoother's design is the filter's: no frame off its gain after the first second.
     let passed_on = records
@@ -227,9 +227,12 @@ fn inertial_estimates_are_not_judged() {
     for r in &records {
         assert!(r.health().contains(EstimateHealth::CREEPAGE_UNMEASURED));
         assert_eq!(r.smoothed.status(), SmoothingStatus::Off);
-        let (d, a) = m.push_estimate(r);
-        assert!(a.is_none(), "alert from inertial estimates: {a:?}");
-        if let Some(d) = d {
+        let step = m.push_estimate(r);
+        assert!(
+            step.alert.is_none(),
+            "alert from inertial estimates: {step:?}"
+        );
+        if let Some(d) = step.decision {
             assert_eq!((d.level, d.informative, d.low_evidence), (None, 0, 0.0));
         }
     }

@@ -1,0 +1,394 @@
+//! The map's SQLite store (schema in docs/fleet.md).
+//!
+//! Every alert event is stored once, keyed by (vehicle, event): a re-sent event is a
+//! counted duplicate. Per vehicle the store keeps the acknowledgement watermark: the
+//! highest event such that it and every one before it is stored, or was dropped on the
+//! vehicle (the message's `oldest_queued` says which were).
+
+use std::path::Path;
+
+use fleet_protocol::{AlertMessage, StatusMessage};
+use rusqlite::{Connection, OptionalExtension, params};
+
+/// A store failure, with what was being done.
+#[derive(Debug, thiserror::Error)]
+#[error("{context}: {source}")]
+pub struct StoreError {
+    context: String,
+    #[source]
+    source: rusqlite::Error,
+}
+
+trait Context<T> {
+    fn context(self, what: &str) -> Result<T, StoreError>;
+}
+
+impl<T> Context<T> for Result<T, rusqlite::Error> {
+    fn context(self, what: &str) -> Result<T, StoreError> {
+        self.map_err(|source| StoreError {
+            context: what.into(),
+            source,
+        })
+    }
+}
+
+const SCHEMA: &str = "
+CREATE TABLE IF NOT EXISTS alert_events (
+    vehicle TEXT NOT NULL,
+    event INTEGER NOT NULL,
+    episode INTEGER NOT NULL,
+    alert_id INTEGER NOT NULL,
+    kind TEXT NOT NULL,
+    state TEXT NOT NULL,
+    level TEXT NOT NULL,
+    confidence REAL NOT NULL,
+    route TEXT,
+    direction TEXT NOT NULL,
+    span_low_m REAL,
+    span_high_m REAL,
+    utc_ms INTEGER NOT NULL,
+    received_utc_ms INTEGER NOT NULL,
+    payload TEXT NOT NULL,
+    PRIMARY KEY (vehicle, event)
+);
+CREATE INDEX IF NOT EXISTS alert_events_by_route_time ON alert_events (route, utc_ms);
+CREATE TABLE IF NOT EXISTS vehicles (
+    vehicle TEXT PRIMARY KEY,
+    acked INTEGER NOT NULL DEFAULT 0,
+    status TEXT,
+    status_utc_ms INTEGER
+);
+";
+
+/// What storing one alert event did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Stored {
+    /// It was new (not a re-send).
+    pub new: bool,
+    /// The vehicle's watermark after it (what to acknowledge).
+    pub acked: u64,
+}
+
+/// One stored alert event, as the API lists it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StoredAlert {
+    /// The vehicle.
+    pub vehicle: String,
+    /// Its event number.
+    pub event: u64,
+    /// The message.
+    pub message: AlertMessage,
+    /// When the map stored it (UTC ms).
+    pub received_utc_ms: i64,
+}
+
+/// A vehicle as the map knows it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct VehicleRow {
+    /// The vehicle id.
+    pub vehicle: String,
+    /// Its acknowledgement watermark.
+    pub acked: u64,
+    /// Its last status, if any.
+    pub status: Option<serde_json::Value>,
+}
+
+/// The store.
+pub struct Store {
+    db: Connection,
+}
+
+impl Store {
+    /// Open (creating) the database at `path`; `None`: in memory.
+    pub fn open(path: Option<&Path>) -> Result<Self, StoreError> {
+        let db = match path {
+            Some(p) => Connection::open(p).context(&format!("opening {}", p.display()))?,
+            None => Connection::open_in_memory().context("opening an in-memory database")?,
+        };
+        // WAL: the HTTP threads read while the subscriber writes. synchronous=NORMAL in WAL
+        // mode: a committed event survives a crash of the process; a power cut may lose the
+        // last transactions, which the vehicles then send again (they are not yet
+        // acknowledged: the acknowledgement follows the commit).
+        db.pragma_update(None, "journal_mode", "WAL")
+            .context("setting WAL mode")?;
+        db.pragma_update(None, "synchronous", "NORMAL")
+            .context("setting synchronous")?;
+        db.busy_timeout(std::time::Duration::from_secs(5))
+            .context("setting the busy timeout")?;
+        db.execute_batch(SCHEMA).context("creating the schema")?;
+        Ok(Store { db })
+    }
+
+    /// Store one alert event received at `received_utc_ms`.
+    pub fn store_alert(
+        &mut self,
+        m: &AlertMessage,
+        received_utc_ms: i64,
+    ) -> Result<Stored, StoreError> {
+        let tx = self.db.transaction().context("starting a transaction")?;
+        let payload = serde_json::to_string(m).unwrap_or_default();
+        let span = m.span();
+        let new = tx
+            .execute(
+                "INSERT OR IGNORE INTO alert_events (vehicle, event, episode, alert_id, kind, state, level, confidence, route, direction, span_low_m, span_high_m, utc_ms, received_utc_ms, payload)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
+                params![
+                    m.vehicle,
+                    m.event as i64,
+                    m.episode as i64,
+                    m.alert_id as i64,
+                    m.kind.name(),
+                    m.state.name(),
+                    m.level.name(),
+                    m.confidence,
+                    m.route,
+                    m.direction.name(),
+                    span.map(|s| s.0),
+                    span.map(|s| s.1),
+                    m.utc_ms,
+                    received_utc_ms,
+                    payload
+                ],
+            )
+            .context("storing an alert event")?
+            == 1;
+        tx.execute(
+            "INSERT OR IGNORE INTO vehicles (vehicle) VALUES (?1)",
+            params![m.vehicle],
+        )
+        .context("adding the vehicle")?;
+        let mut acked: u64 = tx
+            .query_row(
+                "SELECT acked FROM vehicles WHERE vehicle = ?1",
+                params![m.vehicle],
+                |r| r.get::<_, i64>(0),
+            )
+            .context("reading the watermark")? as u64;
+        // Below the vehicle's oldest queued event, nothing more will come.
+        acked = acked.max(m.oldest_queued.saturating_sub(1));
+        {
+            let mut next = tx
+                .prepare_cached("SELECT 1 FROM alert_events WHERE vehicle = ?1 AND event = ?2")
+                .context("preparing the watermark query")?;
+            while next
+                .exists(params![m.vehicle, (acked + 1) as i64])
+                .context("advancing the watermark")?
+            {
+                acked += 1;
+            }
+        }
+        tx.execute(
+            "UPDATE vehicles SET acked = ?2 WHERE vehicle = ?1",
+            params![m.vehicle, acked as i64],
+        )
+        .context("writing the watermark")?;
+        tx.commit().context("committing")?;
+        Ok(Stored { new, acked })
+    }
+
+    /// Keep a vehicle's last status.
+    pub fn store_status(
+        &mut self,
+        s: &StatusMessage,
+        received_utc_ms: i64,
+    ) -> Result<(), StoreError> {
+        let text = serde_json::to_string(s).unwrap_or_default();
+        self.db
+            .execute(
+                "INSERT INTO vehicles (vehicle, status, status_utc_ms) VALUES (?1, ?2, ?3)
+                 ON CONFLICT (vehicle) DO UPDATE SET status = ?2, status_utc_ms = ?3",
+                params![s.vehicle, text, received_utc_ms],
+            )
+            .context("storing a status")?;
+        Ok(())
+    }
+
+    /// The watermark of `vehicle` (0 if unknown).
+    pub fn acked(&self, vehicle: &str) -> Result<u64, StoreError> {
+        Ok(self
+            .db
+            .query_row(
+                "SELECT acked FROM vehicles WHERE vehicle = ?1",
+                params![vehicle],
+                |r| r.get::<_, i64>(0),
+            )
+            .optional()
+            .context("reading the watermark")?
+            .unwrap_or(0) as u64)
+    }
+
+    /// The LOW_ADHESION events on `route` with `utc_ms` in `[since, until]`, oldest first,
+    /// at most `limit`.
+    pub fn alerts(
+        &self,
+        route: &str,
+        since: i64,
+        until: i64,
+        limit: usize,
+    ) -> Result<Vec<StoredAlert>, StoreError> {
+        let mut q = self
+            .db
+            .prepare_cached(
+                "SELECT vehicle, event, payload, received_utc_ms FROM alert_events
+                 WHERE route = ?1 AND kind = 'LOW_ADHESION' AND utc_ms BETWEEN ?2 AND ?3
+                 ORDER BY utc_ms, vehicle, event LIMIT ?4",
+            )
+            .context("preparing the alerts query")?;
+        let rows = q
+            .query_map(params![route, since, until, limit as i64], |r| {
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, i64>(1)?,
+                    r.get::<_, String>(2)?,
+                    r.get::<_, i64>(3)?,
+                ))
+            })
+            .context("querying the alerts")?;
+        let mut out = Vec::new();
+        for row in rows {
+            let (vehicle, event, payload, received) = row.context("reading an alert")?;
+            // Stored by this map from a decoded message: it decodes.
+            if let Ok(message) = fleet_protocol::decode_alert(payload.as_bytes()) {
+                out.push(StoredAlert {
+                    vehicle,
+                    event: event as u64,
+                    message,
+                    received_utc_ms: received,
+                });
+            }
+        }
+        Ok(out)
+    }
+
+    /// Every vehicle, by id.
+    pub fn vehicles(&self) -> Result<Vec<VehicleRow>, StoreError> {
+        let mut q = self
+            .db
+            .prepare_cached("SELECT vehicle, acked, status FROM vehicles ORDER BY vehicle")
+            .context("preparing the vehicles query")?;
+        let rows = q
+            .query_map([], |r| {
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, i64>(1)?,
+                    r.get::<_, Option<String>>(2)?,
+                ))
+            })
+            .context("querying the vehicles")?;
+        let mut out = Vec::new();
+        for row in rows {
+            let (vehicle, acked, status) = row.context("reading a vehicle")?;
+            out.push(VehicleRow {
+                vehicle,
+                acked: acked as u64,
+                status: status.and_then(|s| serde_json::from_str(&s).ok()),
+            });
+        }
+        Ok(out)
+    }
+
+    /// Alert events stored.
+    pub fn alert_count(&self) -> Result<u64, StoreError> {
+        Ok(self
+            .db
+            .query_row("SELECT COUNT(*) FROM alert_events", [], |r| {
+                r.get::<_, i64>(0)
+            })
+            .context("counting")? as u64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fleet_protocol::ALERT_SCHEMA;
+    use shm_types::{AdhesionLevel, AlertKind, AlertState, TravelDirection};
+
+    pub(crate) fn message(vehicle: &str, event: u64, oldest: u64) -> AlertMessage {
+        AlertMessage {
+            schema: ALERT_SCHEMA.into(),
+            vehicle: vehicle.into(),
+            event,
+            oldest_queued: oldest,
+            episode: 1,
+            alert_id: event,
+            kind: AlertKind::LowAdhesion,
+            state: AlertState::Raised,
+            level: AdhesionLevel::Low,
+            category: AdhesionLevel::Low.driver_category(),
+            confidence: 0.99,
+            mu: Some(0.05),
+            mu_low: Some(0.05),
+            mu_high: Some(0.05),
+            wheelsets: vec!["FF".into()],
+            route: Some("line".into()),
+            route_checksum: "1".into(),
+            direction: TravelDirection::Increasing,
+            position_m: Some(1000.0),
+            span_start_m: Some(990.0),
+            span_end_m: Some(1010.0),
+            position_sd_m: None,
+            t_s: 1.0,
+            monotonic_ns: 1,
+            utc_ms: 1_000 * event as i64,
+            utc: String::new(),
+        }
+    }
+
+    #[test]
+    fn events_are_stored_once_and_the_watermark_waits_for_gaps() {
+        let mut s = Store::open(None).unwrap();
+        assert_eq!(
+            s.store_alert(&message("a", 1, 1), 0).unwrap(),
+            Stored {
+                new: true,
+                acked: 1
+            }
+        );
+        // Event 3 before 2 (2 lost on the way): the watermark waits.
+        assert_eq!(
+            s.store_alert(&message("a", 3, 2), 0).unwrap(),
+            Stored {
+                new: true,
+                acked: 1
+            }
+        );
+        // A re-send of 3 is a duplicate.
+        assert_eq!(
+            s.store_alert(&message("a", 3, 2), 0).unwrap(),
+            Stored {
+                new: false,
+                acked: 1
+            }
+        );
+        // 2 comes again: the watermark runs to 3.
+        assert_eq!(
+            s.store_alert(&message("a", 2, 2), 0).unwrap(),
+            Stored {
+                new: true,
+                acked: 3
+            }
+        );
+        // Another vehicle has its own numbers.
+        assert_eq!(s.store_alert(&message("b", 1, 1), 0).unwrap().acked, 1);
+        // Events 4–6 dropped on the vehicle (queue full): its oldest queued is 7.
+        assert_eq!(s.store_alert(&message("a", 7, 7), 0).unwrap().acked, 7);
+        assert_eq!(s.alert_count().unwrap(), 5);
+        assert_eq!(s.acked("a").unwrap(), 7);
+        assert_eq!(s.alerts("line", 0, i64::MAX, 10).unwrap().len(), 5);
+        assert_eq!(s.alerts("line", 2_000, 3_000, 10).unwrap().len(), 2);
+    }
+
+    #[test]
+    fn the_store_survives_a_reopen() {
+        let d = ::tests::TestDir::new("map-store", "reopen");
+        let path = d.join("map.sqlite");
+        {
+            let mut s = Store::open(Some(&path)).unwrap();
+            s.store_alert(&message("a", 1, 1), 0).unwrap();
+        }
+        let mut s = Store::open(Some(&path)).unwrap();
+        assert_eq!(s.acked("a").unwrap(), 1);
+        assert!(!s.store_alert(&message("a", 1, 1), 0).unwrap().new);
+    }
+}

@@ -1,0 +1,97 @@
+//! A route run through the product in process: the simulated vehicle's frames into the
+//! estimator stage (as `estimator offline` builds it) and its records into the route monitor
+//! (as `adhesion-monitor offline --route` builds it), with the truth the evaluation needs.
+//! Bit-identical to the files route (the libraries are deterministic), without the CSV.
+
+use adhesion_monitor::route_evaluation::{
+    RouteEvaluation, RouteEvaluationConfig, RouteTruth, evaluate_route,
+};
+use adhesion_monitor::{AlertEvent, Monitor, MonitorSettings, VehicleJudgement};
+use estimator::stage::{EstimatorStage, StageSettings};
+use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
+use vehicle_model::{CreepLaw, Route, SensorSet, VehicleParams};
+
+/// What one run gave.
+pub struct RouteRunResult {
+    /// Every judgement window.
+    pub judgements: Vec<VehicleJudgement>,
+    /// Every alert event.
+    pub alerts: Vec<AlertEvent>,
+    /// The truth, every `truth_every`-th frame.
+    pub truth: RouteTruth,
+    /// The monitor's counts at the end.
+    pub counts: adhesion_monitor::MonitorCounts,
+    /// The judgement windows' length (s).
+    pub window_s: f64,
+    /// Each wheelset's position ahead of the body centre (m).
+    pub wheelset_x: [f64; vehicle_model::N_WHEELSETS],
+}
+
+impl RouteRunResult {
+    /// The run evaluated against its truth.
+    pub fn evaluate(&self, config: RouteEvaluationConfig) -> RouteEvaluation {
+        evaluate_route(
+            &self.truth,
+            &self.judgements,
+            &self.alerts,
+            self.window_s,
+            self.wheelset_x,
+            config,
+        )
+    }
+}
+
+/// Run `run` (its route with the schedule and creep law simulated) with the estimator and
+/// monitor installed on `installed` (the route as the vehicle knows it: the preset), the
+/// monitor's levels under `law`, its evidence fused by `fusion`.
+pub fn run_route(
+    run: &RouteRun,
+    installed: &Route,
+    law: CreepLaw,
+    truth_every: u64,
+    fusion: adhesion_monitor::judgement::FusionConfig,
+) -> RouteRunResult {
+    let params = VehicleParams::ward2011();
+    let sim = RouteSimulation::new(&params, run).expect("a preset route runs");
+    let mut stage = EstimatorStage::new(StageSettings {
+        route: Some(installed.clone()),
+        ..StageSettings::shipped()
+    });
+    let mut monitor = Monitor::on_route(
+        &params,
+        run.rate,
+        MonitorSettings::shipped(),
+        installed.clone(),
+        law,
+    )
+    .with_fusion(fusion);
+    let mut out = RouteRunResult {
+        judgements: Vec::new(),
+        alerts: Vec::new(),
+        truth: RouteTruth::default(),
+        counts: Default::default(),
+        window_s: monitor.judgement_window_s().expect("a route is installed"),
+        wheelset_x: monitor.wheelset_x(),
+    };
+    let set: SensorSet = run.sensors;
+    for s in sim {
+        let rec = stage
+            .estimate(&s.frame(), set)
+            .expect("the shipped smoother");
+        let step = monitor.push_estimate(&rec);
+        out.judgements.extend(step.judgement);
+        out.alerts.extend(step.alert);
+        if s.seq.is_multiple_of(truth_every.max(1)) {
+            let t = &mut out.truth;
+            let l = s.truth.longitudinal.expect("a route run's truth");
+            t.adhesion.t.push(s.t);
+            t.adhesion.mu0.push(s.truth.adhesion.map(|p| p.mu0));
+            t.adhesion.b.push(s.truth.adhesion.map(|p| p.b));
+            t.position.push(s.position);
+            t.speed.push(s.speed);
+            t.fx.push(l.longitudinal_force);
+        }
+    }
+    out.counts = monitor.counts();
+    out
+}

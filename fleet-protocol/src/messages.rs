@@ -1,0 +1,403 @@
+//! The JSON messages, each with a `schema` naming its type and version.
+
+use serde::{Deserialize, Serialize};
+use shm_types::{
+    AdhesionAlert, AdhesionLevel, AlertKind, AlertState, DriverCategory, TravelDirection,
+    UnknownValue,
+};
+
+/// Schema of [`AlertMessage`].
+pub const ALERT_SCHEMA: &str = "creepforce.fleet.alert/1";
+/// Schema of [`StatusMessage`].
+pub const STATUS_SCHEMA: &str = "creepforce.fleet.status/1";
+/// Schema of [`AckMessage`].
+pub const ACK_SCHEMA: &str = "creepforce.fleet.ack/1";
+
+/// Why a payload was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DecodeError {
+    /// Not a JSON object.
+    #[error("not a JSON object: {0}")]
+    NotJson(String),
+    /// A JSON object without a `schema` string, or with another one than expected.
+    #[error("unknown schema {found:?} (expected {expected})")]
+    UnknownSchema {
+        /// What the payload said (`None`: no `schema` string).
+        found: Option<String>,
+        /// What this reader reads.
+        expected: &'static str,
+    },
+    /// The schema is known but a field is missing or wrong.
+    #[error("{schema}: {message}")]
+    Invalid {
+        /// The schema.
+        schema: &'static str,
+        /// serde's message, naming the field.
+        message: String,
+    },
+}
+
+fn decode<T: for<'de> Deserialize<'de>>(
+    payload: &[u8],
+    expected: &'static str,
+) -> Result<T, DecodeError> {
+    let value: serde_json::Value =
+        serde_json::from_slice(payload).map_err(|e| DecodeError::NotJson(e.to_string()))?;
+    let Some(object) = value.as_object() else {
+        return Err(DecodeError::NotJson("not an object".into()));
+    };
+    let found = object.get("schema").and_then(|s| s.as_str());
+    if found != Some(expected) {
+        return Err(DecodeError::UnknownSchema {
+            found: found.map(str::to_owned),
+            expected,
+        });
+    }
+    serde_json::from_value(value).map_err(|e| DecodeError::Invalid {
+        schema: expected,
+        message: e.to_string(),
+    })
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// One alert event of one vehicle, as the map stores it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlertMessage {
+    /// [`ALERT_SCHEMA`].
+    pub schema: String,
+    /// The vehicle id.
+    pub vehicle: String,
+    /// The uplink's event number: per vehicle, from 1, contiguous, never reused.
+    pub event: u64,
+    /// The oldest event still in the vehicle's queue when this was sent: every event below
+    /// it was acknowledged or dropped (and counted) on the vehicle, so the map need not wait
+    /// for it.
+    pub oldest_queued: u64,
+    /// The episode: the monitor's id of the raise (raise, updates and clear share it).
+    pub episode: u64,
+    /// The monitor's id of this event (increasing; gaps after a restart).
+    pub alert_id: u64,
+    /// What it is about.
+    pub kind: AlertKind,
+    /// Raised, updated, cleared.
+    pub state: AlertState,
+    /// The level (for `cleared`, the level now in force).
+    pub level: AdhesionLevel,
+    /// The driver's category of the level, if it has one.
+    pub category: Option<DriverCategory>,
+    /// Confidence, 0–1.
+    pub confidence: f64,
+    /// μ, with its band; null when not estimated.
+    pub mu: Option<f64>,
+    /// Lower end of μ's band.
+    pub mu_low: Option<f64>,
+    /// Upper end of μ's band.
+    pub mu_high: Option<f64>,
+    /// The wheelsets that point to it (FF, FR, RF, RR).
+    pub wheelsets: Vec<String>,
+    /// The route's name; null without one (the paper's tangent runs).
+    pub route: Option<String>,
+    /// The installed route's checksum (hex; `0` without a route).
+    pub route_checksum: String,
+    /// Which way the vehicle ran.
+    pub direction: TravelDirection,
+    /// The body centre's position on the route (m).
+    pub position_m: Option<f64>,
+    /// Start of the span the alert is about (m).
+    pub span_start_m: Option<f64>,
+    /// End of the span (m).
+    pub span_end_m: Option<f64>,
+    /// Standard deviation of the positions (m).
+    pub position_sd_m: Option<f64>,
+    /// The vehicle's run time of the triggering estimate (s).
+    pub t_s: f64,
+    /// The vehicle PC's CLOCK_MONOTONIC at the decision (ns).
+    pub monotonic_ns: u64,
+    /// UTC of the decision, milliseconds since the Unix epoch.
+    pub utc_ms: i64,
+    /// The same as RFC 3339 text.
+    pub utc: String,
+}
+
+/// What the uplink adds to the monitor's alert.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AlertContext<'a> {
+    /// The vehicle id.
+    pub vehicle: &'a str,
+    /// The event number the uplink gives it.
+    pub event: u64,
+    /// The oldest event in the uplink's queue (this one, if the queue was empty).
+    pub oldest_queued: u64,
+    /// The route's name.
+    pub route: Option<&'a str>,
+    /// UTC of the decision (ms since the epoch): the uplink's wall clock at receipt, less
+    /// the monotonic time since the decision.
+    pub utc_ms: i64,
+}
+
+impl AlertMessage {
+    /// The message of the monitor's alert `a`.
+    pub fn from_wire(a: &AdhesionAlert, ctx: &AlertContext<'_>) -> Result<Self, UnknownValue> {
+        let level = a.level()?;
+        Ok(AlertMessage {
+            schema: ALERT_SCHEMA.into(),
+            vehicle: ctx.vehicle.into(),
+            event: ctx.event,
+            oldest_queued: ctx.oldest_queued,
+            episode: a.episode,
+            alert_id: a.id,
+            kind: a.kind()?,
+            state: a.state()?,
+            level,
+            category: level.driver_category(),
+            confidence: a.confidence,
+            mu: finite(a.mu),
+            mu_low: finite(a.mu_low),
+            mu_high: finite(a.mu_high),
+            wheelsets: a
+                .wheelsets()
+                .names()
+                .into_iter()
+                .map(str::to_owned)
+                .collect(),
+            route: ctx.route.map(str::to_owned),
+            route_checksum: format!("{:x}", a.route_checksum),
+            direction: a.direction()?,
+            position_m: finite(a.position),
+            span_start_m: finite(a.span_start_m),
+            span_end_m: finite(a.span_end_m),
+            position_sd_m: finite(a.position_sd_m),
+            t_s: a.t,
+            monotonic_ns: a.decision_ns,
+            utc_ms: ctx.utc_ms,
+            utc: crate::time::rfc3339_ms(ctx.utc_ms),
+        })
+    }
+
+    /// The JSON payload.
+    pub fn to_json(&self) -> Vec<u8> {
+        serde_json::to_vec(self).unwrap_or_default()
+    }
+
+    /// The span on the route this alert is about (m, low end first): its span, or its
+    /// position when it has no span; `None` without either.
+    pub fn span(&self) -> Option<(f64, f64)> {
+        match (self.span_start_m, self.span_end_m, self.position_m) {
+            (Some(a), Some(b), _) => Some((a.min(b), a.max(b))),
+            (_, _, Some(x)) => Some((x, x)),
+            _ => None,
+        }
+    }
+}
+
+/// Decode an alert payload.
+pub fn decode_alert(payload: &[u8]) -> Result<AlertMessage, DecodeError> {
+    decode(payload, ALERT_SCHEMA)
+}
+
+/// Whether the uplink is connected (its last will says `offline`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkState {
+    /// Connected and sending.
+    Online,
+    /// Gone: the broker's last will for the vehicle, or the uplink's clean exit.
+    Offline,
+}
+
+/// The uplink's state and counters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatusMessage {
+    /// [`STATUS_SCHEMA`].
+    pub schema: String,
+    /// The vehicle id.
+    pub vehicle: String,
+    /// Online or offline.
+    pub state: LinkState,
+    /// UTC (ms since the epoch); 0 in the last will, which is written at connection.
+    pub utc_ms: i64,
+    /// Events in the queue, not yet acknowledged.
+    pub queued: u64,
+    /// The highest event acknowledged by the map.
+    pub acked: u64,
+    /// Alert events dropped because the queue was full of alerts.
+    pub alerts_dropped: u64,
+    /// Summaries dropped to make room.
+    pub summaries_dropped: u64,
+    /// Alerts received from the monitor.
+    pub alerts_received: u64,
+    /// Alerts of the monitor refused (unknown wire values), counted.
+    pub alerts_rejected: u64,
+}
+
+impl StatusMessage {
+    /// The last will: `offline`, counters zero (unknown at that moment).
+    pub fn last_will(vehicle: &str) -> Self {
+        StatusMessage {
+            schema: STATUS_SCHEMA.into(),
+            vehicle: vehicle.into(),
+            state: LinkState::Offline,
+            utc_ms: 0,
+            queued: 0,
+            acked: 0,
+            alerts_dropped: 0,
+            summaries_dropped: 0,
+            alerts_received: 0,
+            alerts_rejected: 0,
+        }
+    }
+
+    /// The JSON payload.
+    pub fn to_json(&self) -> Vec<u8> {
+        serde_json::to_vec(self).unwrap_or_default()
+    }
+}
+
+/// Decode a status payload.
+pub fn decode_status(payload: &[u8]) -> Result<StatusMessage, DecodeError> {
+    decode(payload, STATUS_SCHEMA)
+}
+
+/// The map's acknowledgement to one vehicle: every event up to `event` is stored (or was
+/// dropped on the vehicle, by its `oldest_queued`).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AckMessage {
+    /// [`ACK_SCHEMA`].
+    pub schema: String,
+    /// The vehicle id.
+    pub vehicle: String,
+    /// The highest event such that it and every one before it is stored.
+    pub event: u64,
+}
+
+impl AckMessage {
+    /// The acknowledgement of `event` to `vehicle`.
+    pub fn new(vehicle: &str, event: u64) -> Self {
+        AckMessage {
+            schema: ACK_SCHEMA.into(),
+            vehicle: vehicle.into(),
+            event,
+        }
+    }
+
+    /// The JSON payload.
+    pub fn to_json(&self) -> Vec<u8> {
+        serde_json::to_vec(self).unwrap_or_default()
+    }
+}
+
+/// Decode an acknowledgement.
+pub fn decode_ack(payload: &[u8]) -> Result<AckMessage, DecodeError> {
+    decode(payload, ACK_SCHEMA)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shm_types::WheelsetMask;
+
+    fn wire() -> AdhesionAlert {
+        AdhesionAlert {
+            version: shm_types::WIRE_VERSION,
+            kind: AlertKind::LowAdhesion.to_wire(),
+            state: AlertState::Raised.to_wire(),
+            level: AdhesionLevel::Low.to_wire(),
+            id: 7,
+            seq: 1000,
+            t: 12.5,
+            position: 850.0,
+            span_start_m: 830.0,
+            span_end_m: 862.0,
+            position_sd_m: f64::NAN,
+            confidence: 0.97,
+            mu: 0.05,
+            mu_low: 0.04,
+            mu_high: 0.06,
+            wheelsets: (WheelsetMask::FF | WheelsetMask::RR).bits(),
+            direction: TravelDirection::Increasing.to_wire(),
+            wheelset_levels: [AdhesionLevel::Low.to_wire(); 4],
+            wheelset_reasons: [0; 4],
+            decision_ns: 123_456_789,
+            route_checksum: 0xabc,
+            episode: 7,
+        }
+    }
+
+    fn ctx() -> AlertContext<'static> {
+        AlertContext {
+            vehicle: "317",
+            event: 3,
+            oldest_queued: 2,
+            route: Some("line"),
+            utc_ms: 1_800_000_000_000,
+        }
+    }
+
+    #[test]
+    fn an_alert_round_trips_with_nan_as_null() {
+        let m = AlertMessage::from_wire(&wire(), &ctx()).unwrap();
+        let json = m.to_json();
+        let text = String::from_utf8(json.clone()).unwrap();
+        assert!(text.contains(r#""position_sd_m":null"#), "{text}");
+        assert!(text.contains(r#""kind":"LOW_ADHESION""#), "{text}");
+        assert!(text.contains(r#""wheelsets":["FF","RR"]"#), "{text}");
+        assert!(text.contains(r#""category":"reportable""#), "{text}");
+        assert_eq!(decode_alert(&json).unwrap(), m);
+        assert_eq!(m.span(), Some((830.0, 862.0)));
+    }
+
+    #[test]
+    fn bad_payloads_are_told_apart() {
+        assert!(matches!(
+            decode_alert(b"{not json"),
+            Err(DecodeError::NotJson(_))
+        ));
+        assert!(matches!(
+            decode_alert(b"[1,2]"),
+            Err(DecodeError::NotJson(_))
+        ));
+        assert!(matches!(
+            decode_alert(br#"{"schema":"creepforce.fleet.alert/9"}"#),
+            Err(DecodeError::UnknownSchema { found: Some(_), .. })
+        ));
+        assert!(matches!(
+            decode_alert(br#"{"event":1}"#),
+            Err(DecodeError::UnknownSchema { found: None, .. })
+        ));
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&AlertMessage::from_wire(&wire(), &ctx()).unwrap().to_json())
+                .unwrap();
+        v["level"] = "slippery".into();
+        let e = decode_alert(v.to_string().as_bytes()).unwrap_err();
+        assert!(
+            matches!(&e, DecodeError::Invalid { message, .. } if message.contains("slippery")),
+            "{e}"
+        );
+        // An ack is not an alert.
+        assert!(matches!(
+            decode_alert(&AckMessage::new("317", 1).to_json()),
+            Err(DecodeError::UnknownSchema { .. })
+        ));
+    }
+
+    #[test]
+    fn an_unknown_wire_value_is_refused() {
+        let mut a = wire();
+        a.level = 99;
+        assert!(AlertMessage::from_wire(&a, &ctx()).is_err());
+    }
+
+    #[test]
+    fn status_and_ack_round_trip() {
+        let s = StatusMessage::last_will("317");
+        assert_eq!(decode_status(&s.to_json()).unwrap(), s);
+        let a = AckMessage::new("317", 42);
+        assert_eq!(decode_ack(&a.to_json()).unwrap(), a);
+    }
+}

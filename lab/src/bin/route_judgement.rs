@@ -1,0 +1,222 @@
+//! Experiment and evaluation (issue #22): the product's route judgement and alerts over many
+//! runs, as `adhesion-monitor evaluate --route` reports one. Each run is simulated, estimated
+//! and judged in process (`bench::route_run`); the table gives per sensor set, creep law and
+//! adhesion schedule: minutes run, false alerts, low sections alerted within 1.0 s of the
+//! first braked or driven wheelset on them (and of the leading wheelset's entry), the low
+//! sections left `unknown`, the wheelset-seconds of a wrong level, and per true level the
+//! share of braked or traction time reported right (a pair holding it) and exactly.
+//!
+//! `cargo run --release -p lab --bin route_judgement -- line 2,3,4,5,6`; environment:
+//! `SETS` (default `onboard,full-state-onboard`), `LAWS` (default `table1,polach2005`),
+//! `SCHEDULES` (`route`, `dry`, `wet`; default `route`), `DRIVER`, `JSON=path` (every run's
+//! evaluation), and the fusion's `LATERAL_IN_CURVES` (`all`, `trailing`, `none`),
+//! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`.
+
+use std::collections::BTreeMap;
+
+use adhesion_monitor::judgement::{FusionConfig, LateralInCurves};
+use adhesion_monitor::route_evaluation::RouteEvaluationConfig;
+use rayon::prelude::*;
+use vehicle_model::adhesion::AdhesionSchedule;
+use vehicle_model::route_simulation::RouteRun;
+use vehicle_model::*;
+
+fn list(name: &str, default: &str) -> Vec<String> {
+    std::env::var(name)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+#[derive(Default)]
+struct Row {
+    runs: usize,
+    minutes: f64,
+    false_alerts: usize,
+    low_sections: usize,
+    alerted_1s_braked: usize,
+    alerted_1s_entry: usize,
+    braked_sections: usize,
+    unknown_sections: usize,
+    missed_judged: usize,
+    worst_delay_braked: f64,
+    wrong_s: f64,
+    /// Per true level: excited seconds, right, exact.
+    excited: BTreeMap<String, [f64; 3]>,
+    /// Why the excited time was unknown: reason → seconds.
+    unknown_excited: BTreeMap<String, f64>,
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (route, seeds) = lab::route_and_seeds(&args);
+    let sets = list("SETS", "onboard,full-state-onboard");
+    let laws = list("LAWS", "table1,polach2005");
+    let schedules = list("SCHEDULES", "route");
+    let driver = lab::env_driver();
+    // LATERAL_IN_CURVES=all|trailing|none, LATERAL_MIN_SPEED: the fusion's settings.
+    let d = FusionConfig::default();
+    let fusion = FusionConfig {
+        lateral_min_speed: lab::env_number("LATERAL_MIN_SPEED", d.lateral_min_speed),
+        lateral_low_confidence: lab::env_number("LATERAL_LOW_CONFIDENCE", d.lateral_low_confidence),
+        lateral_in_curves: match std::env::var("LATERAL_IN_CURVES").as_deref() {
+            Ok("all") => LateralInCurves::All,
+            Ok("none") => LateralInCurves::None,
+            Ok("trailing") | Err(_) => LateralInCurves::Trailing,
+            Ok(other) => panic!("LATERAL_IN_CURVES: all, trailing or none, not {other}"),
+        },
+        ..d
+    };
+    let conflicts = std::sync::atomic::AtomicU64::new(0);
+    let mut jobs = Vec::new();
+    for set in &sets {
+        for law in &laws {
+            for schedule in &schedules {
+                for &seed in &seeds {
+                    jobs.push((set.clone(), law.clone(), schedule.clone(), seed));
+                }
+            }
+        }
+    }
+    println!(
+        "route `{}`, driver {}, seeds {seeds:?}: {} runs",
+        route.id(),
+        driver.name(),
+        jobs.len()
+    );
+    let results: Vec<_> = jobs
+        .par_iter()
+        .map(|(set, law, schedule, seed)| {
+            let law_v = CreepLaw::from_name(law).expect("a creep law");
+            let mut simulated = route.with_creep_law(law_v).expect("the route takes it");
+            if schedule != "route" {
+                let level = AdhesionLevel::from_name(schedule).expect("dry, wet or route");
+                simulated = simulated
+                    .with_adhesion(AdhesionSchedule::constant(level))
+                    .expect("a constant schedule");
+            }
+            let run = RouteRun {
+                seed: *seed,
+                sensors: SensorSet::from_name(set).expect("a sensor set"),
+                driver,
+                ..RouteRun::standard(simulated)
+            };
+            let r = bench::route_run::run_route(&run, &route, law_v, 10, fusion);
+            let e = r.evaluate(RouteEvaluationConfig::default());
+            conflicts.fetch_add(r.counts.conflicts, std::sync::atomic::Ordering::Relaxed);
+            eprintln!(
+                "{set} {law} {schedule} seed {seed}: {:.1} min, {} false alerts, {:.1} wrong wheelset-s, {} low sections",
+                e.duration_s / 60.0,
+                e.false_alerts,
+                e.wrong_s,
+                e.sections
+                    .iter()
+                    .filter(|s| matches!(s.level.as_str(), "low" | "very_low"))
+                    .count()
+            );
+            ((set.clone(), law.clone(), schedule.clone()), *seed, e)
+        })
+        .collect();
+    let mut rows: BTreeMap<(String, String, String), Row> = BTreeMap::new();
+    let mut json = Vec::new();
+    for (key, seed, e) in &results {
+        let row = rows.entry(key.clone()).or_default();
+        row.runs += 1;
+        row.minutes += e.duration_s / 60.0;
+        row.false_alerts += e.false_alerts;
+        row.wrong_s += e.wrong_s;
+        for s in e
+            .sections
+            .iter()
+            .filter(|s| matches!(s.level.as_str(), "low" | "very_low"))
+        {
+            row.low_sections += 1;
+            if s.alert_delay_s.is_some_and(|d| d <= 1.0) {
+                row.alerted_1s_entry += 1;
+            }
+            if s.first_braked_s.is_some() {
+                row.braked_sections += 1;
+                if let Some(d) = s.alert_delay_braked_s {
+                    row.worst_delay_braked = row.worst_delay_braked.max(d);
+                    if d <= 1.0 {
+                        row.alerted_1s_braked += 1;
+                    }
+                }
+            }
+            if s.reported == "unknown" {
+                row.unknown_sections += 1;
+            } else if s.missed {
+                row.missed_judged += 1;
+            }
+        }
+        for (level, total) in &e.confusion_excited {
+            let secs: f64 = total.values().sum();
+            let entry = row.excited.entry(level.clone()).or_default();
+            entry[0] += secs;
+            entry[1] += secs * e.right_excited.get(level).copied().unwrap_or(0.0);
+            entry[2] += secs * e.exact_excited.get(level).copied().unwrap_or(0.0);
+        }
+        for (reason, secs) in &e.unknown_excited {
+            *row.unknown_excited.entry(reason.clone()).or_default() += secs;
+        }
+        json.push(serde_json::json!({
+            "set": key.0, "law": key.1, "schedule": key.2, "seed": seed, "evaluation": e,
+        }));
+    }
+    println!(
+        "\n| set | law | schedule | runs | min | false alerts | low sections: alerted ≤ 1.0 s from braked entry (of braked) | ≤ 1.0 s from entry | left unknown | judged but not alerted | worst delay from braked entry | wrong wheelset-s | braked/traction time right (exact) per true level |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for ((set, law, schedule), r) in &rows {
+        let shares: Vec<String> = r
+            .excited
+            .iter()
+            .map(|(level, [total, right, exact])| {
+                format!(
+                    "{level} {:.1} % ({:.1} %)",
+                    100.0 * right / total.max(1e-9),
+                    100.0 * exact / total.max(1e-9)
+                )
+            })
+            .collect();
+        println!(
+            "| {set} | {law} | {schedule} | {} | {:.0} | {} | {} of {} | {} of {} | {} | {} | {:.2} s | {:.1} | {} |",
+            r.runs,
+            r.minutes,
+            r.false_alerts,
+            r.alerted_1s_braked,
+            r.braked_sections,
+            r.alerted_1s_entry,
+            r.low_sections,
+            r.unknown_sections,
+            r.missed_judged,
+            r.worst_delay_braked,
+            r.wrong_s,
+            shares.join(", ")
+        );
+    }
+    println!("\nWhy braked or traction time was unknown, wheelset-seconds:\n");
+    for ((set, law, schedule), r) in &rows {
+        let total: f64 = r.excited.values().map(|e| e[0]).sum();
+        let why: Vec<String> = r
+            .unknown_excited
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.0} s ({:.0} %)", 100.0 * v / total.max(1e-9)))
+            .collect();
+        println!(
+            "- {set}, {law}, {schedule}: of {total:.0} s, {}",
+            why.join(", ")
+        );
+    }
+    println!(
+        "\nwheelset-windows where the lateral and longitudinal evidence disagreed, all runs: {}",
+        conflicts.load(std::sync::atomic::Ordering::Relaxed)
+    );
+    if let Ok(path) = std::env::var("JSON") {
+        std::fs::write(&path, serde_json::Value::Array(json).to_string())
+            .expect("JSON: a writable path");
+        println!("\nevery run's evaluation: {path}");
+    }
+}
