@@ -5,6 +5,7 @@
 //! |---|---|---|
 //! | `GET /api/segments` | `route` (required), `at` (UTC: ms since the epoch or RFC 3339; default now), `segment_m` (10–10 000, default 100) | the fused segments at that time |
 //! | `GET /api/reports` | `route` (required), `since`, `until` (UTC; default the 3 h before now, now), `limit` (1–10 000, default 1000) | the alert events behind them |
+//! | `GET /api/summaries` | as `/api/reports` | the segment summaries behind them |
 //! | `GET /api/vehicles` | none | each vehicle's acknowledgement watermark and last status |
 //! | `GET /api/stats` | none | the map's counters |
 //! | `GET /` | none | the web page |
@@ -14,7 +15,7 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::fusion::{FusionSettings, segments};
+use crate::fusion::{FusionSettings, Report, fuse};
 use crate::store::Store;
 
 /// The map's counters, shared by the subscriber and the HTTP threads.
@@ -26,6 +27,10 @@ pub struct MapCounters {
     pub stored: AtomicU64,
     /// Alert events received again (re-sends), not stored twice.
     pub duplicates: AtomicU64,
+    /// Segment summaries stored (new).
+    pub summaries_stored: AtomicU64,
+    /// Segment summaries received again, not stored twice.
+    pub summary_duplicates: AtomicU64,
     /// Payloads that were not JSON objects: dropped.
     pub not_json: AtomicU64,
     /// Payloads of an unknown schema: dropped.
@@ -50,6 +55,8 @@ impl MapCounters {
             "received": g(&self.received),
             "stored": g(&self.stored),
             "duplicates": g(&self.duplicates),
+            "summaries_stored": g(&self.summaries_stored),
+            "summary_duplicates": g(&self.summary_duplicates),
             "not_json": g(&self.not_json),
             "unknown_schema": g(&self.unknown_schema),
             "invalid": g(&self.invalid),
@@ -188,6 +195,7 @@ pub fn handle(
         }
         "/api/segments" => segments_of(store, query, now_ms),
         "/api/reports" => reports_of(store, query, now_ms),
+        "/api/summaries" => summaries_of(store, query, now_ms),
         "/api/vehicles" => Query::parse(query, &[]).map(|_| match store.vehicles() {
             Ok(v) => json(200, &serde_json::json!({ "vehicles": v })),
             Err(e) => json(500, &serde_json::json!({ "error": e.to_string() })),
@@ -196,6 +204,9 @@ pub fn handle(
             let mut v = counters.to_json();
             if let Ok(n) = store.alert_count() {
                 v["alert_events"] = n.into();
+            }
+            if let Ok(n) = store.summary_count() {
+                v["summaries"] = n.into();
             }
             json(200, &v)
         }),
@@ -223,38 +234,63 @@ fn segments_of(store: &Store, query: &str, now_ms: i64) -> Result<Response, BadP
         segment_m: q.number("segment_m", 100.0, 10.0, 10_000.0)?,
         ..FusionSettings::default()
     };
-    Ok(
-        match store.alerts(route, at - settings.horizon_ms, at, 1_000_000) {
-            Ok(rows) => {
-                let messages: Vec<_> = rows.into_iter().map(|r| r.message).collect();
-                json(
-                    200,
-                    &serde_json::json!({
-                        "route": route,
-                        "at_ms": at,
-                        "at": fleet_protocol::time::rfc3339_ms(at),
-                        "segment_m": settings.segment_m,
-                        "tau_s": settings.tau_ms / 1000.0,
-                        "segments": segments(&messages, at, &settings),
-                    }),
-                )
-            }
-            Err(e) => json(500, &serde_json::json!({ "error": e.to_string() })),
-        },
-    )
+    let since = at - settings.horizon_ms;
+    let reports = store
+        .alerts(route, since, at, 1_000_000)
+        .and_then(|alerts| {
+            let summaries = store.summaries(route, since, at, 1_000_000)?;
+            Ok(alerts
+                .iter()
+                .filter_map(|r| Report::of_alert(&r.message))
+                .chain(summaries.iter().filter_map(Report::of_summary))
+                .collect::<Vec<_>>())
+        });
+    Ok(match reports {
+        Ok(reports) => json(
+            200,
+            &serde_json::json!({
+                "route": route,
+                "at_ms": at,
+                "at": fleet_protocol::time::rfc3339_ms(at),
+                "segment_m": settings.segment_m,
+                "tau_s": settings.tau_ms / 1000.0,
+                "segments": fuse(&reports, at, &settings),
+            }),
+        ),
+        Err(e) => json(500, &serde_json::json!({ "error": e.to_string() })),
+    })
 }
 
-fn reports_of(store: &Store, query: &str, now_ms: i64) -> Result<Response, BadParameter> {
-    let q = Query::parse(query, &["route", "since", "until", "limit"])?;
-    let route = q.route()?;
+/// The time window and limit of `/api/reports` and `/api/summaries`.
+fn listing(q: &Query, now_ms: i64) -> Result<(i64, i64, usize), BadParameter> {
     let until = q.time("until", now_ms)?;
     let since = q.time("since", until - FusionSettings::default().horizon_ms)?;
     if since > until {
         return Err(bad("since", "after `until`"));
     }
     let limit = q.number("limit", 1000.0, 1.0, 10_000.0)? as usize;
+    Ok((since, until, limit))
+}
+
+fn reports_of(store: &Store, query: &str, now_ms: i64) -> Result<Response, BadParameter> {
+    let q = Query::parse(query, &["route", "since", "until", "limit"])?;
+    let route = q.route()?;
+    let (since, until, limit) = listing(&q, now_ms)?;
     Ok(match store.alerts(route, since, until, limit) {
         Ok(rows) => json(200, &serde_json::json!({ "route": route, "reports": rows })),
+        Err(e) => json(500, &serde_json::json!({ "error": e.to_string() })),
+    })
+}
+
+fn summaries_of(store: &Store, query: &str, now_ms: i64) -> Result<Response, BadParameter> {
+    let q = Query::parse(query, &["route", "since", "until", "limit"])?;
+    let route = q.route()?;
+    let (since, until, limit) = listing(&q, now_ms)?;
+    Ok(match store.summaries(route, since, until, limit) {
+        Ok(rows) => json(
+            200,
+            &serde_json::json!({ "route": route, "summaries": rows }),
+        ),
         Err(e) => json(500, &serde_json::json!({ "error": e.to_string() })),
     })
 }
@@ -284,6 +320,7 @@ mod tests {
             ("/api/segments?route=line&route=demo", "route"),
             ("/api/segments?route=line&colour=red", "colour"),
             ("/api/reports?route=line&limit=0", "limit"),
+            ("/api/summaries?route=line&until=soon", "until"),
             ("/api/reports?route=line&since=9000000&until=1000", "since"),
             ("/api/vehicles?x=1", "x"),
             ("/api/segments?route=", "route"),
@@ -308,6 +345,10 @@ mod tests {
         assert_eq!(body["segment_m"], 50.0);
         assert_eq!(body["at"], "2026-12-18T10:00:00.000Z");
         assert_eq!(get(&store, "/api/reports?route=line").0, 200);
+        assert_eq!(
+            get(&store, "/api/summaries?route=line").1["summaries"],
+            serde_json::json!([])
+        );
         assert_eq!(
             get(&store, "/api/vehicles").1["vehicles"],
             serde_json::json!([])

@@ -16,7 +16,7 @@
 
 use std::collections::BTreeMap;
 
-use fleet_protocol::AlertMessage;
+use fleet_protocol::{AlertMessage, SummaryMessage};
 use shm_types::{AdhesionLevel, AlertKind, AlertState};
 
 /// The fusion's settings.
@@ -85,38 +85,99 @@ struct Acc {
     latest: i64,
 }
 
-/// Which kind of report a message is, if any.
-fn report(m: &AlertMessage) -> Option<bool> {
-    if m.kind != AlertKind::LowAdhesion {
-        return None;
+/// One report on a span of route, from an alert event or a segment summary.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Report {
+    /// The vehicle.
+    pub vehicle: String,
+    /// When it was made (UTC ms).
+    pub utc_ms: i64,
+    /// A low report (else a good one).
+    pub low: bool,
+    /// The level reported.
+    pub level: AdhesionLevel,
+    /// Its weight before decay (0–1).
+    pub confidence: f64,
+    /// The span (m, low end first).
+    pub span: (f64, f64),
+}
+
+impl Report {
+    /// An alert event's report: a raise or update at a low level is low, a clear at a level
+    /// that is not low is good; anything else none.
+    pub fn of_alert(m: &AlertMessage) -> Option<Report> {
+        if m.kind != AlertKind::LowAdhesion {
+            return None;
+        }
+        let low = match m.state {
+            AlertState::Raised | AlertState::Updated if m.level.is_low() => true,
+            AlertState::Cleared if m.level.is_not_low() => false,
+            _ => return None,
+        };
+        Some(Report {
+            vehicle: m.vehicle.clone(),
+            utc_ms: m.utc_ms,
+            low,
+            level: m.level,
+            confidence: m.confidence,
+            span: m.span()?,
+        })
     }
-    match m.state {
-        AlertState::Raised | AlertState::Updated if m.level.is_low() => Some(true),
-        AlertState::Cleared if m.level.is_not_low() => Some(false),
-        _ => None,
+
+    /// A segment summary's report: low when its level is low, good when it is not low; its
+    /// weight the mean confidence times the share of the judged windows at that level.
+    /// Summaries with nothing judged, or a level that straddles low and not low, say
+    /// nothing.
+    pub fn of_summary(m: &SummaryMessage) -> Option<Report> {
+        if m.judged == 0 {
+            return None;
+        }
+        let low = if m.level.is_low() {
+            true
+        } else if m.level.is_not_low() {
+            false
+        } else {
+            return None;
+        };
+        let share = f64::from(m.at_level) / f64::from(m.judged);
+        Some(Report {
+            vehicle: m.vehicle.clone(),
+            utc_ms: m.utc_ms,
+            low,
+            level: m.level,
+            confidence: m.confidence.unwrap_or(0.0) * share,
+            span: (m.start_m.min(m.end_m), m.start_m.max(m.end_m)),
+        })
     }
 }
 
-/// The segments at `at_ms` from `messages` (any order; those after `at_ms` are ignored).
+/// The segments at `at_ms` from alert events alone (any order; those after `at_ms` are
+/// ignored).
 pub fn segments(messages: &[AlertMessage], at_ms: i64, s: &FusionSettings) -> Vec<Segment> {
+    let reports: Vec<Report> = messages.iter().filter_map(Report::of_alert).collect();
+    fuse(&reports, at_ms, s)
+}
+
+/// The segments at `at_ms` from `reports` (any order; those after `at_ms` are ignored). A
+/// span covers the segments from the one holding its low end to the one holding its high
+/// end, a span ending exactly on a segment's start not reaching into it.
+pub fn fuse(reports: &[Report], at_ms: i64, s: &FusionSettings) -> Vec<Segment> {
     let mut acc: BTreeMap<i64, Acc> = BTreeMap::new();
-    for m in messages {
-        if m.utc_ms > at_ms || m.utc_ms < at_ms - s.horizon_ms {
+    for r in reports {
+        if r.utc_ms > at_ms || r.utc_ms < at_ms - s.horizon_ms {
             continue;
         }
-        let (Some(low), Some((lo, hi))) = (report(m), m.span()) else {
-            continue;
-        };
+        let (lo, hi) = r.span;
         let first = (lo / s.segment_m).floor() as i64;
-        let last = (hi / s.segment_m).floor() as i64;
-        for i in first..=last.max(first) {
+        let last = ((hi / s.segment_m).ceil() as i64 - 1).max(first);
+        for i in first..=last {
             let a = acc.entry(i).or_default();
-            a.latest = a.latest.max(m.utc_ms);
-            if low {
+            a.latest = a.latest.max(r.utc_ms);
+            if r.low {
                 a.lows
-                    .push((m.utc_ms, m.level, m.confidence, m.vehicle.clone()));
+                    .push((r.utc_ms, r.level, r.confidence, r.vehicle.clone()));
             } else {
-                a.good = Some(a.good.map_or(m.utc_ms, |g| g.max(m.utc_ms)));
+                a.good = Some(a.good.map_or(r.utc_ms, |g| g.max(r.utc_ms)));
             }
         }
     }
@@ -311,5 +372,65 @@ mod tests {
         );
         // Decayed beyond the horizon: gone.
         assert!(segments(&[low("a", 0, (0.0, 1.0))], now, &FusionSettings::default()).is_empty());
+    }
+
+    fn summary_at(level: AdhesionLevel, at: i64, at_level: u32, judged: u32) -> SummaryMessage {
+        SummaryMessage {
+            schema: fleet_protocol::SUMMARY_SCHEMA.into(),
+            vehicle: "s".into(),
+            event: 1,
+            oldest_queued: 1,
+            summary_seq: 1,
+            route: Some("line".into()),
+            route_checksum: "1".into(),
+            start_m: 1000.0,
+            end_m: 1100.0,
+            level,
+            category: level.driver_category(),
+            confidence: Some(0.9),
+            mu: None,
+            mu_low: None,
+            mu_high: None,
+            judged,
+            unknown: 0,
+            at_level,
+            direction: TravelDirection::Increasing,
+            t_first_s: 0.0,
+            t_last_s: 0.0,
+            monotonic_ns: 0,
+            utc_ms: at,
+            utc: String::new(),
+        }
+    }
+
+    #[test]
+    fn summaries_report_low_or_good_on_their_own_segment_and_a_later_good_one_clears() {
+        let now = 600 * MIN;
+        let s = FusionSettings::default();
+        // A low summary on 1000–1100 m: that segment only (its end is the next one's start).
+        let low = Report::of_summary(&summary_at(AdhesionLevel::Low, now, 30, 40)).unwrap();
+        assert!((low.confidence - 0.9 * 0.75).abs() < 1e-12);
+        let got = fuse(std::slice::from_ref(&low), now, &s);
+        assert_eq!(got.len(), 1);
+        assert_eq!((got[0].start_m, got[0].level), (1000.0, SegmentLevel::Low));
+        // A train's low alert there, then a later train's dry summary: good.
+        let alert = Report::of_alert(&low_alert(now - 10 * MIN)).unwrap();
+        let dry =
+            Report::of_summary(&summary_at(AdhesionLevel::Dry, now - 5 * MIN, 40, 40)).unwrap();
+        let got = fuse(&[alert.clone(), dry.clone()], now, &s);
+        assert_eq!((got[0].level, got[0].reports), (SegmentLevel::Good, 0));
+        // The dry summary before the alert does not clear it.
+        let early = Report {
+            utc_ms: now - 20 * MIN,
+            ..dry
+        };
+        assert_eq!(fuse(&[alert, early], now, &s)[0].level, SegmentLevel::Low);
+        // Nothing judged, or a level straddling low and not low: no report.
+        assert!(Report::of_summary(&summary_at(AdhesionLevel::Unknown, now, 0, 0)).is_none());
+        assert!(Report::of_summary(&summary_at(AdhesionLevel::WetOrLow, now, 4, 4)).is_none());
+    }
+
+    fn low_alert(at: i64) -> AlertMessage {
+        low("a", at, (1020.0, 1050.0))
     }
 }

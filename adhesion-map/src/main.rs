@@ -12,10 +12,10 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use fleet_protocol::time::unix_ms;
 use fleet_protocol::{
-    AckMessage, Channel, DecodeError, Topics, decode_alert, decode_status, fleet_filter,
-    parse_topic,
+    AckMessage, Channel, ClientPem, DecodeError, Topics, decode_alert, decode_status,
+    decode_summary, fleet_filter, parse_topic,
 };
-use rumqttc::{Client, Event, MqttOptions, Packet, QoS};
+use rumqttc::{Client, Event, MqttOptions, Packet, QoS, Transport};
 
 #[derive(Parser)]
 #[command(
@@ -58,11 +58,41 @@ struct RunArgs {
     /// Final counters as JSON.
     #[arg(long)]
     summary_json: Option<PathBuf>,
+    /// TLS: the fleet CA's certificate (PEM) the broker's must chain to. With `--tls-cert`
+    /// and `--tls-key` (all three or none), the map connects over TLS with its client
+    /// certificate, whose CN is its user name in the broker's ACL (`adhesion-map` in
+    /// `deploy/mosquitto/acl`).
+    #[arg(long, requires_all = ["tls_cert", "tls_key"])]
+    tls_ca: Option<PathBuf>,
+    /// TLS: the map's client certificate (PEM).
+    #[arg(long, requires_all = ["tls_ca", "tls_key"])]
+    tls_cert: Option<PathBuf>,
+    /// TLS: the map's private key (PEM).
+    #[arg(long, requires_all = ["tls_ca", "tls_cert"])]
+    tls_key: Option<PathBuf>,
 }
 
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Run(a) => run(a),
+    }
+}
+
+/// Acknowledge `vehicle`'s events up to `acked`, after the commit; retained, so a restarted
+/// uplink learns it on subscribing. A duplicate is acknowledged again: its sender missed the
+/// acknowledgement.
+fn acknowledge(client: &Client, counters: &MapCounters, fleet: &str, vehicle: &str, acked: u64) {
+    let ack = AckMessage::new(vehicle, acked);
+    if client
+        .try_publish(
+            Topics::new(fleet, vehicle).topic(Channel::Ack),
+            QoS::AtLeastOnce,
+            true,
+            ack.to_json(),
+        )
+        .is_ok()
+    {
+        counters.acks_sent.fetch_add(1, Ordering::Relaxed);
     }
 }
 
@@ -102,20 +132,7 @@ fn on_publish(
                     &counters.duplicates
                 };
                 c.fetch_add(1, Ordering::Relaxed);
-                // Acknowledge after the commit; retained, so a restarted uplink learns it on
-                // subscribing. A duplicate is acknowledged again: its sender missed the ack.
-                let ack = AckMessage::new(vehicle, s.acked);
-                if client
-                    .try_publish(
-                        Topics::new(fleet, vehicle).topic(Channel::Ack),
-                        QoS::AtLeastOnce,
-                        true,
-                        ack.to_json(),
-                    )
-                    .is_ok()
-                {
-                    counters.acks_sent.fetch_add(1, Ordering::Relaxed);
-                }
+                acknowledge(client, counters, fleet, vehicle, s.acked);
             }
             Err(e) => count(&e),
         },
@@ -129,9 +146,24 @@ fn on_publish(
             }
             Err(e) => count(&e),
         },
-        // Summaries come with the per-wheelset judgement on the wire (docs/fleet.md); acks
-        // are ours.
-        Channel::Summary | Channel::Ack => {
+        Channel::Summary => match decode_summary(payload) {
+            Ok(m) if m.vehicle != vehicle || topic_fleet != fleet => {
+                counters.wrong_vehicle.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(m) => {
+                let s = store.store_summary(&m, now).context("storing a summary")?;
+                let c = if s.new {
+                    &counters.summaries_stored
+                } else {
+                    &counters.summary_duplicates
+                };
+                c.fetch_add(1, Ordering::Relaxed);
+                acknowledge(client, counters, fleet, vehicle, s.acked);
+            }
+            Err(e) => count(&e),
+        },
+        // Acknowledgements are ours.
+        Channel::Ack => {
             counters.unknown_schema.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -194,6 +226,10 @@ fn run(a: RunArgs) -> Result<()> {
     // A persistent session: what the broker queued for the map while it was away comes.
     o.set_clean_session(false);
     o.set_max_packet_size(1 << 20, 1 << 20);
+    if let (Some(ca), Some(cert), Some(key)) = (&a.tls_ca, &a.tls_cert, &a.tls_key) {
+        let pem = ClientPem::read([ca, cert, key], ["--tls-ca", "--tls-cert", "--tls-key"])?;
+        o.set_transport(Transport::tls(pem.ca, Some((pem.cert, pem.key)), None));
+    }
     let (client, mut connection) = Client::new(o, 4096);
     let vehicles = if a.vehicles.is_empty() {
         vec!["+".to_owned()]
@@ -203,7 +239,7 @@ fn run(a: RunArgs) -> Result<()> {
     let filters: Vec<String> = vehicles
         .iter()
         .flat_map(|v| {
-            [Channel::Alerts, Channel::Status].map(|c| {
+            [Channel::Alerts, Channel::Summary, Channel::Status].map(|c| {
                 if v == "+" {
                     fleet_filter(&a.fleet, c)
                 } else {

@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use fleet_protocol::{AlertMessage, StatusMessage};
+use fleet_protocol::{AlertMessage, StatusMessage, SummaryMessage};
 use rusqlite::{Connection, OptionalExtension, params};
 
 /// A store failure, with what was being done.
@@ -52,6 +52,20 @@ CREATE TABLE IF NOT EXISTS alert_events (
     PRIMARY KEY (vehicle, event)
 );
 CREATE INDEX IF NOT EXISTS alert_events_by_route_time ON alert_events (route, utc_ms);
+CREATE TABLE IF NOT EXISTS summaries (
+    vehicle TEXT NOT NULL,
+    event INTEGER NOT NULL,
+    route TEXT,
+    start_m REAL NOT NULL,
+    end_m REAL NOT NULL,
+    level TEXT NOT NULL,
+    judged INTEGER NOT NULL,
+    utc_ms INTEGER NOT NULL,
+    received_utc_ms INTEGER NOT NULL,
+    payload TEXT NOT NULL,
+    PRIMARY KEY (vehicle, event)
+);
+CREATE INDEX IF NOT EXISTS summaries_by_route_time ON summaries (route, utc_ms);
 CREATE TABLE IF NOT EXISTS vehicles (
     vehicle TEXT PRIMARY KEY,
     acked INTEGER NOT NULL DEFAULT 0,
@@ -91,6 +105,49 @@ pub struct VehicleRow {
     pub acked: u64,
     /// Its last status, if any.
     pub status: Option<serde_json::Value>,
+}
+
+/// Move `vehicle`'s watermark on over every event stored (alert or summary) and every one
+/// below its `oldest_queued` (dropped or acknowledged on the vehicle); return it.
+fn advance_watermark(
+    tx: &rusqlite::Transaction<'_>,
+    vehicle: &str,
+    oldest_queued: u64,
+) -> Result<u64, StoreError> {
+    tx.execute(
+        "INSERT OR IGNORE INTO vehicles (vehicle) VALUES (?1)",
+        params![vehicle],
+    )
+    .context("adding the vehicle")?;
+    let mut acked: u64 = tx
+        .query_row(
+            "SELECT acked FROM vehicles WHERE vehicle = ?1",
+            params![vehicle],
+            |r| r.get::<_, i64>(0),
+        )
+        .context("reading the watermark")? as u64;
+    // Below the vehicle's oldest queued event, nothing more will come.
+    acked = acked.max(oldest_queued.saturating_sub(1));
+    {
+        let mut next = tx
+            .prepare_cached(
+                "SELECT 1 FROM alert_events WHERE vehicle = ?1 AND event = ?2
+                 UNION ALL SELECT 1 FROM summaries WHERE vehicle = ?1 AND event = ?2",
+            )
+            .context("preparing the watermark query")?;
+        while next
+            .exists(params![vehicle, (acked + 1) as i64])
+            .context("advancing the watermark")?
+        {
+            acked += 1;
+        }
+    }
+    tx.execute(
+        "UPDATE vehicles SET acked = ?2 WHERE vehicle = ?1",
+        params![vehicle, acked as i64],
+    )
+    .context("writing the watermark")?;
+    Ok(acked)
 }
 
 /// The store.
@@ -152,38 +209,81 @@ impl Store {
             )
             .context("storing an alert event")?
             == 1;
-        tx.execute(
-            "INSERT OR IGNORE INTO vehicles (vehicle) VALUES (?1)",
-            params![m.vehicle],
-        )
-        .context("adding the vehicle")?;
-        let mut acked: u64 = tx
-            .query_row(
-                "SELECT acked FROM vehicles WHERE vehicle = ?1",
-                params![m.vehicle],
-                |r| r.get::<_, i64>(0),
-            )
-            .context("reading the watermark")? as u64;
-        // Below the vehicle's oldest queued event, nothing more will come.
-        acked = acked.max(m.oldest_queued.saturating_sub(1));
-        {
-            let mut next = tx
-                .prepare_cached("SELECT 1 FROM alert_events WHERE vehicle = ?1 AND event = ?2")
-                .context("preparing the watermark query")?;
-            while next
-                .exists(params![m.vehicle, (acked + 1) as i64])
-                .context("advancing the watermark")?
-            {
-                acked += 1;
-            }
-        }
-        tx.execute(
-            "UPDATE vehicles SET acked = ?2 WHERE vehicle = ?1",
-            params![m.vehicle, acked as i64],
-        )
-        .context("writing the watermark")?;
+        let acked = advance_watermark(&tx, &m.vehicle, m.oldest_queued)?;
         tx.commit().context("committing")?;
         Ok(Stored { new, acked })
+    }
+
+    /// Store one segment summary received at `received_utc_ms` (its event number is shared
+    /// with the vehicle's alerts).
+    pub fn store_summary(
+        &mut self,
+        m: &SummaryMessage,
+        received_utc_ms: i64,
+    ) -> Result<Stored, StoreError> {
+        let tx = self.db.transaction().context("starting a transaction")?;
+        let payload = serde_json::to_string(m).unwrap_or_default();
+        let new = tx
+            .execute(
+                "INSERT OR IGNORE INTO summaries (vehicle, event, route, start_m, end_m, level, judged, utc_ms, received_utc_ms, payload)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+                params![
+                    m.vehicle,
+                    m.event as i64,
+                    m.route,
+                    m.start_m.min(m.end_m),
+                    m.start_m.max(m.end_m),
+                    m.level.name(),
+                    m.judged,
+                    m.utc_ms,
+                    received_utc_ms,
+                    payload
+                ],
+            )
+            .context("storing a summary")?
+            == 1;
+        let acked = advance_watermark(&tx, &m.vehicle, m.oldest_queued)?;
+        tx.commit().context("committing")?;
+        Ok(Stored { new, acked })
+    }
+
+    /// The summaries on `route` with `utc_ms` in `[since, until]`, oldest first, at most
+    /// `limit`.
+    pub fn summaries(
+        &self,
+        route: &str,
+        since: i64,
+        until: i64,
+        limit: usize,
+    ) -> Result<Vec<SummaryMessage>, StoreError> {
+        let mut q = self
+            .db
+            .prepare_cached(
+                "SELECT payload FROM summaries WHERE route = ?1 AND utc_ms BETWEEN ?2 AND ?3
+                 ORDER BY utc_ms, vehicle, event LIMIT ?4",
+            )
+            .context("preparing the summaries query")?;
+        let rows = q
+            .query_map(params![route, since, until, limit as i64], |r| {
+                r.get::<_, String>(0)
+            })
+            .context("querying the summaries")?;
+        let mut out = Vec::new();
+        for row in rows {
+            let payload = row.context("reading a summary")?;
+            if let Ok(m) = fleet_protocol::decode_summary(payload.as_bytes()) {
+                out.push(m);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Summaries stored.
+    pub fn summary_count(&self) -> Result<u64, StoreError> {
+        Ok(self
+            .db
+            .query_row("SELECT COUNT(*) FROM summaries", [], |r| r.get::<_, i64>(0))
+            .context("counting")? as u64)
     }
 
     /// Keep a vehicle's last status.
@@ -377,6 +477,58 @@ mod tests {
         assert_eq!(s.acked("a").unwrap(), 7);
         assert_eq!(s.alerts("line", 0, i64::MAX, 10).unwrap().len(), 5);
         assert_eq!(s.alerts("line", 2_000, 3_000, 10).unwrap().len(), 2);
+    }
+
+    pub(crate) fn summary(vehicle: &str, event: u64, level: AdhesionLevel) -> SummaryMessage {
+        SummaryMessage {
+            schema: fleet_protocol::SUMMARY_SCHEMA.into(),
+            vehicle: vehicle.into(),
+            event,
+            oldest_queued: 1,
+            summary_seq: event,
+            route: Some("line".into()),
+            route_checksum: "1".into(),
+            start_m: 1000.0,
+            end_m: 1100.0,
+            level,
+            category: level.driver_category(),
+            confidence: Some(0.9),
+            mu: Some(0.3),
+            mu_low: Some(0.25),
+            mu_high: Some(0.35),
+            judged: 40,
+            unknown: 0,
+            at_level: 40,
+            direction: TravelDirection::Increasing,
+            t_first_s: 1.0,
+            t_last_s: 5.0,
+            monotonic_ns: 1,
+            utc_ms: 1_000 * event as i64,
+            utc: String::new(),
+        }
+    }
+
+    #[test]
+    fn summaries_and_alerts_share_the_watermark() {
+        let mut s = Store::open(None).unwrap();
+        // Events 1 (alert), 2 (summary), 3 (alert), stored 3, 1, 2.
+        assert_eq!(s.store_alert(&message("v", 3, 1), 0).unwrap().acked, 0);
+        assert_eq!(s.store_alert(&message("v", 1, 1), 0).unwrap().acked, 1);
+        let st = s
+            .store_summary(&summary("v", 2, AdhesionLevel::Dry), 0)
+            .unwrap();
+        assert_eq!((st.new, st.acked), (true, 3));
+        let again = s
+            .store_summary(&summary("v", 2, AdhesionLevel::Dry), 0)
+            .unwrap();
+        assert_eq!((again.new, again.acked), (false, 3));
+        assert_eq!(
+            (s.alert_count().unwrap(), s.summary_count().unwrap()),
+            (2, 1)
+        );
+        let rows = s.summaries("line", 0, 10_000, 10).unwrap();
+        assert_eq!(rows, vec![summary("v", 2, AdhesionLevel::Dry)]);
+        assert!(s.summaries("demo", 0, 10_000, 10).unwrap().is_empty());
     }
 
     #[test]

@@ -10,6 +10,8 @@
 //!   lateral evidence fused, with μ and its band;
 //! - [`alerts`]: raise/clear logic with hysteresis (the paper's tangent runs);
 //! - [`patch_alerts`]: the alerts on a route, from the judgements per wheelset;
+//! - [`segment_summary`]: per 100 m of route, what its wheelsets were judged there (for the
+//!   fleet's map);
 //! - [`service`]: the monitor process's handling of the estimates stream and liveness,
 //!   without its shared memory;
 //! - [`latency`]: latency histograms of every pipeline stage;
@@ -26,6 +28,7 @@ pub mod longitudinal;
 pub mod monitor;
 pub mod patch_alerts;
 pub mod route_evaluation;
+pub mod segment_summary;
 pub mod service;
 
 pub use alerts::{AlertConfig, AlertEvent, AlertLogic, AlertState};

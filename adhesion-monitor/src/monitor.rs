@@ -18,6 +18,7 @@ use crate::longitudinal::{
     LongitudinalConfig, LongitudinalEvidence, LongitudinalSample, curvature_under,
 };
 use crate::patch_alerts::{PatchAlertConfig, PatchAlertLogic};
+use crate::segment_summary::{SegmentSummaries, SegmentSummary};
 use shm_types::UnknownReason;
 use vehicle_model::{CreepLaw, Route};
 
@@ -89,7 +90,12 @@ pub struct MonitorStep {
     pub judgement: Option<VehicleJudgement>,
     /// The alert event it caused.
     pub alert: Option<AlertEvent>,
+    /// On a route: a segment's summary the judgements completed (for the fleet).
+    pub summary: Option<SegmentSummary>,
 }
+
+/// Length of the route segments summarised for the fleet (m).
+pub const SUMMARY_SEGMENT_M: f64 = 100.0;
 
 /// Half the span of track under the vehicle whose curvature gates the longitudinal evidence
 /// (m), beside three σ of the position estimate: the vehicle's half length and a margin.
@@ -102,6 +108,7 @@ struct RouteJudge {
     evidence: LongitudinalEvidence,
     fusion: Fusion,
     alerts: PatchAlertLogic,
+    summaries: SegmentSummaries,
     /// The classifier's latest decision, when the sensor set observes the creepage.
     lateral: Option<WindowDecision>,
     /// An estimate of the current window had another route's checksum.
@@ -166,6 +173,7 @@ impl Monitor {
             checksum: u64::from(route.checksum()),
             fusion: Fusion::new(law, FusionConfig::for_alerts(&settings.alert)),
             alerts: PatchAlertLogic::new(PatchAlertConfig::default(), window_s, m.wheelset_x),
+            summaries: SegmentSummaries::new(SUMMARY_SEGMENT_M, m.wheelset_x),
             evidence,
             route,
             lateral: None,
@@ -199,6 +207,14 @@ impl Monitor {
         self.route.as_ref().map(|r| r.evidence.config().window_s)
     }
 
+    /// The end of the run: the segment summaries not yet given (those still under the
+    /// vehicle among them); none off a route.
+    pub fn finish_summaries(&mut self) -> Vec<SegmentSummary> {
+        self.route
+            .as_mut()
+            .map_or_else(Vec::new, |j| j.summaries.finish())
+    }
+
     /// The installed route's checksum, 0 without a route (as on the wire).
     pub fn route_checksum(&self) -> u64 {
         self.route.as_ref().map_or(0, |r| r.checksum)
@@ -215,8 +231,8 @@ impl Monitor {
         let Some(judge) = self.route.as_mut() else {
             return MonitorStep {
                 decision,
-                judgement: None,
                 alert: lateral_alert,
+                ..MonitorStep::default()
             };
         };
         // The latest decision (one of estimates whose creepage is unmeasured judges no
@@ -242,8 +258,7 @@ impl Monitor {
         let Some(axles) = judge.evidence.push(&sample) else {
             return MonitorStep {
                 decision,
-                judgement: None,
-                alert: None,
+                ..MonitorStep::default()
             };
         };
         let window_s = judge.evidence.config().window_s;
@@ -277,10 +292,12 @@ impl Monitor {
             }
         }
         let alert = judge.alerts.push(&j);
+        let summary = judge.summaries.push(&j);
         MonitorStep {
             decision,
             judgement: Some(j),
             alert,
+            summary,
         }
     }
 

@@ -14,12 +14,13 @@ use pipeline_config::load_params;
 use crate::RouteArgs;
 use crate::alert_ids::AlertIds;
 use adhesion_monitor::alerts::Episodes;
+use adhesion_monitor::segment_summary::SegmentSummary;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriter, IntervalLogWriterBuilder, Tag};
 use runtime::event_loop::{self, Flow};
 use runtime::ipc::{Backpressure, Inlet, Outlet, create_node};
 use runtime::{monotonic_ns, os};
-use shm_types::{AdhesionAlert, ForceEstimate, Stream};
+use shm_types::{AdhesionAlert, AdhesionSummary, ForceEstimate, Stream};
 use vehicle_model::VehicleParams;
 
 /// Options of `adhesion-monitor run`. Each flag overrides its key of `--config`; without
@@ -155,6 +156,9 @@ struct Shell {
     service: MonitorService,
     latency: StageLatency,
     outlet: Outlet<AdhesionAlert>,
+    summaries: Outlet<AdhesionSummary>,
+    /// Summaries published.
+    summary_seq: u64,
     alerts_file: Option<std::fs::File>,
     ids: AlertIds,
     episodes: Episodes,
@@ -173,6 +177,20 @@ impl Shell {
         Ok(())
     }
 
+    /// Number and publish segment summaries (for the fleet uplink).
+    fn publish_summaries<'a>(
+        &mut self,
+        summaries: impl IntoIterator<Item = &'a SegmentSummary>,
+    ) -> Result<()> {
+        let route = self.service.monitor().route_checksum();
+        for s in summaries {
+            self.summary_seq += 1;
+            self.summaries
+                .send(s.to_wire(self.summary_seq, monotonic_ns(), route))?;
+        }
+        Ok(())
+    }
+
     /// Number and emit liveness events. One id sequence over every alert this installation
     /// sends, kept over restarts.
     fn emit_liveness(&mut self, events: &LivenessEvents) -> Result<()> {
@@ -188,12 +206,15 @@ impl Shell {
         let now = monotonic_ns();
         let step = self.service.on_estimate(e, now);
         // Backpressure follows the estimates: a lossless replay is waited for here too.
-        self.outlet.set_backpressure(if step.lossless {
+        let backpressure = if step.lossless {
             Backpressure::Lossless
         } else {
             Backpressure::Live
-        });
+        };
+        self.outlet.set_backpressure(backpressure);
+        self.summaries.set_backpressure(backpressure);
         self.emit_liveness(&step.cleared)?;
+        self.publish_summaries(step.summary.iter().chain(&step.final_summaries))?;
         if step.first_unassessable {
             if self.service.monitor().route().is_some() {
                 eprintln!(
@@ -226,6 +247,7 @@ impl Shell {
         let raised = self.service.check_liveness(monotonic_ns());
         self.emit_liveness(&raised)?;
         self.outlet.update_connections()?;
+        self.summaries.update_connections()?;
         Ok(())
     }
 }
@@ -258,6 +280,13 @@ pub fn run(a: RunArgs) -> Result<()> {
         &a.vehicle_id,
         Stream::Alerts,
         a.alerts_buffer,
+        Backpressure::Live,
+    )?;
+    let summaries: Outlet<AdhesionSummary> = Outlet::open(
+        &node,
+        &a.vehicle_id,
+        Stream::Summaries,
+        None,
         Backpressure::Live,
     )?;
     let monitor = match &a.route {
@@ -303,6 +332,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         ),
         latency: StageLatency::default(),
         outlet,
+        summaries,
+        summary_seq: 0,
         alerts_file,
         ids,
         episodes: Episodes::default(),
@@ -361,6 +392,9 @@ pub fn run(a: RunArgs) -> Result<()> {
     if let Some(e) = failure {
         return Err(e);
     }
+    // Stopped before the end of stream: the segments still under the vehicle.
+    let rest = st.service.finish_summaries();
+    st.publish_summaries(&rest)?;
     let now = started.elapsed();
     if let Some(w) = log.as_mut() {
         log_interval(w, &st.latency, interval_start, now)?;
@@ -402,6 +436,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         v["estimates_other_lag"] = counts.other_lag.into();
         v["estimates_other_route"] = counts.other_route.into();
         v["judgement_windows"] = counts.windows.into();
+        v["summaries_published"] = st.summary_seq.into();
         v["wheelsets_judged"] = counts.wheelsets_judged.into();
         v["wheelsets_flagged"] = counts.wheelsets_flagged.into();
         v["evidence_conflicts"] = counts.conflicts.into();

@@ -11,6 +11,7 @@ use shm_types::{
 
 use crate::alerts::{AlertEvent, AlertState};
 use crate::monitor::Monitor;
+use crate::segment_summary::SegmentSummary;
 
 /// When the pipeline counts as stale.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -103,6 +104,10 @@ pub struct EstimateStep {
     pub first_unassessable: bool,
     /// The LOW_ADHESION event it caused (id 0: the shell numbers it).
     pub alert: Option<AlertEvent>,
+    /// A segment's summary it completed (on a route).
+    pub summary: Option<SegmentSummary>,
+    /// At the end of the stream: the summaries of the segments still open.
+    pub final_summaries: Vec<SegmentSummary>,
 }
 
 /// What the stream brought (the `--summary-json` counts).
@@ -180,6 +185,7 @@ impl MonitorService {
         };
         if flags.contains(EstimateFlags::END_OF_STREAM) {
             self.end_of_stream = true;
+            step.final_summaries = self.monitor.finish_summaries();
             return step;
         }
         self.last_estimate_ns = Some(self.last_estimate_ns.unwrap_or(0).max(e.publish_ns));
@@ -211,14 +217,15 @@ impl MonitorService {
             self.counts.estimates_missing += e.seq - seq - 1;
         }
         self.last_seq = Some((e.estimator_epoch, e.seq));
-        let alert = self.monitor.push_estimate(e).alert;
-        if alert
+        let m = self.monitor.push_estimate(e);
+        if m.alert
             .as_ref()
             .is_some_and(|a| a.state == AlertState::Raised)
         {
             self.counts.alerts_raised += 1;
         }
-        step.alert = alert;
+        step.alert = m.alert;
+        step.summary = m.summary;
         step
     }
 
@@ -245,6 +252,11 @@ impl MonitorService {
                 Some(self.liveness_event(AlertKind::SensorStale, AlertState::Raised, now_ns));
         }
         raised
+    }
+
+    /// The summaries of the segments still open (the run ends without its end of stream).
+    pub fn finish_summaries(&mut self) -> Vec<SegmentSummary> {
+        self.monitor.finish_summaries()
     }
 
     /// The estimates signalled their end.

@@ -22,6 +22,7 @@ use std::time::{Duration, Instant};
 
 use adhesion_map::store::Store;
 use adhesion_monitor::alerts::{AlertEvent, Episodes};
+use adhesion_monitor::segment_summary::SegmentSummary;
 use anyhow::{Context, Result, bail};
 use fleet_uplink::outbox::Outbox;
 use fleet_uplink::queue::DiskQueue;
@@ -59,10 +60,12 @@ pub struct FleetReport {
     pub alerts_received_unique: u64,
     /// Re-sent events the map received again (not stored twice).
     pub alerts_duplicates: u64,
-    /// Summaries: none yet (the monitor publishes no per-100 m summaries).
+    /// Segment summaries the vehicles' uplinks took.
     pub summaries_sent: u64,
-    /// Summaries stored.
+    /// Distinct summaries in the map.
     pub summaries_received: u64,
+    /// Re-sent summaries the map received again (not stored twice).
+    pub summaries_duplicates: u64,
     /// Summaries dropped by the queues.
     pub summaries_dropped: u64,
     /// Alerts dropped by full queues.
@@ -73,7 +76,11 @@ pub struct FleetReport {
     pub p99_ms: f64,
     /// Largest (ms).
     pub max_ms: f64,
-    /// Messages the map received (alerts, re-sends, statuses) per second of the run.
+    /// The 99th percentile of the alerts decided in each minute of the run (ms): flat when
+    /// the map keeps up.
+    pub p99_ms_by_minute: Vec<f64>,
+    /// Messages the map received (alerts, summaries, re-sends, statuses) per second of the
+    /// run.
     pub msgs_per_s: f64,
     /// Every queue drained (acknowledged to empty) before the drain timeout.
     pub drained: bool,
@@ -83,19 +90,67 @@ pub struct FleetReport {
     pub faults: Vec<String>,
 }
 
-/// The recorded alert stream: the `demo` route with the `onboard` sensors, seed 1, through
-/// the shipped estimator and monitor. Each event with its time from the stream's start (s).
-pub fn recorded_stream() -> Result<Vec<(f64, AlertEvent)>> {
+/// One event of a vehicle's recorded stream.
+#[derive(Clone, Debug)]
+pub enum Recorded {
+    /// An alert event.
+    Alert(AlertEvent),
+    /// A segment summary.
+    Summary(SegmentSummary),
+}
+
+/// The recorded stream: the `demo` route with the `onboard` sensors, seed 1, through the
+/// shipped estimator and monitor: its alert events and its segment summaries (at their last
+/// window's time), each with its time from the stream's start (s), in order. The stream
+/// starts 1 s before the first alert.
+pub fn recorded_stream() -> Result<Vec<(f64, Recorded)>> {
     let route = Route::preset("demo").map_err(anyhow::Error::msg)?;
     let run = RouteRun {
         sensors: SensorSet::Onboard,
         ..RouteRun::standard(route.clone())
     };
     let r = crate::route_run::run_route(&run, &route, route.creep_law(), 1000, Default::default());
-    let Some(first) = r.alerts.first().map(|a| a.t_s) else {
+    if r.alerts.is_empty() {
         bail!("the demo run raised no alert");
-    };
-    Ok(r.alerts.into_iter().map(|a| (a.t_s - first, a)).collect())
+    }
+    let events: Vec<(f64, Recorded)> = r
+        .alerts
+        .into_iter()
+        .map(|a| (a.t_s, Recorded::Alert(a)))
+        .chain(
+            r.summaries
+                .into_iter()
+                .map(|s| (s.t_last, Recorded::Summary(s))),
+        )
+        .collect();
+    // The stream starts 1 s before the first alert; what came before it (the summaries of
+    // the way there) goes to its end, 5 s after the last event, as a next lap would.
+    let (first, last) = events
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), e| {
+            (a.min(e.0), b.max(e.0))
+        });
+    let start = events
+        .iter()
+        .find(|e| matches!(e.1, Recorded::Alert(_)))
+        .map_or(first, |e| e.0 - 1.0)
+        .max(first);
+    let lap = last - first + 5.0;
+    let mut events: Vec<(f64, Recorded)> = events
+        .into_iter()
+        .map(|(t, e)| {
+            (
+                if t >= start {
+                    t - start
+                } else {
+                    t - start + lap
+                },
+                e,
+            )
+        })
+        .collect();
+    events.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(events)
 }
 
 /// A free TCP port on 127.0.0.1 (bound, then released: another process could take it in
@@ -123,6 +178,96 @@ fn wait_listening(port: u16, limit: Duration) -> Result<()> {
         std::thread::sleep(Duration::from_millis(20));
     }
     Ok(())
+}
+
+/// `embedded-broker` on `port` for `connections` clients; returns when it listens.
+fn start_broker(bin_dir: &Path, port: u16, connections: usize) -> Result<Child> {
+    let args = [
+        "--port".to_owned(),
+        port.to_string(),
+        "--max-connections".into(),
+        connections.to_string(),
+    ];
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let broker = spawn(&bin_dir.join("embedded-broker"), &args)?;
+    wait_listening(port, Duration::from_secs(20))?;
+    Ok(broker)
+}
+
+/// `adhesion-map` of `fleet` on the broker at `broker_port`, serving `http`; returns when it
+/// serves (and has had a moment to subscribe).
+fn start_map(
+    bin_dir: &Path,
+    broker_port: u16,
+    http: &str,
+    db: &Path,
+    fleet: &str,
+) -> Result<Child> {
+    let map = spawn(
+        &bin_dir.join("adhesion-map"),
+        &[
+            "run",
+            "--broker",
+            &format!("127.0.0.1:{broker_port}"),
+            "--fleet",
+            fleet,
+            "--db",
+            &db.to_string_lossy(),
+            "--http",
+            http,
+            "--client-id",
+            &format!("{fleet}-map"),
+        ],
+    )?;
+    let port = http
+        .rsplit_once(':')
+        .and_then(|(_, p)| p.parse().ok())
+        .unwrap_or(0);
+    wait_listening(port, Duration::from_secs(20))?;
+    std::thread::sleep(Duration::from_millis(300));
+    Ok(map)
+}
+
+/// The fleet's side of a vehicle's uplink, on this machine: `embedded-broker` and
+/// `adhesion-map` acknowledging what it stores. Both are killed when it is dropped.
+pub struct FleetSide {
+    broker: Child,
+    map: Child,
+    /// The broker, `127.0.0.1:PORT`.
+    pub broker_addr: String,
+    /// The map's HTTP API, `127.0.0.1:PORT`.
+    pub http: String,
+}
+
+impl FleetSide {
+    /// Start both for `fleet`, the map's database in `scratch`.
+    pub fn start(bin_dir: &Path, scratch: &Path, fleet: &str) -> Result<Self> {
+        let broker_port = free_port()?;
+        let http = format!("127.0.0.1:{}", free_port()?);
+        let broker = start_broker(bin_dir, broker_port, 100)?;
+        let map = start_map(
+            bin_dir,
+            broker_port,
+            &http,
+            &scratch.join("map.sqlite"),
+            fleet,
+        )?;
+        Ok(FleetSide {
+            broker,
+            map,
+            broker_addr: format!("127.0.0.1:{broker_port}"),
+            http,
+        })
+    }
+}
+
+impl Drop for FleetSide {
+    fn drop(&mut self) {
+        for c in [&mut self.map, &mut self.broker] {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
 }
 
 /// A loopback TCP proxy that can cut every connection through it and refuse new ones.
@@ -195,11 +340,13 @@ fn pipe(from: std::io::Result<TcpStream>, to: std::io::Result<TcpStream>) {
 /// One simulated vehicle: its session and its alerts to come.
 struct Vehicle {
     session: Session,
-    /// (due, the alert) in order; `due` from the bench's start.
-    due: Vec<(Duration, AlertEvent)>,
+    /// (due, the event) in order; `due` from the bench's start.
+    due: Vec<(Duration, Recorded)>,
     next: usize,
     episodes: Episodes,
     next_id: u64,
+    /// Summaries given so far (their numbers).
+    next_summary: u64,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -218,36 +365,10 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
     let duration = Duration::from_secs_f64(o.duration_s);
     let broker_port = free_port()?;
     let http_port = free_port()?;
-    let broker_bin = bin_dir.join("embedded-broker");
-    let broker_args = [
-        "--port".to_owned(),
-        broker_port.to_string(),
-        "--max-connections".into(),
-        (o.vehicles + 100).to_string(),
-    ];
-    let broker_args: Vec<&str> = broker_args.iter().map(String::as_str).collect();
-    let mut broker = spawn(&broker_bin, &broker_args)?;
-    wait_listening(broker_port, Duration::from_secs(20))?;
-    let db = scratch.join("map.sqlite");
+    let mut broker = start_broker(bin_dir, broker_port, o.vehicles + 100)?;
     let http = format!("127.0.0.1:{http_port}");
-    let mut map = spawn(
-        &bin_dir.join("adhesion-map"),
-        &[
-            "run",
-            "--broker",
-            &format!("127.0.0.1:{broker_port}"),
-            "--fleet",
-            "bench",
-            "--db",
-            &db.to_string_lossy(),
-            "--http",
-            &http,
-            "--client-id",
-            "bench-map",
-        ],
-    )?;
-    wait_listening(http_port, Duration::from_secs(20))?;
-    std::thread::sleep(Duration::from_millis(300));
+    let db = scratch.join("map.sqlite");
+    let mut map = start_map(bin_dir, broker_port, &http, &db, "bench")?;
     let proxy = match o.cut_link_s {
         Some(_) => Some(Proxy::start(broker_port)?),
         None => None,
@@ -277,10 +398,10 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
         let mut rep = 0u32;
         while offset + period * rep < duration {
             for (t, a) in &stream {
-                due.push((
-                    offset + period * rep + Duration::from_secs_f64(*t),
-                    a.clone(),
-                ));
+                let at = offset + period * rep + Duration::from_secs_f64(*t);
+                if at < duration {
+                    due.push((at, a.clone()));
+                }
             }
             rep += 1;
         }
@@ -290,9 +411,17 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
             next: 0,
             episodes: Episodes::default(),
             next_id: 1,
+            next_summary: 0,
         });
     }
-    let alerts_planned: usize = vehicles.iter().map(|v| v.due.len()).sum();
+    let planned = |summary: bool| -> usize {
+        vehicles
+            .iter()
+            .flat_map(|v| &v.due)
+            .filter(|(_, e)| matches!(e, Recorded::Summary(_)) == summary)
+            .count()
+    };
+    let (alerts_planned, summaries_planned) = (planned(false), planned(true));
     // Workers, each driving a share of the vehicles every 20 ms.
     let workers = 4usize.min(o.vehicles.max(1));
     let failed: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
@@ -316,13 +445,22 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
                         let r = (|| -> Result<()> {
                             v.session.pump()?;
                             while v.next < v.due.len() && v.due[v.next].0 <= now {
-                                let ev = &v.due[v.next].1;
-                                let mut wire: AdhesionAlert =
-                                    ev.to_wire(runtime::monotonic_ns(), 0);
-                                wire.id = v.next_id;
-                                wire.episode = v.episodes.of(ev.kind, ev.state, v.next_id);
-                                v.next_id += 1;
-                                v.session.on_alert(&wire)?;
+                                match &v.due[v.next].1 {
+                                    Recorded::Alert(ev) => {
+                                        let mut wire: AdhesionAlert =
+                                            ev.to_wire(runtime::monotonic_ns(), 0);
+                                        wire.id = v.next_id;
+                                        wire.episode = v.episodes.of(ev.kind, ev.state, v.next_id);
+                                        v.next_id += 1;
+                                        v.session.on_alert(&wire)?;
+                                    }
+                                    Recorded::Summary(sm) => {
+                                        v.next_summary += 1;
+                                        let wire =
+                                            sm.to_wire(v.next_summary, runtime::monotonic_ns(), 0);
+                                        v.session.on_summary(&wire)?;
+                                    }
+                                }
                                 v.next += 1;
                             }
                             if tick {
@@ -352,7 +490,7 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
                     .iter()
                     .map(|v| {
                         (
-                            v.session.outbox().counters().alerts_received,
+                            v.session.outbox().counters(),
                             v.session.outbox().queue().counters(),
                         )
                     })
@@ -388,20 +526,21 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
             start.elapsed().as_secs_f64()
         ));
         std::thread::sleep(Duration::from_secs(1));
-        broker = spawn(&broker_bin, &broker_args)?;
-        wait_listening(broker_port, Duration::from_secs(20))?;
+        broker = start_broker(bin_dir, broker_port, o.vehicles + 100)?;
     }
     let mut drained = true;
     let mut elapsed = Duration::ZERO;
-    let (mut alerts_sent, mut alerts_dropped, mut summaries_dropped) = (0, 0, 0);
+    let (mut alerts_sent, mut alerts_dropped) = (0, 0);
+    let (mut summaries_sent, mut summaries_dropped) = (0, 0);
     for h in handles {
         let (d, counts, e) = h
             .join()
             .map_err(|_| anyhow::anyhow!("a vehicle worker panicked"))?;
         drained &= d;
         elapsed = elapsed.max(e);
-        for (received, q) in counts {
-            alerts_sent += received;
+        for (c, q) in counts {
+            alerts_sent += c.alerts_received;
+            summaries_sent += c.summaries_received;
             alerts_dropped += q.alerts_dropped;
             summaries_dropped += q.summaries_dropped;
         }
@@ -417,9 +556,28 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
     let rows = store
         .alerts("demo", 0, i64::MAX, usize::MAX)
         .context("reading the map")?;
+    let summaries_received = store.summary_count().context("reading the map")?;
     let mut latency: Vec<f64> = rows
         .iter()
         .map(|r| (r.received_utc_ms - r.message.utc_ms) as f64)
+        .collect();
+    // A growing backlog shows as a latency that grows through the run: the p99 of each
+    // minute's alerts (by their decision time).
+    let first_ms = rows.iter().map(|r| r.message.utc_ms).min().unwrap_or(0);
+    let mut by_minute: Vec<Vec<f64>> = Vec::new();
+    for r in &rows {
+        let m = ((r.message.utc_ms - first_ms) / 60_000) as usize;
+        if by_minute.len() <= m {
+            by_minute.resize(m + 1, Vec::new());
+        }
+        by_minute[m].push((r.received_utc_ms - r.message.utc_ms) as f64);
+    }
+    let p99_ms_by_minute = by_minute
+        .iter_mut()
+        .map(|l| {
+            l.sort_by(f64::total_cmp);
+            percentile(l, 0.99)
+        })
         .collect();
     latency.sort_by(f64::total_cmp);
     let _ = map.kill();
@@ -427,9 +585,9 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
     let _ = broker.kill();
     let _ = broker.wait();
     let received = stats["received"].as_u64().unwrap_or(0);
-    if alerts_sent != alerts_planned as u64 {
+    if alerts_sent != alerts_planned as u64 || summaries_sent != summaries_planned as u64 {
         faults.push(format!(
-            "only {alerts_sent} of {alerts_planned} planned alerts taken before the deadline"
+            "only {alerts_sent} of {alerts_planned} planned alerts and {summaries_sent} of {summaries_planned} summaries taken before the deadline"
         ));
     }
     Ok(FleetReport {
@@ -437,13 +595,15 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
         alerts_sent,
         alerts_received_unique: rows.len() as u64,
         alerts_duplicates: stats["duplicates"].as_u64().unwrap_or(0),
-        summaries_sent: 0,
-        summaries_received: 0,
+        summaries_sent,
+        summaries_received,
+        summaries_duplicates: stats["summary_duplicates"].as_u64().unwrap_or(0),
         summaries_dropped,
         alerts_dropped,
         p50_ms: percentile(&latency, 0.5),
         p99_ms: percentile(&latency, 0.99),
         max_ms: latency.last().copied().unwrap_or(f64::NAN),
+        p99_ms_by_minute,
         msgs_per_s: received as f64 / elapsed.as_secs_f64().max(1e-9),
         drained,
         elapsed_s: elapsed.as_secs_f64(),

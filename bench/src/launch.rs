@@ -155,6 +155,16 @@ impl Proc {
     }
 }
 
+/// A process still running when its `Proc` goes (a run given up on an error) is stopped:
+/// SIGINT, then SIGKILL after 5 s.
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if self.try_exit().is_none() {
+            let _ = self.stop(Duration::ZERO);
+        }
+    }
+}
+
 static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 extern "C" fn on_signal(_: libc::c_int) {
@@ -213,6 +223,19 @@ pub struct PipelineOptions {
     /// The route installed in the estimator (its curving inputs); default the route of a
     /// `route:` source, none otherwise.
     pub route: Option<String>,
+    /// Run `fleet-uplink` beside the monitor (core 0), to this broker.
+    pub uplink: Option<UplinkOptions>,
+}
+
+/// The fleet uplink in a pipeline run.
+#[derive(Clone, Debug)]
+pub struct UplinkOptions {
+    /// The broker, `HOST:PORT`.
+    pub broker: String,
+    /// The fleet (the topics' second level).
+    pub fleet: String,
+    /// The route id in the messages.
+    pub route_id: Option<String>,
 }
 
 /// Run the three processes once and return the combined report. `on_alert` gets every alert
@@ -290,6 +313,38 @@ pub fn run_pipeline(
     }
     let mut estimator =
         Proc::spawn_logged(&dir, "estimator", &est_args, None, Some(&log("estimator")))?;
+    // The uplink subscribes to the monitor's alerts (the monitor gives a late subscriber its
+    // history); its queue lives in the report directory.
+    let mut uplink = match &a.uplink {
+        None => None,
+        Some(u) => {
+            let mut args = s(&[
+                "run",
+                "--vehicle-id",
+                &vehicle,
+                "--broker",
+                &u.broker,
+                "--fleet",
+                &u.fleet,
+                "--cpu",
+                "0",
+                "--queue-dir",
+                &p("uplink-queue"),
+                "--summary-json",
+                &p("uplink.json"),
+            ]);
+            if let Some(r) = u.route_id.as_ref().or(installed.as_ref()) {
+                args.extend(s(&["--route-id", r]));
+            }
+            Some(Proc::spawn_logged(
+                &dir,
+                "fleet-uplink",
+                &args,
+                None,
+                Some(&log("fleet-uplink")),
+            )?)
+        }
+    };
     let source = match &a.source {
         Some(f) => f.clone(),
         None => format!("sim:{}", a.scenario),
@@ -353,7 +408,10 @@ pub fn run_pipeline(
         if let Some(code) = gateway.try_exit() {
             break code;
         }
-        for p in [&mut estimator, &mut monitor] {
+        for p in [Some(&mut estimator), Some(&mut monitor), uplink.as_mut()]
+            .into_iter()
+            .flatten()
+        {
             // A clean exit here is the end of stream overtaking the gateway's own exit.
             if let Some(code) = p.try_exit().filter(|c| *c != Some(0)) {
                 gateway.signal(libc::SIGINT);
@@ -370,10 +428,18 @@ pub fn run_pipeline(
     // The end-of-stream frame lets the estimator and then the monitor finish on their own.
     let est_code = estimator.stop(Duration::from_secs(10));
     let mon_code = monitor.stop(Duration::from_secs(10));
+    // The uplink has no end of stream: it is given half a second to send what the last
+    // decisions raised, then stopped, its queue kept on disk.
+    let up_code = uplink.as_mut().map(|u| {
+        std::thread::sleep(Duration::from_millis(500));
+        u.signal(libc::SIGTERM);
+        u.stop(Duration::from_secs(10))
+    });
     for (name, code) in [
         ("sensor-gateway", gw_code),
         ("estimator", est_code),
         ("adhesion-monitor", mon_code),
+        ("fleet-uplink", up_code.unwrap_or(Some(0))),
     ] {
         if code != Some(0) {
             let text = std::fs::read_to_string(log(name)).unwrap_or_default();
@@ -384,6 +450,10 @@ pub fn run_pipeline(
     let gw = read_summary(&out.join("gateway.json"))?;
     let est = read_summary(&out.join("estimator.json"))?;
     let mon = read_summary(&out.join("monitor.json"))?;
+    let up = match uplink {
+        Some(_) => read_summary(&out.join("uplink.json"))?,
+        None => serde_json::Value::Null,
+    };
     let published = gw["published"].as_u64().unwrap_or(0);
     let received = est["frames_received"].as_u64().unwrap_or(0);
     let dropped = published.saturating_sub(received);
@@ -401,8 +471,9 @@ pub fn run_pipeline(
         "alerts_raised": mon["alerts_raised"],
         "liveness_events": mon["liveness_events"],
         "latency_us": mon["latency"],
-        "cpu_s": { "sensor-gateway": gw["cpu_s"], "estimator": est["cpu_s"], "adhesion-monitor": mon["cpu_s"] },
-        "peak_rss_kib": { "sensor-gateway": gw["peak_rss_kib"], "estimator": est["peak_rss_kib"], "adhesion-monitor": mon["peak_rss_kib"] },
+        "cpu_s": { "sensor-gateway": gw["cpu_s"], "estimator": est["cpu_s"], "adhesion-monitor": mon["cpu_s"], "fleet-uplink": up["cpu_s"] },
+        "peak_rss_kib": { "sensor-gateway": gw["peak_rss_kib"], "estimator": est["peak_rss_kib"], "adhesion-monitor": mon["peak_rss_kib"], "fleet-uplink": up["peak_rss_kib"] },
+        "uplink": up,
         "rss_kib": rss.report(a.rss_warmup_s.unwrap_or(60.0_f64.min(a.duration.unwrap_or(60.0) / 2.0))),
         "out_dir": out.display().to_string(),
         "wall_s": wall.elapsed().as_secs_f64(),

@@ -6,6 +6,7 @@
 use adhesion_monitor::route_evaluation::{
     RouteEvaluation, RouteEvaluationConfig, RouteTruth, evaluate_route,
 };
+use adhesion_monitor::segment_summary::SegmentSummary;
 use adhesion_monitor::{AlertEvent, Monitor, MonitorSettings, VehicleJudgement};
 use estimator::stage::{EstimatorStage, StageSettings};
 use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
@@ -17,6 +18,8 @@ pub struct RouteRunResult {
     pub judgements: Vec<VehicleJudgement>,
     /// Every alert event.
     pub alerts: Vec<AlertEvent>,
+    /// Every segment summary, in the order made (the last ones at the end of the run).
+    pub summaries: Vec<SegmentSummary>,
     /// The truth, every `truth_every`-th frame.
     pub truth: RouteTruth,
     /// The monitor's counts at the end.
@@ -68,6 +71,7 @@ pub fn run_route(
     let mut out = RouteRunResult {
         judgements: Vec::new(),
         alerts: Vec::new(),
+        summaries: Vec::new(),
         truth: RouteTruth::default(),
         counts: Default::default(),
         window_s: monitor.judgement_window_s().expect("a route is installed"),
@@ -81,6 +85,7 @@ pub fn run_route(
         let step = monitor.push_estimate(&rec);
         out.judgements.extend(step.judgement);
         out.alerts.extend(step.alert);
+        out.summaries.extend(step.summary);
         if s.seq.is_multiple_of(truth_every.max(1)) {
             let t = &mut out.truth;
             let l = s.truth.longitudinal.expect("a route run's truth");
@@ -92,6 +97,7 @@ pub fn run_route(
             t.fx.push(l.longitudinal_force);
         }
     }
+    out.summaries.extend(monitor.finish_summaries());
     out.counts = monitor.counts();
     out
 }

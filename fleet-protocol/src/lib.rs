@@ -12,10 +12,13 @@
 
 pub mod messages;
 pub mod time;
+pub mod tls;
 pub mod topics;
 
 pub use messages::{
     ACK_SCHEMA, ALERT_SCHEMA, AckMessage, AlertContext, AlertMessage, DecodeError, LinkState,
-    STATUS_SCHEMA, StatusMessage, decode_ack, decode_alert, decode_status,
+    STATUS_SCHEMA, SUMMARY_SCHEMA, StatusMessage, SummaryContext, SummaryMessage, decode_ack,
+    decode_alert, decode_status, decode_summary,
 };
+pub use tls::{ClientPem, TlsFileError};
 pub use topics::{Channel, Topics, fleet_filter, parse_broker, parse_topic};

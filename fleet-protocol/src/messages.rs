@@ -2,12 +2,14 @@
 
 use serde::{Deserialize, Serialize};
 use shm_types::{
-    AdhesionAlert, AdhesionLevel, AlertKind, AlertState, DriverCategory, TravelDirection,
-    UnknownValue,
+    AdhesionAlert, AdhesionLevel, AdhesionSummary, AlertKind, AlertState, DriverCategory,
+    TravelDirection, UnknownValue,
 };
 
 /// Schema of [`AlertMessage`].
 pub const ALERT_SCHEMA: &str = "creepforce.fleet.alert/1";
+/// Schema of [`SummaryMessage`].
+pub const SUMMARY_SCHEMA: &str = "creepforce.fleet.summary/1";
 /// Schema of [`StatusMessage`].
 pub const STATUS_SCHEMA: &str = "creepforce.fleet.status/1";
 /// Schema of [`AckMessage`].
@@ -199,6 +201,115 @@ pub fn decode_alert(payload: &[u8]) -> Result<AlertMessage, DecodeError> {
     decode(payload, ALERT_SCHEMA)
 }
 
+/// One segment's summary of one vehicle's judgements: what its wheelsets were judged on
+/// `start_m`–`end_m` of the route as it passed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SummaryMessage {
+    /// [`SUMMARY_SCHEMA`].
+    pub schema: String,
+    /// The vehicle id.
+    pub vehicle: String,
+    /// The uplink's event number (shared with the alerts: per vehicle, from 1, contiguous).
+    pub event: u64,
+    /// As [`AlertMessage::oldest_queued`].
+    pub oldest_queued: u64,
+    /// The monitor's number of the summary in its run.
+    pub summary_seq: u64,
+    /// The route's name.
+    pub route: Option<String>,
+    /// The installed route's checksum (hex).
+    pub route_checksum: String,
+    /// Start of the segment (m).
+    pub start_m: f64,
+    /// End of the segment (m).
+    pub end_m: f64,
+    /// The level judged in most wheelset-windows there; `unknown` when none was judged.
+    pub level: AdhesionLevel,
+    /// The driver's category of the level, if it has one.
+    pub category: Option<DriverCategory>,
+    /// Mean confidence of the windows at `level`.
+    pub confidence: Option<f64>,
+    /// Mean μ of those windows.
+    pub mu: Option<f64>,
+    /// Lowest lower end of their μ bands.
+    pub mu_low: Option<f64>,
+    /// Highest upper end of their μ bands.
+    pub mu_high: Option<f64>,
+    /// Observations: wheelset-windows judged there.
+    pub judged: u32,
+    /// Wheelset-windows `unknown` there.
+    pub unknown: u32,
+    /// Wheelset-windows at `level`.
+    pub at_level: u32,
+    /// Which way the vehicle ran.
+    pub direction: TravelDirection,
+    /// The vehicle's run time of the first and last window (s).
+    pub t_first_s: f64,
+    /// See `t_first_s`.
+    pub t_last_s: f64,
+    /// The vehicle PC's CLOCK_MONOTONIC when it was made (ns).
+    pub monotonic_ns: u64,
+    /// UTC when it was made, ms since the Unix epoch.
+    pub utc_ms: i64,
+    /// The same as RFC 3339 text.
+    pub utc: String,
+}
+
+/// What the uplink adds to the monitor's summary.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryContext<'a> {
+    /// The vehicle id.
+    pub vehicle: &'a str,
+    /// The route's name.
+    pub route: Option<&'a str>,
+    /// UTC when it was made (ms since the epoch).
+    pub utc_ms: i64,
+}
+
+impl SummaryMessage {
+    /// The message of the monitor's summary `s` (event numbers 0: the queue gives them).
+    pub fn from_wire(s: &AdhesionSummary, ctx: &SummaryContext<'_>) -> Result<Self, UnknownValue> {
+        let level = s.level()?;
+        Ok(SummaryMessage {
+            schema: SUMMARY_SCHEMA.into(),
+            vehicle: ctx.vehicle.into(),
+            event: 0,
+            oldest_queued: 0,
+            summary_seq: s.seq,
+            route: ctx.route.map(str::to_owned),
+            route_checksum: format!("{:x}", s.route_checksum),
+            start_m: s.start_m,
+            end_m: s.end_m,
+            level,
+            category: level.driver_category(),
+            confidence: finite(s.confidence),
+            mu: finite(s.mu),
+            mu_low: finite(s.mu_low),
+            mu_high: finite(s.mu_high),
+            judged: s.judged,
+            unknown: s.unknown,
+            at_level: s.at_level,
+            direction: s.direction()?,
+            t_first_s: s.t_first,
+            t_last_s: s.t_last,
+            monotonic_ns: s.decision_ns,
+            utc_ms: ctx.utc_ms,
+            utc: crate::time::rfc3339_ms(ctx.utc_ms),
+        })
+    }
+
+    /// The JSON payload.
+    pub fn to_json(&self) -> Vec<u8> {
+        serde_json::to_vec(self).unwrap_or_default()
+    }
+}
+
+/// Decode a summary payload.
+pub fn decode_summary(payload: &[u8]) -> Result<SummaryMessage, DecodeError> {
+    decode(payload, SUMMARY_SCHEMA)
+}
+
 /// Whether the uplink is connected (its last will says `offline`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -301,6 +412,49 @@ pub fn decode_ack(payload: &[u8]) -> Result<AckMessage, DecodeError> {
 mod tests {
     use super::*;
     use shm_types::WheelsetMask;
+
+    #[test]
+    fn a_summary_round_trips_and_an_unknown_level_is_null_filled() {
+        let wire = AdhesionSummary {
+            version: shm_types::WIRE_VERSION,
+            level: AdhesionLevel::Unknown.to_wire(),
+            seq: 4,
+            start_m: 300.0,
+            end_m: 400.0,
+            confidence: f64::NAN,
+            mu: f64::NAN,
+            mu_low: f64::NAN,
+            mu_high: f64::NAN,
+            judged: 0,
+            unknown: 96,
+            at_level: 0,
+            direction: TravelDirection::Increasing.to_wire(),
+            t_first: 10.0,
+            t_last: 15.0,
+            decision_ns: 5,
+            route_checksum: 0xfe,
+        };
+        let ctx = SummaryContext {
+            vehicle: "317",
+            route: Some("line"),
+            utc_ms: 1_700_000_000_000,
+        };
+        let m = SummaryMessage::from_wire(&wire, &ctx).expect("known values");
+        assert_eq!(
+            (m.level, m.confidence, m.category),
+            (AdhesionLevel::Unknown, None, None)
+        );
+        assert_eq!(m.route_checksum, "fe");
+        let back = decode_summary(&m.to_json()).expect("decodes");
+        assert_eq!(back, m);
+        // An alert is not a summary.
+        assert!(matches!(
+            decode_summary(br#"{"schema":"creepforce.fleet.alert/1"}"#),
+            Err(DecodeError::UnknownSchema { .. })
+        ));
+        let bad = AdhesionSummary { level: 99, ..wire };
+        assert!(SummaryMessage::from_wire(&bad, &ctx).is_err());
+    }
 
     fn wire() -> AdhesionAlert {
         AdhesionAlert {

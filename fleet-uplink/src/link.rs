@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use crossbeam_channel::{Receiver, Sender};
-use fleet_protocol::{Channel, StatusMessage, Topics, decode_ack};
+use fleet_protocol::{Channel, ClientPem, StatusMessage, Topics, decode_ack};
 use pipeline_config::UplinkConfig;
 use rumqttc::{Client, Event, LastWill, MqttOptions, Packet, QoS, Transport};
 
@@ -32,10 +32,6 @@ pub struct Link {
     pub topics: Topics,
 }
 
-fn read(path: &std::path::Path) -> Result<Vec<u8>> {
-    std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))
-}
-
 /// Requests the client queues before `try_publish` reports it full.
 const CLIENT_CAPACITY: usize = 1024;
 
@@ -58,14 +54,11 @@ pub fn open(c: &UplinkConfig, vehicle: &str) -> Result<Link> {
         true,
     ));
     if let Some(tls) = &c.tls {
-        o.set_transport(Transport::tls(
-            read(&tls.ca).context("uplink.tls_ca")?,
-            Some((
-                read(&tls.cert).context("uplink.tls_cert")?,
-                read(&tls.key).context("uplink.tls_key")?,
-            )),
-            None,
-        ));
+        let pem = ClientPem::read(
+            [&tls.ca, &tls.cert, &tls.key],
+            ["uplink.tls_ca", "uplink.tls_cert", "uplink.tls_key"],
+        )?;
+        o.set_transport(Transport::tls(pem.ca, Some((pem.cert, pem.key)), None));
     }
     let (client, mut connection) = Client::new(o, CLIENT_CAPACITY);
     let (tx, rx) = crossbeam_channel::unbounded();

@@ -2,9 +2,10 @@
 //! sends again. No I/O but the queue's files, no clock: the caller gives the UTC time.
 
 use fleet_protocol::{
-    AlertContext, AlertMessage, Channel, LinkState, STATUS_SCHEMA, StatusMessage,
+    AlertContext, AlertMessage, Channel, LinkState, STATUS_SCHEMA, StatusMessage, SummaryContext,
+    SummaryMessage,
 };
-use shm_types::AdhesionAlert;
+use shm_types::{AdhesionAlert, AdhesionSummary};
 
 use crate::queue::{AlertKey, DiskQueue, EventClass, QueueError, QueuedEvent};
 
@@ -39,7 +40,16 @@ pub struct OutboxCounters {
     pub messages_resent: u64,
     /// Acknowledgements that removed events.
     pub acks: u64,
+    /// Segment summaries received from the monitor.
+    pub summaries_received: u64,
+    /// Of them, already queued before (history after a restart).
+    pub summaries_duplicate: u64,
+    /// Of them, refused.
+    pub summaries_rejected: u64,
 }
+
+/// The seen-key of a summary: its number with the top bit set, apart from the alerts' ids.
+const SUMMARY_KEY: u64 = 1 << 63;
 
 /// The outbox of one vehicle.
 pub struct Outbox {
@@ -88,6 +98,39 @@ impl Outbox {
         let payload = serde_json::to_value(&message)
             .map_err(|e| QueueError::new(format!("cannot encode alert {}: {e}", a.id)))?;
         let pushed = self.queue.push(EventClass::Alert, Some(key), payload)?;
+        Ok(Intake::Queued {
+            event: pushed.event,
+            dropped: pushed.dropped,
+        })
+    }
+
+    /// Take one segment summary of the monitor, made at `utc_ms`. Summaries go first when
+    /// the queue is full.
+    pub fn take_summary(&mut self, s: &AdhesionSummary, utc_ms: i64) -> Result<Intake, QueueError> {
+        self.counters.summaries_received += 1;
+        let key = AlertKey {
+            id: SUMMARY_KEY | s.seq,
+            decision_ns: s.decision_ns,
+        };
+        if self.queue.has_seen(key) {
+            self.counters.summaries_duplicate += 1;
+            return Ok(Intake::Duplicate);
+        }
+        let ctx = SummaryContext {
+            vehicle: &self.vehicle,
+            route: self.route.as_deref(),
+            utc_ms,
+        };
+        let message = match SummaryMessage::from_wire(s, &ctx) {
+            Ok(m) => m,
+            Err(e) => {
+                self.counters.summaries_rejected += 1;
+                return Ok(Intake::Rejected(e.to_string()));
+            }
+        };
+        let payload = serde_json::to_value(&message)
+            .map_err(|e| QueueError::new(format!("cannot encode summary {}: {e}", s.seq)))?;
+        let pushed = self.queue.push(EventClass::Summary, Some(key), payload)?;
         Ok(Intake::Queued {
             event: pushed.event,
             dropped: pushed.dropped,
@@ -231,5 +274,79 @@ mod tests {
         );
         let s = o.status(LinkState::Online, 9);
         assert_eq!((s.queued, s.acked, s.alerts_received), (1, 1, 4));
+    }
+
+    fn summary(seq: u64) -> AdhesionSummary {
+        AdhesionSummary {
+            version: shm_types::WIRE_VERSION,
+            level: AdhesionLevel::Wet.to_wire(),
+            seq,
+            start_m: 100.0 * seq as f64,
+            end_m: 100.0 * (seq + 1) as f64,
+            confidence: 0.9,
+            mu: 0.2,
+            mu_low: 0.15,
+            mu_high: 0.25,
+            judged: 40,
+            unknown: 8,
+            at_level: 40,
+            direction: TravelDirection::Increasing.to_wire(),
+            t_first: 1.0,
+            t_last: 4.0,
+            decision_ns: 1_000_000 * seq,
+            route_checksum: 1,
+        }
+    }
+
+    #[test]
+    fn summaries_share_the_event_numbers_are_not_queued_twice_and_go_first_when_full() {
+        let mut o = Outbox::new("317", Some("line"), DiskQueue::open(None, 16).unwrap());
+        // Alert id 1 and summary seq 1 made at the same instant are different events.
+        let a = alert(1, AlertState::Raised);
+        let s1 = AdhesionSummary {
+            decision_ns: a.decision_ns,
+            ..summary(1)
+        };
+        assert!(matches!(
+            o.take_alert(&a, 0).unwrap(),
+            Intake::Queued { event: 1, .. }
+        ));
+        assert!(matches!(
+            o.take_summary(&s1, 0).unwrap(),
+            Intake::Queued { event: 2, .. }
+        ));
+        assert_eq!(o.take_summary(&s1, 0).unwrap(), Intake::Duplicate);
+        let events: Vec<_> = o.queue().unacked().cloned().collect();
+        let (channel, payload) = o.message(&events[1]);
+        assert_eq!(channel, Channel::Summary);
+        let m = fleet_protocol::decode_summary(&payload).unwrap();
+        assert_eq!((m.event, m.summary_seq, m.start_m), (2, 1, 100.0));
+        // Full of summaries: the next alert takes the oldest summary's place.
+        for seq in 2..=15 {
+            o.take_summary(&summary(seq), 0).unwrap();
+        }
+        let Intake::Queued { dropped, .. } =
+            o.take_alert(&alert(2, AlertState::Raised), 0).unwrap()
+        else {
+            panic!("queued");
+        };
+        assert_eq!(dropped, Some((2, EventClass::Summary)));
+        let bad = AdhesionSummary {
+            level: 77,
+            ..summary(16)
+        };
+        assert!(matches!(
+            o.take_summary(&bad, 0).unwrap(),
+            Intake::Rejected(_)
+        ));
+        let c = o.counters();
+        assert_eq!(
+            (
+                c.summaries_received,
+                c.summaries_duplicate,
+                c.summaries_rejected
+            ),
+            (17, 1, 1)
+        );
     }
 }

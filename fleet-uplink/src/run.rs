@@ -13,7 +13,7 @@ use fleet_uplink::session::Session;
 use runtime::event_loop::{self, Flow};
 use runtime::ipc::{Inlet, create_node};
 use runtime::os;
-use shm_types::{AdhesionAlert, Stream};
+use shm_types::{AdhesionAlert, AdhesionSummary, Stream};
 
 /// `fleet-uplink run`.
 #[derive(Args)]
@@ -93,8 +93,9 @@ pub fn run(a: RunArgs) -> Result<()> {
         Stream::Alerts,
         configured.then_some(c.buffers.alerts),
     )?;
+    let summaries: Inlet<AdhesionSummary> = Inlet::open(&node, &vehicle, Stream::Summaries, None)?;
     eprintln!(
-        "fleet-uplink: vehicle {vehicle}: alerts of train/{vehicle}/alerts to {}:{} as {}",
+        "fleet-uplink: vehicle {vehicle}: alerts and summaries of train/{vehicle}/ to {}:{} as {}",
         u.broker_host,
         u.broker_port,
         link.topics.topic(Channel::Alerts)
@@ -113,6 +114,17 @@ pub fn run(a: RunArgs) -> Result<()> {
             if let Err(e) = inlet.drain(|alert| {
                 if failure.is_none()
                     && let Err(e) = st.on_alert(alert)
+                {
+                    failure = Some(e);
+                }
+            }) {
+                failure = Some(e.into());
+            }
+            // The summaries (one per 100 m) wait for the next wake-up: an alert or the 10 ms
+            // tick.
+            if let Err(e) = summaries.drain(|s| {
+                if failure.is_none()
+                    && let Err(e) = st.on_summary(s)
                 {
                     failure = Some(e);
                 }
@@ -146,10 +158,13 @@ pub fn run(a: RunArgs) -> Result<()> {
     let c = st.outbox().counters();
     let q = st.outbox().queue().counters();
     eprintln!(
-        "fleet-uplink: {} alert(s) received ({} already queued, {} refused), {} message(s) sent ({} again), {} queued unacknowledged, acknowledged up to event {}, {} alert(s) and {} summar(ies) dropped",
+        "fleet-uplink: {} alert(s) received ({} already queued, {} refused), {} summar(ies) received ({} already queued, {} refused), {} message(s) sent ({} again), {} queued unacknowledged, acknowledged up to event {}, {} alert(s) and {} summar(ies) dropped",
         c.alerts_received,
         c.alerts_duplicate,
         c.alerts_rejected,
+        c.summaries_received,
+        c.summaries_duplicate,
+        c.summaries_rejected,
         c.messages_sent,
         c.messages_resent,
         st.outbox().queue().len(),
@@ -165,6 +180,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         v["alerts_dropped"] = q.alerts_dropped.into();
         v["summaries_dropped"] = q.summaries_dropped.into();
         v["bad_acks"] = st.bad_acks().into();
+        v["cpu_s"] = (os::process_cpu_us() as f64 / 1e6).into();
+        v["peak_rss_kib"] = os::peak_rss_kib().into();
         std::fs::write(&p, v.to_string())
             .with_context(|| format!("{}: cannot write", p.display()))?;
     }

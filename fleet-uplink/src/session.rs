@@ -8,11 +8,18 @@ use fleet_protocol::time::unix_ms;
 use fleet_protocol::{Channel, LinkState};
 use rumqttc::QoS;
 use runtime::monotonic_ns;
-use shm_types::AdhesionAlert;
+use shm_types::{AdhesionAlert, AdhesionSummary};
 
 use crate::link::{Link, LinkEvent};
 use crate::outbox::{Intake, Outbox};
 use crate::queue::EventClass;
+
+/// UTC (ms since the epoch) of a CLOCK_MONOTONIC time on this PC: now's wall clock less the
+/// time since.
+fn utc_of(decision_ns: u64) -> i64 {
+    let age_ms = monotonic_ns().saturating_sub(decision_ns) as i64 / 1_000_000;
+    unix_ms(SystemTime::now()) - age_ms
+}
 
 /// `eprintln!` when the session is verbose.
 macro_rules! say {
@@ -141,10 +148,23 @@ impl Session {
 
     /// Take one alert of the monitor: queue it and, if the link is up, send it.
     pub fn on_alert(&mut self, a: &AdhesionAlert) -> Result<()> {
-        let now_ns = monotonic_ns();
-        let age_ms = now_ns.saturating_sub(a.decision_ns) as i64 / 1_000_000;
-        let utc_ms = unix_ms(SystemTime::now()) - age_ms;
-        match self.outbox.take_alert(a, utc_ms).context("the queue")? {
+        let utc_ms = utc_of(a.decision_ns);
+        let intake = self.outbox.take_alert(a, utc_ms).context("the queue")?;
+        self.after_intake(intake, "alert", a.id);
+        Ok(())
+    }
+
+    /// Take one segment summary of the monitor: queue it and, if the link is up, send it.
+    pub fn on_summary(&mut self, s: &AdhesionSummary) -> Result<()> {
+        let utc_ms = utc_of(s.decision_ns);
+        let intake = self.outbox.take_summary(s, utc_ms).context("the queue")?;
+        self.after_intake(intake, "summary", s.seq);
+        Ok(())
+    }
+
+    /// Send what was just queued (if the link is up and nothing waits to be sent again).
+    fn after_intake(&mut self, intake: Intake, what: &str, number: u64) {
+        match intake {
             Intake::Queued { event, dropped } => {
                 if let Some((d, class)) = dropped {
                     say!(
@@ -171,10 +191,9 @@ impl Session {
             }
             Intake::Duplicate => {}
             Intake::Rejected(why) => {
-                say!(self.verbose, "fleet-uplink: alert {} refused: {why}", a.id);
+                say!(self.verbose, "fleet-uplink: {what} {number} refused: {why}");
             }
         }
-        Ok(())
     }
 
     /// Handle one report of the connection thread.

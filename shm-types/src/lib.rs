@@ -22,6 +22,7 @@ pub mod alert;
 pub mod estimate;
 pub mod frame;
 pub mod service;
+pub mod summary;
 
 pub use alert::{
     AdhesionAlert, AdhesionLevel, AlertKind, AlertState, DriverCategory, TravelDirection,
@@ -33,6 +34,7 @@ pub use estimate::{
 };
 pub use frame::{FrameFlags, MAX_CHANNELS, SensorFrame};
 pub use service::{ServiceSettings, Stream, service_name, settings};
+pub use summary::AdhesionSummary;
 
 /// Version of the wire types; bump on any layout change (the type names change with it).
 pub const WIRE_VERSION: u32 = 3;
@@ -143,6 +145,9 @@ mod tests {
         assert_eq!(offset_of!(AdhesionAlert, wheelset_reasons), 128);
         assert_eq!(offset_of!(AdhesionAlert, decision_ns), 144);
         assert_eq!(offset_of!(AdhesionAlert, episode), 160);
+        assert_eq!(size_of::<AdhesionSummary>(), 112);
+        assert_eq!(offset_of!(AdhesionSummary, judged), 64);
+        assert_eq!(offset_of!(AdhesionSummary, route_checksum), 104);
     }
 
     #[test]
@@ -159,6 +164,10 @@ mod tests {
         assert_eq!(
             unsafe { AdhesionAlert::type_name() },
             "creepforce::AdhesionAlert::v3"
+        );
+        assert_eq!(
+            unsafe { AdhesionSummary::type_name() },
+            "creepforce::AdhesionSummary::v1"
         );
         assert_eq!(service_name("42", Stream::Frames), "train/42/frames");
     }

@@ -9,6 +9,8 @@ pub enum Stream {
     Estimates,
     /// Alerts.
     Alerts,
+    /// Segment summaries of the judgements on a route.
+    Summaries,
 }
 
 impl Stream {
@@ -18,6 +20,7 @@ impl Stream {
             Stream::Frames => "frames",
             Stream::Estimates => "estimates",
             Stream::Alerts => "alerts",
+            Stream::Summaries => "summaries",
         }
     }
 }
@@ -61,6 +64,15 @@ pub const fn settings(stream: Stream) -> ServiceSettings {
             max_subscribers: 8,
             max_nodes: 16,
             history: 128,
+        },
+        // One every 100 m: 256 is 25 km of route, the history 6 km (what a restarted uplink
+        // gets of what passed while it was down).
+        Stream::Summaries => ServiceSettings {
+            subscriber_buffer: 256,
+            max_publishers: 2,
+            max_subscribers: 8,
+            max_nodes: 16,
+            history: 64,
         },
     }
 }

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use adhesion_monitor::{Monitor, MonitorSettings};
 use anyhow::{Context, Result, anyhow, bail};
-use bench::launch::{PipelineOptions, run_pipeline};
+use bench::launch::{PipelineOptions, UplinkOptions, run_pipeline};
 use bench::transport::{self, TRANSPORTS, histogram};
 use clap::{Parser, Subcommand};
 use estimator::{
@@ -153,6 +153,27 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// The fleet uplink's cost to the pipeline: the same run through the three processes
+    /// without and with `fleet-uplink` beside the monitor (core 0), alternately, the fleet's
+    /// side (`embedded-broker` and `adhesion-map`, acknowledging) on this machine too;
+    /// end-to-end latency of each run and the ratio of the medians of their p50s.
+    UplinkCost {
+        /// The source of every run (a route, so that there are alerts to send).
+        #[arg(long, default_value = "route:demo")]
+        source: String,
+        /// Seconds of each run [default: the whole route].
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Pairs of runs (without, with).
+        #[arg(long, default_value_t = 2)]
+        pairs: usize,
+        /// The gateway's pace (default real time; `max` for a quick check of the path, whose
+        /// latencies are not the live ones).
+        #[arg(long)]
+        pace: Option<String>,
+        #[command(flatten)]
+        out: Output,
+    },
     /// (internal) The subscriber process of `bench latency`.
     #[command(hide = true)]
     Peer {
@@ -224,6 +245,13 @@ fn run(cli: Cli) -> Result<()> {
             },
             json,
         ),
+        Cmd::UplinkCost {
+            source,
+            duration,
+            pairs,
+            pace,
+            out,
+        } => uplink_cost(&source, duration, pairs, pace, &out),
         Cmd::Peer {
             transport,
             name,
@@ -253,8 +281,21 @@ fn fleet(o: &bench::fleet::FleetOptions, json_out: bool) -> Result<()> {
             }
         );
         println!(
+            "segment summaries: {} sent, {} in the map ({} re-sends de-duplicated), {} dropped by full queues",
+            r.summaries_sent, r.summaries_received, r.summaries_duplicates, r.summaries_dropped
+        );
+        println!(
             "alert → map: p50 {:.0} ms, p99 {:.0} ms, max {:.0} ms; {:.1} messages/s over {:.1} s",
             r.p50_ms, r.p99_ms, r.max_ms, r.msgs_per_s, r.elapsed_s
+        );
+        let minutes: Vec<String> = r
+            .p99_ms_by_minute
+            .iter()
+            .map(|x| format!("{x:.0}"))
+            .collect();
+        println!(
+            "alert → map p99 by minute of the run (ms): {}",
+            minutes.join(" ")
         );
         for f in &r.faults {
             println!("fault: {f}");
@@ -490,6 +531,130 @@ fn peer(t: &str, name: &str, payload: usize, hist_out: &std::path::Path) -> Resu
     Ok(())
 }
 
+fn uplink_cost(
+    source: &str,
+    duration: Option<f64>,
+    pairs: usize,
+    pace: Option<String>,
+    out: &Output,
+) -> Result<()> {
+    if pairs == 0 {
+        bail!("--pairs: at least 1");
+    }
+    let scratch = bench::fleet::scratch_dir()?;
+    let side =
+        bench::fleet::FleetSide::start(&bench::fleet::sibling_dir()?, scratch.path(), "bench")?;
+    let mut runs = Vec::new();
+    for pair in 0..pairs {
+        for with in [false, true] {
+            let name = format!(
+                "uplink-cost-{}-{pair}-{}",
+                std::process::id(),
+                u8::from(with)
+            );
+            let opts = PipelineOptions {
+                duration,
+                source: Some(source.to_owned()),
+                vehicle_id: Some(name.clone()),
+                pace: pace.clone(),
+                out_dir: Some(scratch.path().join(&name)),
+                uplink: with.then(|| UplinkOptions {
+                    broker: side.broker_addr.clone(),
+                    fleet: "bench".into(),
+                    route_id: None,
+                }),
+                ..PipelineOptions::default()
+            };
+            let r = run_pipeline(&opts, Box::new(|_| {}))?;
+            let e2e = &r["latency_us"]["end_to_end"];
+            let lost = r["frames"]["dropped"].as_u64().unwrap_or(0)
+                + r["estimates"]["missing"].as_u64().unwrap_or(0);
+            runs.push(json!({
+                "uplink": with,
+                "vehicle": name,
+                "p50_us": e2e["p50_us"],
+                "p99_us": e2e["p99_us"],
+                "p999_us": e2e["p999_us"],
+                "lost": lost,
+                "alerts_raised": r["alerts_raised"],
+                "uplink_alerts_received": r["uplink"]["alerts_received"],
+                "uplink_summaries_received": r["uplink"]["summaries_received"],
+                "uplink_messages_sent": r["uplink"]["messages_sent"],
+                "uplink_acked": r["uplink"]["acked"],
+                "uplink_cpu_s": r["cpu_s"]["fleet-uplink"],
+            }));
+        }
+    }
+    let median_of = |with: bool, key: &str| {
+        let mut v: Vec<f64> = runs
+            .iter()
+            .filter(|r| r["uplink"] == with)
+            .filter_map(|r| r[key].as_f64())
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let (without, with) = (median_of(false, "p50_us"), median_of(true, "p50_us"));
+    // The map stores what the uplinks sent (up to 10 s after the last run).
+    let sent = |key: &str| -> u64 { runs.iter().filter_map(|r| r[key].as_u64()).sum() };
+    let (alerts, summaries) = (
+        sent("uplink_alerts_received"),
+        sent("uplink_summaries_received"),
+    );
+    let stats = || bench::fleet::http_get_json(&side.http, "/api/stats");
+    let waited = std::time::Instant::now();
+    while stats().is_some_and(|v| {
+        v["stored"].as_u64() < Some(alerts) || v["summaries"].as_u64() < Some(summaries)
+    }) && waited.elapsed().as_secs() < 10
+    {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let stored = stats().and_then(|v| v["stored"].as_u64());
+    let report = json!({
+        "source": source,
+        "pairs": pairs,
+        "runs": runs,
+        "p50_us_without": without,
+        "p50_us_with": with,
+        "p50_ratio": with / without,
+        "p99_us_without": median_of(false, "p99_us"),
+        "p99_us_with": median_of(true, "p99_us"),
+        "map_stored": stored,
+        "map_summaries": stats().and_then(|v| v["summaries"].as_u64()),
+    });
+    finish(out, "uplink cost", &report, &[], || {
+        println!("the pipeline on {source}, {pairs} pair(s) of runs without and with fleet-uplink");
+        println!(
+            "  run  uplink  e2e p50 µs  p99 µs  p99.9 µs  lost  alerts  uplink: received sent acked  CPU s"
+        );
+        let cell = |v: &Value| match v {
+            Value::Null => "-".to_owned(),
+            Value::Number(n) if n.is_f64() => format!("{:.2}", n.as_f64().unwrap_or(0.0)),
+            v => v.to_string(),
+        };
+        for (i, r) in runs.iter().enumerate() {
+            println!(
+                "  {i:>3}  {:<6}  {:>10}  {:>6}  {:>8}  {:>4}  {:>6}  {:>16} {:>4} {:>5}  {}",
+                if r["uplink"] == true { "with" } else { "none" },
+                cell(&r["p50_us"]),
+                cell(&r["p99_us"]),
+                cell(&r["p999_us"]),
+                cell(&r["lost"]),
+                cell(&r["alerts_raised"]),
+                cell(&r["uplink_alerts_received"]),
+                cell(&r["uplink_messages_sent"]),
+                cell(&r["uplink_acked"]),
+                cell(&r["uplink_cpu_s"])
+            );
+        }
+        println!(
+            "  end-to-end p50, medians: {without:.0} µs without, {with:.0} µs with: ratio {:.3}; the map stored {} alert event(s)",
+            with / without,
+            stored.map_or("?".into(), |n| n.to_string())
+        );
+    })
+}
+
 fn pipeline_report(
     rate: f64,
     duration: f64,
@@ -509,6 +674,7 @@ fn pipeline_report(
         out_dir: None,
         rss_warmup_s,
         route: None,
+        uplink: None,
     };
     run_pipeline(&opts, Box::new(|_| {}))
 }

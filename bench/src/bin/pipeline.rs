@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use bench::launch::{PipelineOptions, run_pipeline};
+use bench::launch::{PipelineOptions, UplinkOptions, run_pipeline};
 use clap::Parser;
 
 #[derive(Parser)]
@@ -54,6 +54,13 @@ struct Args {
     /// (default: the route of a `route:` source).
     #[arg(long)]
     route: Option<String>,
+    /// Share the alerts with the fleet: run `fleet-uplink` beside the monitor (core 0),
+    /// publishing to the MQTT broker at HOST:PORT (docs/fleet.md).
+    #[arg(long, value_name = "HOST:PORT")]
+    uplink: Option<String>,
+    /// The fleet in the uplink's topics (`creepforce/<fleet>/<vehicle>/…`).
+    #[arg(long, default_value = "fleet")]
+    fleet: String,
 }
 
 fn main() -> ExitCode {
@@ -133,6 +140,11 @@ fn run(a: Args) -> Result<()> {
         out_dir: a.out_dir,
         rss_warmup_s: None,
         route: a.route,
+        uplink: a.uplink.map(|broker| UplinkOptions {
+            broker,
+            fleet: a.fleet,
+            route_id: None,
+        }),
     };
     let json = a.json;
     let report = run_pipeline(
@@ -237,5 +249,17 @@ fn run(a: Args) -> Result<()> {
         v(&r["estimator"]),
         v(&r["adhesion-monitor"])
     );
+    let u = &report["uplink"];
+    if !u.is_null() {
+        println!(
+            "fleet uplink: {} alert event(s) and {} segment summar(ies) received, {} message(s) sent, acknowledged by the map up to event {}, {} queued on disk; CPU {:.2} s",
+            v(&u["alerts_received"]),
+            v(&u["summaries_received"]),
+            v(&u["messages_sent"]),
+            v(&u["acked"]),
+            v(&u["queued"]),
+            u["cpu_s"].as_f64().unwrap_or(0.0)
+        );
+    }
     Ok(())
 }

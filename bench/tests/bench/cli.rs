@@ -180,6 +180,83 @@ fn fleet_reports_every_alert_in_the_map_and_its_latency() {
     let sent = number(&v, "alerts_sent");
     assert!(sent > 0.0, "{v}");
     assert_eq!(number(&v, "alerts_received_unique"), sent, "{v}");
+    let summaries = number(&v, "summaries_sent");
+    assert!(summaries > 0.0, "{v}");
+    assert_eq!(number(&v, "summaries_received"), summaries, "{v}");
+    assert_eq!(number(&v, "summaries_dropped"), 0.0, "{v}");
     assert_eq!(v["drained"], true, "{v}");
     assert!(number(&v, "p50_ms") <= number(&v, "p99_ms"), "{v}");
+}
+
+/// The first fleet target, in the long suite: 50 vehicles, every link cut for 60 s,
+/// then the broker killed with SIGKILL and restarted: every alert event in the map once,
+/// none dropped, every queue acknowledged to empty.
+#[test]
+#[ignore = "long suite: 50 vehicles for 200 s"]
+fn fifty_vehicles_lose_no_alert_through_a_link_cut_and_a_broker_kill() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let v = bench(&[
+        "fleet",
+        "--vehicles",
+        "50",
+        "--duration",
+        "200",
+        "--cut-link",
+        "60",
+        "--kill-broker",
+        "--json",
+    ]);
+    let sent = number(&v, "alerts_sent");
+    assert!(sent > 50.0, "{v}");
+    assert_eq!(number(&v, "alerts_received_unique"), sent, "{v}");
+    assert_eq!(number(&v, "alerts_dropped"), 0.0, "{v}");
+    assert_eq!(
+        number(&v, "summaries_received"),
+        number(&v, "summaries_sent"),
+        "{v}"
+    );
+    assert_eq!(v["drained"], true, "{v}");
+    let faults = v["faults"].as_array().map_or(0, Vec::len);
+    assert_eq!(faults, 2, "both faults injected: {v}");
+    eprintln!("{v}");
+}
+
+#[test]
+fn uplink_cost_runs_the_pipeline_without_and_with_the_uplink() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    // The demo route up to past its first alert (72.6 s), as fast as it goes.
+    let v = bench(&[
+        "uplink-cost",
+        "--duration",
+        "80",
+        "--pairs",
+        "1",
+        "--pace",
+        "max",
+        "--json",
+    ]);
+    let runs = v["runs"].as_array().expect("runs");
+    assert_eq!(runs.len(), 2, "{v}");
+    let (without, with) = (&runs[0], &runs[1]);
+    assert_eq!(
+        (&without["uplink"], &with["uplink"]),
+        (&Value::Bool(false), &Value::Bool(true))
+    );
+    for r in runs {
+        assert_eq!(r["lost"], 0, "{v}");
+    }
+    // The alerts the monitor raised all went through the uplink into the map.
+    let raised = number(with, "alerts_raised");
+    assert!(raised >= 1.0, "{v}");
+    let received = number(with, "uplink_alerts_received");
+    assert!(received >= raised, "{v}");
+    assert_eq!(number(&v, "map_stored"), received, "{v}");
+    // And the segment summaries of the 80 s the monitor made on the route; the map
+    // acknowledged every event of both kinds.
+    let summaries = number(with, "uplink_summaries_received");
+    assert!(summaries >= 5.0, "{v}");
+    assert_eq!(number(&v, "map_summaries"), summaries, "{v}");
+    assert_eq!(number(with, "uplink_acked"), received + summaries, "{v}");
+    assert!(without["uplink_alerts_received"].is_null(), "{v}");
+    assert!(number(&v, "p50_ratio") > 0.0, "{v}");
 }

@@ -9,23 +9,24 @@ use std::time::Duration;
 use bench::fleet::{http_get, http_get_json};
 use runtime::ipc::{Backpressure, Outlet, create_node};
 use shm_types::{
-    AdhesionAlert, AdhesionLevel, AlertKind, AlertState, Stream, TravelDirection, WIRE_VERSION,
+    AdhesionAlert, AdhesionLevel, AdhesionSummary, AlertKind, AlertState, Stream, TravelDirection,
+    WIRE_VERSION,
 };
 use tests::{eventually, s, signal, spawn, wait};
 
-const LIMIT: Duration = Duration::from_secs(60);
+pub(crate) const LIMIT: Duration = Duration::from_secs(60);
 
-fn free_port() -> u16 {
+pub(crate) fn free_port() -> u16 {
     bench::fleet::free_port().expect("a free port")
 }
 
 /// Kills the processes it was given when the test ends, passed or failed (a failed test
 /// would otherwise leave a broker, a map and an uplink running).
 #[derive(Default)]
-struct Reaper(Vec<u32>);
+pub(crate) struct Reaper(Vec<u32>);
 
 impl Reaper {
-    fn add(&mut self, c: &Child) {
+    pub(crate) fn add(&mut self, c: &Child) {
         self.0.push(c.id());
     }
 }
@@ -39,48 +40,115 @@ impl Drop for Reaper {
     }
 }
 
-fn start_broker(port: u16) -> Child {
-    let b = spawn("embedded-broker", &["--port", &port.to_string()], None);
+/// A broker the crash scenario can kill and start again on its port: the in-memory
+/// `embedded-broker` here, Mosquitto with TLS in the long suite (`mosquitto.rs`).
+pub(crate) trait Broker {
+    /// Its loopback port.
+    fn port(&self) -> u16;
+    /// Start (again) on its port; return when it listens.
+    fn start(&mut self);
+    /// SIGKILL: what it held only in memory is lost.
+    fn kill(&mut self);
+    /// The map's arguments for this broker (its TLS identity; none on plain TCP).
+    fn map_args(&self) -> Vec<String>;
+    /// The uplink's config file for `vehicle` (its TLS keys), if it needs one.
+    fn uplink_config(&self, vehicle: &str) -> Option<std::path::PathBuf>;
+}
+
+/// `embedded-broker` (rumqttd, in memory, plain TCP), killed when dropped.
+pub(crate) struct Embedded {
+    port: u16,
+    child: Option<Child>,
+}
+
+impl Embedded {
+    pub(crate) fn started() -> Self {
+        let mut b = Self {
+            port: free_port(),
+            child: None,
+        };
+        b.start();
+        b
+    }
+}
+
+impl Broker for Embedded {
+    fn port(&self) -> u16 {
+        self.port
+    }
+    fn start(&mut self) {
+        self.child = Some(spawn(
+            "embedded-broker",
+            &["--port", &self.port.to_string()],
+            None,
+        ));
+        listening(self.port);
+    }
+    fn kill(&mut self) {
+        if let Some(c) = self.child.take() {
+            kill(c);
+        }
+    }
+    fn map_args(&self) -> Vec<String> {
+        Vec::new()
+    }
+    fn uplink_config(&self, _vehicle: &str) -> Option<std::path::PathBuf> {
+        None
+    }
+}
+
+impl Drop for Embedded {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Wait until something listens on the loopback `port`.
+pub(crate) fn listening(port: u16) {
     eventually("the broker listens", LIMIT, || {
         std::net::TcpStream::connect(("127.0.0.1", port)).ok()
     });
-    b
 }
 
-/// The map on the broker at `port`, serving HTTP on `http`, for fleet `test`.
-fn start_map(port: u16, http: &str, db: &std::path::Path, client_id: &str) -> Child {
-    spawn(
-        "adhesion-map",
-        &[
-            "run",
-            "--broker",
-            &format!("127.0.0.1:{port}"),
-            "--fleet",
-            "test",
-            "--db",
-            s(db),
-            "--http",
-            http,
-            "--client-id",
-            client_id,
-        ],
-        None,
-    )
+/// The map on `broker`, serving HTTP on `http`, for fleet `test`.
+pub(crate) fn start_map(
+    broker: &dyn Broker,
+    http: &str,
+    db: &std::path::Path,
+    client_id: &str,
+) -> Child {
+    let addr = format!("127.0.0.1:{}", broker.port());
+    let mut args = vec![
+        "run",
+        "--broker",
+        &addr,
+        "--fleet",
+        "test",
+        "--db",
+        s(db),
+        "--http",
+        http,
+        "--client-id",
+        client_id,
+    ];
+    let extra = broker.map_args();
+    args.extend(extra.iter().map(String::as_str));
+    spawn("adhesion-map", &args, None)
 }
 
-fn stop(mut child: Child, name: &str) {
+pub(crate) fn stop(mut child: Child, name: &str) {
     signal(&child, libc::SIGTERM);
     assert_eq!(wait(&mut child, name, LIMIT), 0, "{name} exits cleanly");
 }
 
-fn kill(mut child: Child) {
+pub(crate) fn kill(mut child: Child) {
     signal(&child, libc::SIGKILL);
     let _ = child.wait();
 }
 
 /// The monitor's alert `id` of an episode raised at `episode`: raise, updates, clear; decided
 /// 1 s apart, the first 100 s before `now_ns` (the monitor's own spacing is 0.2 s or more).
-fn alert(id: u64, episode: u64, now_ns: u64) -> AdhesionAlert {
+pub(crate) fn alert(id: u64, episode: u64, now_ns: u64) -> AdhesionAlert {
     let state = match id - episode {
         0 => AlertState::Raised,
         4 => AlertState::Cleared,
@@ -118,7 +186,7 @@ fn alert(id: u64, episode: u64, now_ns: u64) -> AdhesionAlert {
     }
 }
 
-fn stored(http: &str) -> Option<u64> {
+pub(crate) fn stored(http: &str) -> Option<u64> {
     http_get_json(http, "/api/stats")?["stored"].as_u64()
 }
 
@@ -126,17 +194,21 @@ fn stored(http: &str) -> Option<u64> {
 fn every_alert_reaches_the_map_once_across_uplink_and_broker_crashes() {
     let _run = tests::shared();
     let d = tests::TestDir::new("fleet", "crashes");
+    every_alert_once(&mut Embedded::started(), &d);
+}
+
+/// The uplink killed and started again, then the broker: every alert stored once, the queue
+/// acknowledged to empty.
+pub(crate) fn every_alert_once(broker: &mut dyn Broker, d: &tests::TestDir) {
     let vehicle = format!("fleet-{}", std::process::id());
-    let port = free_port();
     let http = format!("127.0.0.1:{}", free_port());
-    let broker_addr = format!("127.0.0.1:{port}");
+    let broker_addr = format!("127.0.0.1:{}", broker.port());
     let mut reaper = Reaper::default();
-    let mut broker = start_broker(port);
-    reaper.add(&broker);
     let (db, queue, uplink_json) = (d.join("map.sqlite"), d.join("queue"), d.join("up.json"));
-    let map = start_map(port, &http, &db, &format!("map-{vehicle}"));
+    let map = start_map(broker, &http, &db, &format!("map-{vehicle}"));
     reaper.add(&map);
-    let uplink_args = [
+    let config = broker.uplink_config(&vehicle);
+    let mut uplink_args = vec![
         "run",
         "--vehicle-id",
         &vehicle,
@@ -155,6 +227,9 @@ fn every_alert_reaches_the_map_once_across_uplink_and_broker_crashes() {
         "--summary-json",
         s(&uplink_json),
     ];
+    if let Some(c) = &config {
+        uplink_args.extend(["--config", s(c)]);
+    }
     // The monitor's side: its alerts service, as the monitor opens it.
     let node = create_node("fleet-test").expect("node");
     let outlet: Outlet<AdhesionAlert> =
@@ -198,11 +273,10 @@ fn every_alert_reaches_the_map_once_across_uplink_and_broker_crashes() {
 
     // 3. The broker killed (what it held is lost); ten alerts while it is down; started
     //    again on its port: the uplink and the map reconnect, the queue is sent again.
-    kill(broker);
+    broker.kill();
     publish(10);
     std::thread::sleep(Duration::from_millis(500));
-    broker = start_broker(port);
-    reaper.add(&broker);
+    broker.start();
     assert_eq!(stored_at_least(30, &outlet), 30);
 
     // Every alert once, with its own event number.
@@ -261,20 +335,145 @@ fn every_alert_reaches_the_map_once_across_uplink_and_broker_crashes() {
     // and queued only the 10 new.
     assert_eq!(up["alerts_duplicate"], 10, "{up}");
     stop(map, "adhesion-map");
-    kill(broker);
+}
+
+/// The monitor's segment summary `seq` on `start_m`–`start_m + 100`, wet, 40 windows.
+fn summary(seq: u64, start_m: f64, now_ns: u64) -> AdhesionSummary {
+    AdhesionSummary {
+        version: WIRE_VERSION,
+        level: AdhesionLevel::Wet.to_wire(),
+        seq,
+        start_m,
+        end_m: start_m + 100.0,
+        confidence: 0.9,
+        mu: 0.2,
+        mu_low: 0.15,
+        mu_high: 0.25,
+        judged: 40,
+        unknown: 0,
+        at_level: 40,
+        direction: TravelDirection::Increasing.to_wire(),
+        t_first: seq as f64,
+        t_last: seq as f64 + 1.0,
+        decision_ns: now_ns - 50_000_000_000 + seq * 1_000_000_000,
+        route_checksum: 7,
+    }
+}
+
+#[test]
+fn summaries_reach_the_map_beside_the_alerts_and_share_the_acknowledgement() {
+    let _run = tests::shared();
+    let d = tests::TestDir::new("fleet", "summaries");
+    let vehicle = format!("fleet-sum-{}", std::process::id());
+    let http = format!("127.0.0.1:{}", free_port());
+    let broker = Embedded::started();
+    let mut reaper = Reaper::default();
+    let map = start_map(
+        &broker,
+        &http,
+        &d.join("map.sqlite"),
+        &format!("map-{vehicle}"),
+    );
+    reaper.add(&map);
+    let node = create_node("fleet-sum-test").expect("node");
+    let alerts: Outlet<AdhesionAlert> =
+        Outlet::open(&node, &vehicle, Stream::Alerts, None, Backpressure::Live).expect("outlet");
+    let summaries: Outlet<AdhesionSummary> =
+        Outlet::open(&node, &vehicle, Stream::Summaries, None, Backpressure::Live).expect("outlet");
+    let broker_addr = format!("127.0.0.1:{}", broker.port());
+    let uplink = spawn(
+        "fleet-uplink",
+        &[
+            "run",
+            "--vehicle-id",
+            &vehicle,
+            "--broker",
+            &broker_addr,
+            "--fleet",
+            "test",
+            "--route-id",
+            "line",
+            "--status-every",
+            "0.2",
+        ],
+        None,
+    );
+    reaper.add(&uplink);
+    assert!(
+        alerts.wait_for_subscribers(&node, 1, LIMIT),
+        "the uplink subscribes"
+    );
+    assert!(summaries.wait_for_subscribers(&node, 1, LIMIT), "to both");
+    eventually("the map answers", LIMIT, || stored(&http));
+    // Summaries of 0–500 m, wet, and alerts between them: a raise and its clear (wet) on
+    // 1000 m.
+    let now = runtime::monotonic_ns();
+    for k in 0..5u64 {
+        summaries
+            .send(summary(k + 1, 100.0 * k as f64, now))
+            .expect("send");
+        if k == 1 {
+            alerts.send(alert(1, 1, now)).expect("send");
+        }
+    }
+    let stats = eventually("five summaries and an alert stored", LIMIT, || {
+        let v = http_get_json(&http, "/api/stats")?;
+        (v["summaries"] == 5 && v["stored"] == 1).then_some(v)
+    });
+    assert_eq!(stats["summary_duplicates"], 0, "{stats}");
+    let listed = http_get_json(&http, "/api/summaries?route=line&since=0").expect("summaries");
+    let rows = listed["summaries"].as_array().expect("rows");
+    let seqs: Vec<u64> = rows
+        .iter()
+        .filter_map(|r| r["summary_seq"].as_u64())
+        .collect();
+    assert_eq!(seqs, [1, 2, 3, 4, 5], "{listed}");
+    // Six events between them, numbered 1–6 in the order the uplink took them (the summaries
+    // in their own order; the alert among them wherever its stream was drained).
+    let mut events: Vec<u64> = rows.iter().filter_map(|r| r["event"].as_u64()).collect();
+    assert!(events.is_sorted(), "{listed}");
+    let reports = http_get_json(&http, "/api/reports?route=line&since=0").expect("reports");
+    events.extend(
+        reports["reports"]
+            .as_array()
+            .expect("rows")
+            .iter()
+            .filter_map(|r| r["event"].as_u64()),
+    );
+    events.sort_unstable();
+    assert_eq!(events, [1, 2, 3, 4, 5, 6], "{listed} {reports}");
+    // The map acknowledges all six; the segments 0–500 m read good from the wet summaries.
+    eventually("the vehicle acknowledged to 6", LIMIT, || {
+        let v = http_get_json(&http, "/api/vehicles")?;
+        v["vehicles"]
+            .as_array()?
+            .iter()
+            .any(|r| r["vehicle"] == vehicle.as_str() && r["acked"] == 6)
+            .then_some(())
+    });
+    let seg = http_get_json(&http, "/api/segments?route=line").expect("segments");
+    let good: Vec<f64> = seg["segments"]
+        .as_array()
+        .expect("segments")
+        .iter()
+        .filter(|s| s["level"] == "good")
+        .filter_map(|s| s["start_m"].as_f64())
+        .collect();
+    assert_eq!(good, [0.0, 100.0, 200.0, 300.0, 400.0], "{seg}");
+    stop(uplink, "fleet-uplink");
+    stop(map, "adhesion-map");
 }
 
 #[test]
 fn the_map_counts_and_drops_bad_payloads_and_stays_up() {
     let _run = tests::shared();
     let d = tests::TestDir::new("fleet", "bad");
-    let port = free_port();
     let http = format!("127.0.0.1:{}", free_port());
     let mut reaper = Reaper::default();
-    let broker = start_broker(port);
-    reaper.add(&broker);
+    let broker = Embedded::started();
+    let port = broker.port();
     let db = d.join("map.sqlite");
-    let map = start_map(port, &http, &db, "map-bad");
+    let map = start_map(&broker, &http, &db, "map-bad");
     reaper.add(&map);
     eventually("the map answers", LIMIT, || stored(&http));
     // Give the map its subscription before publishing.
@@ -352,7 +551,4 @@ fn the_map_counts_and_drops_bad_payloads_and_stays_up() {
     assert!(body.contains(r#""parameter":"at""#), "{body}");
     assert!(stored(&http).is_some());
     stop(map, "adhesion-map");
-    let mut broker = broker;
-    signal(&broker, libc::SIGKILL);
-    let _ = broker.wait();
 }

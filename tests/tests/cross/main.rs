@@ -9,6 +9,8 @@ mod examples;
 mod fleet;
 mod fuzz;
 mod liveness;
+mod map_page;
+mod mosquitto;
 mod pipeline;
 mod route_targets;
 mod targets;
