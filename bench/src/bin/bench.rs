@@ -592,7 +592,11 @@ fn uplink_cost(
             .filter_map(|r| r[key].as_f64())
             .collect();
         v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        match v.len() {
+            0 => f64::NAN,
+            n if n % 2 == 1 => v[n / 2],
+            n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+        }
     };
     let (without, with) = (median_of(false, "p50_us"), median_of(true, "p50_us"));
     // The map stores what the uplinks sent (up to 10 s after the last run).
@@ -625,7 +629,7 @@ fn uplink_cost(
     finish(out, "uplink cost", &report, &[], || {
         println!("the pipeline on {source}, {pairs} pair(s) of runs without and with fleet-uplink");
         println!(
-            "  run  uplink  e2e p50 µs  p99 µs  p99.9 µs  lost  alerts  uplink: received sent acked  CPU s"
+            "  run  uplink  e2e p50 µs  p99 µs  p99.9 µs  lost  alerts  uplink: alerts summaries sent acked  CPU s"
         );
         let cell = |v: &Value| match v {
             Value::Null => "-".to_owned(),
@@ -634,7 +638,7 @@ fn uplink_cost(
         };
         for (i, r) in runs.iter().enumerate() {
             println!(
-                "  {i:>3}  {:<6}  {:>10}  {:>6}  {:>8}  {:>4}  {:>6}  {:>16} {:>4} {:>5}  {}",
+                "  {i:>3}  {:<6}  {:>10}  {:>6}  {:>8}  {:>4}  {:>6}  {:>14} {:>9} {:>4} {:>5}  {}",
                 if r["uplink"] == true { "with" } else { "none" },
                 cell(&r["p50_us"]),
                 cell(&r["p99_us"]),
@@ -642,6 +646,7 @@ fn uplink_cost(
                 cell(&r["lost"]),
                 cell(&r["alerts_raised"]),
                 cell(&r["uplink_alerts_received"]),
+                cell(&r["uplink_summaries_received"]),
                 cell(&r["uplink_messages_sent"]),
                 cell(&r["uplink_acked"]),
                 cell(&r["uplink_cpu_s"])
