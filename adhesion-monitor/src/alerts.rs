@@ -100,6 +100,8 @@ pub struct AlertEvent {
     pub wheelset_reasons: [UnknownReason; N_WHEELSETS],
     /// Seq of the estimate that triggered the event.
     pub seq: u64,
+    /// Standard deviation of the positions (m); NaN when unknown.
+    pub position_sd_m: f64,
 }
 
 impl AlertEvent {
@@ -117,7 +119,7 @@ impl AlertEvent {
             position: self.position_m,
             span_start_m: self.span_m.0,
             span_end_m: self.span_m.1,
-            position_sd_m: f64::NAN,
+            position_sd_m: self.position_sd_m,
             confidence: self.confidence,
             mu: self.mu,
             mu_low: self.mu_band.0,
@@ -159,6 +161,7 @@ impl Serialize for AlertEvent {
             position_m: f64,
             span_start_m: f64,
             span_end_m: f64,
+            position_sd_m: f64,
             mu: f64,
             mu_low: f64,
             mu_high: f64,
@@ -179,6 +182,7 @@ impl Serialize for AlertEvent {
             position_m: self.position_m,
             span_start_m: self.span_m.0,
             span_end_m: self.span_m.1,
+            position_sd_m: self.position_sd_m,
             mu: self.mu,
             mu_low: self.mu_band.0,
             mu_high: self.mu_band.1,
@@ -266,6 +270,7 @@ impl AlertLogic {
                 .map(|l| l.map_or(shm_types::AdhesionLevel::Unknown, Into::into)),
             wheelset_reasons: [UnknownReason::None; N_WHEELSETS],
             seq: d.seq,
+            position_sd_m: f64::NAN,
         }
     }
 

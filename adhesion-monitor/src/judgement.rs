@@ -115,6 +115,8 @@ pub struct VehicleJudgement {
     pub seq: u64,
     /// Route position of the body centre then (m); NaN when unknown.
     pub position: f64,
+    /// Standard deviation of that position (m); NaN when unknown.
+    pub position_sd: f64,
     /// Speed (m/s).
     pub speed: f64,
     /// Per wheelset, eq 55 order.

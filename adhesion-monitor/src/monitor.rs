@@ -280,6 +280,7 @@ impl Monitor {
             t: e.t,
             seq: e.seq,
             position: e.position,
+            position_sd: e.position_sd,
             speed: e.speed,
             wheelsets,
         };

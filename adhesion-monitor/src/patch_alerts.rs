@@ -169,6 +169,7 @@ impl PatchAlertLogic {
             wheelset_levels: j.wheelsets.map(|w| w.level),
             wheelset_reasons: j.wheelsets.map(|w| w.reason),
             seq: j.seq,
+            position_sd_m: j.position_sd,
         }
     }
 
@@ -280,6 +281,7 @@ mod tests {
             t,
             seq: (t * 1000.0) as u64,
             position: 20.0 * t,
+            position_sd: f64::NAN,
             speed: 20.0,
             wheelsets: levels.map(|l| {
                 l.map_or(

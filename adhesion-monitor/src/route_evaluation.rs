@@ -380,6 +380,7 @@ mod tests {
             wheelset_levels: [AdhesionLevel::Unknown; N_WHEELSETS],
             wheelset_reasons: [UnknownReason::None; N_WHEELSETS],
             seq: 0,
+            position_sd_m: f64::NAN,
         }
     }
 
@@ -414,6 +415,7 @@ mod tests {
                     t,
                     seq: k,
                     position,
+                    position_sd: f64::NAN,
                     speed: 20.0,
                     wheelsets,
                 }

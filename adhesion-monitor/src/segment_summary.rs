@@ -273,6 +273,7 @@ mod tests {
             t,
             seq: (t * 1000.0) as u64,
             position,
+            position_sd: f64::NAN,
             speed,
             wheelsets: levels.map(|l| {
                 if l == AdhesionLevel::Unknown {

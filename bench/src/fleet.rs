@@ -35,6 +35,8 @@ use vehicle_model::{Route, SensorSet};
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct FleetOptions {
+    /// The preset route whose recorded run every vehicle plays (`line`, `demo`).
+    pub route: String,
     /// Simulated vehicles.
     pub vehicles: usize,
     /// The time over which the vehicles start and repeat their streams (s).
@@ -99,19 +101,19 @@ pub enum Recorded {
     Summary(SegmentSummary),
 }
 
-/// The recorded stream: the `demo` route with the `onboard` sensors, seed 1, through the
+/// The recorded stream: a preset route with the `onboard` sensors, seed 1, through the
 /// shipped estimator and monitor: its alert events and its segment summaries (at their last
 /// window's time), each with its time from the stream's start (s), in order. The stream
 /// starts 1 s before the first alert.
-pub fn recorded_stream() -> Result<Vec<(f64, Recorded)>> {
-    let route = Route::preset("demo").map_err(anyhow::Error::msg)?;
+pub fn recorded_stream(name: &str) -> Result<Vec<(f64, Recorded)>> {
+    let route = Route::preset(name).map_err(anyhow::Error::msg)?;
     let run = RouteRun {
         sensors: SensorSet::Onboard,
         ..RouteRun::standard(route.clone())
     };
     let r = crate::route_run::run_route(&run, &route, route.creep_law(), 1000, Default::default());
     if r.alerts.is_empty() {
-        bail!("the demo run raised no alert");
+        bail!("the {name} run raised no alert");
     }
     let events: Vec<(f64, Recorded)> = r
         .alerts
@@ -359,7 +361,7 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 /// Run the fleet with the binaries in `bin_dir` and scratch files in `scratch`.
 pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<FleetReport> {
-    let stream = recorded_stream()?;
+    let stream = recorded_stream(&o.route)?;
     let span = stream.last().map_or(0.0, |s| s.0);
     let period = Duration::from_secs_f64(span + 5.0);
     let duration = Duration::from_secs_f64(o.duration_s);
@@ -388,7 +390,7 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
             .with_context(|| format!("vehicle {id}'s queue"))?;
         let link = fleet_uplink::link::open(&config, &id)?;
         let session = Session::new(
-            Outbox::new(&id, Some("demo"), queue),
+            Outbox::new(&id, Some(&o.route), queue),
             link,
             Duration::from_secs_f64(o.resend_after_s),
             false,
@@ -554,7 +556,7 @@ pub fn run_fleet(o: &FleetOptions, bin_dir: &Path, scratch: &Path) -> Result<Fle
     let stats: serde_json::Value = http_get_json(&http, "/api/stats").unwrap_or_default();
     let store = Store::open(Some(&db)).context("the map's database")?;
     let rows = store
-        .alerts("demo", 0, i64::MAX, usize::MAX)
+        .alerts(&o.route, 0, i64::MAX, usize::MAX)
         .context("reading the map")?;
     let summaries_received = store.summary_count().context("reading the map")?;
     let mut latency: Vec<f64> = rows

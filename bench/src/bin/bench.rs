@@ -137,6 +137,10 @@ enum Cmd {
         /// Simulated vehicles.
         #[arg(long, default_value_t = 10)]
         vehicles: usize,
+        /// The preset route whose recorded run the vehicles play: `line` (10 minutes,
+        /// 12 km) or `demo` (112 s).
+        #[arg(long, default_value = "line")]
+        route: String,
         /// Seconds over which the vehicles start and repeat their alert streams.
         #[arg(long, default_value_t = 60.0)]
         duration: f64,
@@ -229,6 +233,7 @@ fn run(cli: Cli) -> Result<()> {
         } => simulator(&route, repeats, duration, &out),
         Cmd::Fleet {
             vehicles,
+            route,
             duration,
             cut_link,
             kill_broker,
@@ -236,6 +241,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
         } => fleet(
             &bench::fleet::FleetOptions {
+                route,
                 vehicles,
                 duration_s: duration,
                 cut_link_s: cut_link,
