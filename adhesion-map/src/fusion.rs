@@ -376,30 +376,10 @@ mod tests {
 
     fn summary_at(level: AdhesionLevel, at: i64, at_level: u32, judged: u32) -> SummaryMessage {
         SummaryMessage {
-            schema: fleet_protocol::SUMMARY_SCHEMA.into(),
-            vehicle: "s".into(),
-            event: 1,
-            oldest_queued: 1,
-            summary_seq: 1,
-            route: Some("line".into()),
-            route_checksum: "1".into(),
-            start_m: 1000.0,
-            end_m: 1100.0,
-            level,
-            category: level.driver_category(),
-            confidence: Some(0.9),
-            mu: None,
-            mu_low: None,
-            mu_high: None,
-            judged,
-            unknown: 0,
             at_level,
-            direction: TravelDirection::Increasing,
-            t_first_s: 0.0,
-            t_last_s: 0.0,
-            monotonic_ns: 0,
+            judged,
             utc_ms: at,
-            utc: String::new(),
+            ..crate::store::tests::summary("s", 1, level)
         }
     }
 

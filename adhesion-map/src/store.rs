@@ -399,7 +399,7 @@ impl Store {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use fleet_protocol::ALERT_SCHEMA;
     use shm_types::{AdhesionLevel, AlertKind, AlertState, TravelDirection};

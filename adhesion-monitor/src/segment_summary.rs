@@ -94,11 +94,14 @@ impl Default for LevelSums {
     }
 }
 
+/// Levels a wheelset can be judged at.
+const LEVELS: usize = AdhesionLevel::ALL.len();
+
 /// What an open segment has so far.
 #[derive(Clone, Debug)]
 struct Open {
     /// Per level, in [`AdhesionLevel::ALL`] order.
-    levels: Vec<LevelSums>,
+    levels: [LevelSums; LEVELS],
     unknown: u32,
     t_first: f64,
     t_last: f64,
@@ -108,7 +111,7 @@ struct Open {
 impl Open {
     fn new(t: f64) -> Self {
         Open {
-            levels: vec![LevelSums::default(); AdhesionLevel::ALL.len()],
+            levels: [LevelSums::default(); LEVELS],
             unknown: 0,
             t_first: t,
             t_last: t,
@@ -211,36 +214,34 @@ impl SegmentSummaries {
                     s.mu_high = s.mu_high.max(w.mu_band.1);
                 }
             }
-            // Segments wholly behind the rearmost wheelset are complete.
-            let xs = self.wheelset_x;
-            let (lo, hi) = xs
+            // Segments wholly behind the rearmost wheelset are complete: the lowest keys
+            // running up the route, the highest running down it.
+            let (lo, hi) = self
+                .wheelset_x
                 .iter()
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                     (a.min(x), b.max(x))
                 });
-            let done: Vec<i64> = match direction {
-                TravelDirection::Increasing => {
-                    let rear = j.position + lo;
-                    self.open
-                        .keys()
-                        .copied()
-                        .filter(|&k| (k + 1) as f64 * self.segment_m <= rear)
-                        .collect()
-                }
-                TravelDirection::Decreasing => {
-                    let rear = j.position + hi;
-                    self.open
-                        .keys()
-                        .copied()
-                        .filter(|&k| k as f64 * self.segment_m > rear)
-                        .collect()
-                }
-                TravelDirection::Unknown => Vec::new(),
-            };
-            for k in done {
-                if let Some(open) = self.open.remove(&k) {
-                    self.ready.push_back(open.close(k, self.segment_m));
-                }
+            let seg = self.segment_m;
+            loop {
+                let behind = match direction {
+                    TravelDirection::Increasing => self
+                        .open
+                        .first_key_value()
+                        .is_some_and(|(k, _)| (k + 1) as f64 * seg <= j.position + lo),
+                    TravelDirection::Decreasing => self
+                        .open
+                        .last_key_value()
+                        .is_some_and(|(k, _)| *k as f64 * seg > j.position + hi),
+                    TravelDirection::Unknown => false,
+                };
+                let closed = match (behind, direction) {
+                    (false, _) => None,
+                    (true, TravelDirection::Increasing) => self.open.pop_first(),
+                    (true, _) => self.open.pop_last(),
+                };
+                let Some((k, open)) = closed else { break };
+                self.ready.push_back(open.close(k, seg));
             }
         }
         self.ready.pop_front()

@@ -431,44 +431,47 @@ fn a_client_without_a_fleet_certificate_cannot_connect() {
     eprintln!("refused: no certificate: {none:?}; foreign: {foreign:?}");
 }
 
-/// The first `n` messages `connection` receives within `within`.
-fn receive(connection: &mut Connection, n: usize, within: Duration) -> Vec<(String, Vec<u8>)> {
+/// The first `n` incoming packets on `connection` that `pick` keeps, within `within`.
+fn incoming<T>(
+    connection: &mut Connection,
+    n: usize,
+    within: Duration,
+    mut pick: impl FnMut(Packet) -> Option<T>,
+) -> Vec<T> {
     let mut got = Vec::new();
     let until = Instant::now() + within;
     while got.len() < n && Instant::now() < until {
-        if let Ok(Ok(Event::Incoming(Packet::Publish(p)))) =
-            connection.recv_timeout(Duration::from_millis(100))
+        if let Ok(Ok(Event::Incoming(p))) = connection.recv_timeout(Duration::from_millis(100))
+            && let Some(t) = pick(p)
         {
-            got.push((p.topic.clone(), p.payload.to_vec()));
+            got.push(t);
         }
     }
     got
 }
 
+/// The topics of the first `n` messages `connection` receives within `within`.
+fn receive(connection: &mut Connection, n: usize, within: Duration) -> Vec<String> {
+    incoming(connection, n, within, |p| match p {
+        Packet::Publish(p) => Some(p.topic),
+        _ => None,
+    })
+}
+
 /// Wait for the SUBACK of a subscription on `connection` (after its CONNACK).
 fn subscribed(connection: &mut Connection) {
-    let until = Instant::now() + LIMIT;
-    while Instant::now() < until {
-        if let Ok(Ok(Event::Incoming(Packet::SubAck(_)))) =
-            connection.recv_timeout(Duration::from_millis(200))
-        {
-            return;
-        }
-    }
-    panic!("no SUBACK within {LIMIT:?}");
+    let acks = incoming(connection, 1, LIMIT, |p| {
+        matches!(p, Packet::SubAck(_)).then_some(())
+    });
+    assert_eq!(acks.len(), 1, "no SUBACK within {LIMIT:?}");
 }
 
 /// Wait for `n` PUBACKs on `connection`.
 fn published(connection: &mut Connection, n: usize) {
-    let (mut acks, until) = (0, Instant::now() + LIMIT);
-    while acks < n && Instant::now() < until {
-        if let Ok(Ok(Event::Incoming(Packet::PubAck(_)))) =
-            connection.recv_timeout(Duration::from_millis(200))
-        {
-            acks += 1;
-        }
-    }
-    assert_eq!(acks, n, "PUBACKs");
+    let acks = incoming(connection, n, LIMIT, |p| {
+        matches!(p, Packet::PubAck(_)).then_some(())
+    });
+    assert_eq!(acks.len(), n, "PUBACKs");
 }
 
 #[test]
@@ -512,8 +515,7 @@ fn a_vehicle_cannot_publish_under_another_vehicles_topics() {
     // order, so a forgery would have come first; a second more for stragglers).
     let mut got = receive(&mut mconn, 1, LIMIT);
     got.extend(receive(&mut mconn, 1, Duration::from_secs(1)));
-    let topics: Vec<&str> = got.iter().map(|(t, _)| t.as_str()).collect();
-    assert_eq!(topics, ["creepforce/test/veh-a/alerts"], "{}", broker.log());
+    assert_eq!(got, ["creepforce/test/veh-a/alerts"], "{}", broker.log());
     let log = broker.log();
     for channel in ["alerts", "summary", "status"] {
         let denial = "Denied PUBLISH from veh-a";
@@ -543,6 +545,5 @@ fn a_vehicle_cannot_publish_under_another_vehicles_topics() {
     // A receives its own and never B's (which was sent first).
     let mut got = receive(&mut aconn, 1, LIMIT);
     got.extend(receive(&mut aconn, 1, Duration::from_secs(1)));
-    let topics: Vec<&str> = got.iter().map(|(t, _)| t.as_str()).collect();
-    assert_eq!(topics, ["creepforce/test/veh-a/ack"], "{}", broker.log());
+    assert_eq!(got, ["creepforce/test/veh-a/ack"], "{}", broker.log());
 }
