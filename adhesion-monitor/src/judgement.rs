@@ -284,8 +284,12 @@ impl Fusion {
         // calibrated) or flagged: its combined creepage is unknown, and traction near the
         // adhesion takes lateral force away, which the bank reads as low adhesion (on `line`
         // seed 1, polach2005, a motored axle read low for 1 s on wet rail under traction).
-        let lateral =
-            lateral.filter(|_| !matches!(lon_set, Err(Unknown::NotCalibrated | Unknown::Flagged)));
+        // So too where that creepage is the law's offset's, or the sample not used (in a
+        // curve): [`AxleJudgement::uncalibrated_excited`].
+        let lateral = lateral.filter(|_| {
+            !lon.uncalibrated_excited
+                && !matches!(lon_set, Err(Unknown::NotCalibrated | Unknown::Flagged))
+        });
         let lat_set = self.lateral_set(w, lateral, at);
         let in_use = lon.adhesion_in_use;
         let (set, confidence, source) = match (lon_set, lat_set) {
@@ -401,6 +405,8 @@ mod tests {
             adhesion_in_use: in_use,
             samples: 200,
             confidence: 0.97,
+            law_calibrated: false,
+            uncalibrated_excited: false,
         }
     }
 

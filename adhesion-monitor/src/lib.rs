@@ -6,6 +6,8 @@
 //! - [`classifier`]: bank of Polach models over a sliding window, with a confidence;
 //! - [`longitudinal`]: each axle's adhesion level from its longitudinal force and creepage
 //!   while it brakes or drives;
+//! - [`law_calibration`]: the radius of an axle that never rolls free, learnt against the
+//!   creep law while it brakes where the calibrated axles judge the level;
 //! - [`judgement`]: one adhesion judgement per wheelset on a route, the longitudinal and the
 //!   lateral evidence fused, with μ and its band;
 //! - [`alerts`]: raise/clear logic with hysteresis (the paper's tangent runs);
@@ -24,6 +26,7 @@ pub mod classifier;
 pub mod evaluate;
 pub mod judgement;
 pub mod latency;
+pub mod law_calibration;
 pub mod longitudinal;
 pub mod monitor;
 pub mod patch_alerts;

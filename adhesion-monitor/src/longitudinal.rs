@@ -27,6 +27,7 @@
 //! Pure and deterministic: samples in, judgements out; no allocation per sample, no clock.
 
 use crate::classifier::CurvePoint;
+use crate::law_calibration::{LawCalibration, LawCalibrationConfig};
 use shm_types::{AxleHealth, EstimateHealth, ForceEstimate, UnknownReason};
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
 use vehicle_model::{AdhesionLevel, ContactPatch, CreepLaw, PolachParams, Route, VehicleParams};
@@ -170,6 +171,18 @@ pub struct AxleJudgement {
     /// The probability of the held levels, the levels' losses read as log-likelihoods
     /// (the tempered losses' softmax); NaN without a verdict.
     pub confidence: f64,
+    /// The axle's creepage came at the nominal radius, with the offset learnt against the
+    /// law ([`crate::law_calibration`]). Such a verdict never holds low or very low (it is
+    /// `ambiguous` instead): the offset was learnt on dry and wet rail, and at a cruising
+    /// force its error is as large as the gap between the wet and the low curves (on `line`
+    /// under `table1`, wet rail read `low_or_very_low` in traction at 1.8 kN: 1 false alert
+    /// in three of five runs).
+    pub law_calibrated: bool,
+    /// Without the law's offset the window would be `not_calibrated`: the axle braked or
+    /// drove with its radius not calibrated by the estimator in more of the window's samples
+    /// than any other reason left unused (in a curve, say, or with the offset used). Its
+    /// lateral view is not used, just as before the law calibration.
+    pub uncalibrated_excited: bool,
 }
 
 /// What the evidence needs of one estimate.
@@ -240,6 +253,14 @@ pub fn curvature_under(route: &Route, position: f64, half_length: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The reason counted most (the last of [`Unknown::ALL`] on a tie).
+fn most_unused(unused: &[u32; 6]) -> Unknown {
+    Unknown::ALL
+        .into_iter()
+        .max_by_key(|r| unused[*r as usize])
+        .unwrap_or(Unknown::NoExcitation)
+}
+
 /// One axle's window being gathered.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Window {
@@ -248,6 +269,12 @@ struct Window {
     adhesion_in_use: f64,
     /// Why the window's samples were not used, counted.
     unused: [u32; 6],
+    /// A sample's creepage came with the law's offset.
+    law_calibrated: bool,
+    /// Each sample's reason as it was without the law's offset (the estimator's calibration
+    /// only), counted, and the samples used so.
+    unused_without_law: [u32; 6],
+    used_without_law: u32,
 }
 
 /// The longitudinal evidence of the four axles. Pure and deterministic.
@@ -257,6 +284,7 @@ pub struct LongitudinalEvidence {
     patch: ContactPatch,
     levels: [PolachParams; 4],
     axle_load: f64,
+    calibration: LawCalibration,
     windows: [Window; N_WHEELSETS],
     window_end: Option<f64>,
 }
@@ -269,6 +297,7 @@ impl LongitudinalEvidence {
             patch: ContactPatch::new(params),
             levels: AdhesionLevel::ALL.map(|l| law.params(l)),
             axle_load: 2.0 * params.wheel_load(),
+            calibration: LawCalibration::new(params, law, LawCalibrationConfig::default()),
             windows: [Window::default(); N_WHEELSETS],
             window_end: None,
         }
@@ -281,6 +310,23 @@ impl LongitudinalEvidence {
 
     /// Whether axle `w`'s part of one sample is used, or why not.
     pub fn usable(&self, e: &LongitudinalSample, w: Wheelset) -> Result<(), Unknown> {
+        self.usable_but_radius(e, w)?;
+        let i = w.index();
+        if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED)
+            && self.calibration.offset(i).is_none()
+        {
+            return Err(Unknown::NotCalibrated);
+        }
+        Ok(())
+    }
+
+    /// The calibration of the axles the estimator has not calibrated, against the law.
+    pub fn calibration(&self) -> &LawCalibration {
+        &self.calibration
+    }
+
+    /// [`LongitudinalEvidence::usable`] but for the want of a radius.
+    fn usable_but_radius(&self, e: &LongitudinalSample, w: Wheelset) -> Result<(), Unknown> {
         let c = &self.config;
         let i = w.index();
         if e.health.intersects(UNUSABLE)
@@ -311,11 +357,17 @@ impl LongitudinalEvidence {
         let c = &self.config;
         let i = w.index();
         let force = e.force[i].abs();
+        let (creepage, creepage_sd) = match self.calibration.offset(i) {
+            Some(o) if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED) => {
+                (e.creepage[i] - o.offset, e.creepage_sd[i].hypot(o.sd))
+            }
+            _ => (e.creepage[i], e.creepage_sd[i]),
+        };
         let point = CurvePoint {
             force,
             sigma_force: e.force_sd[i].hypot(c.relative_error * force),
-            creepage: e.creepage[i].abs(),
-            sigma_creepage: e.creepage_sd[i],
+            creepage: creepage.abs(),
+            sigma_creepage: creepage_sd,
             direction: (1.0, 0.0),
             speed: e.speed,
         };
@@ -328,15 +380,39 @@ impl LongitudinalEvidence {
     pub fn push(&mut self, e: &LongitudinalSample) -> Option<[AxleJudgement; N_WHEELSETS]> {
         let end = *self.window_end.get_or_insert(e.t + self.config.window_s);
         for w in Wheelset::ALL {
+            let i = w.index();
+            if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED)
+                && e.force[i] < 0.0
+                && self.usable_but_radius(e, w).is_ok()
+            {
+                self.calibration
+                    .add(i, e.creepage[i], e.force[i], e.force_sd[i], e.speed);
+            }
             let losses = self.sample_losses(e, w);
+            // The sample's reason without the law's offset (None: used).
+            let without_law = match (
+                self.usable_but_radius(e, w),
+                e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED),
+            ) {
+                (Err(why @ (Unknown::Flagged | Unknown::Slow | Unknown::NoExcitation)), _) => {
+                    Some(why)
+                }
+                (_, true) => Some(Unknown::NotCalibrated),
+                (Err(why), false) => Some(why),
+                (Ok(()), false) => None,
+            };
             let window = &mut self.windows[w.index()];
+            match without_law {
+                Some(why) => window.unused_without_law[why as usize] += 1,
+                None => window.used_without_law += 1,
+            }
             match losses {
                 Ok(loss) => {
                     for (sum, l) in window.loss.iter_mut().zip(loss) {
                         *sum += l;
                     }
                     window.samples += 1;
-                    let i = w.index();
+                    window.law_calibrated |= e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED);
                     let in_use =
                         ((e.force[i].abs() - 3.0 * e.force_sd[i]) / self.axle_load).max(0.0);
                     window.adhesion_in_use = window.adhesion_in_use.max(in_use);
@@ -348,10 +424,13 @@ impl LongitudinalEvidence {
             return None;
         }
         self.window_end = Some(end + self.config.window_s);
-        Some(std::array::from_fn(|i| {
+        let judgements = std::array::from_fn(|i| {
             let window = std::mem::take(&mut self.windows[i]);
             self.judge(&window)
-        }))
+        });
+        self.calibration
+            .close_window(&judgements, &e.axle_health, self.config.min_samples);
+        Some(judgements)
     }
 
     fn judge(&self, window: &Window) -> AxleJudgement {
@@ -359,11 +438,7 @@ impl LongitudinalEvidence {
         let mut confidence = f64::NAN;
         let verdict = if window.samples < c.min_samples.max(1) {
             // The reason most of the window's samples were not used.
-            let most = Unknown::ALL
-                .into_iter()
-                .max_by_key(|r| window.unused[*r as usize])
-                .unwrap_or(Unknown::NoExcitation);
-            Verdict::Unknown(most)
+            Verdict::Unknown(most_unused(&window.unused))
         } else {
             let score = window.loss.map(|l| l / c.samples_per_independent);
             let best = score.iter().copied().fold(f64::INFINITY, f64::min);
@@ -379,8 +454,19 @@ impl LongitudinalEvidence {
                 _ => Verdict::Unknown(Unknown::Ambiguous),
             }
         };
+        let verdict = match verdict {
+            v if window.law_calibrated
+                && (v.holds(AdhesionLevel::Low) || v.holds(AdhesionLevel::VeryLow)) =>
+            {
+                Verdict::Unknown(Unknown::Ambiguous)
+            }
+            v => v,
+        };
         AxleJudgement {
             verdict,
+            law_calibrated: window.law_calibrated,
+            uncalibrated_excited: window.used_without_law < c.min_samples.max(1)
+                && most_unused(&window.unused_without_law) == Unknown::NotCalibrated,
             adhesion_in_use: if window.samples > 0 {
                 window.adhesion_in_use
             } else {
@@ -470,6 +556,65 @@ mod tests {
                 "{j:?}"
             );
             assert_eq!(j[0].samples, 200);
+        }
+    }
+
+    #[test]
+    fn uncalibrated_axles_learn_their_offset_while_braking_and_then_judge_dry_never_low() {
+        // Trailer axles calibrated, motored ones not: their creepage comes 5e-3 off. Braking
+        // on dry rail (polach2005) for 12 s teaches the offset; before it they are
+        // `not_calibrated`.
+        let law = CreepLaw::Polach2005;
+        let mut e = LongitudinalEvidence::new(
+            &VehicleParams::ward2011(),
+            law,
+            LongitudinalConfig::default(),
+        );
+        let uncalibrated = |mut s: LongitudinalSample| {
+            for i in [2, 3] {
+                s.axle_health[i] = AxleHealth::NOT_CALIBRATED;
+                s.creepage[i] += 5e-3;
+            }
+            s
+        };
+        let mut t = 0.0;
+        let mut last = None;
+        let mut first = None;
+        for _ in 0..12_000 {
+            t += 1e-3;
+            if let Some(j) = e.push(&uncalibrated(on_curve(law, AdhesionLevel::Dry, 8e-4, t))) {
+                first.get_or_insert(j);
+                last = Some(j);
+            }
+        }
+        let (first, last) = (first.unwrap(), last.unwrap());
+        assert_eq!(first[2].verdict, Verdict::Unknown(Unknown::NotCalibrated));
+        assert_eq!(first[0].verdict, Verdict::Level(AdhesionLevel::Dry));
+        let o = e.calibration().offset(2).expect("learnt");
+        assert!((o.offset - 5e-3).abs() < 1e-6, "{o:?}");
+        assert!(last[2].verdict == Verdict::Level(AdhesionLevel::Dry) && last[2].law_calibrated);
+        assert!(!last[0].law_calibrated && !last[0].uncalibrated_excited);
+        assert!(first[2].uncalibrated_excited && last[2].uncalibrated_excited);
+        // Then traction (the creepage's sign flipped): wet rail reads wet, low rail, which
+        // a calibrated axle reads low, reads `ambiguous`.
+        for (level, want) in [
+            (AdhesionLevel::Wet, Verdict::Level(AdhesionLevel::Wet)),
+            (AdhesionLevel::Low, Verdict::Unknown(Unknown::Ambiguous)),
+        ] {
+            let mut judged = None;
+            for _ in 0..400 {
+                t += 1e-3;
+                let mut s = on_curve(law, level, 1e-3, t);
+                s.force = s.force.map(|f| -f);
+                s.creepage = s.creepage.map(|x| -x);
+                if let Some(j) = e.push(&uncalibrated(s)) {
+                    judged = Some(j);
+                }
+            }
+            let j = judged.unwrap();
+            assert_eq!(j[2].verdict, want, "{level:?}: {j:?}");
+            assert_eq!(j[3].verdict, want, "{level:?}: {j:?}");
+            assert_eq!(j[0].verdict, Verdict::Level(level), "{level:?}: {j:?}");
         }
     }
 

@@ -351,6 +351,10 @@ fn offline(
         for l in tally.lines(monitor.judgement_window_s().unwrap_or(0.0)) {
             eprintln!("  {l}");
         }
+        eprintln!(
+            "adhesion-monitor: radius offsets learnt against the creep law while braking: {}",
+            adhesion_monitor::law_calibration::describe(&monitor.law_offsets())
+        );
     }
     Ok(())
 }

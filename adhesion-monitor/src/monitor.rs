@@ -356,6 +356,14 @@ impl Monitor {
         self.chain.as_ref().map_or(0, |c| c.lag)
     }
 
+    /// Each axle's radius offset learnt against the creep law
+    /// ([`crate::law_calibration`]): `None` for an axle not (yet) learnt that way, every one
+    /// without a route.
+    pub fn law_offsets(&self) -> [Option<crate::law_calibration::CreepageOffset>; N_WHEELSETS] {
+        let c = self.route.as_ref().map(|r| r.evidence.calibration());
+        std::array::from_fn(|i| c.and_then(|c| c.offset(i)))
+    }
+
     /// What happened to the estimates so far.
     pub fn counts(&self) -> MonitorCounts {
         MonitorCounts {

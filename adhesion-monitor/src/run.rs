@@ -425,6 +425,10 @@ pub fn run(a: RunArgs) -> Result<()> {
             counts.other_route,
             counts.conflicts
         );
+        eprintln!(
+            "adhesion-monitor: radius offsets learnt against the creep law while braking: {}",
+            adhesion_monitor::law_calibration::describe(&monitor.law_offsets())
+        );
     }
     if let Some(path) = &a.summary_json {
         let mut v = serde_json::to_value(c)?;

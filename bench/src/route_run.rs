@@ -3,6 +3,7 @@
 //! (as `adhesion-monitor offline --route` builds it), with the truth the evaluation needs.
 //! Bit-identical to the files route (the libraries are deterministic), without the CSV.
 
+use adhesion_monitor::law_calibration::CreepageOffset;
 use adhesion_monitor::route_evaluation::{
     RouteEvaluation, RouteEvaluationConfig, RouteTruth, evaluate_route,
 };
@@ -28,6 +29,11 @@ pub struct RouteRunResult {
     pub window_s: f64,
     /// Each wheelset's position ahead of the body centre (m).
     pub wheelset_x: [f64; vehicle_model::N_WHEELSETS],
+    /// Each axle's radius offset learnt against the creep law at the end, and the truth's,
+    /// r0 / (r_w (1 + k)) − 1 (NaN without the onboard sensors' radar).
+    pub law_offsets: [Option<CreepageOffset>; vehicle_model::N_WHEELSETS],
+    /// The truth's offsets.
+    pub true_offsets: [f64; vehicle_model::N_WHEELSETS],
 }
 
 impl RouteRunResult {
@@ -56,6 +62,14 @@ pub fn run_route(
 ) -> RouteRunResult {
     let params = VehicleParams::ward2011();
     let sim = RouteSimulation::new(&params, run).expect("a preset route runs");
+    let r0 = params.geometry.rolling_radius;
+    let true_offsets = match sim.sensor_errors() {
+        Some(e) => sim
+            .dynamics()
+            .radius()
+            .map(|r| r0 / (r * (1.0 + e.radar_scale)) - 1.0),
+        None => [f64::NAN; vehicle_model::N_WHEELSETS],
+    };
     let mut stage = EstimatorStage::new(StageSettings {
         route: Some(installed.clone()),
         ..StageSettings::shipped()
@@ -76,6 +90,8 @@ pub fn run_route(
         counts: Default::default(),
         window_s: monitor.judgement_window_s().expect("a route is installed"),
         wheelset_x: monitor.wheelset_x(),
+        law_offsets: [None; vehicle_model::N_WHEELSETS],
+        true_offsets,
     };
     let set: SensorSet = run.sensors;
     for s in sim {
@@ -99,5 +115,6 @@ pub fn run_route(
     }
     out.summaries.extend(monitor.finish_summaries());
     out.counts = monitor.counts();
+    out.law_offsets = monitor.law_offsets();
     out
 }

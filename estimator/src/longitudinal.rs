@@ -493,9 +493,18 @@ impl LongitudinalEstimator {
                         + (speed.sd(0) / v).powi(2);
                     e.creepage_sd = (1.0 + e.creepage) * rel.sqrt();
                 }
-                (q, _) => {
+                (q, speed) => {
                     if !q.is_some_and(|q| q.is_calibrated()) {
                         e.health |= AxleHealth::NOT_CALIBRATED;
+                        // The creepage at the nominal radius: the true one offset by
+                        // r0 / q_w − 1, the same all run, which the monitor may learn
+                        // against the creep law (σ without the radius's part).
+                        if let Some(speed) = speed.filter(|_| moving) {
+                            let (omega, v) = (axle.x[0], speed.x[0]);
+                            e.creepage = omega * r / v - 1.0;
+                            let rel = (axle.sd(0) / omega).powi(2) + (speed.sd(0) / v).powi(2);
+                            e.creepage_sd = (1.0 + e.creepage) * rel.sqrt();
+                        }
                     }
                 }
             }
@@ -757,8 +766,12 @@ mod tests {
         });
         let mut l = estimator();
         let mut last = [AxleEstimate::NONE; N_WHEELSETS];
-        for (f, _) in &frames {
+        let mut half_way = last;
+        for (k, (f, _)) in frames.iter().enumerate() {
             last = l.update(f, &[None; N_WHEELSETS], Some(0.0));
+            if k == frames.len() / 2 {
+                half_way = last;
+            }
         }
         for w in Wheelset::ALL {
             let g = l.torque_gain(w);
@@ -778,8 +791,14 @@ mod tests {
                 "{}: {e:?} against {t}",
                 w.name()
             );
-            // No calibration given: no creepage, and the axle says why.
-            assert!(e.creepage.is_nan() && e.health == AxleHealth::NOT_CALIBRATED);
+            // No calibration given: the axle says so. Half-way, at speed, the creepage at
+            // the nominal radius (the true one here, whose radius is r0); at the end, below
+            // the lowest speed, none.
+            assert_eq!(e.health, AxleHealth::NOT_CALIBRATED);
+            assert!(e.creepage.is_nan(), "{e:?}");
+            let h = half_way[w.index()];
+            assert_eq!(h.health, AxleHealth::NOT_CALIBRATED);
+            assert!(h.creepage.is_finite() && h.creepage_sd > 0.0, "{h:?}");
         }
     }
 

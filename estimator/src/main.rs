@@ -14,6 +14,7 @@ use estimator::{EstimatorStage, SMOOTHING_LAG_FRAMES, StageSettings, Tuning, ric
 use pipeline_config::{load_params, load_route};
 use run_files::plot::{LinePlot, Series};
 use run_files::{EstimateWriter, FrameReader, Table, create_output, open_input};
+use shm_types::AxleHealth;
 use vehicle_model::filter_model::state_names;
 use vehicle_model::{AdhesionLevel, NoiseSigmas, Scenario, SensorSet, VehicleParams, Wheelset};
 
@@ -724,33 +725,42 @@ fn score_longitudinal(
     let speed = need(tru, truth, "speed")?;
     // Column `c`'s fit over the paired frames above 5 m/s where the estimate is a number and
     // `keep` holds for the truth row.
-    let fit_column = |c: &str, keep: &dyn Fn(usize) -> bool| -> Result<estimator::score::Fit> {
-        let t = need(tru, truth, c)?;
-        let (ev, tv): (Vec<f64>, Vec<f64>) = match est.column(c) {
-            None => (Vec::new(), Vec::new()),
-            Some(e) => pairs
-                .iter()
-                .filter(|&&(i, j)| {
-                    e[i].is_finite() && speed[j] >= SECTION_SCORE_MIN_SPEED && keep(j)
-                })
-                .map(|&(i, j)| (e[i], t[j]))
-                .unzip(),
+    let fit_column =
+        |c: &str, keep: &dyn Fn(usize, usize) -> bool| -> Result<estimator::score::Fit> {
+            let t = need(tru, truth, c)?;
+            let (ev, tv): (Vec<f64>, Vec<f64>) = match est.column(c) {
+                None => (Vec::new(), Vec::new()),
+                Some(e) => pairs
+                    .iter()
+                    .filter(|&&(i, j)| {
+                        e[i].is_finite() && speed[j] >= SECTION_SCORE_MIN_SPEED && keep(i, j)
+                    })
+                    .map(|&(i, j)| (e[i], t[j]))
+                    .unzip(),
+            };
+            Ok(fit(&ev, &tv))
         };
-        Ok(fit(&ev, &tv))
-    };
     let mut out = Vec::new();
     for w in Wheelset::ALL {
         let torque = need(tru, truth, &format!("torque_{}", w.name()))?;
-        let loaded = |j: usize| torque[j].abs() > LOADED_TORQUE;
-        for p in ["Fx", "xi_x_mean"] {
-            let c = format!("{p}_{}", w.name());
-            out.push((c.clone(), fit_column(&c, &loaded)?));
-        }
+        let loaded = |_: usize, j: usize| torque[j].abs() > LOADED_TORQUE;
+        let c = format!("Fx_{}", w.name());
+        out.push((c.clone(), fit_column(&c, &loaded)?));
+        // ξ̄_x once calibrated: before, it is at the nominal radius.
+        let health = est.column(&format!("axle_health_{}", w.name()));
+        let calibrated = |i: usize, j: usize| {
+            loaded(i, j)
+                && health.is_none_or(|h| {
+                    !AxleHealth::from_bits_truncate(h[i] as u8).contains(AxleHealth::NOT_CALIBRATED)
+                })
+        };
+        let c = format!("xi_x_mean_{}", w.name());
+        out.push((c.clone(), fit_column(&c, &calibrated)?));
     }
     // Tγ wherever the axle runs above 5 m/s: the curves make most of it, braking or not.
     for w in Wheelset::ALL {
         let c = format!("tgamma_{}", w.name());
-        out.push((c.clone(), fit_column(&c, &|_| true)?));
+        out.push((c.clone(), fit_column(&c, &|_, _| true)?));
     }
     Ok(out)
 }

@@ -2,7 +2,7 @@
 //! frame's sensor set (built on the first frame of a set), the fixed-lag smoother behind it,
 //! and the wire record of both. Pure: time stamps are the caller's.
 
-use shm_types::ForceEstimate;
+use shm_types::{AxleHealth, ForceEstimate};
 use vehicle_model::quasi_static::CurvingInput;
 use vehicle_model::sensors::Frame;
 use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams, Wheelset};
@@ -328,7 +328,16 @@ impl EstimatorStage {
                     force: rec.force[i],
                     moment: rec.moment[i],
                     longitudinal_force: rec.longitudinal.force[i],
-                    mean_creepage: rec.longitudinal.creepage[i],
+                    // Not at a nominal radius: Tγ needs the true creepage.
+                    mean_creepage: if rec
+                        .longitudinal
+                        .axle_health(i)
+                        .contains(AxleHealth::NOT_CALIBRATED)
+                    {
+                        f64::NAN
+                    } else {
+                        rec.longitudinal.creepage[i]
+                    },
                 },
             );
         }

@@ -66,6 +66,32 @@ pub fn route_with_env_creep_law(route: vehicle_model::Route) -> vehicle_model::R
     }
 }
 
+/// `route` with the constant adhesion level the environment variable `SCHEDULE` names
+/// (`dry`, `wet`, `low`, `very_low`), else its own schedule.
+pub fn route_with_env_schedule(route: vehicle_model::Route) -> vehicle_model::Route {
+    match std::env::var("SCHEDULE") {
+        Ok(level) => route
+            .with_adhesion(vehicle_model::adhesion::AdhesionSchedule::constant(
+                vehicle_model::AdhesionLevel::from_name(&level).expect("SCHEDULE: a level"),
+            ))
+            .expect("a constant schedule"),
+        Err(_) => route,
+    }
+}
+
+/// Each axle's true rolling radius in the radar's units, r_w (1 + k) (m): what the radius
+/// calibration learns.
+pub fn radius_in_radar_units(
+    sim: &vehicle_model::route_simulation::RouteSimulation,
+) -> [f64; vehicle_model::N_WHEELSETS] {
+    let scale = 1.0
+        + sim
+            .sensor_errors()
+            .expect("the onboard sensors")
+            .radar_scale;
+    sim.dynamics().radius().map(|r| r * scale)
+}
+
 /// The number in the environment variable `name`, else `default`.
 pub fn env_number(name: &str, default: f64) -> f64 {
     std::env::var(name)

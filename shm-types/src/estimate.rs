@@ -53,7 +53,10 @@ bitflags::bitflags! {
         /// The torque reading is missing (or invalid) in this frame: F_x is NaN.
         const TORQUE_MISSING = 1 << 1;
         /// The axle's radius is not calibrated yet (it has not rolled free long enough):
-        /// ξ̄_x is NaN.
+        /// ξ̄_x is at the nominal radius r0, Ω r0 / v − 1, offset from the true creepage by
+        /// r0 / q_w − 1 (up to ±1.5 %, the same all run), and its σ leaves that out. Only the
+        /// monitor's calibration against the creep law makes it a creepage
+        /// (`adhesion_monitor::law_calibration`).
         const NOT_CALIBRATED = 1 << 2;
     }
 }
@@ -135,9 +138,10 @@ pub struct LongitudinalEstimate {
     pub force: [f64; N_WHEELSETS],
     /// Standard deviation of F_x (N).
     pub force_sd: [f64; N_WHEELSETS],
-    /// Mean longitudinal creepage ξ̄_x per axle.
+    /// Mean longitudinal creepage ξ̄_x per axle; at the nominal radius where the axle is
+    /// [`AxleHealth::NOT_CALIBRATED`].
     pub creepage: [f64; N_WHEELSETS],
-    /// Standard deviation of ξ̄_x.
+    /// Standard deviation of ξ̄_x (without the radius's error where not calibrated).
     pub creepage_sd: [f64; N_WHEELSETS],
     /// Each axle's rolling radius in the ground-speed reference's units over the nominal r0,
     /// r_w (1 + k) / r0 (calibration; NaN until the axle has rolled free for a second).
@@ -175,7 +179,7 @@ impl LongitudinalEstimate {
 /// The estimate after one frame.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("creepforce::ForceEstimate::v2")]
+#[type_name("creepforce::ForceEstimate::v3")]
 pub struct ForceEstimate {
     /// [`crate::WIRE_VERSION`].
     pub version: u32,

@@ -159,7 +159,7 @@ mod tests {
         );
         assert_eq!(
             unsafe { ForceEstimate::type_name() },
-            "creepforce::ForceEstimate::v2"
+            "creepforce::ForceEstimate::v3"
         );
         assert_eq!(
             unsafe { AdhesionAlert::type_name() },

@@ -272,6 +272,27 @@ impl ContactPatch {
     pub fn force(&self, xi_x: f64, xi_y: f64, speed: f64, adh: &PolachParams) -> f64 {
         self.force_per_creepage(xi_x, xi_y, speed, adh) * xi_x.hypot(xi_y)
     }
+
+    /// The inverse of the longitudinal creep curve of one axle: the |ξ̄_x| at which both
+    /// wheels carry |F_x| = `axle_force` (N) at `speed` (m/s), no lateral creepage, on the
+    /// curve's rising part below ξ = 0.02 (bisection to 2e-17); `None` beyond its peak
+    /// there.
+    pub fn axle_creepage(&self, axle_force: f64, speed: f64, adh: &PolachParams) -> Option<f64> {
+        let f = |xi: f64| 2.0 * self.force(xi, 0.0, speed, adh);
+        let (mut lo, mut hi) = (0.0, 2e-2);
+        if f(hi) < axle_force {
+            return None;
+        }
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) < axle_force {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
+    }
 }
 
 #[cfg(test)]
@@ -297,6 +318,21 @@ mod tests {
                 let rel = (f - expected).abs() / expected;
                 assert!(rel < 0.005, "{level:?} ξ={xi}: {f} kN vs {expected} kN");
             }
+        }
+    }
+
+    #[test]
+    fn the_axle_creepage_inverts_the_longitudinal_curve_below_its_peak() {
+        let p = patch();
+        for level in AdhesionLevel::ALL {
+            let adh = level.params();
+            for xi in [1e-5, 3e-4, 2e-3] {
+                let force = 2.0 * p.force(xi, 0.0, 25.0, &adh);
+                let back = p.axle_creepage(force, 25.0, &adh).unwrap();
+                assert!((back - xi).abs() < 1e-12, "{level:?} {xi}: {back}");
+            }
+            // More than the wheels can carry.
+            assert_eq!(p.axle_creepage(2.0 * p.wheel_load, 25.0, &adh), None);
         }
     }
 

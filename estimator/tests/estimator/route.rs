@@ -95,7 +95,17 @@ fn run(
         r.tgamma.push(e.longitudinal.wear_number);
         r.fx.push(e.longitudinal.force);
         r.fx_sd.push(e.longitudinal.force_sd);
-        r.xi.push(e.longitudinal.creepage);
+        // The creepage of a calibrated axle (the others' is at the nominal radius).
+        let l = &e.longitudinal;
+        r.xi.push(std::array::from_fn(|w| {
+            if l.axle_health(w)
+                .contains(shm_types::AxleHealth::NOT_CALIBRATED)
+            {
+                f64::NAN
+            } else {
+                l.creepage[w]
+            }
+        }));
         r.last = Some(e);
     }
     r.off_route_frames = stage.off_route_frames();

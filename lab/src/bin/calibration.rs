@@ -18,8 +18,7 @@ fn main() {
         .par_iter()
         .map(|&seed| {
             let mut sim = lab::onboard_simulation(&route, seed);
-            let scale = 1.0 + sim.sensor_errors().unwrap().radar_scale;
-            let truth = sim.dynamics().radius().map(|r| r * scale);
+            let truth = lab::radius_in_radar_units(&sim);
             let mut c = RadiusCalibration::new(CalibrationSettings::default());
             let mut errors = [[f64::NAN; CHECKPOINTS.len()]; N_WHEELSETS];
             let (mut moving, mut next) = (0u64, 0);

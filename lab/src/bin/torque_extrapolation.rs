@@ -49,8 +49,7 @@ fn main() {
         .par_iter()
         .map(|&seed| {
             let mut sim = lab::onboard_simulation(&route, seed);
-            let scale = 1.0 + sim.sensor_errors().unwrap().radar_scale;
-            let truth = sim.dynamics().radius().map(|r| r * scale);
+            let truth = lab::radius_in_radar_units(&sim);
             let mut lines = [Line::default(); N_WHEELSETS];
             let mut errors = [[f64::NAN; CHECKPOINTS.len()]; N_WHEELSETS];
             let mut next = 0;

@@ -97,3 +97,41 @@ fn the_braking_zones_low_patch_is_alerted_within_a_second_with_the_onboard_senso
         assert_eq!(curve.reported, "unknown", "seed {seed}: {curve:?}");
     }
 }
+
+#[test]
+#[ignore = "long suite: 20 minutes of `line` running"]
+fn the_motored_axles_radius_is_learnt_against_the_creep_law_within_three_sd() {
+    let _run = tests::shared();
+    let route = Route::preset("line").unwrap();
+    let jobs = [(CreepLaw::Table1, 3u64), (CreepLaw::Polach2005, 2)];
+    let results: Vec<_> = jobs
+        .par_iter()
+        .map(|&(law, seed)| {
+            let simulated = route.with_creep_law(law).unwrap();
+            let run = RouteRun {
+                seed,
+                sensors: SensorSet::Onboard,
+                ..RouteRun::standard(simulated)
+            };
+            let r = bench::route_run::run_route(&run, &route, law, 10, Default::default());
+            (law, seed, r.law_offsets, r.true_offsets)
+        })
+        .collect();
+    for (law, seed, learnt, truth) in &results {
+        let what = format!("{} seed {seed}", law.name());
+        // The trailer axles roll free and are the estimator's; the motored ones never do.
+        assert!(
+            learnt[0].is_none() && learnt[1].is_none(),
+            "{what}: {learnt:?}"
+        );
+        for i in [2, 3] {
+            let o = learnt[i].unwrap_or_else(|| panic!("{what}: axle {i} not learnt"));
+            let error = o.offset - truth[i];
+            assert!(
+                error.abs() <= 3.0 * o.sd && o.sd < 1e-4 && o.windows > 300,
+                "{what}: axle {i} {o:?} against {}",
+                truth[i]
+            );
+        }
+    }
+}
