@@ -169,9 +169,10 @@ impl LawCalibration {
         g.samples += 1;
     }
 
-    /// The end of a window: the axles' verdicts and which were calibrated (bit i); each
-    /// uncalibrated axle with at least `min_samples` braking samples learns from the window
-    /// when the calibrated ones held one level long enough.
+    /// The end of a window: the axles' verdicts and health (an axle flagged
+    /// `NOT_CALIBRATED` is no reference); each uncalibrated axle with at least `min_samples`
+    /// braking samples learns from the window when the calibrated ones held one level long
+    /// enough.
     pub fn close_window(
         &mut self,
         verdicts: &[AxleJudgement; N_WHEELSETS],

@@ -222,8 +222,9 @@ fn malformed_estimates_give_file_line_and_column() {
 #[test]
 fn on_a_route_each_wheelset_is_judged_and_alerted_and_another_route_is_refused() {
     // `demo` with the onboard set, seed 4: the trailer axles brake on the leaf patch (from
-    // 1300 m) and read low there, nowhere else; the motored axles are never calibrated under
-    // this driver and say so. The alerts come from those judgements.
+    // 1300 m) and read low there, nowhere else; the motored axles never roll free under this
+    // driver, and `demo` brakes only on the leaf patch, so they are not calibrated against
+    // the law either, and say so. The alerts come from those judgements.
     let dir = TestDir::new("mon-cli", "longitudinal");
     let (f, t, e, judgements) = (
         dir.join("frames.csv"),
