@@ -640,6 +640,21 @@ impl CurvePoint {
             huber * z - 0.5 * huber * huber
         }
     }
+
+    /// [`CurvePoint::loss`] of the region on and below the curve: 0 when the point's force is
+    /// at most the curve's at its creepage, the loss of its distance to the curve when above.
+    /// For a point that may lie anywhere below its level's curve (an axle in a track curve,
+    /// [`crate::longitudinal`]).
+    pub fn loss_below(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
+        let (ux, uy) = self.direction;
+        let s = self.creepage;
+        let on_curve = 2.0 * patch.force(ux * s, uy * s, self.speed, adhesion);
+        if self.force <= on_curve {
+            0.0
+        } else {
+            self.loss(patch, adhesion, huber)
+        }
+    }
 }
 
 /// Minimum of a unimodal function on [a, b] by golden-section search (20 iterations).

@@ -284,8 +284,7 @@ impl Fusion {
         // calibrated) or flagged: its combined creepage is unknown, and traction near the
         // adhesion takes lateral force away, which the bank reads as low adhesion (on `line`
         // seed 1, polach2005, a motored axle read low for 1 s on wet rail under traction).
-        // So too where that creepage is the law's offset's, or the sample not used (in a
-        // curve): [`AxleJudgement::uncalibrated_excited`].
+        // So too where that creepage is the law's offset's: [`AxleJudgement::uncalibrated_excited`].
         let lateral = lateral.filter(|_| {
             !lon.uncalibrated_excited
                 && !matches!(lon_set, Err(Unknown::NotCalibrated | Unknown::Flagged))

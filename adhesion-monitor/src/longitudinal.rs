@@ -14,12 +14,21 @@
 //! Where the physics gives no answer the verdict says why ([`Unknown`]): an axle that
 //! neither brakes nor drives carries no longitudinal evidence (its force is below
 //! [`LongitudinalConfig::min_force`]); an axle whose radius is not calibrated has no
-//! creepage; a flagged axle or estimate is not used. In a curve each wheel also carries the
-//! curving yaw creepage ±l0 κ (7.5e-4 in a 1000 m curve, as large as a braking creepage) and
-//! a lateral creepage, so the mean creepage no longer places the point on the straight-track
-//! curve: measured on `line`, braking at 33 m/s in the wet 1000 m curve read as low adhesion
-//! in every seed. Samples where the track within the vehicle's length curves more than
-//! [`LongitudinalConfig::max_curvature`] are not used.
+//! creepage; a flagged axle or estimate is not used.
+//!
+//! In a curve each wheel also carries the curving creepage ±d (d = l0 κ − λ y / r0: 7.5e-4 in
+//! a 1000 m curve at the track centre, as large as a braking creepage) and a lateral creepage
+//! ξ_y, neither observed, so the mean creepage no longer places the point on the
+//! straight-track curve: used as on straight track, braking at 33 m/s in the wet 1000 m curve
+//! of `line` read as low adhesion in every seed. But they can only lower the force: a wheel's
+//! longitudinal force is F(s) ξ_x / s ≤ F(|ξ_x|) (F(s)/s falls with s, the curve being
+//! concave), and F(ξ̄ + d) + F(ξ̄ − d) ≤ 2 F(ξ̄) (concavity again). So where the track within
+//! the vehicle's length curves more than [`LongitudinalConfig::max_curvature`], a level is
+//! scored only by how far the point lies *above* its curve ([`CurvePoint::loss_below`]): a
+//! curve sample can exclude the wetter levels (a force too large for them) and never a drier
+//! one, so there the verdict is `dry`, `dry_or_wet` or `unknown` ([`Unknown::InCurve`] when
+//! three levels or more fit), never a low level. Curve samples do not calibrate a radius
+//! against the law.
 //!
 //! Beside the level, the adhesion in use |F_x| / (2 Q) is a lower bound of μ0, slide or not:
 //! Polach's μ falls from μ0 with the slip velocity.
@@ -49,7 +58,8 @@ pub struct LongitudinalConfig {
     pub huber: f64,
     /// Lowest speed of a sample (m/s).
     pub min_speed: f64,
-    /// Largest |curvature| (1/m) of the track under the vehicle.
+    /// Largest |curvature| (1/m) of the track under the vehicle for a sample scored as on
+    /// straight track; above it the sample is scored one-sided (a curve sample).
     pub max_curvature: f64,
     /// Fewest samples of a window for a verdict.
     pub min_samples: u32,
@@ -84,7 +94,9 @@ pub enum Unknown {
     /// The axle or the estimate is flagged (failed tachometer, missing torque, off the
     /// route, a reset; [`UNUSABLE`]).
     Flagged,
-    /// The track under the vehicle curves (or its curvature is not known: no position).
+    /// In a curve: most of the window's samples were curve samples, which exclude only the
+    /// wetter levels, and three or more levels fit as well; or the curvature of the track
+    /// under the vehicle is not known (no position).
     InCurve,
     /// Below the lowest speed.
     Slow,
@@ -180,7 +192,7 @@ pub struct AxleJudgement {
     pub law_calibrated: bool,
     /// Without the law's offset the window would be `not_calibrated`: the axle braked or
     /// drove with its radius not calibrated by the estimator in more of the window's samples
-    /// than any other reason left unused (in a curve, say, or with the offset used). Its
+    /// than any other reason left unused (slow, say, or with the offset used). Its
     /// lateral view is not used, just as before the law calibration.
     pub uncalibrated_excited: bool,
 }
@@ -261,6 +273,21 @@ fn most_unused(unused: &[u32; 6]) -> Unknown {
         .unwrap_or(Unknown::NoExcitation)
 }
 
+/// The track under a usable sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Track {
+    /// Straight or nearly (|κ| up to [`LongitudinalConfig::max_curvature`]): the point lies on
+    /// its level's curve.
+    Straight,
+    /// A curve: the point lies on or below its level's curve.
+    Curve,
+}
+
+/// The track of a usable sample, if it is.
+fn track_of(but_radius: &Result<Track, Unknown>) -> Option<Track> {
+    but_radius.as_ref().ok().copied()
+}
+
 /// One axle's window being gathered.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Window {
@@ -271,6 +298,8 @@ struct Window {
     unused: [u32; 6],
     /// A sample's creepage came with the law's offset.
     law_calibrated: bool,
+    /// Samples used in a curve (one-sided).
+    curve_samples: u32,
     /// Each sample's reason as it was without the law's offset (the estimator's calibration
     /// only), counted, and the samples used so.
     unused_without_law: [u32; 6],
@@ -310,14 +339,26 @@ impl LongitudinalEvidence {
 
     /// Whether axle `w`'s part of one sample is used, or why not.
     pub fn usable(&self, e: &LongitudinalSample, w: Wheelset) -> Result<(), Unknown> {
-        self.usable_but_radius(e, w)?;
+        self.usable_given(e, w, self.usable_but_radius(e, w))
+            .map(|_| ())
+    }
+
+    /// [`LongitudinalEvidence::usable`] from the result of
+    /// [`LongitudinalEvidence::usable_but_radius`] for the same sample and axle.
+    fn usable_given(
+        &self,
+        e: &LongitudinalSample,
+        w: Wheelset,
+        but_radius: Result<Track, Unknown>,
+    ) -> Result<Track, Unknown> {
+        let track = but_radius?;
         let i = w.index();
         if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED)
             && self.calibration.offset(i).is_none()
         {
             return Err(Unknown::NotCalibrated);
         }
-        Ok(())
+        Ok(track)
     }
 
     /// The calibration of the axles the estimator has not calibrated, against the law.
@@ -325,8 +366,8 @@ impl LongitudinalEvidence {
         &self.calibration
     }
 
-    /// [`LongitudinalEvidence::usable`] but for the want of a radius.
-    fn usable_but_radius(&self, e: &LongitudinalSample, w: Wheelset) -> Result<(), Unknown> {
+    /// [`LongitudinalEvidence::usable`] but for the want of a radius, and on which track.
+    fn usable_but_radius(&self, e: &LongitudinalSample, w: Wheelset) -> Result<Track, Unknown> {
         let c = &self.config;
         let i = w.index();
         if e.health.intersects(UNUSABLE)
@@ -344,16 +385,31 @@ impl LongitudinalEvidence {
         if !e.creepage[i].is_finite() || !e.creepage_sd[i].is_finite() {
             return Err(Unknown::NotCalibrated);
         }
-        if e.curvature.is_nan() || e.curvature.abs() > c.max_curvature {
+        if e.curvature.is_nan() {
             return Err(Unknown::InCurve);
         }
-        Ok(())
+        Ok(if e.curvature.abs() > c.max_curvature {
+            Track::Curve
+        } else {
+            Track::Straight
+        })
     }
 
     /// Each level's Huber loss (dry, wet, low, very low) for axle `w` of one sample, or why
     /// it is not used.
     pub fn sample_losses(&self, e: &LongitudinalSample, w: Wheelset) -> Result<[f64; 4], Unknown> {
-        self.usable(e, w)?;
+        self.losses_given(e, w, self.usable_but_radius(e, w))
+    }
+
+    /// [`LongitudinalEvidence::sample_losses`] from the result of
+    /// [`LongitudinalEvidence::usable_but_radius`] for the same sample and axle.
+    fn losses_given(
+        &self,
+        e: &LongitudinalSample,
+        w: Wheelset,
+        but_radius: Result<Track, Unknown>,
+    ) -> Result<[f64; 4], Unknown> {
+        let track = self.usable_given(e, w, but_radius)?;
         let c = &self.config;
         let i = w.index();
         let force = e.force[i].abs();
@@ -371,9 +427,14 @@ impl LongitudinalEvidence {
             direction: (1.0, 0.0),
             speed: e.speed,
         };
-        Ok(self
-            .levels
-            .map(|adh| point.loss(&self.patch, &adh, c.huber)))
+        Ok(match track {
+            Track::Straight => self
+                .levels
+                .map(|adh| point.loss(&self.patch, &adh, c.huber)),
+            Track::Curve => self
+                .levels
+                .map(|adh| point.loss_below(&self.patch, &adh, c.huber)),
+        })
     }
 
     /// Add one sample; at the end of each window, every axle's judgement.
@@ -381,17 +442,18 @@ impl LongitudinalEvidence {
         let end = *self.window_end.get_or_insert(e.t + self.config.window_s);
         for w in Wheelset::ALL {
             let i = w.index();
+            let but_radius = self.usable_but_radius(e, w);
             if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED)
                 && e.force[i] < 0.0
-                && self.usable_but_radius(e, w).is_ok()
+                && but_radius == Ok(Track::Straight)
             {
                 self.calibration
                     .add(i, e.creepage[i], e.force[i], e.force_sd[i], e.speed);
             }
-            let losses = self.sample_losses(e, w);
+            let losses = self.losses_given(e, w, but_radius);
             // The sample's reason without the law's offset (None: used).
             let without_law = match (
-                self.usable_but_radius(e, w),
+                but_radius,
                 e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED),
             ) {
                 (Err(why @ (Unknown::Flagged | Unknown::Slow | Unknown::NoExcitation)), _) => {
@@ -399,7 +461,7 @@ impl LongitudinalEvidence {
                 }
                 (_, true) => Some(Unknown::NotCalibrated),
                 (Err(why), false) => Some(why),
-                (Ok(()), false) => None,
+                (Ok(_), false) => None,
             };
             let window = &mut self.windows[w.index()];
             match without_law {
@@ -412,6 +474,7 @@ impl LongitudinalEvidence {
                         *sum += l;
                     }
                     window.samples += 1;
+                    window.curve_samples += u32::from(track_of(&but_radius) == Some(Track::Curve));
                     window.law_calibrated |= e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED);
                     let in_use =
                         ((e.force[i].abs() - 3.0 * e.force_sd[i]) / self.axle_load).max(0.0);
@@ -459,6 +522,12 @@ impl LongitudinalEvidence {
                 && (v.holds(AdhesionLevel::Low) || v.holds(AdhesionLevel::VeryLow)) =>
             {
                 Verdict::Unknown(Unknown::Ambiguous)
+            }
+            v => v,
+        };
+        let verdict = match verdict {
+            Verdict::Unknown(Unknown::Ambiguous) if 2 * window.curve_samples > window.samples => {
+                Verdict::Unknown(Unknown::InCurve)
             }
             v => v,
         };
@@ -619,6 +688,58 @@ mod tests {
     }
 
     #[test]
+    fn in_a_track_curve_a_point_excludes_only_the_wetter_levels() {
+        // The curving creepage and the lateral creepage lower the force at a given mean
+        // creepage (the point on or below its curve): a dry point still reads dry (too much
+        // force for wet), a wet one dry or wet, a low one unknown (in a curve: dry, wet and
+        // low fit); never a low level, even for a point below every curve.
+        let law = CreepLaw::Polach2005;
+        let in_curve = |level, lowered: f64| {
+            move |t| {
+                let mut s = on_curve(law, level, 1e-3, t);
+                s.curvature = 1.0 / 1000.0;
+                s.force = s.force.map(|f| f * lowered);
+                s
+            }
+        };
+        let cases = [
+            (AdhesionLevel::Dry, 1.0, Verdict::Level(AdhesionLevel::Dry)),
+            (AdhesionLevel::Wet, 1.0, Verdict::Pair(AdhesionLevel::Dry)),
+            (AdhesionLevel::Low, 1.0, Verdict::Unknown(Unknown::InCurve)),
+            // Half the low curve's force: below every curve at that creepage.
+            (AdhesionLevel::Low, 0.5, Verdict::Unknown(Unknown::InCurve)),
+        ];
+        for (level, lowered, want) in cases {
+            let j = judge(law, in_curve(level, lowered));
+            assert!(j.iter().all(|j| j.verdict == want), "{level:?}: {j:?}");
+            // Straight track tells them apart.
+            let j = judge(law, |t| on_curve(law, level, 1e-3, t));
+            if lowered == 1.0 {
+                assert!(
+                    j.iter().all(|j| j.verdict == Verdict::Level(level)),
+                    "{j:?}"
+                );
+            }
+        }
+        // A curve sample does not calibrate a radius against the law; the same on straight
+        // track does.
+        for (curvature, learnt) in [(1.0 / 1000.0, false), (0.0, true)] {
+            let mut e = LongitudinalEvidence::new(
+                &VehicleParams::ward2011(),
+                law,
+                LongitudinalConfig::default(),
+            );
+            for k in 0..12_000 {
+                let mut s = on_curve(law, AdhesionLevel::Dry, 1e-3, k as f64 * 1e-3);
+                s.curvature = curvature;
+                s.axle_health[2] = AxleHealth::NOT_CALIBRATED;
+                e.push(&s);
+            }
+            assert_eq!(e.calibration().offset(2).is_some(), learnt, "{curvature}");
+        }
+    }
+
+    #[test]
     fn where_the_physics_gives_no_answer_the_verdict_says_why() {
         type Change = fn(&mut LongitudinalSample);
         let law = CreepLaw::Polach2005;
@@ -628,7 +749,7 @@ mod tests {
             (Unknown::NotCalibrated, |s| {
                 s.creepage = [f64::NAN; N_WHEELSETS]
             }),
-            (Unknown::InCurve, |s| s.curvature = 1.0 / 1000.0),
+            (Unknown::InCurve, |s| s.curvature = f64::NAN),
             (Unknown::Slow, |s| s.speed = 3.0),
             (Unknown::Flagged, |s| s.health = EstimateHealth::OFF_ROUTE),
         ];

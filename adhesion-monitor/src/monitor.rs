@@ -192,6 +192,15 @@ impl Monitor {
         self
     }
 
+    /// The monitor with other settings of the longitudinal evidence (on a route; for
+    /// experiments). Call it before the first estimate: the evidence starts afresh.
+    pub fn with_longitudinal(mut self, config: LongitudinalConfig) -> Self {
+        if let Some(r) = self.route.as_mut() {
+            r.evidence = LongitudinalEvidence::new(&self.params, self.law, config);
+        }
+        self
+    }
+
     /// The installed route, if any.
     pub fn route(&self) -> Option<&Route> {
         self.route.as_ref().map(|r| &r.route)

@@ -50,15 +50,25 @@ impl RouteRunResult {
     }
 }
 
+/// The monitor's judgement settings of a run: the shipped ones by default, others for
+/// experiments.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JudgementSettings {
+    /// How the lateral and longitudinal evidence are fused.
+    pub fusion: adhesion_monitor::judgement::FusionConfig,
+    /// The longitudinal evidence.
+    pub longitudinal: adhesion_monitor::longitudinal::LongitudinalConfig,
+}
+
 /// Run `run` (its route with the schedule and creep law simulated) with the estimator and
 /// monitor installed on `installed` (the route as the vehicle knows it: the preset), the
-/// monitor's levels under `law`, its evidence fused by `fusion`.
+/// monitor's levels under `law`, judged with `settings`.
 pub fn run_route(
     run: &RouteRun,
     installed: &Route,
     law: CreepLaw,
     truth_every: u64,
-    fusion: adhesion_monitor::judgement::FusionConfig,
+    settings: JudgementSettings,
 ) -> RouteRunResult {
     let params = VehicleParams::ward2011();
     let sim = RouteSimulation::new(&params, run).expect("a preset route runs");
@@ -81,7 +91,8 @@ pub fn run_route(
         installed.clone(),
         law,
     )
-    .with_fusion(fusion);
+    .with_fusion(settings.fusion)
+    .with_longitudinal(settings.longitudinal);
     let mut out = RouteRunResult {
         judgements: Vec::new(),
         alerts: Vec::new(),

@@ -966,15 +966,17 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
     // The main job: all of `demo` with the onboard set (the braking onto the leaf patch
     // included), the estimator's work per frame and the route monitor's per record (the
     // longitudinal evidence, the curvature under the vehicle, the fusion, the alerts) side by
-    // side.
-    {
-        let demo = Route::preset("demo")?;
+    // side. And the first 300 s of `line`, where the motored axles brake at a held level and
+    // the monitor learns their radius against the creep law (`law_calibration`).
+    for (preset, duration) in [("demo", None), ("line", Some(300.0))] {
+        let route = Route::preset(preset)?;
         let run = RouteRun {
             sensors: SensorSet::Onboard,
-            ..RouteRun::standard(demo.clone())
+            duration,
+            ..RouteRun::standard(route.clone())
         };
         let mut stage = EstimatorStage::new(StageSettings {
-            route: Some(demo.clone()),
+            route: Some(route.clone()),
             ..StageSettings::shipped()
         });
         let mut h = histogram();
@@ -986,18 +988,20 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             h.saturating_record(t.elapsed().as_nanos() as u64);
             records.push(r);
         }
-        report.insert("estimator-onboard-demo-run".into(), step_times(&h));
-        hists.push(("estimator-onboard-demo-run".into(), h));
-        let law = demo.creep_law();
-        let mut m = Monitor::on_route(&params, 1e3, MonitorSettings::shipped(), demo, law);
+        let name = format!("estimator-onboard-{preset}-run");
+        report.insert(name.clone(), step_times(&h));
+        hists.push((name, h));
+        let law = route.creep_law();
+        let mut m = Monitor::on_route(&params, 1e3, MonitorSettings::shipped(), route, law);
         let mut h = histogram();
         for r in &records {
             let t = Instant::now();
             std::hint::black_box(m.push_estimate(r));
             h.saturating_record(t.elapsed().as_nanos() as u64);
         }
-        report.insert("monitor-onboard-demo-route".into(), step_times(&h));
-        hists.push(("monitor-onboard-demo-route".into(), h));
+        let name = format!("monitor-onboard-{preset}-route");
+        report.insert(name.clone(), step_times(&h));
+        hists.push((name, h));
     }
     // The onboard set's longitudinal part alone, on the same frames: the radius calibration
     // and the longitudinal estimation (four axle filters, the speed filter, the gain fit),

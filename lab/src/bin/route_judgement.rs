@@ -10,11 +10,13 @@
 //! `SETS` (default `onboard,full-state-onboard`), `LAWS` (default `table1,polach2005`),
 //! `SCHEDULES` (`route`, `dry`, `wet`; default `route`), `DRIVER`, `JSON=path` (every run's
 //! evaluation), and the fusion's `LATERAL_IN_CURVES` (`all`, `trailing`, `none`),
-//! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`.
+//! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`, and the longitudinal evidence's
+//! `MAX_CURVATURE` (1/m).
 
 use std::collections::BTreeMap;
 
 use adhesion_monitor::judgement::{FusionConfig, LateralInCurves};
+use adhesion_monitor::longitudinal::LongitudinalConfig;
 use adhesion_monitor::route_evaluation::RouteEvaluationConfig;
 use rayon::prelude::*;
 use vehicle_model::adhesion::AdhesionSchedule;
@@ -69,6 +71,15 @@ fn main() {
         },
         ..d
     };
+    // MAX_CURVATURE: the longitudinal evidence's curvature gate (1/m).
+    let l = LongitudinalConfig::default();
+    let settings = bench::route_run::JudgementSettings {
+        fusion,
+        longitudinal: LongitudinalConfig {
+            max_curvature: lab::env_number("MAX_CURVATURE", l.max_curvature),
+            ..l
+        },
+    };
     let conflicts = std::sync::atomic::AtomicU64::new(0);
     let mut jobs = Vec::new();
     for set in &sets {
@@ -103,7 +114,7 @@ fn main() {
                 driver,
                 ..RouteRun::standard(simulated)
             };
-            let r = bench::route_run::run_route(&run, &route, law_v, 10, fusion);
+            let r = bench::route_run::run_route(&run, &route, law_v, 10, settings);
             let e = r.evaluate(RouteEvaluationConfig::default());
             conflicts.fetch_add(r.counts.conflicts, std::sync::atomic::Ordering::Relaxed);
             eprintln!(
