@@ -132,7 +132,9 @@ wire_enum! {
         /// The estimate or the axle is flagged (failed tachometer, missing torque, off the
         /// route, another route, a reset).
         Flagged = 3 => "flagged",
-        /// The track under the vehicle curves.
+        /// The track under the vehicle curves, where the longitudinal evidence rules out
+        /// only the wetter levels, and three or more levels fit (or the curvature is not
+        /// known).
         InCurve = 4 => "in_curve",
         /// Below the lowest speed judged.
         Slow = 5 => "slow",
