@@ -621,13 +621,18 @@ impl CurvePoint {
     /// regression, by golden-section search): errors in both variables, so that the concave
     /// curves do not bias a plain force residual at the noisy s.
     pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
-        let (ux, uy) = self.direction;
         let (s, sigma_s) = (self.creepage, self.sigma_creepage);
         let dist2 = |s2: f64| {
-            let pred = 2.0 * patch.force(ux * s2, uy * s2, self.speed, adhesion);
+            let pred = self.curve_force(patch, adhesion, s2);
             ((s2 - s) / sigma_s).powi(2) + ((self.force - pred) / self.sigma_force).powi(2)
         };
         golden_min(dist2, (s - 4.0 * sigma_s).max(0.0), s + 4.0 * sigma_s).sqrt()
+    }
+
+    /// The level's curve 2 F(s) at combined creepage `s` in the point's direction (N).
+    fn curve_force(&self, patch: &ContactPatch, adhesion: &PolachParams, s: f64) -> f64 {
+        let (ux, uy) = self.direction;
+        2.0 * patch.force(ux * s, uy * s, self.speed, adhesion)
     }
 
     /// The Huber loss with threshold `huber` of [`CurvePoint::distance`]: quadratic near the
@@ -646,10 +651,7 @@ impl CurvePoint {
     /// For a point that may lie anywhere below its level's curve (an axle in a track curve,
     /// [`crate::longitudinal`]).
     pub fn loss_below(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
-        let (ux, uy) = self.direction;
-        let s = self.creepage;
-        let on_curve = 2.0 * patch.force(ux * s, uy * s, self.speed, adhesion);
-        if self.force <= on_curve {
+        if self.force <= self.curve_force(patch, adhesion, self.creepage) {
             0.0
         } else {
             self.loss(patch, adhesion, huber)

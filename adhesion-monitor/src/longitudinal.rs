@@ -283,11 +283,6 @@ enum Track {
     Curve,
 }
 
-/// The track of a usable sample, if it is.
-fn track_of(but_radius: &Result<Track, Unknown>) -> Option<Track> {
-    but_radius.as_ref().ok().copied()
-}
-
 /// One axle's window being gathered.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Window {
@@ -474,7 +469,7 @@ impl LongitudinalEvidence {
                         *sum += l;
                     }
                     window.samples += 1;
-                    window.curve_samples += u32::from(track_of(&but_radius) == Some(Track::Curve));
+                    window.curve_samples += u32::from(but_radius == Ok(Track::Curve));
                     window.law_calibrated |= e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED);
                     let in_use =
                         ((e.force[i].abs() - 3.0 * e.force_sd[i]) / self.axle_load).max(0.0);
