@@ -17,7 +17,7 @@
 //! s by σ_ξ·|(F, M/l0)|/|F| (the creepage estimation error). A plain force residual at the
 //! noisy s is biased (the curves are concave), so the residual of a level is the normalised
 //! distance from the point to the level's curve, minimised along the curve (orthogonal
-//! distance regression, by golden-section search). Samples at small creepage weigh little,
+//! distance regression, by Brent's method). Samples at small creepage weigh little,
 //! because the curves differ there by less than the noise. The score of a level is the sum of Huber losses of the
 //! normalised residuals (robust to flange impacts), divided by the number of estimates per
 //! independent sample (estimates are correlated over the filter's ~10 Hz bandwidth); the
@@ -618,15 +618,28 @@ pub struct CurvePoint {
 impl CurvePoint {
     /// The normalised distance from the point to the level `adhesion`'s curve 2 F(s) of
     /// `patch`, minimised along the curve within 4 σ of the creepage (orthogonal distance
-    /// regression, by golden-section search): errors in both variables, so that the concave
+    /// regression, by Brent's method): errors in both variables, so that the concave
     /// curves do not bias a plain force residual at the noisy s.
     pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
         let (s, sigma_s) = (self.creepage, self.sigma_creepage);
-        let dist2 = |s2: f64| {
-            let pred = self.curve_force(patch, adhesion, s2);
-            ((s2 - s) / sigma_s).powi(2) + ((self.force - pred) / self.sigma_force).powi(2)
+        // In the normalised creepage u = (s' − s)/σ_s, from the measured creepage (u = 0).
+        let dist2 = |u: f64| {
+            let pred = self.curve_force(patch, adhesion, s + sigma_s * u);
+            u * u + ((self.force - pred) / self.sigma_force).powi(2)
         };
-        golden_min(dist2, (s - 4.0 * sigma_s).max(0.0), s + 4.0 * sigma_s).sqrt()
+        let lowest = (-s / sigma_s).max(-4.0);
+        brent_min(dist2, lowest, 4.0, 0.0, self.search_tol(patch, adhesion)).sqrt()
+    }
+
+    /// The tolerance of the search in u = (s' − s)/σ_s: [`DISTANCE_TOL`] over the
+    /// sharpness of the distance's minimum, √(1 + k²) with k = σ_s 2 f'(0)/σ_F the curve's
+    /// steepest (initial) slope in units of the point's σ's, so that a force-precise point
+    /// (a narrow valley in u) is located as well as a creepage-precise one.
+    fn search_tol(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
+        let (f11, f22) = patch.initial_slope(adhesion);
+        let (ux, uy) = self.direction;
+        let k = 2.0 * (f11 * ux).hypot(f22 * uy) * self.sigma_creepage / self.sigma_force;
+        DISTANCE_TOL / k.hypot(1.0)
     }
 
     /// The level's curve 2 F(s) at combined creepage `s` in the point's direction (N).
@@ -659,28 +672,96 @@ impl CurvePoint {
     }
 }
 
-/// Minimum of a unimodal function on [a, b] by golden-section search (20 iterations).
-fn golden_min(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
-    const R: f64 = 0.618_033_988_749_894_9;
-    let mut c = b - R * (b - a);
-    let mut d = a + R * (b - a);
-    let (mut fc, mut fd) = (f(c), f(d));
-    for _ in 0..20 {
-        if fc < fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - R * (b - a);
-            fc = f(c);
+/// How closely [`CurvePoint::distance`] locates the nearest point of the curve, in units of
+/// the creepage's σ.
+const DISTANCE_TOL: f64 = 1e-2;
+
+/// Minimum value of a function on [a, b] by Brent's method (parabolic interpolation
+/// safeguarded by golden-section steps; R. P. Brent, *Algorithms for Minimization without
+/// Derivatives*, 1973, ch. 5), starting from `x0` and stopping when the minimiser is known
+/// to within `tol` (absolute, in the argument's unit) or after 40 evaluations; a minimum
+/// within a few `tol` of an end is the end's value. On the curve distances it needs half the
+/// evaluations of the 20-step golden-section search it replaced, and is closer (the test
+/// below).
+fn brent_min(f: impl Fn(f64) -> f64, lo: f64, hi: f64, x0: f64, tol: f64) -> f64 {
+    const C: f64 = 0.381_966_011_250_105_1; // (3 − √5)/2
+    let (mut a, mut b) = (lo, hi);
+    let mut x = x0.clamp(a, b);
+    let (mut w, mut v) = (x, x);
+    let mut fx = f(x);
+    let (mut fw, mut fv) = (fx, fx);
+    // The step before last (e) and the last step (d).
+    let (mut d, mut e) = (0.0_f64, 0.0_f64);
+    for _ in 0..40 {
+        let xm = 0.5 * (a + b);
+        let tol2 = 2.0 * tol;
+        if (x - xm).abs() <= tol2 - 0.5 * (b - a) {
+            break;
+        }
+        let mut golden = true;
+        if e.abs() > tol {
+            // The parabola through (v, fv), (w, fw), (x, fx): its vertex is x + p/q.
+            let r = (x - w) * (fx - fv);
+            let q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            let mut q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            // Accepted when it falls inside [a, b] and moves less than half the step
+            // before last (so that the steps shrink).
+            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = tol.copysign(xm - x);
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x >= xm { a - x } else { b - x };
+            d = C * e;
+        }
+        let u = if d.abs() >= tol {
+            x + d
         } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + R * (b - a);
-            fd = f(d);
+            x + tol.copysign(d)
+        };
+        let fu = f(u);
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv) = (w, fw);
+            (w, fw) = (x, fx);
+            (x, fx) = (u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv) = (w, fw);
+                (w, fw) = (u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
         }
     }
-    fc.min(fd)
+    // The steps stop `tol` short of an end: a minimum there (a steep one, at the end of the
+    // bracket) is the end's value.
+    for end in [lo, hi] {
+        if (x - end).abs() <= 3.0 * tol && x != end {
+            fx = fx.min(f(end));
+        }
+    }
+    fx
 }
 
 /// Index of the largest of four probabilities (the first on a tie).
@@ -857,5 +938,84 @@ mod tests {
         let cap = ClassifierConfig::smoothed().evidence_cap;
         // The front bogie's CUSUM alone, at its ceiling of half the vehicle's.
         assert!((bogie - cap / 2.0).abs() < 1e-9, "{bogie}");
+    }
+
+    /// The distance to a level's curve against an independent solution, the minimum over a
+    /// fine grid of the bracket refined by bisection of the grid's best cell, over points
+    /// from near the origin to past the peak, with sharp (force-precise) and flat minima;
+    /// and Brent's method's evaluations per point, against the 22 of the golden-section
+    /// search it replaced.
+    #[test]
+    fn curve_distance_matches_a_fine_grid_in_half_the_evaluations() {
+        let params = VehicleParams::ward2011();
+        let patch = ContactPatch::new(&params);
+        let (mut worst, mut evaluations, mut points, mut most) = (0.0_f64, 0usize, 0usize, 0);
+        for level in AdhesionLevel::ALL {
+            let adh = level.params();
+            for direction in [(1.0, 0.0), (0.6, 0.8)] {
+                for s in [0.0, 5e-4, 2e-3, 6e-3, 1.5e-2] {
+                    for sigma_creepage in [1e-5, 1e-4, 1e-3] {
+                        for scale in [0.5, 1.0, 1.3] {
+                            for sigma_force in [50.0, 500.0] {
+                                let dry = AdhesionLevel::Dry.params();
+                                let p = CurvePoint {
+                                    force: scale
+                                        * 2.0
+                                        * patch.force(direction.0 * s, direction.1 * s, 20.0, &dry),
+                                    sigma_force,
+                                    creepage: s,
+                                    sigma_creepage,
+                                    direction,
+                                    speed: 20.0,
+                                };
+                                let d2 = |u: f64| {
+                                    let pred = p.curve_force(&patch, &adh, s + sigma_creepage * u);
+                                    u * u + ((p.force - pred) / sigma_force).powi(2)
+                                };
+                                let lowest = (-s / sigma_creepage).max(-4.0);
+                                let n = 20_000;
+                                let step = (4.0 - lowest) / n as f64;
+                                let best = (0..=n)
+                                    .map(|k| lowest + step * k as f64)
+                                    .min_by(|x, y| d2(*x).total_cmp(&d2(*y)))
+                                    .unwrap();
+                                let (mut lo, mut hi) =
+                                    ((best - step).max(lowest), (best + step).min(4.0));
+                                for _ in 0..60 {
+                                    let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                                    if d2(m1) < d2(m2) { hi = m2 } else { lo = m1 }
+                                }
+                                let reference = d2(0.5 * (lo + hi)).min(d2(best)).sqrt();
+                                let count = std::cell::Cell::new(0);
+                                let z = brent_min(
+                                    |u| {
+                                        count.set(count.get() + 1);
+                                        d2(u)
+                                    },
+                                    lowest,
+                                    4.0,
+                                    0.0,
+                                    p.search_tol(&patch, &adh),
+                                )
+                                .sqrt();
+                                assert_eq!(z, p.distance(&patch, &adh));
+                                worst = worst.max((z - reference).abs() / reference.max(1.0));
+                                evaluations += count.get();
+                                most = most.max(count.get());
+                                points += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mean = evaluations as f64 / points as f64;
+        eprintln!(
+            "{points} points: worst relative error {worst:.2e}, evaluations mean {mean:.1}, most {most}"
+        );
+        // Measured: 2.8e-4 and 11.1 (the golden-section search: 2.1e-2, at the bracket's
+        // ends, which it never evaluates, in 22).
+        assert!(worst < 1e-3, "{worst}");
+        assert!(mean < 12.0, "{mean}");
     }
 }

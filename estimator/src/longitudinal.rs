@@ -11,6 +11,8 @@
 //!   the reading is (1 + e_w) × the true torque, e_w up to ±15 %, MODEL.md §11), so a torque
 //!   step moves F_qs and not d; d, what the creep dynamics add, is a random walk with a
 //!   drift ḋ, faster while WSP acts. Ω̇ needs no differencing: the filter's model carries it.
+//!   The creep force follows a torque step only within the axle's creep time constant, so
+//!   F_x lags by up to the step meanwhile: σ of F_x carries that lag, decaying.
 //! - **the gains and the running resistance**, anchored by the body's balance: the
 //!   longitudinal accelerometer reads V̇ + g·gradient, so m a_x = Σ F_x − R(V) whatever the
 //!   gradient, and with each axle's equation
@@ -44,6 +46,7 @@ use vehicle_model::onboard::{
     GROUND_SPEED_CHANNEL, LONGITUDINAL_ACCELERATION_CHANNEL, ODOMETRY_CHANNEL, omega_channel,
     torque_channel, wsp_channel,
 };
+use vehicle_model::polach::{AdhesionLevel, ContactPatch};
 use vehicle_model::sensors::Frame;
 use vehicle_model::{N_WHEELSETS, VehicleParams, Wheelset};
 
@@ -56,6 +59,12 @@ use crate::position::{FIX_SD, is_position_fix};
 const INITIAL_FORCE_SD: f64 = 20e3;
 /// σ of an axle's force rate at the start (N/s).
 const INITIAL_FORCE_RATE_SD: f64 = 1e3;
+/// How far the creep curve's slope falls below its initial value at the forces an axle
+/// carries near saturation, for the time the force takes to settle after a torque step.
+const SATURATION_SLOPE_RATIO: f64 = 10.0;
+/// The time the axle filter's d takes to catch up with a force that has settled after a
+/// torque step (s): its error falls by e in about this long.
+const FILTER_CATCH_UP_S: f64 = 0.05;
 /// Weight of a frame in the low-passed V̇ of the force's quasi-static part (20 frames).
 const ACCELERATION_LOW_PASS: f64 = 0.05;
 /// σ of the speed filter's gravity term at the start (m/s²).
@@ -362,6 +371,12 @@ pub struct LongitudinalEstimator {
     radius: f64,
     spin_inertia: [f64; N_WHEELSETS],
     axles: [Option<Small<3>>; N_WHEELSETS],
+    /// Each axle's torque part c_w T_w / r0 of F_qs at the previous frame (N).
+    torque_force: [Option<f64>; N_WHEELSETS],
+    /// Each axle's variance of F_x's lag behind its torque steps, decaying (N²).
+    step_lag: [f64; N_WHEELSETS],
+    /// Both wheels' longitudinal creep coefficient 2 f11 at the initial slope (N).
+    axle_slope: f64,
     speed: Option<Small<3>>,
     /// V̇ low-passed (m/s²).
     rate_lp: f64,
@@ -384,6 +399,12 @@ impl LongitudinalEstimator {
             radius: params.geometry.rolling_radius,
             spin_inertia: Equipment::standard().spin_inertia,
             axles: [None; N_WHEELSETS],
+            torque_force: [None; N_WHEELSETS],
+            step_lag: [0.0; N_WHEELSETS],
+            axle_slope: 2.0
+                * ContactPatch::new(params)
+                    .initial_slope(&AdhesionLevel::Dry.params())
+                    .0,
             speed: None,
             rate_lp: 0.0,
             watch: [TachometerWatch::default(); N_WHEELSETS],
@@ -437,6 +458,8 @@ impl LongitudinalEstimator {
                 e.health |= AxleHealth::TACHOMETER_FAILED;
                 self.failed_tachometer_frames += 1;
                 self.axles[i] = None;
+                self.torque_force[i] = None;
+                self.step_lag[i] = 0.0;
                 continue;
             }
             if torque.is_none() {
@@ -459,7 +482,8 @@ impl LongitudinalEstimator {
             // estimates: Ω̇ = V̇ / r0 − r0 d / J. A torque step moves F_qs, not d, so the filter
             // need not discover it from the spin. Without a torque reading d carries c T / r0
             // too, and F_x is not reported.
-            let quasi_static = torque.map_or(0.0, |t| gain * t / r) - j * rate_lp / (r * r);
+            let torque_force = torque.map(|t| gain * t / r);
+            let quasi_static = torque_force.unwrap_or(0.0) - j * rate_lp / (r * r);
             // While WSP acts the force changes as fast as the valve: let it walk faster.
             let protected = frame.channel(wsp_channel(w)).is_some_and(|f| f != 0.0);
             let walk = if protected {
@@ -467,6 +491,24 @@ impl LongitudinalEstimator {
             } else {
                 s.force_walk_sd
             };
+            // F_qs settles the force only once the spin has followed a torque step: the creep
+            // force is continuous (the creepage is) and reaches the new F_qs within the axle's
+            // creep time constant J V / (r0² ∂F/∂ξ), milliseconds on a trailer axle at the
+            // initial slope, a tenth of a second on a motored one near saturation. The filter
+            // takes F_qs at once and lets d catch up from the spin (the smoother estimate:
+            // feeding the step into d's variance tracked the transient but cost the run's
+            // F_x R², docs/estimator.md), so its F_x is off by up to the step meanwhile: that
+            // lag goes into the reported σ, decaying at the slower of the creep time constant
+            // near saturation and the filter's own catching up.
+            let step = match (torque_force, self.torque_force[i]) {
+                (Some(now), Some(before)) => now - before,
+                _ => 0.0,
+            };
+            self.torque_force[i] = torque_force;
+            let creep_tau = SATURATION_SLOPE_RATIO * j * v.unwrap_or(0.0).max(s.min_speed)
+                / (r * r * self.axle_slope);
+            let tau = creep_tau.max(FILTER_CATCH_UP_S);
+            self.step_lag[i] = self.step_lag[i] * (-2.0 * dt / tau).exp() + step * step;
             axle.predict(
                 &[[1.0, -dt * r / j, 0.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]],
                 &[dt * rate / r, 0.0, 0.0],
@@ -482,7 +524,9 @@ impl LongitudinalEstimator {
             if let Some(t) = torque {
                 let gain_part = t * self.fit.sd(i) / r;
                 e.force = quasi_static + axle.x[1];
-                e.force_sd = (axle.p[1][1] + gain_part * gain_part).max(0.0).sqrt();
+                e.force_sd = (axle.p[1][1] + gain_part * gain_part + self.step_lag[i])
+                    .max(0.0)
+                    .sqrt();
             }
             match (calibration[i], self.speed) {
                 (Some(q), Some(speed)) if moving && q.is_calibrated() => {
@@ -747,6 +791,99 @@ mod tests {
                 s += v * dt;
             }
             out
+        }
+    }
+
+    /// A noise-free run in which each axle's creep force follows its spin: F_x = S ξ̄_x with
+    /// ξ̄_x = Ω r0 / V − 1 and J Ω̇ = T − r0 F_x, so that after a torque step the force
+    /// settles within J V / (r0² S). The trailer axles brake at a held torque; the motored
+    /// ones step from traction `before` to braking `after` (N m) at `step_s`. Exact torque
+    /// readings and radar. Each frame with the true forces.
+    fn torque_step(
+        slope: f64,
+        (before, after): (f64, f64),
+        step_s: f64,
+        seconds: f64,
+    ) -> Vec<(Frame, [f64; N_WHEELSETS])> {
+        let params = VehicleParams::ward2011();
+        let m = params.total_mass();
+        let r0 = params.geometry.rolling_radius;
+        let j = Equipment::standard().spin_inertia;
+        let (dt, mut v, mut s): (f64, f64, f64) = (1e-3, 30.0, 0.0);
+        let mut omega = [v / r0; N_WHEELSETS];
+        let mut out = Vec::new();
+        for k in 0..(seconds / dt) as u64 {
+            let t = k as f64 * dt;
+            let torque: [f64; N_WHEELSETS] = std::array::from_fn(|i| match i {
+                0 | 1 => -1400.0,
+                _ if t < step_s => before,
+                _ => after,
+            });
+            let fx = omega.map(|o| slope * (o * r0 / v - 1.0));
+            let vdot = (fx.iter().sum::<f64>() - running_resistance(v)) / m;
+            let mut values = [0.0; N_ONBOARD_CHANNELS];
+            for w in Wheelset::ALL {
+                let i = w.index();
+                values[omega_channel(w)] = omega[i];
+                values[torque_channel(w)] = torque[i];
+            }
+            values[GROUND_SPEED_CHANNEL] = v;
+            values[LONGITUDINAL_ACCELERATION_CHANNEL] = vdot;
+            values[ODOMETRY_CHANNEL] = s - s.rem_euclid(200.0);
+            out.push((Frame::new(k, t, f64::NAN, f64::NAN, &values), fx));
+            // The spin in 20 substeps: a trailer axle's creep mode is a few ms.
+            for _ in 0..20 {
+                for i in 0..N_WHEELSETS {
+                    let f = slope * (omega[i] * r0 / v - 1.0);
+                    omega[i] += (torque[i] - r0 * f) / j[i] * dt / 20.0;
+                }
+            }
+            v += vdot * dt;
+            s += v * dt;
+        }
+        out
+    }
+
+    /// After a motored axle's torque steps from traction to braking, its creep force takes
+    /// J V / (r0² S) to follow (0.14 s at a tenth of the initial slope, near saturation):
+    /// every frame's F_x within 3 σ of the truth through the transient, and σ and error
+    /// small again once settled. (Without the lag's term in σ the worst frame is 15.6 σ off.)
+    #[test]
+    fn through_a_torque_step_the_force_sd_covers_the_creep_lag() {
+        let params = VehicleParams::ward2011();
+        let initial = 2.0
+            * ContactPatch::new(&params)
+                .initial_slope(&AdhesionLevel::Dry.params())
+                .0;
+        let frames = torque_step(initial / 10.0, (900.0, -2700.0), 20.0, 21.5);
+        let mut l = estimator();
+        let mut worst = 0.0_f64;
+        let mut settled = [AxleEstimate::NONE; N_WHEELSETS];
+        let mut stepped = settled;
+        for (f, truth) in &frames {
+            let e = l.update(f, &[None; N_WHEELSETS], Some(0.0));
+            let t = f.t;
+            if (20.0..20.001).contains(&t) {
+                stepped = e;
+            }
+            if t >= 20.0 {
+                for i in [2, 3] {
+                    worst = worst.max((e[i].force - truth[i]).abs() / e[i].force_sd);
+                }
+            }
+            settled = e;
+        }
+        eprintln!("worst frame after the step: {worst:.2} σ");
+        assert!(worst < 3.0, "worst error {worst} σ");
+        for i in [2, 3] {
+            // Settled: the σ of the new torque's gain, no longer the step's.
+            assert!(
+                settled[i].force_sd < 0.1 * stepped[i].force_sd
+                    && (settled[i].force - frames.last().unwrap().1[i]).abs() < 100.0,
+                "{:?} against {:?}",
+                settled[i],
+                stepped[i]
+            );
         }
     }
 

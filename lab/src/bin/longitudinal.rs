@@ -1,8 +1,9 @@
 //! Experiment: the longitudinal estimation (`estimator::longitudinal`) on a route with the
 //! onboard sensor set, over seeds: per axle F_x's R² and rms error and ξ̄_x's rms error while
 //! braking or in traction above 5 m/s (ξ̄_x once the axle is calibrated), how honest their σ
-//! are (rms of error / σ), the fitted torque gains and resistance scale against the truth, and
-//! the radar's scale after 5 km and at the end. Run with
+//! are (rms of error / σ, and F_x beyond 2 σ in the 0.3 s after each torque step), the fitted
+//! torque gains and resistance scale against the truth, and the radar's scale after 5 km and
+//! at the end. Run with
 //! `cargo run --release -p lab --bin longitudinal -- line 2,3,4,5,6` (`CREEP_LAW=polach2005`
 //! for the other creep law).
 
@@ -12,6 +13,10 @@ use estimator::score::fit;
 use rayon::prelude::*;
 use vehicle_model::*;
 
+/// A change of the applied torque within one frame that counts as a torque step (N m).
+const STEP_TORQUE: f64 = 500.0;
+/// How long after a torque step its transient is scored apart (s).
+const STEP_WINDOW_S: f64 = 0.3;
 /// |applied torque| above which an axle counts as braking or in traction (N m).
 const LOADED_TORQUE: f64 = 100.0;
 
@@ -108,6 +113,12 @@ fn main() {
             let mut window: Vec<f64> = Vec::new();
             let mut bound = (0.0, 0.0, 0usize);
             let mut last_wsp = [f64::NEG_INFINITY; N_WHEELSETS];
+            // Each axle's true torque at the previous frame and the time of its last step of
+            // more than STEP_TORQUE; frames scored within STEP_WINDOW_S after one, and of
+            // those beyond 2 σ.
+            let mut last_torque = [f64::NAN; N_WHEELSETS];
+            let mut last_step = [f64::NEG_INFINITY; N_WHEELSETS];
+            let mut after_step = [(0usize, 0usize); N_WHEELSETS];
             let mut calm = [(0.0, 0usize, 0.0, 0usize); N_WHEELSETS];
             let radar_k = 1.0 + errors.radar_scale;
             let (mut sv, mut so, mut nd) = (0.0, 0.0, 0usize);
@@ -158,6 +169,10 @@ fn main() {
                     if lt.protection_active[i] {
                         last_wsp[i] = s.t;
                     }
+                    if (lt.torque[i] - last_torque[i]).abs() > STEP_TORQUE {
+                        last_step[i] = s.t;
+                    }
+                    last_torque[i] = lt.torque[i];
                     if lt.torque[i].abs() < LOADED_TORQUE {
                         continue;
                     }
@@ -195,6 +210,12 @@ fn main() {
                         if e.force.is_finite() {
                             calm[i].2 += (e.force - lt.longitudinal_force[i]).powi(2);
                             calm[i].3 += 1;
+                        }
+                    }
+                    if e.force.is_finite() && s.t - last_step[i] <= STEP_WINDOW_S {
+                        after_step[i].0 += 1;
+                        if (e.force - lt.longitudinal_force[i]).abs() > 2.0 * e.force_sd {
+                            after_step[i].1 += 1;
                         }
                     }
                     if e.force.is_finite() {
@@ -238,6 +259,14 @@ fn main() {
                 ));
             }
             let r = l.resistance_scale();
+            for w in Wheelset::ALL {
+                let (n, beyond) = after_step[w.index()];
+                out.push_str(&format!(
+                    "| {seed} | {} within {STEP_WINDOW_S} s after a torque step of more than {STEP_TORQUE} N m: F_x beyond 2 σ {:.1} % of {n} frames |\n",
+                    w.name(),
+                    100.0 * beyond as f64 / n.max(1) as f64,
+                ));
+            }
             for w in Wheelset::ALL {
                 let (sum, n) = speed_bound[w.index()];
                 if n > 0 {
