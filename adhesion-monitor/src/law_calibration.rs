@@ -95,6 +95,9 @@ pub fn describe(offsets: &[Option<CreepageOffset>; N_WHEELSETS]) -> String {
 struct Gathered {
     creepage: f64,
     force: f64,
+    /// The smallest σ of the force among the samples: the steady part (the gain's), which
+    /// every window shares, without the estimator's transient lag after a torque step,
+    /// which is not shared and averages out over the windows.
     force_sd: f64,
     speed: f64,
     samples: u32,
@@ -164,7 +167,11 @@ impl LawCalibration {
         let g = &mut self.gathered[i];
         g.creepage += creepage;
         g.force += force.abs();
-        g.force_sd += force_sd;
+        g.force_sd = if g.samples == 0 {
+            force_sd
+        } else {
+            g.force_sd.min(force_sd)
+        };
         g.speed += speed;
         g.samples += 1;
     }
@@ -214,7 +221,7 @@ impl LawCalibration {
             o.windows += 1;
             o.sum += d;
             o.sum_squares += d * d;
-            o.sum_force_part += g.force_sd / m / slope;
+            o.sum_force_part += g.force_sd / slope;
         }
     }
 
