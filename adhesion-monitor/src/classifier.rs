@@ -621,14 +621,26 @@ impl CurvePoint {
     /// regression, by Brent's method): errors in both variables, so that the concave
     /// curves do not bias a plain force residual at the noisy s.
     pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
-        let (s, sigma_s) = (self.creepage, self.sigma_creepage);
-        // In the normalised creepage u = (s' − s)/σ_s, from the measured creepage (u = 0).
-        let dist2 = |u: f64| {
-            let pred = self.curve_force(patch, adhesion, s + sigma_s * u);
-            u * u + ((self.force - pred) / self.sigma_force).powi(2)
-        };
-        let lowest = (-s / sigma_s).max(-4.0);
-        brent_min(dist2, lowest, 4.0, 0.0, self.search_tol(patch, adhesion)).sqrt()
+        brent_min(
+            |u| self.distance2_at(patch, adhesion, u),
+            self.lowest_u(),
+            4.0,
+            0.0,
+            self.search_tol(patch, adhesion),
+        )
+        .sqrt()
+    }
+
+    /// The squared normalised distance to the curve's point at the normalised creepage
+    /// u = (s' − s)/σ_s (u = 0: the measured creepage).
+    fn distance2_at(&self, patch: &ContactPatch, adhesion: &PolachParams, u: f64) -> f64 {
+        let pred = self.curve_force(patch, adhesion, self.creepage + self.sigma_creepage * u);
+        u * u + ((self.force - pred) / self.sigma_force).powi(2)
+    }
+
+    /// The search's lower end in u: 4 σ below the creepage, or zero creepage.
+    fn lowest_u(&self) -> f64 {
+        (-self.creepage / self.sigma_creepage).max(-4.0)
     }
 
     /// The tolerance of the search in u = (s' − s)/σ_s: [`DISTANCE_TOL`] over the
@@ -968,11 +980,8 @@ mod tests {
                                     direction,
                                     speed: 20.0,
                                 };
-                                let d2 = |u: f64| {
-                                    let pred = p.curve_force(&patch, &adh, s + sigma_creepage * u);
-                                    u * u + ((p.force - pred) / sigma_force).powi(2)
-                                };
-                                let lowest = (-s / sigma_creepage).max(-4.0);
+                                let d2 = |u: f64| p.distance2_at(&patch, &adh, u);
+                                let lowest = p.lowest_u();
                                 let n = 20_000;
                                 let step = (4.0 - lowest) / n as f64;
                                 let best = (0..=n)
