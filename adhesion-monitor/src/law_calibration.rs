@@ -40,16 +40,41 @@ pub struct LawCalibrationConfig {
     pub min_confidence: f64,
     /// Windows of braking at a held level before the offset is used.
     pub min_windows: u32,
+    /// σ added to an offset carried from an earlier run, for the wheel's wear in between
+    /// (a creepage offset is the radius's relative error).
+    pub carried_drift_sd: f64,
+    /// Windows after which today's mean is checked against a carried offset.
+    pub carried_check_windows: u32,
+    /// A carried offset further than this many σ (today's and its own, combined) from
+    /// today's mean is dropped: the wheel was turned or changed since.
+    pub carried_reject_sd: f64,
+    /// Every carried offset is dropped when a calibrated axle's radius ratio on the wire
+    /// differs from the one the offsets were learnt beside by more than this: the vehicle's
+    /// wheels are not those of the file.
+    pub wheels_tolerance: f64,
+    /// The same for a radius the estimator has but not yet calibrated (its first seconds).
+    pub uncalibrated_wheels_tolerance: f64,
 }
 
 impl Default for LawCalibrationConfig {
     /// 5 windows (1 s), 0.9, 50 windows (10 s of braking). Set before any run was scored
-    /// (the lab's `cross_axle_calibration` ran them as they are).
+    /// (the lab's `cross_axle_calibration` ran them as they are). A carried offset: σ 2e-5 of
+    /// wear added (a tread wearing 1 mm of diameter in 50 000 km loses 2.2e-5 of its radius
+    /// in 1000 km, a day's running), checked from the 5th window, dropped beyond 4 σ (a
+    /// wheel turned on the lathe moves by 1e-3 or more); the wheels' radius ratios to within
+    /// 2e-4 once calibrated (σ at most 2.5e-5, the first tier's bias a few 1e-5), 2e-3 before
+    /// (after 1 s of free rolling at 5 m/s the radar's noise leaves σ 3.2e-4; reprofiling
+    /// takes 2–10 mm off a wheel's diameter, 2e-3 to 1e-2 of its radius).
     fn default() -> Self {
         LawCalibrationConfig {
             hold_windows: 5,
             min_confidence: 0.9,
             min_windows: 50,
+            carried_drift_sd: 2e-5,
+            carried_check_windows: 5,
+            carried_reject_sd: 4.0,
+            wheels_tolerance: 2e-4,
+            uncalibrated_wheels_tolerance: 2e-3,
         }
     }
 }
@@ -61,8 +86,10 @@ pub struct CreepageOffset {
     pub offset: f64,
     /// Its σ.
     pub sd: f64,
-    /// Windows it was learnt from.
+    /// Windows it was learnt from (today's, 0 for a carried offset not yet bettered).
     pub windows: u32,
+    /// Carried from an earlier run ([`LawCalibration::carry`]), not learnt in this one.
+    pub carried: bool,
 }
 
 /// `RF −1.234e-3 (σ 4.1e-5, 312 windows), RR …`, or `none` when no axle was learnt: the
@@ -73,13 +100,12 @@ pub fn describe(offsets: &[Option<CreepageOffset>; N_WHEELSETS]) -> String {
         .zip(offsets)
         .filter_map(|(w, o)| {
             o.map(|o| {
-                format!(
-                    "{} {:+.3e} (σ {:.1e}, {} windows)",
-                    w.name(),
-                    o.offset,
-                    o.sd,
-                    o.windows
-                )
+                let from = if o.carried {
+                    "carried".to_string()
+                } else {
+                    format!("{} windows", o.windows)
+                };
+                format!("{} {:+.3e} (σ {:.1e}, {from})", w.name(), o.offset, o.sd)
             })
         })
         .collect();
@@ -125,6 +151,15 @@ pub struct LawCalibration {
     offsets: [Offsets; N_WHEELSETS],
     /// The level the calibrated axles held, and for how many windows.
     held: Option<(AdhesionLevel, u32)>,
+    /// Offsets carried from an earlier run, until today's windows contradict them.
+    carried: [Option<CreepageOffset>; N_WHEELSETS],
+    /// Carried offsets dropped for contradicting today's windows, or with every other for
+    /// other wheels.
+    carried_rejected: [bool; N_WHEELSETS],
+    /// The calibrated axles' radius ratios the carried offsets were learnt beside (NaN: none).
+    carried_wheels: [f64; N_WHEELSETS],
+    /// The calibrated axles' radius ratios last seen on the wire (NaN: none yet).
+    wheels: [f64; N_WHEELSETS],
 }
 
 impl LawCalibration {
@@ -142,13 +177,99 @@ impl LawCalibration {
             gathered: [Gathered::default(); N_WHEELSETS],
             offsets: [Offsets::default(); N_WHEELSETS],
             held: None,
+            carried: [None; N_WHEELSETS],
+            carried_rejected: [false; N_WHEELSETS],
+            carried_wheels: [f64::NAN; N_WHEELSETS],
+            wheels: [f64::NAN; N_WHEELSETS],
         }
     }
 
-    /// Axle `i`'s offset, once learnt from enough windows.
+    /// The radius ratios r_w (1 + k) / r0 of the axles the estimator had calibrated when the
+    /// carried offsets were learnt ([`LawCalibration::wheels`] at the end of that run; NaN for
+    /// the others). Once an axle's ratio on the wire differs from it by more than
+    /// [`LawCalibrationConfig::wheels_tolerance`] (or, before the estimator has calibrated it,
+    /// [`LawCalibrationConfig::uncalibrated_wheels_tolerance`]), the carried offsets are for
+    /// other wheels (a wheelset changed or turned, another vehicle's file) and all are
+    /// dropped.
+    pub fn carry_wheels(&mut self, radius_ratio: &[f64; N_WHEELSETS]) {
+        self.carried_wheels = *radius_ratio;
+    }
+
+    /// The calibrated axles' radius ratios last seen (NaN for the others): what the offsets
+    /// were learnt beside, for the calibration file.
+    pub fn wheels(&self) -> [f64; N_WHEELSETS] {
+        self.wheels
+    }
+
+    /// One estimate's radius ratios (NaN where the estimator has none), and which of them are
+    /// calibrated.
+    pub fn observe_wheels(
+        &mut self,
+        radius_ratio: &[f64; N_WHEELSETS],
+        calibrated: &[bool; N_WHEELSETS],
+    ) {
+        for (i, (&r, &calibrated)) in radius_ratio.iter().zip(calibrated).enumerate() {
+            if !r.is_finite() {
+                continue;
+            }
+            let tolerance = if calibrated {
+                self.wheels[i] = r;
+                self.config.wheels_tolerance
+            } else {
+                self.config.uncalibrated_wheels_tolerance
+            };
+            if (r - self.carried_wheels[i]).abs() > tolerance {
+                for (carried, rejected) in self.carried.iter_mut().zip(&mut self.carried_rejected) {
+                    if carried.take().is_some() {
+                        *rejected = true;
+                    }
+                }
+                self.carried_wheels = [f64::NAN; N_WHEELSETS];
+            }
+        }
+    }
+
+    /// Start axle `i` from an offset learnt in an earlier run (`offset` and `sd`, as
+    /// [`LawCalibration::offset`] gave them then), its σ widened by
+    /// [`LawCalibrationConfig::carried_drift_sd`] for the wear since. It is used at once, and
+    /// until today's windows give a smaller σ; from
+    /// [`LawCalibrationConfig::carried_check_windows`] windows on, a carried offset that today's
+    /// mean contradicts is dropped ([`LawCalibration::carried_rejected`]). Ignored unless both
+    /// are finite and σ > 0.
+    pub fn carry(&mut self, i: usize, offset: f64, sd: f64) {
+        if !(offset.is_finite() && sd.is_finite() && sd > 0.0) {
+            return;
+        }
+        self.carried[i] = Some(CreepageOffset {
+            offset,
+            sd: sd.hypot(self.config.carried_drift_sd),
+            windows: 0,
+            carried: true,
+        });
+        self.carried_rejected[i] = false;
+    }
+
+    /// Whether axle `i`'s carried offset was dropped for contradicting this run's windows.
+    pub fn carried_rejected(&self, i: usize) -> bool {
+        self.carried_rejected[i]
+    }
+
+    /// Axle `i`'s offset: today's once learnt from enough windows, or the carried one while
+    /// its σ is the smaller.
     pub fn offset(&self, i: usize) -> Option<CreepageOffset> {
+        let today = self
+            .today(i)
+            .filter(|o| o.windows >= self.config.min_windows.max(1));
+        match (today, self.carried[i]) {
+            (Some(t), Some(c)) if c.sd < t.sd => Some(c),
+            (t, c) => t.or(c),
+        }
+    }
+
+    /// Axle `i`'s mean window offset so far, with its σ (`None` before a window).
+    fn today(&self, i: usize) -> Option<CreepageOffset> {
         let o = &self.offsets[i];
-        if o.windows < self.config.min_windows.max(1) {
+        if o.windows == 0 {
             return None;
         }
         let n = f64::from(o.windows);
@@ -158,6 +279,7 @@ impl LawCalibration {
             offset: mean,
             sd: scatter.hypot(o.sum_force_part / n),
             windows: o.windows,
+            carried: false,
         })
     }
 
@@ -222,6 +344,20 @@ impl LawCalibration {
             o.sum += d;
             o.sum_squares += d * d;
             o.sum_force_part += g.force_sd / slope;
+            self.check_carried(i);
+        }
+    }
+
+    /// Drop axle `i`'s carried offset if today's windows, enough of them, contradict it.
+    fn check_carried(&mut self, i: usize) {
+        let (Some(c), Some(t)) = (self.carried[i], self.today(i)) else {
+            return;
+        };
+        if t.windows >= self.config.carried_check_windows.max(1)
+            && (t.offset - c.offset).abs() > self.config.carried_reject_sd * t.sd.hypot(c.sd)
+        {
+            self.carried[i] = None;
+            self.carried_rejected[i] = true;
         }
     }
 
@@ -337,6 +473,116 @@ mod tests {
             );
             assert_eq!(describe(&[None; N_WHEELSETS]), "none");
         }
+    }
+
+    /// `windows` windows of the trailer axles holding wet while the motored ones brake on wet
+    /// rail, their creepage read at a radius off by `offset`, into `c`.
+    fn brake_on_wet(c: &mut LawCalibration, offset: f64, windows: u32) {
+        let params = VehicleParams::ward2011();
+        let patch = ContactPatch::new(&params);
+        let adhesion = CreepLaw::Polach2005.params(AdhesionLevel::Wet);
+        let health = [
+            AxleHealth::empty(),
+            AxleHealth::empty(),
+            AxleHealth::NOT_CALIBRATED,
+            AxleHealth::NOT_CALIBRATED,
+        ];
+        let verdicts = [judged(Verdict::Level(AdhesionLevel::Wet), 0.95); N_WHEELSETS];
+        for k in 0..windows {
+            let force = 6000.0 + 1000.0 * f64::from(k % 5);
+            let xi = patch.axle_creepage(force, 25.0, &adhesion).unwrap();
+            for _ in 0..200 {
+                for i in [2, 3] {
+                    c.add(i, -xi + offset, -force, 100.0, 25.0);
+                }
+            }
+            c.close_window(&verdicts, &health, 100);
+        }
+    }
+
+    #[test]
+    fn a_carried_offset_is_used_at_once_kept_while_consistent_and_dropped_when_contradicted() {
+        let params = VehicleParams::ward2011();
+        let config = LawCalibrationConfig::default();
+        let mut c = LawCalibration::new(&params, CreepLaw::Polach2005, config);
+        // Invalid ones are ignored.
+        c.carry(2, f64::NAN, 1e-5);
+        c.carry(2, 1e-3, 0.0);
+        assert!(c.offset(2).is_none());
+        c.carry(2, 4e-3, 3e-5);
+        c.carry(3, 4e-3 + 2e-3, 3e-5);
+        let carried = c.offset(2).expect("carried: used before any window");
+        assert!(carried.carried && carried.windows == 0 && carried.offset == 4e-3);
+        // σ widened by the wear since.
+        assert!((carried.sd - 3e-5f64.hypot(config.carried_drift_sd)).abs() < 1e-15);
+        assert!(c.offset(0).is_none(), "nothing carried, nothing learnt");
+        // Both axles truly off by 4e-3; RR's carried offset is 2e-3 away (a turned wheel).
+        // The level's first learnt window is its 5th (`hold_windows`).
+        brake_on_wet(
+            &mut c,
+            4e-3,
+            config.hold_windows - 1 + config.carried_check_windows - 1,
+        );
+        assert!(
+            c.offset(3).is_some_and(|o| o.carried),
+            "not checked before 5 windows"
+        );
+        brake_on_wet(&mut c, 4e-3, 1);
+        assert!(c.carried_rejected(3) && !c.carried_rejected(2));
+        assert!(c.offset(3).is_none(), "dropped, and 5 windows are not 50");
+        let kept = c.offset(2).unwrap();
+        assert!(
+            kept.carried,
+            "consistent, and today's σ is no smaller yet: {kept:?}"
+        );
+        brake_on_wet(&mut c, 4e-3, 100);
+        let rr = c.offset(3).unwrap();
+        assert!(!rr.carried && (rr.offset - 4e-3).abs() < 1e-6, "{rr:?}");
+        // RF: the carried σ (3.6e-5) against today's, the force's 100 N over wet's slope.
+        let rf = c.offset(2).unwrap();
+        let today = c.today(2).unwrap();
+        assert_eq!(rf.carried, carried.sd < today.sd, "{rf:?} {today:?}");
+    }
+
+    #[test]
+    fn carried_offsets_are_all_dropped_on_other_wheels() {
+        let params = VehicleParams::ward2011();
+        let config = LawCalibrationConfig::default();
+        let carried = |wheels: [f64; N_WHEELSETS]| {
+            let mut c = LawCalibration::new(&params, CreepLaw::Polach2005, config);
+            c.carry(2, 4e-3, 3e-5);
+            c.carry(3, -1e-3, 3e-5);
+            c.carry_wheels(&wheels);
+            c
+        };
+        let nan = f64::NAN;
+        let learnt_beside = [0.992_178, 1.005_412, nan, nan];
+        // The same wheels, within the first tier's bias: kept, and the wheels remembered.
+        let (calibrated, first_seconds) = ([true, true, false, false], [false; N_WHEELSETS]);
+        let mut c = carried(learnt_beside);
+        c.observe_wheels(&[nan; N_WHEELSETS], &first_seconds);
+        // Not yet calibrated: within 2e-3; then calibrated: within 2e-4.
+        c.observe_wheels(&[0.992_178 + 1.9e-3, nan, nan, nan], &first_seconds);
+        c.observe_wheels(&[0.992_178 + 1.5e-4, nan, nan, nan], &calibrated);
+        c.observe_wheels(
+            &[0.992_178 - 1e-5, 1.005_412 - 1.9e-4, nan, nan],
+            &calibrated,
+        );
+        assert!(c.offset(2).is_some_and(|o| o.carried) && c.offset(3).is_some());
+        assert_eq!(c.wheels()[..2], [0.992_178 - 1e-5, 1.005_412 - 1.9e-4]);
+        assert!(c.wheels()[2].is_nan());
+        // FR turned on the lathe (1e-3 smaller): every carried offset goes.
+        c.observe_wheels(&[0.992_178, 1.004_412, nan, nan], &calibrated);
+        assert!(c.offset(2).is_none() && c.offset(3).is_none());
+        assert!(c.carried_rejected(2) && c.carried_rejected(3) && !c.carried_rejected(0));
+        // Another vehicle's wheels, seen before the radius is calibrated.
+        let mut c = carried(learnt_beside);
+        c.observe_wheels(&[0.992_178 + 2.5e-3, nan, nan, nan], &first_seconds);
+        assert!(c.offset(2).is_none() && c.carried_rejected(3));
+        // Without recorded wheels nothing is compared.
+        let mut c = carried([nan; N_WHEELSETS]);
+        c.observe_wheels(&[0.95, 1.05, nan, nan], &calibrated);
+        assert!(c.offset(2).is_some() && !c.carried_rejected(2));
     }
 
     #[test]

@@ -218,6 +218,11 @@ pub struct LongitudinalSample {
     pub axle_health: [AxleHealth; N_WHEELSETS],
     /// The estimate's health.
     pub health: EstimateHealth,
+    /// r_w (1 + k) / r0 per axle once the estimator has a radius (NaN before): the wheels the
+    /// vehicle runs on.
+    pub radius_ratio: [f64; N_WHEELSETS],
+    /// Whether that radius is calibrated (σ within 2.5e-5 of it).
+    pub radius_calibrated: [bool; N_WHEELSETS],
 }
 
 /// Estimate flags under which no axle is judged: no longitudinal channels, off the installed
@@ -245,6 +250,8 @@ impl LongitudinalSample {
             creepage_sd: l.creepage_sd,
             axle_health: std::array::from_fn(|w| l.axle_health(w)),
             health: e.health(),
+            radius_ratio: l.radius_ratio,
+            radius_calibrated: std::array::from_fn(|w| l.calibrated & (1 << w) != 0),
         }
     }
 }
@@ -361,6 +368,17 @@ impl LongitudinalEvidence {
         &self.calibration
     }
 
+    /// Start axle `i`'s calibration against the law from an offset of an earlier run
+    /// ([`LawCalibration::carry`]).
+    pub fn carry_offset(&mut self, i: usize, offset: f64, sd: f64) {
+        self.calibration.carry(i, offset, sd);
+    }
+
+    /// The wheels the carried offsets were learnt on ([`LawCalibration::carry_wheels`]).
+    pub fn carry_wheels(&mut self, radius_ratio: &[f64; N_WHEELSETS]) {
+        self.calibration.carry_wheels(radius_ratio);
+    }
+
     /// [`LongitudinalEvidence::usable`] but for the want of a radius, and on which track.
     fn usable_but_radius(&self, e: &LongitudinalSample, w: Wheelset) -> Result<Track, Unknown> {
         let c = &self.config;
@@ -435,6 +453,8 @@ impl LongitudinalEvidence {
     /// Add one sample; at the end of each window, every axle's judgement.
     pub fn push(&mut self, e: &LongitudinalSample) -> Option<[AxleJudgement; N_WHEELSETS]> {
         let end = *self.window_end.get_or_insert(e.t + self.config.window_s);
+        self.calibration
+            .observe_wheels(&e.radius_ratio, &e.radius_calibrated);
         for w in Wheelset::ALL {
             let i = w.index();
             let but_radius = self.usable_but_radius(e, w);
@@ -562,6 +582,8 @@ mod tests {
             creepage_sd: [8e-5; N_WHEELSETS],
             axle_health: [AxleHealth::empty(); N_WHEELSETS],
             health: EstimateHealth::empty(),
+            radius_ratio: [f64::NAN; N_WHEELSETS],
+            radius_calibrated: [false; N_WHEELSETS],
         }
     }
 

@@ -1,6 +1,7 @@
 //! `adhesion-monitor`: low-adhesion alerts from force estimates, offline, and their evaluation.
 
 use std::io::Write;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use adhesion_monitor::alerts::Episodes;
@@ -17,6 +18,7 @@ use run_files::{EstimateReader, Table, create_output, open_input};
 use vehicle_model::Wheelset;
 
 mod alert_ids;
+mod calibration_file;
 mod run;
 
 #[derive(Parser)]
@@ -91,6 +93,10 @@ struct RouteOpts {
     /// The creep law of the adhesion levels [default: the route's own].
     #[arg(long, requires = "route")]
     creep_law: Option<String>,
+    /// The motored axles' creepage offsets against the creep law, carried from the vehicle's
+    /// earlier runs: read from this file at the start when it exists, written back at the end.
+    #[arg(long, requires = "route")]
+    calibration_state: Option<PathBuf>,
 }
 
 /// The vehicle model of the Polach bank.
@@ -125,7 +131,11 @@ fn run(cli: Cli) -> Result<()> {
             judgements,
             model,
         } => {
-            let route = RouteArgs::load(route.route.as_deref(), route.creep_law.as_deref())?;
+            let route = RouteArgs::load(
+                route.route.as_deref(),
+                route.creep_law.as_deref(),
+                route.calibration_state,
+            )?;
             offline(
                 &estimates,
                 &out,
@@ -142,7 +152,11 @@ fn run(cli: Cli) -> Result<()> {
             route,
             json,
         } => {
-            let route = RouteArgs::load(route.route.as_deref(), route.creep_law.as_deref())?;
+            let route = RouteArgs::load(
+                route.route.as_deref(),
+                route.creep_law.as_deref(),
+                route.calibration_state,
+            )?;
             evaluate_cmd(&truth, &estimates, &model, route, json)
         }
     }
@@ -152,12 +166,18 @@ fn run(cli: Cli) -> Result<()> {
 pub(crate) struct RouteArgs {
     pub(crate) route: vehicle_model::Route,
     pub(crate) law: vehicle_model::CreepLaw,
+    /// The calibration state file, if any.
+    pub(crate) calibration_state: Option<PathBuf>,
 }
 
 impl RouteArgs {
     /// The route `route` names (preset or file) with the creep law `creep_law` names (default
     /// the route's own); none without a route.
-    pub(crate) fn load(route: Option<&str>, creep_law: Option<&str>) -> Result<Option<Self>> {
+    pub(crate) fn load(
+        route: Option<&str>,
+        creep_law: Option<&str>,
+        calibration_state: Option<PathBuf>,
+    ) -> Result<Option<Self>> {
         let Some(spec) = route else {
             return Ok(None);
         };
@@ -168,7 +188,11 @@ impl RouteArgs {
             Some(name) => vehicle_model::CreepLaw::from_name(name).context("--creep-law")?,
             None => route.creep_law(),
         };
-        Ok(Some(RouteArgs { route, law }))
+        Ok(Some(RouteArgs {
+            route,
+            law,
+            calibration_state,
+        }))
     }
 }
 
@@ -201,7 +225,13 @@ fn monitor_file(
     };
     let settings = MonitorSettings::shipped();
     let mut monitor = match route {
-        Some(r) => Monitor::on_route(&params, rate, settings, r.route.clone(), r.law),
+        Some(r) => {
+            let m = Monitor::on_route(&params, rate, settings, r.route.clone(), r.law);
+            match &r.calibration_state {
+                Some(path) => calibration_file::load(path)?.into_monitor(m),
+                None => m,
+            }
+        }
         None => Monitor::new(&params, rate, settings),
     };
     let expected = monitor.route_checksum();
@@ -227,6 +257,9 @@ fn monitor_file(
         estimates += 1;
         let (line, e) = r?;
         handle(line, &e)?;
+    }
+    if let Some(path) = route.and_then(|r| r.calibration_state.as_deref()) {
+        calibration_file::save(path, &monitor)?;
     }
     let counts = monitor.counts();
     if counts.unassessable > 0 {

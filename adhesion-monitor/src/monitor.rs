@@ -201,6 +201,29 @@ impl Monitor {
         self
     }
 
+    /// The monitor with each axle's offset against the creep law carried from an earlier
+    /// run of this vehicle ([`Monitor::law_offsets`] at its end, or a calibration file):
+    /// judged from the first window instead of after 50 windows of braking at a held level
+    /// ([`crate::law_calibration::LawCalibration::carry`]), with the radius ratios of the
+    /// wheels they were learnt beside ([`Monitor::law_wheels`] then; NaN where none): on other
+    /// wheels they are all dropped ([`crate::law_calibration::LawCalibration::carry_wheels`]).
+    /// On a route; call it before the first estimate.
+    pub fn with_carried_offsets(
+        mut self,
+        offsets: &[Option<crate::law_calibration::CreepageOffset>; N_WHEELSETS],
+        wheels: &[f64; N_WHEELSETS],
+    ) -> Self {
+        if let Some(r) = self.route.as_mut() {
+            r.evidence.carry_wheels(wheels);
+            for (i, o) in offsets.iter().enumerate() {
+                if let Some(o) = o {
+                    r.evidence.carry_offset(i, o.offset, o.sd);
+                }
+            }
+        }
+        self
+    }
+
     /// The installed route, if any.
     pub fn route(&self) -> Option<&Route> {
         self.route.as_ref().map(|r| &r.route)
@@ -371,6 +394,21 @@ impl Monitor {
     pub fn law_offsets(&self) -> [Option<crate::law_calibration::CreepageOffset>; N_WHEELSETS] {
         let c = self.route.as_ref().map(|r| r.evidence.calibration());
         std::array::from_fn(|i| c.and_then(|c| c.offset(i)))
+    }
+
+    /// The radius ratios of the axles the estimator has calibrated, as last seen (NaN for the
+    /// others, and without a route): the wheels [`Monitor::law_offsets`] belong to.
+    pub fn law_wheels(&self) -> [f64; N_WHEELSETS] {
+        self.route.as_ref().map_or([f64::NAN; N_WHEELSETS], |r| {
+            r.evidence.calibration().wheels()
+        })
+    }
+
+    /// Which axles' carried offsets ([`Monitor::with_carried_offsets`]) this run's braking
+    /// or wheels contradicted, and were dropped.
+    pub fn carried_offsets_rejected(&self) -> [bool; N_WHEELSETS] {
+        let c = self.route.as_ref().map(|r| r.evidence.calibration());
+        std::array::from_fn(|i| c.is_some_and(|c| c.carried_rejected(i)))
     }
 
     /// What happened to the estimates so far.

@@ -63,6 +63,11 @@ pub struct RunArgs {
     /// The creep law of the adhesion levels on the route [default: the route's own].
     #[arg(long, requires = "route")]
     pub creep_law: Option<String>,
+    /// On a route: the motored axles' creepage offsets against the creep law, carried from
+    /// the vehicle's earlier runs: read at start when the file exists, written back at a clean
+    /// stop (end of stream, SIGTERM) [`monitor.calibration_state`; default none].
+    #[arg(long)]
+    pub calibration_state: Option<PathBuf>,
     /// Pin to this CPU core [`monitor.cpu`].
     #[arg(long)]
     pub cpu: Option<usize>,
@@ -118,6 +123,7 @@ impl Settings {
         let route = RouteArgs::load(
             a.route.or(c.vehicle.route).as_deref(),
             a.creep_law.as_deref(),
+            a.calibration_state.or(c.monitor.calibration_state),
         )
         .context("the installed route (--route, vehicle.route)")?;
         Ok(Settings {
@@ -290,7 +296,13 @@ pub fn run(a: RunArgs) -> Result<()> {
         Backpressure::Live,
     )?;
     let monitor = match &a.route {
-        Some(r) => Monitor::on_route(&a.params, a.rate, a.monitor, r.route.clone(), r.law),
+        Some(r) => {
+            let m = Monitor::on_route(&a.params, a.rate, a.monitor, r.route.clone(), r.law);
+            match &r.calibration_state {
+                Some(path) => crate::calibration_file::load(path)?.into_monitor(m),
+                None => m,
+            }
+        }
         None => Monitor::new(&a.params, a.rate, a.monitor),
     };
     let alerts_file = match &a.alerts {
@@ -429,6 +441,13 @@ pub fn run(a: RunArgs) -> Result<()> {
             "adhesion-monitor: radius offsets learnt against the creep law while braking: {}",
             adhesion_monitor::law_calibration::describe(&monitor.law_offsets())
         );
+    }
+    if let Some(path) = a
+        .route
+        .as_ref()
+        .and_then(|r| r.calibration_state.as_deref())
+    {
+        crate::calibration_file::save(path, monitor)?;
     }
     if let Some(path) = &a.summary_json {
         let mut v = serde_json::to_value(c)?;

@@ -226,55 +226,17 @@ fn on_a_route_each_wheelset_is_judged_and_alerted_and_another_route_is_refused()
     // driver, and `demo` brakes only on the leaf patch, so they are not calibrated against
     // the law either, and say so. The alerts come from those judgements.
     let dir = TestDir::new("mon-cli", "longitudinal");
-    let (f, t, e, judgements) = (
-        dir.join("frames.csv"),
+    let (t, e, judgements) = (
         dir.join("truth.csv"),
         dir.join("est.csv"),
         dir.join("judgements.csv"),
     );
-    let o = run(
-        "sensor-gateway",
-        &[
-            "simulate",
-            "--route",
-            "demo",
-            "--sensors",
-            "onboard",
-            "--seed",
-            "4",
-            "--frames",
-            s(&f),
-            "--truth",
-            s(&t),
-        ],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = run(
-        "estimator",
-        &[
-            "offline",
-            "--frames",
-            s(&f),
-            "--out",
-            s(&e),
-            "--route",
-            "demo",
-        ],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = run(
-        "adhesion-monitor",
-        &[
-            "offline",
-            "--estimates",
-            s(&e),
-            "--out",
-            "-",
-            "--route",
-            "demo",
-            "--judgements",
-            s(&judgements),
-        ],
+    let o = route_files(
+        &dir,
+        "demo",
+        &["--seed", "4", "--truth", s(&t)],
+        &[],
+        &["--judgements", s(&judgements)],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stderr = String::from_utf8_lossy(&o.stderr);
@@ -375,4 +337,167 @@ fn on_a_route_each_wheelset_is_judged_and_alerted_and_another_route_is_refused()
     assert!(!o.status.success());
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(stderr.contains("line 2: route_checksum"), "{stderr}");
+}
+
+/// `sensor-gateway simulate --route <route> --sensors onboard` into `dir`'s `frames.csv`,
+/// `estimator offline` into its `est.csv`, and `adhesion-monitor offline` with the alerts on
+/// stdout, each with its `extra` arguments: the monitor's output, after the first two
+/// succeeded.
+fn route_files(
+    dir: &Path,
+    route: &str,
+    simulate_extra: &[&str],
+    estimator_extra: &[&str],
+    monitor_extra: &[&str],
+) -> Output {
+    let (f, e) = (dir.join("frames.csv"), dir.join("est.csv"));
+    let stage = |exe: &str, args: &[&str], extra: &[&str]| run(exe, &[args, extra].concat());
+    let o = stage(
+        "sensor-gateway",
+        &[
+            "simulate",
+            "--route",
+            route,
+            "--sensors",
+            "onboard",
+            "--frames",
+            s(&f),
+        ],
+        simulate_extra,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = stage(
+        "estimator",
+        &[
+            "offline",
+            "--frames",
+            s(&f),
+            "--out",
+            s(&e),
+            "--route",
+            route,
+        ],
+        estimator_extra,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    stage(
+        "adhesion-monitor",
+        &[
+            "offline",
+            "--estimates",
+            s(&e),
+            "--out",
+            "-",
+            "--route",
+            route,
+        ],
+        monitor_extra,
+    )
+}
+
+/// Run `seed` of vehicle 2 on `line` with the onboard set under `polach2005` for `duration`
+/// s, through the three stages with the two calibration state files in `dir`: the monitor's
+/// stderr.
+fn line_day(dir: &Path, seed: &str, duration: &str) -> String {
+    let (radii, offsets) = (dir.join("radii.toml"), dir.join("offsets.toml"));
+    let law = ["--creep-law", "polach2005"];
+    let o = route_files(
+        dir,
+        "line",
+        &[
+            &law[..],
+            &[
+                "--seed",
+                seed,
+                "--vehicle-seed",
+                "2",
+                "--duration",
+                duration,
+            ],
+        ]
+        .concat(),
+        &["--calibration-state", s(&radii)],
+        &[&law[..], &["--calibration-state", s(&offsets)]].concat(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The seconds of `reason` (a level or why unknown) in wheelset `w`'s line of the monitor's
+/// summary (0 when absent).
+fn unknown_s(stderr: &str, w: &str, reason: &str) -> f64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with(&format!("  {w}: ")))
+        .unwrap_or_else(|| panic!("no {w} line: {stderr}"));
+    line.split(&format!("{reason} "))
+        .nth(1)
+        .map_or(0.0, |rest| rest.split(' ').next().unwrap().parse().unwrap())
+}
+
+#[test]
+fn the_calibration_is_carried_from_one_run_of_a_vehicle_to_the_next_and_a_bad_file_is_named() {
+    // Day one, 150 s of `line`: the trailer axles' radii learnt free rolling, the motored
+    // axles' offsets against the law while braking; both written. Day two, its first 30 s
+    // (the start's traction): judged from the first window instead of `not_calibrated`.
+    let dir = TestDir::new("mon-cli", "carried");
+    let first = line_day(&dir, "1002", "150");
+    assert!(first.contains("no calibration state at"), "{first}");
+    let radii = std::fs::read_to_string(dir.join("radii.toml")).unwrap();
+    let offsets = std::fs::read_to_string(dir.join("offsets.toml")).unwrap();
+    assert!(
+        radii.contains("quantity = \"radius_m\"") && radii.contains("wheelset = \"FF\""),
+        "{radii}"
+    );
+    assert!(
+        offsets.contains("quantity = \"creepage_offset\"")
+            && offsets.contains("\"RF\"")
+            && offsets.contains("[[wheel]]\nwheelset = \"FF\"\nradius_ratio = "),
+        "{offsets}\n{first}"
+    );
+    let fresh = TestDir::new("mon-cli", "uncarried");
+    let uncarried = line_day(&fresh, "2", "30");
+    let carried = line_day(&dir, "2", "30");
+    assert!(
+        carried.contains("creepage offsets carried from"),
+        "{carried}"
+    );
+    // The start is traction, on the motored axles alone.
+    for w in ["RF", "RR"] {
+        let (before, after) = (
+            unknown_s(&uncarried, w, "not_calibrated"),
+            unknown_s(&carried, w, "not_calibrated"),
+        );
+        assert!(
+            before > 5.0 && after == 0.0,
+            "{w}: {before} s, {after} s\n{carried}"
+        );
+        assert!(unknown_s(&carried, w, "dry") > 5.0, "{carried}");
+    }
+    // A bad file: the error names the file, the line and the field, and nothing is run.
+    std::fs::write(
+        dir.join("offsets.toml"),
+        offsets.replacen("sd = ", "sd = -", 1),
+    )
+    .unwrap();
+    let o = run(
+        "adhesion-monitor",
+        &[
+            "offline",
+            "--estimates",
+            s(&dir.join("est.csv")),
+            "--out",
+            "-",
+            "--route",
+            "line",
+            "--calibration-state",
+            s(&dir.join("offsets.toml")),
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && o.stdout.is_empty(), "{stderr}");
+    assert!(
+        stderr.contains("offsets.toml:") && stderr.contains("`axle[0].sd`: -"),
+        "{stderr}"
+    );
 }

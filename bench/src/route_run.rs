@@ -9,6 +9,7 @@ use adhesion_monitor::route_evaluation::{
 };
 use adhesion_monitor::segment_summary::SegmentSummary;
 use adhesion_monitor::{AlertEvent, Monitor, MonitorSettings, VehicleJudgement};
+use estimator::calibration::RadiusRatio;
 use estimator::stage::{EstimatorStage, StageSettings};
 use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::{CreepLaw, Route, SensorSet, VehicleParams};
@@ -34,9 +35,22 @@ pub struct RouteRunResult {
     pub law_offsets: [Option<CreepageOffset>; vehicle_model::N_WHEELSETS],
     /// The truth's offsets.
     pub true_offsets: [f64; vehicle_model::N_WHEELSETS],
+    /// Each axle's radius calibrated by the estimator at the end.
+    pub radii: [Option<RadiusRatio>; vehicle_model::N_WHEELSETS],
+    /// The radius ratios the monitor's offsets were learnt beside, at the end.
+    pub law_wheels: [f64; vehicle_model::N_WHEELSETS],
 }
 
 impl RouteRunResult {
+    /// The calibration at the run's end, to carry into the vehicle's next run.
+    pub fn calibration(&self) -> CarriedCalibration {
+        CarriedCalibration {
+            radii: self.radii,
+            law_offsets: self.law_offsets,
+            law_wheels: self.law_wheels,
+        }
+    }
+
     /// The run evaluated against its truth.
     pub fn evaluate(&self, config: RouteEvaluationConfig) -> RouteEvaluation {
         evaluate_route(
@@ -58,6 +72,31 @@ pub struct JudgementSettings {
     pub fusion: adhesion_monitor::judgement::FusionConfig,
     /// The longitudinal evidence.
     pub longitudinal: adhesion_monitor::longitudinal::LongitudinalConfig,
+    /// The calibration carried from an earlier run of the vehicle (none by default).
+    pub carried: CarriedCalibration,
+}
+
+/// What a run learnt of the vehicle's axles, carried into its next run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CarriedCalibration {
+    /// The estimator's radii ([`estimator::calibration::RadiusCalibration::carry`]).
+    pub radii: [Option<RadiusRatio>; vehicle_model::N_WHEELSETS],
+    /// The monitor's offsets against the creep law
+    /// ([`adhesion_monitor::law_calibration::LawCalibration::carry`]).
+    pub law_offsets: [Option<CreepageOffset>; vehicle_model::N_WHEELSETS],
+    /// The wheels' radius ratios they were learnt beside (NaN: none).
+    pub law_wheels: [f64; vehicle_model::N_WHEELSETS],
+}
+
+impl Default for CarriedCalibration {
+    /// Nothing carried.
+    fn default() -> Self {
+        CarriedCalibration {
+            radii: [None; vehicle_model::N_WHEELSETS],
+            law_offsets: [None; vehicle_model::N_WHEELSETS],
+            law_wheels: [f64::NAN; vehicle_model::N_WHEELSETS],
+        }
+    }
 }
 
 /// Run `run` (its route with the schedule and creep law simulated) with the estimator and
@@ -83,7 +122,8 @@ pub fn run_route(
     let mut stage = EstimatorStage::new(StageSettings {
         route: Some(installed.clone()),
         ..StageSettings::shipped()
-    });
+    })
+    .with_carried_radii(&settings.carried.radii);
     let mut monitor = Monitor::on_route(
         &params,
         run.rate,
@@ -92,7 +132,8 @@ pub fn run_route(
         law,
     )
     .with_fusion(settings.fusion)
-    .with_longitudinal(settings.longitudinal);
+    .with_longitudinal(settings.longitudinal)
+    .with_carried_offsets(&settings.carried.law_offsets, &settings.carried.law_wheels);
     let mut out = RouteRunResult {
         judgements: Vec::new(),
         alerts: Vec::new(),
@@ -103,6 +144,8 @@ pub fn run_route(
         wheelset_x: monitor.wheelset_x(),
         law_offsets: [None; vehicle_model::N_WHEELSETS],
         true_offsets,
+        radii: [None; vehicle_model::N_WHEELSETS],
+        law_wheels: [f64::NAN; vehicle_model::N_WHEELSETS],
     };
     let set: SensorSet = run.sensors;
     for s in sim {
@@ -127,5 +170,7 @@ pub fn run_route(
     out.summaries.extend(monitor.finish_summaries());
     out.counts = monitor.counts();
     out.law_offsets = monitor.law_offsets();
+    out.law_wheels = monitor.law_wheels();
+    out.radii = vehicle_model::Wheelset::ALL.map(|w| stage.calibration().and_then(|c| c.ratio(w)));
     out
 }

@@ -70,6 +70,12 @@ pub struct CalibrationSettings {
     pub radar_sd: f64,
     /// Free-rolling frames an axle needs before its ratio is reported.
     pub min_frames: u64,
+    /// σ added to a ratio carried from an earlier run, as a fraction of it, for the wheel's
+    /// wear in between.
+    pub carried_drift_sd: f64,
+    /// A carried ratio further than this many σ (its own and this run's, combined) from this
+    /// run's is dropped: the wheel was turned or changed since.
+    pub carried_reject_sd: f64,
 }
 
 impl Default for CalibrationSettings {
@@ -83,7 +89,9 @@ impl CalibrationSettings {
     /// Blocks of 250 frames, 1 rad/s² (0.45 m/s² at the rim), β's prior from the vehicle's
     /// contact patch and the axles' spin inertia (σ twice it), curvature 1e-4 /m (a 10 km
     /// radius), 10 s of block frames, 1 N m, 5 m/s, MODEL.md §11's 0.05 m/s, 1 s of frames at
-    /// 1 kHz.
+    /// 1 kHz; a carried ratio widened by 2e-5 (a tread wearing 1 mm of diameter in 50 000 km
+    /// loses 2.2e-5 of its radius in 1000 km, a day's running) and dropped beyond 4 σ (a
+    /// wheel turned on the lathe moves by 1e-3 or more).
     pub fn for_vehicle(params: &VehicleParams, equipment: &Equipment) -> Self {
         let (f11, _) = ContactPatch::new(params).initial_slope(&AdhesionLevel::Dry.params());
         CalibrationSettings {
@@ -97,6 +105,8 @@ impl CalibrationSettings {
             min_speed: 5.0,
             radar_sd: 0.05,
             min_frames: 1000,
+            carried_drift_sd: 2e-5,
+            carried_reject_sd: 4.0,
         }
     }
 }
@@ -118,8 +128,10 @@ pub struct RadiusRatio {
     /// (else from every free-rolling frame, through the origin).
     pub steady: bool,
     /// β (s²), the fitted creepage per rad/s² of spin acceleration times the radius, in the
-    /// block tier (NaN in the first).
+    /// block tier (NaN in the first and for a carried ratio).
     pub spin_compliance: f64,
+    /// Carried from an earlier run ([`RadiusCalibration::carry`]), not bettered in this one.
+    pub carried: bool,
 }
 
 impl RadiusRatio {
@@ -218,6 +230,10 @@ pub struct RadiusCalibration {
     /// once the one after it is in, with the spin's rate from its neighbours' mean spins (a
     /// centred difference, whose noise is independent of the block's own).
     previous: [[Option<DoneBlock>; 2]; N_WHEELSETS],
+    /// Ratios carried from an earlier run, until this run's contradict them.
+    carried: [Option<RadiusRatio>; N_WHEELSETS],
+    /// Carried ratios dropped for contradicting this run's.
+    carried_rejected: [bool; N_WHEELSETS],
 }
 
 impl RadiusCalibration {
@@ -229,7 +245,36 @@ impl RadiusCalibration {
             steady: [BlockSums::default(); N_WHEELSETS],
             block: [Block::default(); N_WHEELSETS],
             previous: [[None; 2]; N_WHEELSETS],
+            carried: [None; N_WHEELSETS],
+            carried_rejected: [false; N_WHEELSETS],
         }
+    }
+
+    /// Start axle `w` from a ratio learnt in an earlier run of this vehicle (`radius` and
+    /// `sd`, in metres, as [`RadiusCalibration::ratio`] gave them then), its σ widened by
+    /// [`CalibrationSettings::carried_drift_sd`] for the wear since. It is used from the first
+    /// frame, and until this run's ratio has the smaller σ; a carried ratio that this run's
+    /// contradicts is dropped ([`RadiusCalibration::carried_rejected`]). Ignored unless both
+    /// are finite and positive.
+    pub fn carry(&mut self, w: Wheelset, radius: f64, sd: f64) {
+        if !(radius.is_finite() && radius > 0.0 && sd.is_finite() && sd > 0.0) {
+            return;
+        }
+        let i = w.index();
+        self.carried[i] = Some(RadiusRatio {
+            radius,
+            sd: sd.hypot(self.settings.carried_drift_sd * radius),
+            frames: 0,
+            steady: false,
+            spin_compliance: f64::NAN,
+            carried: true,
+        });
+        self.carried_rejected[i] = false;
+    }
+
+    /// Whether axle `w`'s carried ratio was dropped for contradicting this run's.
+    pub fn carried_rejected(&self, w: Wheelset) -> bool {
+        self.carried_rejected[w.index()]
     }
 
     /// Learn from one frame of the `onboard` set. An axle's frame is free rolling when its
@@ -321,11 +366,30 @@ impl RadiusCalibration {
                 learnt |= 1 << i;
             }
         }
+        for w in Wheelset::ALL {
+            let i = w.index();
+            if let (Some(c), Some(today)) = (self.carried[i], self.learnt(w))
+                && (today.radius - c.radius).abs()
+                    > self.settings.carried_reject_sd * today.sd.hypot(c.sd)
+            {
+                self.carried[i] = None;
+                self.carried_rejected[i] = true;
+            }
+        }
         learnt
     }
 
-    /// Axle `w`'s ratio, once it has rolled free for [`CalibrationSettings::min_frames`].
+    /// Axle `w`'s ratio: this run's once it has rolled free for
+    /// [`CalibrationSettings::min_frames`], or the carried one while its σ is the smaller.
     pub fn ratio(&self, w: Wheelset) -> Option<RadiusRatio> {
+        match (self.learnt(w), self.carried[w.index()]) {
+            (Some(today), Some(c)) if c.sd < today.sd => Some(c),
+            (today, c) => today.or(c),
+        }
+    }
+
+    /// Axle `w`'s ratio from this run's frames alone.
+    fn learnt(&self, w: Wheelset) -> Option<RadiusRatio> {
         let i = w.index();
         let s = &self.settings;
         let blocks = &self.steady[i];
@@ -338,6 +402,7 @@ impl RadiusCalibration {
                 frames: blocks.frames,
                 steady: true,
                 spin_compliance: beta,
+                carried: false,
             });
         }
         let sums = self.every[i];
@@ -347,6 +412,7 @@ impl RadiusCalibration {
             frames: sums.frames,
             steady: false,
             spin_compliance: f64::NAN,
+            carried: false,
         })
     }
 
@@ -423,6 +489,66 @@ mod tests {
         let xi = c.mean_creepage(Wheelset::RR, &f).unwrap();
         assert!((xi - 1e-3).abs() < 1e-12, "{xi}");
         assert!(c.mean_creepage(Wheelset::FR, &f).is_none());
+    }
+
+    #[test]
+    fn a_carried_radius_is_used_from_the_first_frame_until_bettered_and_dropped_when_contradicted()
+    {
+        // FF and FR roll free at 25 m/s with the radar's noise; RF and RR brake.
+        let q = [0.4512, 0.4488, 0.45, 0.4530];
+        let settings = CalibrationSettings::default();
+        let mut c = RadiusCalibration::new(settings);
+        c.carry(Wheelset::RF, f64::NAN, 1e-6);
+        c.carry(Wheelset::RR, 0.45, -1.0);
+        let sd = 2e-6;
+        c.carry(Wheelset::FF, q[0] * (1.0 + 1e-5), sd);
+        // FR's wheel was turned since: 1 mm off.
+        c.carry(Wheelset::FR, q[1] + 1e-3, sd);
+        let ff = c
+            .ratio(Wheelset::FF)
+            .expect("carried: used before any frame");
+        assert!(ff.carried && ff.frames == 0 && ff.is_calibrated(), "{ff:?}");
+        let widened = sd.hypot(settings.carried_drift_sd * ff.radius);
+        assert!((ff.sd - widened).abs() < 1e-18);
+        assert!(c.ratio(Wheelset::RF).is_none() && c.ratio(Wheelset::RR).is_none());
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(7);
+        let mut normal = || {
+            // Box–Muller.
+            use rand::Rng;
+            let (u, v): (f64, f64) = (rng.random(), rng.random());
+            (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let v = 25.0;
+        let torque = [0.0, 0.0, -900.0, -900.0];
+        let mut frames = 0u64;
+        let mut until = |c: &mut RadiusCalibration, n: u64| {
+            while frames < n {
+                let mut f = frame(v + 0.05 * normal(), q.map(|r| v / r), torque, [0.0; 4]);
+                f.t = frames as f64 * 1e-3;
+                c.update(&f);
+                frames += 1;
+            }
+        };
+        // Before min_frames nothing of this run's: FR's carried radius still stands.
+        until(&mut c, settings.min_frames - 1);
+        assert!(c.ratio(Wheelset::FR).is_some_and(|r| r.carried));
+        // Then this run's contradicts it by 1e-3 against σ of 5e-5: dropped at once.
+        until(&mut c, settings.min_frames);
+        assert!(c.carried_rejected(Wheelset::FR) && !c.carried_rejected(Wheelset::FF));
+        let fr = c.ratio(Wheelset::FR).unwrap();
+        assert!(!fr.carried && (fr.radius - q[1]).abs() < 2e-4, "{fr:?}");
+        // FF keeps the carried radius while its σ is the smaller, then takes this run's.
+        assert!(c.ratio(Wheelset::FF).is_some_and(|r| r.carried));
+        until(&mut c, 60_000);
+        let ff = c.ratio(Wheelset::FF).unwrap();
+        assert!(
+            !ff.carried && ff.sd < widened && !c.carried_rejected(Wheelset::FF),
+            "{ff:?}"
+        );
+        assert!(
+            (ff.radius / q[0] - 1.0).abs() < 4.0 * ff.sd / ff.radius,
+            "{ff:?}"
+        );
     }
 
     #[test]

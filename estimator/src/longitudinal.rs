@@ -1037,6 +1037,7 @@ mod tests {
             frames: 10_000,
             steady: true,
             spin_compliance: 0.0,
+            carried: false,
         };
         let mut l = estimator();
         let mut last = [AxleEstimate::NONE; N_WHEELSETS];

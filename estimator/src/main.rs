@@ -18,6 +18,7 @@ use shm_types::AxleHealth;
 use vehicle_model::filter_model::state_names;
 use vehicle_model::{AdhesionLevel, NoiseSigmas, Scenario, SensorSet, VehicleParams, Wheelset};
 
+mod calibration_file;
 mod run;
 
 #[derive(Parser)]
@@ -66,6 +67,10 @@ enum Command {
         /// Each row then carries the smoothed estimate of the frame this many rows earlier.
         #[arg(long, default_value_t = SMOOTHING_LAG_FRAMES as u16, value_parser = clap::value_parser!(u16).range(0..=200))]
         smoothing_lag: u16,
+        /// The axles' radius calibration carried from the vehicle's earlier runs: read from
+        /// this file at the start when it exists, written back at the end (onboard frames).
+        #[arg(long)]
+        calibration_state: Option<PathBuf>,
         #[command(flatten)]
         filter: FilterArgs,
     },
@@ -178,8 +183,16 @@ fn run(cli: Cli) -> Result<()> {
             out,
             on_bad_row,
             smoothing_lag,
+            calibration_state,
             filter,
-        } => offline(&frames, &out, &on_bad_row, smoothing_lag, &filter),
+        } => offline(
+            &frames,
+            &out,
+            &on_bad_row,
+            smoothing_lag,
+            calibration_state.as_deref(),
+            &filter,
+        ),
         Command::Score {
             estimates,
             truth,
@@ -279,6 +292,7 @@ fn offline(
     out: &str,
     on_bad_row: &str,
     smoothing_lag: u16,
+    calibration_state: Option<&std::path::Path>,
     args: &FilterArgs,
 ) -> Result<()> {
     let skip = match on_bad_row {
@@ -320,6 +334,9 @@ fn offline(
         smoothing_lag: usize::from(smoothing_lag),
         route,
     });
+    if let Some(path) = calibration_state {
+        stage = stage.with_carried_radii(&calibration_file::load(path)?);
+    }
     let w = create_output(out).with_context(|| format!("{out}: cannot create"))?;
     let mut w = EstimateWriter::new(w).context("writing estimates")?;
     let mut emit = |f: &vehicle_model::sensors::Frame| -> Result<()> {
@@ -344,6 +361,9 @@ fn offline(
     }
     if let Some(c) = stage.calibration() {
         eprintln!("estimator: {}", calibration_summary(c, params_r0));
+    }
+    if let Some(path) = calibration_state {
+        calibration_file::save(path, &stage)?;
     }
     if let Some(l) = stage.longitudinal() {
         eprintln!("estimator: {}", longitudinal_summary(l));
@@ -395,12 +415,19 @@ fn calibration_summary(c: &estimator::calibration::RadiusCalibration, r0: f64) -
         .iter()
         .map(|&w| match c.ratio(w) {
             Some(q) => format!(
-                "{} {:.6} (σ {:.1e}, {} frames{})",
+                "{} {:.6} (σ {:.1e}, {})",
                 w.name(),
                 q.radius / r0,
                 q.sd / q.radius,
-                q.frames,
-                if q.steady { ", steady" } else { "" }
+                if q.carried {
+                    "carried".to_string()
+                } else {
+                    format!(
+                        "{} frames{}",
+                        q.frames,
+                        if q.steady { ", steady" } else { "" }
+                    )
+                }
             ),
             None => format!("{} not calibrated (never rolled free)", w.name()),
         })

@@ -72,6 +72,11 @@ pub struct RunArgs {
     /// tangent track].
     #[arg(long)]
     pub route: Option<String>,
+    /// The axles' radius calibration carried from the vehicle's earlier runs: read at start
+    /// when the file exists, written back at a clean stop (end of stream, SIGTERM)
+    /// [`estimator.calibration_state`; default none].
+    #[arg(long)]
+    pub calibration_state: Option<PathBuf>,
 }
 
 /// What `run` does: the flags over the config over the defaults.
@@ -93,6 +98,7 @@ struct Settings {
     tuning: Option<Tuning>,
     smoothing_lag: usize,
     route: Option<vehicle_model::Route>,
+    calibration_state: Option<PathBuf>,
 }
 
 impl Settings {
@@ -139,6 +145,7 @@ impl Settings {
                 .smoothing_lag
                 .map_or(c.estimator.smoothing_lag_frames, usize::from),
             route,
+            calibration_state: a.calibration_state.or(c.estimator.calibration_state),
         })
     }
 }
@@ -257,6 +264,10 @@ pub fn run(a: RunArgs) -> Result<()> {
             frame_period_s: 1.0 / a.rate,
             smoothing_lag: a.smoothing_lag,
             route: a.route.clone(),
+        })
+        .with_carried_radii(&match &a.calibration_state {
+            Some(path) => crate::calibration_file::load(path)?,
+            None => [None; vehicle_model::N_WHEELSETS],
         }),
         outlet,
         record,
@@ -307,6 +318,9 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     if let Some(w) = worker.record.take() {
         w.finish().context("writing --record")?;
+    }
+    if let Some(path) = &a.calibration_state {
+        crate::calibration_file::save(path, worker.service.stage())?;
     }
     let c = worker.service.counters();
     let cpu_s = os::process_cpu_us() as f64 / 1e6;

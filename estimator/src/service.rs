@@ -92,6 +92,21 @@ impl EstimatorService {
         }
     }
 
+    /// The service with each axle's radius carried from an earlier run
+    /// ([`EstimatorStage::with_carried_radii`]). Call it before the first frame.
+    pub fn with_carried_radii(
+        mut self,
+        radii: &[Option<crate::calibration::RadiusRatio>; vehicle_model::N_WHEELSETS],
+    ) -> Self {
+        self.stage = self.stage.with_carried_radii(radii);
+        self
+    }
+
+    /// The stage (its calibration, for the state file at the end of a run).
+    pub fn stage(&self) -> &EstimatorStage {
+        &self.stage
+    }
+
     /// Take one frame from the wire. The estimate is the stage's record of it
     /// ([`EstimatorStage::estimate`]), bit-identical to `estimator offline` on the same frames.
     pub fn on_frame(&mut self, frame: &SensorFrame) -> Result<FrameStep, SmootherError> {

@@ -7,7 +7,7 @@ use vehicle_model::quasi_static::CurvingInput;
 use vehicle_model::sensors::Frame;
 use vehicle_model::{NoiseSigmas, Route, SensorSet, VehicleParams, Wheelset};
 
-use crate::calibration::{CalibrationSettings, RadiusCalibration};
+use crate::calibration::{CalibrationSettings, RadiusCalibration, RadiusRatio};
 use crate::estimate::{Estimate, EstimateHealth};
 use crate::longitudinal::{LongitudinalEstimator, LongitudinalSettings};
 use crate::route_input::RouteInputs;
@@ -170,6 +170,25 @@ impl EstimatorStage {
             longitudinal: None,
             contact: None,
         }
+    }
+
+    /// The stage with each axle's radius carried from an earlier run of this vehicle
+    /// ([`RadiusCalibration::ratio`] at its end, or a calibration file): the onboard set's
+    /// creepage from the first frame instead of after a minute of free rolling
+    /// ([`RadiusCalibration::carry`]). Call it before the first frame.
+    pub fn with_carried_radii(
+        mut self,
+        radii: &[Option<RadiusRatio>; vehicle_model::N_WHEELSETS],
+    ) -> Self {
+        let calibration = self
+            .calibration
+            .get_or_insert_with(|| RadiusCalibration::new(CalibrationSettings::default()));
+        for w in Wheelset::ALL {
+            if let Some(q) = radii[w.index()] {
+                calibration.carry(w, q.radius, q.sd);
+            }
+        }
+        self
     }
 
     /// The filter design for `sensors` under these settings.

@@ -14,6 +14,7 @@
 //! [`inputs`] loads what the config names: vehicle parameter and scenario files or presets,
 //! with errors naming the file and the key (the model crate itself reads no file).
 
+pub mod calibration_state;
 pub mod inputs;
 mod installation;
 mod parse;
@@ -151,6 +152,9 @@ pub struct EstimatorConfig {
     pub record: Option<PathBuf>,
     /// Final counters as JSON.
     pub summary_json: Option<PathBuf>,
+    /// The axles' radius calibration, read at start and written at the end of a run
+    /// ([`calibration_state`]).
+    pub calibration_state: Option<PathBuf>,
 }
 
 impl Default for EstimatorConfig {
@@ -164,6 +168,7 @@ impl Default for EstimatorConfig {
             smoothing_lag_frames: 15,
             record: None,
             summary_json: None,
+            calibration_state: None,
         }
     }
 }
@@ -220,6 +225,9 @@ pub struct MonitorConfig {
     pub alert: AlertThresholds,
     /// Final counters and latency percentiles as JSON.
     pub summary_json: Option<PathBuf>,
+    /// The motored axles' creepage offsets against the creep law, read at start and written at
+    /// the end of a run ([`calibration_state`]).
+    pub calibration_state: Option<PathBuf>,
 }
 
 impl Default for MonitorConfig {
@@ -234,6 +242,7 @@ impl Default for MonitorConfig {
             sensor_stale_ms: 100,
             alert: AlertThresholds::default(),
             summary_json: None,
+            calibration_state: None,
         }
     }
 }
@@ -336,15 +345,20 @@ impl Default for Config {
 
 impl Config {
     /// Every file the processes write, with its key.
-    pub fn outputs(&self) -> [(&'static str, &Option<PathBuf>); 8] {
+    pub fn outputs(&self) -> [(&'static str, &Option<PathBuf>); 10] {
         [
             ("gateway.summary_json", &self.gateway.summary_json),
             ("estimator.record", &self.estimator.record),
             ("estimator.summary_json", &self.estimator.summary_json),
+            (
+                "estimator.calibration_state",
+                &self.estimator.calibration_state,
+            ),
             ("monitor.alerts", &self.monitor.alerts),
             ("monitor.hist_log", &self.monitor.hist_log),
             ("monitor.alert_ids", &self.monitor.alert_ids),
             ("monitor.summary_json", &self.monitor.summary_json),
+            ("monitor.calibration_state", &self.monitor.calibration_state),
             ("uplink.summary_json", &self.uplink.summary_json),
         ]
     }

@@ -303,6 +303,7 @@ const ESTIMATOR: &[&str] = &[
     "smoothing_lag_frames",
     "record",
     "summary_json",
+    "calibration_state",
 ];
 const MONITOR: &[&str] = &[
     "cpu",
@@ -314,6 +315,7 @@ const MONITOR: &[&str] = &[
     "sensor_stale_ms",
     "alert",
     "summary_json",
+    "calibration_state",
 ];
 const UPLINK: &[&str] = &[
     "cpu",
@@ -498,6 +500,7 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     }
     c.estimator.record = r.path(e, "estimator", "record");
     c.estimator.summary_json = r.path(e, "estimator", "summary_json");
+    c.estimator.calibration_state = r.path(e, "estimator", "calibration_state");
 
     let m = r.section(root, "", "monitor", MONITOR);
     c.monitor.cpu = r.cpu(m, "monitor");
@@ -505,6 +508,7 @@ pub(crate) fn parse_with_reader(text: &str) -> (Config, Reader) {
     c.monitor.hist_log = r.path(m, "monitor", "hist_log");
     c.monitor.alert_ids = r.path(m, "monitor", "alert_ids");
     c.monitor.summary_json = r.path(m, "monitor", "summary_json");
+    c.monitor.calibration_state = r.path(m, "monitor", "calibration_state");
     if let Some(x) = r.number(m, "monitor", "summary_every_s", 0.1, 86_400.0) {
         c.monitor.summary_every_s = x;
     }

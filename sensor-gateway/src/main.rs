@@ -191,6 +191,12 @@ struct SimulateArgs {
     /// with jerk-limited traction; the motored axles then roll free and can be calibrated).
     #[arg(long, requires = "route")]
     driver: Option<String>,
+    /// With `--route`: the vehicle's seed, which draws its wheels' rolling radii and its
+    /// sensors' systematic errors (torque gains, radar scale); default `--seed`. Runs with one
+    /// vehicle seed and different `--seed`s are one vehicle on different days, for a
+    /// calibration carried from one run to the next.
+    #[arg(long, requires = "route")]
+    vehicle_seed: Option<u64>,
     /// Forward speed in m/s (default: the scenario's).
     #[arg(long)]
     speed: Option<f64>,
@@ -419,6 +425,7 @@ fn simulate_route(
             Some(d) => DriverStyle::from_name(d).context("--driver")?,
             None => DriverStyle::Tracking,
         },
+        vehicle: a.vehicle_seed,
     };
     let frames =
         create_output(&a.frames).with_context(|| format!("{}: cannot create", a.frames))?;

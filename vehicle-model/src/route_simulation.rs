@@ -71,6 +71,10 @@ pub struct RouteRun {
     pub duration: Option<f64>,
     /// How the driver (or ATO) drives.
     pub driver: DriverStyle,
+    /// The vehicle's own seed: its wheels' rolling radii and its sensors' systematic errors
+    /// (torque gains, radar scale), which a vehicle keeps from run to run while the noise and
+    /// the track change; `None`: [`RouteRun::seed`].
+    pub vehicle: Option<u64>,
 }
 
 /// How the driver (or ATO) follows the speed plan.
@@ -123,6 +127,7 @@ impl RouteRun {
             noise: NoiseSigmas::default(),
             duration: None,
             driver: DriverStyle::Tracking,
+            vehicle: None,
         }
     }
 }
@@ -571,7 +576,8 @@ impl RouteSimulation {
         {
             return Err(ModelError::invalid("duration", "must be > 0 s"));
         }
-        let mut rng = ChaCha8Rng::seed_from_u64(run.seed);
+        let vehicle_seed = run.vehicle.unwrap_or(run.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(vehicle_seed);
         rng.set_stream(2);
         let r0 = params.geometry.rolling_radius;
         let radius =
@@ -586,7 +592,7 @@ impl RouteSimulation {
         let mut noise = ChaCha8Rng::seed_from_u64(run.seed);
         noise.set_stream(1);
         let onboard = run.sensors.needs_route().then(|| {
-            let mut errors = ChaCha8Rng::seed_from_u64(run.seed);
+            let mut errors = ChaCha8Rng::seed_from_u64(vehicle_seed);
             errors.set_stream(3);
             OnboardSensors::new(
                 SensorErrors::draw(&mut errors),
@@ -967,6 +973,7 @@ mod tests {
             noise: NoiseSigmas::default(),
             duration: None,
             driver: DriverStyle::Tracking,
+            vehicle: None,
         };
         let p = VehicleParams::ward2011();
         let (m, g) = (p.total_mass(), p.geometry.gravity);
@@ -1112,6 +1119,33 @@ mod tests {
         assert!(drift.abs() > 1.0, "a radius error to see: {drift} m");
         assert!(after_fix.unwrap().abs() < 0.05, "{after_fix:?}");
         assert!(protected > 0, "the leaf patch brings WSP in");
+    }
+
+    #[test]
+    fn the_vehicle_seed_keeps_the_wheels_and_sensor_errors_while_the_seed_changes_the_run() {
+        let p = VehicleParams::ward2011();
+        let sim = |seed, vehicle| {
+            let run = RouteRun {
+                seed,
+                vehicle,
+                sensors: SensorSet::Onboard,
+                duration: Some(1.0),
+                ..RouteRun::standard(Route::preset("demo").unwrap())
+            };
+            RouteSimulation::new(&p, &run).unwrap()
+        };
+        let day =
+            |s: &RouteSimulation| (s.dynamics().radius(), s.sensor_errors().cloned().unwrap());
+        let frames = |s: RouteSimulation| -> Vec<Vec<f64>> {
+            s.take(50).map(|x| x.frame().values.to_vec()).collect()
+        };
+        let (own, other_day, other_vehicle) = (sim(2, None), sim(9, Some(2)), sim(2, Some(9)));
+        // Seed 9 of vehicle 2 is vehicle 2's wheels and sensors on another day.
+        assert_eq!(day(&own), day(&other_day));
+        assert_ne!(day(&own).0, day(&other_vehicle).0);
+        assert_ne!(day(&own).1, day(&other_vehicle).1);
+        assert_eq!(day(&own), day(&sim(2, Some(2))), "its own seed by default");
+        assert_ne!(frames(own), frames(other_day), "other noise and track");
     }
 
     #[test]

@@ -99,6 +99,8 @@ fn main() {
                     creepage_sd: out.map(|a| a.creepage_sd),
                     axle_health: out.map(|a| a.health),
                     health: EstimateHealth::empty(),
+                    radius_ratio: [f64::NAN; N_WHEELSETS],
+                    radius_calibrated: [false; N_WHEELSETS],
                 };
                 for w in Wheelset::ALL {
                     let i = w.index();

@@ -10,8 +10,12 @@
 //! `SETS` (default `onboard,full-state-onboard`), `LAWS` (default `table1,polach2005`),
 //! `SCHEDULES` (`route`, `dry`, `wet`; default `route`), `DRIVER`, `JSON=path` (every run's
 //! evaluation), and the fusion's `LATERAL_IN_CURVES` (`all`, `trailing`, `none`),
-//! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`, and the longitudinal evidence's
-//! `MAX_CURVATURE` (1/m).
+//! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`, the longitudinal evidence's
+//! `MAX_CURVATURE` (1/m), and `CARRY` (`dry`, `wet`, `route`): each run starts from the
+//! calibration of the same vehicle's earlier run on that schedule (seed + 1000, the vehicle's
+//! seed the run's: the same wheels and sensor errors, other noise and track); with
+//! `CARRY_OTHER=1` the earlier run's vehicle is another (seed + 500: other wheels, as after a
+//! wheel lathe, and other sensor errors), whose calibration must be refused.
 
 use std::collections::BTreeMap;
 
@@ -79,7 +83,10 @@ fn main() {
             max_curvature: lab::env_number("MAX_CURVATURE", l.max_curvature),
             ..l
         },
+        carried: Default::default(),
     };
+    let carry = std::env::var("CARRY").ok();
+    let other_vehicle = std::env::var("CARRY_OTHER").is_ok_and(|v| v == "1");
     let conflicts = std::sync::atomic::AtomicU64::new(0);
     let mut jobs = Vec::new();
     for set in &sets {
@@ -101,19 +108,33 @@ fn main() {
         .par_iter()
         .map(|(set, law, schedule, seed)| {
             let law_v = CreepLaw::from_name(law).expect("a creep law");
-            let mut simulated = route.with_creep_law(law_v).expect("the route takes it");
-            if schedule != "route" {
+            let simulated = |schedule: &str| {
+                let simulated = route.with_creep_law(law_v).expect("the route takes it");
+                if schedule == "route" {
+                    return simulated;
+                }
                 let level = AdhesionLevel::from_name(schedule).expect("dry, wet or route");
-                simulated = simulated
+                simulated
                     .with_adhesion(AdhesionSchedule::constant(level))
-                    .expect("a constant schedule");
-            }
+                    .expect("a constant schedule")
+            };
             let run = RouteRun {
                 seed: *seed,
                 sensors: SensorSet::from_name(set).expect("a sensor set"),
                 driver,
-                ..RouteRun::standard(simulated)
+                ..RouteRun::standard(simulated(schedule))
             };
+            let mut settings = settings;
+            if let Some(before) = &carry {
+                let earlier = RouteRun {
+                    route: simulated(before),
+                    seed: seed + 1000,
+                    vehicle: Some(if other_vehicle { seed + 500 } else { *seed }),
+                    ..run.clone()
+                };
+                let r = bench::route_run::run_route(&earlier, &route, law_v, 1000, settings);
+                settings.carried = r.calibration();
+            }
             let r = bench::route_run::run_route(&run, &route, law_v, 10, settings);
             let e = r.evaluate(RouteEvaluationConfig::default());
             conflicts.fetch_add(r.counts.conflicts, std::sync::atomic::Ordering::Relaxed);

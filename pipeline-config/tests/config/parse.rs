@@ -33,7 +33,9 @@ fn the_example_in_deploy_parses_without_problems() {
     d.gateway.cpu = None;
     d.estimator.cpu = None;
     d.estimator.realtime_priority = None;
+    d.estimator.calibration_state = None;
     d.monitor.cpu = None;
+    d.monitor.calibration_state = None;
     d.monitor.alerts = None;
     d.monitor.hist_log = None;
     d.monitor.alert_ids = None;
@@ -75,6 +77,7 @@ heartbeat_ms = 5
 smoothing_lag_frames = 10
 record = "e.csv"
 summary_json = "e.json"
+calibration_state = "e-cal.toml"
 [monitor]
 cpu = 0
 alerts = "a.jsonl"
@@ -84,6 +87,7 @@ summary_every_s = 2
 estimator_stale_ms = 40
 sensor_stale_ms = 70
 summary_json = "m.json"
+calibration_state = "m-cal.toml"
 [monitor.alert]
 raise_after_s = 0.1
 clear_after_s = 2
@@ -167,7 +171,7 @@ summary_json = "u.json"
         ),
         ("t.toml", Some(1), Some(80), true, 5)
     );
-    assert!(e.record.is_some() && e.summary_json.is_some());
+    assert!(e.record.is_some() && e.summary_json.is_some() && e.calibration_state.is_some());
     let m = &c.monitor;
     assert_eq!(
         (
@@ -183,6 +187,7 @@ summary_json = "u.json"
             && m.hist_log.is_some()
             && m.alert_ids.is_some()
             && m.summary_json.is_some()
+            && m.calibration_state.is_some()
     );
     assert_eq!(c.estimator.smoothing_lag_frames, 10);
     let a = m.alert;

@@ -496,25 +496,47 @@ fn a_recorded_route_run_replayed_through_shared_memory_is_bit_identical_to_offli
             s(&frames),
         ],
     );
-    let offline = d.join("offline.csv");
-    run_ok(
-        "estimator",
-        &[
-            "offline",
-            "--frames",
-            s(&frames),
-            "--out",
-            s(&offline),
-            "--route",
-            "demo",
-        ],
+    // A radius calibration carried from an earlier run of the vehicle (here the same frames,
+    // offline), then the run offline and through shared memory, each from a copy of it.
+    let (carried, offline_state, shm_state) = (
+        d.join("carried.toml"),
+        d.join("offline-state.toml"),
+        d.join("shm-state.toml"),
     );
+    let offline = d.join("offline.csv");
+    let estimate_offline = |state: &Path| {
+        run_ok(
+            "estimator",
+            &[
+                "offline",
+                "--frames",
+                s(&frames),
+                "--out",
+                s(&offline),
+                "--route",
+                "demo",
+                "--calibration-state",
+                s(state),
+            ],
+        )
+    };
+    estimate_offline(&carried);
+    std::fs::copy(&carried, &offline_state).unwrap();
+    std::fs::copy(&carried, &shm_state).unwrap();
+    estimate_offline(&offline_state);
     let shm = d.join("shm.csv");
     let (_, est, _) = run_three(
         &d,
         "xproc-route-replay",
         &["--source", s(&frames), "--pace", "max"],
-        &["--record", s(&shm), "--route", "demo"],
+        &[
+            "--record",
+            s(&shm),
+            "--route",
+            "demo",
+            "--calibration-state",
+            s(&shm_state),
+        ],
     );
     assert_eq!(est["frames_received"].as_u64().unwrap(), 45_001);
     let (a, b) = (
@@ -525,6 +547,13 @@ fn a_recorded_route_run_replayed_through_shared_memory_is_bit_identical_to_offli
     assert!(
         a == b,
         "the estimates through shared memory differ from offline"
+    );
+    let carried = std::fs::read_to_string(&carried).unwrap();
+    assert!(carried.contains("wheelset = \"FF\""), "{carried}");
+    assert_eq!(
+        std::fs::read_to_string(&offline_state).unwrap(),
+        std::fs::read_to_string(&shm_state).unwrap(),
+        "the calibration written back"
     );
 }
 

@@ -138,3 +138,66 @@ fn the_motored_axles_radius_is_learnt_against_the_creep_law_within_three_sd() {
         }
     }
 }
+
+#[test]
+#[ignore = "long suite: 80 minutes of `line` running"]
+fn with_the_calibration_carried_from_a_dry_run_dry_is_told_from_wet_on_90_percent_of_the_braked_time()
+ {
+    // Each run of seeds 2 and 3 starts from what the same vehicle (its wheels and sensor
+    // errors) learnt on an earlier dry run (seed + 1000), under `polach2005`, onboard.
+    let _run = tests::shared();
+    let route = Route::preset("line").unwrap();
+    let law = CreepLaw::Polach2005;
+    let on = |level: AdhesionLevel| {
+        route
+            .with_creep_law(law)
+            .unwrap()
+            .with_adhesion(AdhesionSchedule::constant(level))
+            .unwrap()
+    };
+    let mut jobs = Vec::new();
+    for level in [AdhesionLevel::Dry, AdhesionLevel::Wet] {
+        for seed in [2u64, 3] {
+            jobs.push((level, seed));
+        }
+    }
+    let results: Vec<_> = jobs
+        .par_iter()
+        .map(|&(level, seed)| {
+            let run = RouteRun {
+                seed,
+                sensors: SensorSet::Onboard,
+                ..RouteRun::standard(on(level))
+            };
+            let earlier = RouteRun {
+                route: on(AdhesionLevel::Dry),
+                seed: seed + 1000,
+                vehicle: Some(seed),
+                ..run.clone()
+            };
+            let before =
+                bench::route_run::run_route(&earlier, &route, law, 1000, Default::default());
+            let settings = bench::route_run::JudgementSettings {
+                carried: before.calibration(),
+                ..Default::default()
+            };
+            let r = bench::route_run::run_route(&run, &route, law, 10, settings);
+            (level, seed, r.evaluate(RouteEvaluationConfig::default()))
+        })
+        .collect();
+    // Exactly right, of the braked and traction time above 5 m/s, per level over both seeds.
+    let mut exact = [[0.0; 2]; 2];
+    for (level, seed, e) in &results {
+        let what = format!("{} rail, seed {seed}", level.name());
+        assert_eq!(e.false_alerts, 0, "{what}");
+        assert!(e.wrong_s <= 1.0, "{what}: {} wrong wheelset-s", e.wrong_s);
+        let secs: f64 = e.confusion_excited[level.name()].values().sum();
+        let k = usize::from(*level == AdhesionLevel::Wet);
+        exact[k][0] += secs * e.exact_excited[level.name()];
+        exact[k][1] += secs;
+    }
+    let [dry, wet] = exact.map(|[right, all]| right / all);
+    // Measured: 92.4 % dry, 46.9 % wet (without the carried calibration 80.8 % and 37.3 %
+    // over seeds 2–6).
+    assert!(dry >= 0.90 && wet >= 0.40, "dry {dry}, wet {wet}");
+}
