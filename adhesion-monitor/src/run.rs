@@ -65,7 +65,8 @@ pub struct RunArgs {
     pub creep_law: Option<String>,
     /// On a route: the motored axles' creepage offsets against the creep law, carried from
     /// the vehicle's earlier runs: read at start when the file exists, written back at a clean
-    /// stop (end of stream, SIGTERM) [`monitor.calibration_state`; default none].
+    /// stop (end of stream, SIGINT or SIGTERM) [`monitor.calibration_state`;
+    /// default none].
     #[arg(long)]
     pub calibration_state: Option<PathBuf>,
     /// Pin to this CPU core [`monitor.cpu`].

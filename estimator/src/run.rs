@@ -73,7 +73,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub route: Option<String>,
     /// The axles' radius calibration carried from the vehicle's earlier runs: read at start
-    /// when the file exists, written back at a clean stop (end of stream, SIGTERM)
+    /// when the file exists, written back at a clean stop (end of stream, SIGINT or SIGTERM)
     /// [`estimator.calibration_state`; default none].
     #[arg(long)]
     pub calibration_state: Option<PathBuf>,
