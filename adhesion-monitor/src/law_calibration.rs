@@ -64,7 +64,7 @@ impl Default for LawCalibrationConfig {
     /// wheel turned on the lathe moves by 1e-3 or more); the wheels' radius ratios to within
     /// 2e-4 once calibrated (σ at most 2.5e-5, the first tier's bias a few 1e-5), 2e-3 before
     /// (after 1 s of free rolling at 5 m/s the radar's noise leaves σ 3.2e-4; reprofiling
-    /// takes 2–10 mm off a wheel's diameter, 2e-3 to 1e-2 of its radius).
+    /// takes 2–10 mm off a wheel's diameter, 2e-3 to 1e-2 of its radius: an assumed figure).
     fn default() -> Self {
         LawCalibrationConfig {
             hold_windows: 5,
@@ -414,8 +414,21 @@ mod tests {
         windows: u32,
     ) -> LawCalibration {
         let params = VehicleParams::ward2011();
-        let patch = ContactPatch::new(&params);
         let mut c = LawCalibration::new(&params, law, LawCalibrationConfig::default());
+        brake(&mut c, law, verdict, truth, offset, windows);
+        c
+    }
+
+    /// [`run`]'s windows into `c`.
+    fn brake(
+        c: &mut LawCalibration,
+        law: CreepLaw,
+        verdict: Verdict,
+        truth: AdhesionLevel,
+        offset: f64,
+        windows: u32,
+    ) {
+        let patch = ContactPatch::new(&VehicleParams::ward2011());
         let health = [
             AxleHealth::empty(),
             AxleHealth::empty(),
@@ -435,7 +448,6 @@ mod tests {
             }
             c.close_window(&[judged(verdict, 0.95); N_WHEELSETS], &health, 100);
         }
-        c
     }
 
     #[test]
@@ -475,29 +487,17 @@ mod tests {
         }
     }
 
-    /// `windows` windows of the trailer axles holding wet while the motored ones brake on wet
-    /// rail, their creepage read at a radius off by `offset`, into `c`.
+    /// [`brake`] with the trailer axles holding wet on `polach2005`'s wet rail.
     fn brake_on_wet(c: &mut LawCalibration, offset: f64, windows: u32) {
-        let params = VehicleParams::ward2011();
-        let patch = ContactPatch::new(&params);
-        let adhesion = CreepLaw::Polach2005.params(AdhesionLevel::Wet);
-        let health = [
-            AxleHealth::empty(),
-            AxleHealth::empty(),
-            AxleHealth::NOT_CALIBRATED,
-            AxleHealth::NOT_CALIBRATED,
-        ];
-        let verdicts = [judged(Verdict::Level(AdhesionLevel::Wet), 0.95); N_WHEELSETS];
-        for k in 0..windows {
-            let force = 6000.0 + 1000.0 * f64::from(k % 5);
-            let xi = patch.axle_creepage(force, 25.0, &adhesion).unwrap();
-            for _ in 0..200 {
-                for i in [2, 3] {
-                    c.add(i, -xi + offset, -force, 100.0, 25.0);
-                }
-            }
-            c.close_window(&verdicts, &health, 100);
-        }
+        let wet = AdhesionLevel::Wet;
+        brake(
+            c,
+            CreepLaw::Polach2005,
+            Verdict::Level(wet),
+            wet,
+            offset,
+            windows,
+        );
     }
 
     #[test]

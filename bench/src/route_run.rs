@@ -99,6 +99,12 @@ impl Default for CarriedCalibration {
     }
 }
 
+/// The calibration `run` leaves at its end ([`RouteRunResult::calibration`]), to carry into the
+/// same vehicle's next run ([`JudgementSettings::carried`]).
+pub fn calibration_after(run: &RouteRun, installed: &Route, law: CreepLaw) -> CarriedCalibration {
+    run_route(run, installed, law, 1000, JudgementSettings::default()).calibration()
+}
+
 /// Run `run` (its route with the schedule and creep law simulated) with the estimator and
 /// monitor installed on `installed` (the route as the vehicle knows it: the preset), the
 /// monitor's levels under `law`, judged with `settings`.

@@ -132,8 +132,7 @@ fn main() {
                     vehicle: Some(if other_vehicle { seed + 500 } else { *seed }),
                     ..run.clone()
                 };
-                let r = bench::route_run::run_route(&earlier, &route, law_v, 1000, settings);
-                settings.carried = r.calibration();
+                settings.carried = bench::route_run::calibration_after(&earlier, &route, law_v);
             }
             let r = bench::route_run::run_route(&run, &route, law_v, 10, settings);
             let e = r.evaluate(RouteEvaluationConfig::default());

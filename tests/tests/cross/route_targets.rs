@@ -175,10 +175,8 @@ fn with_the_calibration_carried_from_a_dry_run_dry_is_told_from_wet_on_90_percen
                 vehicle: Some(seed),
                 ..run.clone()
             };
-            let before =
-                bench::route_run::run_route(&earlier, &route, law, 1000, Default::default());
             let settings = bench::route_run::JudgementSettings {
-                carried: before.calibration(),
+                carried: bench::route_run::calibration_after(&earlier, &route, law),
                 ..Default::default()
             };
             let r = bench::route_run::run_route(&run, &route, law, 10, settings);
