@@ -160,6 +160,10 @@ pub struct LawCalibration {
     carried_wheels: [f64; N_WHEELSETS],
     /// The calibrated axles' radius ratios last seen on the wire (NaN: none yet).
     wheels: [f64; N_WHEELSETS],
+    /// Whether the wire has shown one of `carried_wheels` as this run's (not the estimator's
+    /// own carried radius) within the tolerance: until then a carried offset is kept but not
+    /// used.
+    wheels_confirmed: bool,
 }
 
 impl LawCalibration {
@@ -181,6 +185,7 @@ impl LawCalibration {
             carried_rejected: [false; N_WHEELSETS],
             carried_wheels: [f64::NAN; N_WHEELSETS],
             wheels: [f64::NAN; N_WHEELSETS],
+            wheels_confirmed: false,
         }
     }
 
@@ -190,26 +195,45 @@ impl LawCalibration {
     /// [`LawCalibrationConfig::wheels_tolerance`] (or, before the estimator has calibrated it,
     /// [`LawCalibrationConfig::uncalibrated_wheels_tolerance`]), the carried offsets are for
     /// other wheels (a wheelset changed or turned, another vehicle's file) and all are
-    /// dropped.
+    /// dropped. Until one of these axles' ratios has been seen on the wire as this run's
+    /// (not flagged [`AxleHealth::RADIUS_CARRIED`]) and within the tolerance, the carried
+    /// offsets are kept but not used: an estimator started from the same wrong file shows its
+    /// carried ratio, which agrees with them.
     pub fn carry_wheels(&mut self, radius_ratio: &[f64; N_WHEELSETS]) {
         self.carried_wheels = *radius_ratio;
+        self.wheels_confirmed = false;
     }
 
-    /// The calibrated axles' radius ratios last seen (NaN for the others): what the offsets
-    /// were learnt beside, for the calibration file.
+    /// The calibrated axles' radius ratios last seen as this run's, or else those the carried
+    /// offsets were learnt beside (NaN where neither): what the offsets were learnt beside,
+    /// for the calibration file.
     pub fn wheels(&self) -> [f64; N_WHEELSETS] {
-        self.wheels
+        std::array::from_fn(|i| {
+            if self.wheels[i].is_finite() {
+                self.wheels[i]
+            } else {
+                self.carried_wheels[i]
+            }
+        })
     }
 
-    /// One estimate's radius ratios (NaN where the estimator has none), and which of them are
-    /// calibrated.
+    /// Whether the carried offsets may be used: the wheels they were learnt beside have been
+    /// seen again today, or none were recorded (nothing to compare).
+    fn carried_usable(&self) -> bool {
+        self.wheels_confirmed || self.carried_wheels.iter().all(|r| r.is_nan())
+    }
+
+    /// One estimate's radius ratios (NaN where the estimator has none), which of them are
+    /// calibrated, and which are the estimator's carried ones not yet checked today (skipped:
+    /// they say what its file says).
     pub fn observe_wheels(
         &mut self,
         radius_ratio: &[f64; N_WHEELSETS],
         calibrated: &[bool; N_WHEELSETS],
+        carried: &[bool; N_WHEELSETS],
     ) {
         for (i, (&r, &calibrated)) in radius_ratio.iter().zip(calibrated).enumerate() {
-            if !r.is_finite() {
+            if !r.is_finite() || carried[i] {
                 continue;
             }
             let tolerance = if calibrated {
@@ -225,6 +249,8 @@ impl LawCalibration {
                     }
                 }
                 self.carried_wheels = [f64::NAN; N_WHEELSETS];
+            } else if self.carried_wheels[i].is_finite() {
+                self.wheels_confirmed = true;
             }
         }
     }
@@ -255,12 +281,25 @@ impl LawCalibration {
     }
 
     /// Axle `i`'s offset: today's once learnt from enough windows, or the carried one while
-    /// its σ is the smaller.
+    /// its σ is the smaller. What is kept for the next run; [`LawCalibration::offset_in_use`]
+    /// is what judges.
     pub fn offset(&self, i: usize) -> Option<CreepageOffset> {
+        self.best(i, self.carried[i])
+    }
+
+    /// [`LawCalibration::offset`] without a carried offset whose wheels have not yet been
+    /// confirmed ([`LawCalibration::carry_wheels`]): the offset the axle's creepage is taken
+    /// at.
+    pub fn offset_in_use(&self, i: usize) -> Option<CreepageOffset> {
+        self.best(i, self.carried[i].filter(|_| self.carried_usable()))
+    }
+
+    /// Today's offset or `carried`, the one with the smaller σ.
+    fn best(&self, i: usize, carried: Option<CreepageOffset>) -> Option<CreepageOffset> {
         let today = self
             .today(i)
             .filter(|o| o.windows >= self.config.min_windows.max(1));
-        match (today, self.carried[i]) {
+        match (today, carried) {
             (Some(t), Some(c)) if c.sd < t.sd => Some(c),
             (t, c) => t.or(c),
         }
@@ -557,32 +596,50 @@ mod tests {
         };
         let nan = f64::NAN;
         let learnt_beside = [0.992_178, 1.005_412, nan, nan];
-        // The same wheels, within the first tier's bias: kept, and the wheels remembered.
         let (calibrated, first_seconds) = ([true, true, false, false], [false; N_WHEELSETS]);
+        let (todays, estimators_file) = ([false; N_WHEELSETS], [true, true, false, false]);
+        // Kept but not used until today's wheels are seen: the estimator's own carried
+        // radius (from the same file, maybe another vehicle's) confirms nothing, whatever it is.
         let mut c = carried(learnt_beside);
-        c.observe_wheels(&[nan; N_WHEELSETS], &first_seconds);
-        // Not yet calibrated: within 2e-3; then calibrated: within 2e-4.
-        c.observe_wheels(&[0.992_178 + 1.9e-3, nan, nan, nan], &first_seconds);
-        c.observe_wheels(&[0.992_178 + 1.5e-4, nan, nan, nan], &calibrated);
+        c.observe_wheels(&[nan; N_WHEELSETS], &first_seconds, &todays);
+        c.observe_wheels(&learnt_beside, &calibrated, &estimators_file);
+        c.observe_wheels(&[0.95, 1.05, nan, nan], &calibrated, &estimators_file);
+        assert!(c.offset(2).is_some_and(|o| o.carried) && c.offset_in_use(2).is_none());
+        assert!(!c.carried_rejected(2) && c.wheels()[..2] == learnt_beside[..2]);
+        // The same wheels, within the first tier's bias: used from then on, and the wheels
+        // remembered. Not yet calibrated: within 2e-3; then calibrated: within 2e-4.
+        c.observe_wheels(
+            &[0.992_178 + 1.9e-3, nan, nan, nan],
+            &first_seconds,
+            &todays,
+        );
+        assert!(c.offset_in_use(2).is_some_and(|o| o.carried));
+        c.observe_wheels(&[0.992_178 + 1.5e-4, nan, nan, nan], &calibrated, &todays);
         c.observe_wheels(
             &[0.992_178 - 1e-5, 1.005_412 - 1.9e-4, nan, nan],
             &calibrated,
+            &todays,
         );
-        assert!(c.offset(2).is_some_and(|o| o.carried) && c.offset(3).is_some());
+        assert!(c.offset_in_use(2).is_some_and(|o| o.carried) && c.offset_in_use(3).is_some());
         assert_eq!(c.wheels()[..2], [0.992_178 - 1e-5, 1.005_412 - 1.9e-4]);
         assert!(c.wheels()[2].is_nan());
         // FR turned on the lathe (1e-3 smaller): every carried offset goes.
-        c.observe_wheels(&[0.992_178, 1.004_412, nan, nan], &calibrated);
+        c.observe_wheels(&[0.992_178, 1.004_412, nan, nan], &calibrated, &todays);
         assert!(c.offset(2).is_none() && c.offset(3).is_none());
         assert!(c.carried_rejected(2) && c.carried_rejected(3) && !c.carried_rejected(0));
         // Another vehicle's wheels, seen before the radius is calibrated.
         let mut c = carried(learnt_beside);
-        c.observe_wheels(&[0.992_178 + 2.5e-3, nan, nan, nan], &first_seconds);
+        c.observe_wheels(
+            &[0.992_178 + 2.5e-3, nan, nan, nan],
+            &first_seconds,
+            &todays,
+        );
         assert!(c.offset(2).is_none() && c.carried_rejected(3));
-        // Without recorded wheels nothing is compared.
+        // Without recorded wheels nothing is compared, and the offsets are used at once.
         let mut c = carried([nan; N_WHEELSETS]);
-        c.observe_wheels(&[0.95, 1.05, nan, nan], &calibrated);
-        assert!(c.offset(2).is_some() && !c.carried_rejected(2));
+        assert!(c.offset_in_use(2).is_some());
+        c.observe_wheels(&[0.95, 1.05, nan, nan], &calibrated, &todays);
+        assert!(c.offset_in_use(2).is_some() && !c.carried_rejected(2));
     }
 
     #[test]

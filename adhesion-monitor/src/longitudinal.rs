@@ -356,7 +356,7 @@ impl LongitudinalEvidence {
         let track = but_radius?;
         let i = w.index();
         if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED)
-            && self.calibration.offset(i).is_none()
+            && self.calibration.offset_in_use(i).is_none()
         {
             return Err(Unknown::NotCalibrated);
         }
@@ -426,7 +426,7 @@ impl LongitudinalEvidence {
         let c = &self.config;
         let i = w.index();
         let force = e.force[i].abs();
-        let (creepage, creepage_sd) = match self.calibration.offset(i) {
+        let (creepage, creepage_sd) = match self.calibration.offset_in_use(i) {
             Some(o) if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED) => {
                 (e.creepage[i] - o.offset, e.creepage_sd[i].hypot(o.sd))
             }
@@ -453,8 +453,11 @@ impl LongitudinalEvidence {
     /// Add one sample; at the end of each window, every axle's judgement.
     pub fn push(&mut self, e: &LongitudinalSample) -> Option<[AxleJudgement; N_WHEELSETS]> {
         let end = *self.window_end.get_or_insert(e.t + self.config.window_s);
+        let carried = e
+            .axle_health
+            .map(|h| h.contains(AxleHealth::RADIUS_CARRIED));
         self.calibration
-            .observe_wheels(&e.radius_ratio, &e.radius_calibrated);
+            .observe_wheels(&e.radius_ratio, &e.radius_calibrated, &carried);
         for w in Wheelset::ALL {
             let i = w.index();
             let but_radius = self.usable_but_radius(e, w);

@@ -439,7 +439,7 @@ fn unknown_s(stderr: &str, w: &str, reason: &str) -> f64 {
 fn the_calibration_is_carried_from_one_run_of_a_vehicle_to_the_next_and_a_bad_file_is_named() {
     // Day one, 150 s of `line`: the trailer axles' radii learnt free rolling, the motored
     // axles' offsets against the law while braking; both written. Day two, its first 30 s
-    // (the start's traction): judged from the first window instead of `not_calibrated`.
+    // (the start's traction): judged from the first second instead of `not_calibrated`.
     let dir = TestDir::new("mon-cli", "carried");
     let first = line_day(&dir, "1002", "150");
     assert!(first.contains("no calibration state at"), "{first}");
@@ -462,14 +462,25 @@ fn the_calibration_is_carried_from_one_run_of_a_vehicle_to_the_next_and_a_bad_fi
         carried.contains("creepage offsets carried from"),
         "{carried}"
     );
-    // The start is traction, on the motored axles alone.
+    // The estimator flags the trailer axles' carried radii until their first second of free
+    // rolling has checked them (bit 8 of `axle_health`), and the monitor waits for that.
+    let estimates = std::fs::read_to_string(dir.join("est.csv")).unwrap();
+    let mut rows = estimates.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    let column = header.iter().position(|c| *c == "axle_health_FF").unwrap();
+    let carried_flag: Vec<bool> = rows
+        .map(|r| r.split(',').nth(column).unwrap().parse::<u8>().unwrap() & 8 != 0)
+        .collect();
+    assert!(carried_flag[0] && !carried_flag[carried_flag.len() - 1]);
+    // The start is traction, on the motored axles alone: judged from the trailer axles'
+    // first radius of the day (1 s of free rolling) instead of after 50 braking windows.
     for w in ["RF", "RR"] {
         let (before, after) = (
             unknown_s(&uncarried, w, "not_calibrated"),
             unknown_s(&carried, w, "not_calibrated"),
         );
         assert!(
-            before > 5.0 && after == 0.0,
+            before > 5.0 && after <= 1.5,
             "{w}: {before} s, {after} s\n{carried}"
         );
         assert!(unknown_s(&carried, w, "dry") > 5.0, "{carried}");

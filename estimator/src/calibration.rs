@@ -388,6 +388,12 @@ impl RadiusCalibration {
         }
     }
 
+    /// Whether axle `w`'s ratio is a carried one that this run's free rolling has not yet
+    /// checked ([`shm_types::AxleHealth::RADIUS_CARRIED`]).
+    pub fn carried_unchecked(&self, w: Wheelset) -> bool {
+        self.carried[w.index()].is_some() && self.learnt(w).is_none()
+    }
+
     /// Axle `w`'s ratio from this run's frames alone.
     fn learnt(&self, w: Wheelset) -> Option<RadiusRatio> {
         let i = w.index();
@@ -532,13 +538,17 @@ mod tests {
         // Before min_frames nothing of this run's: FR's carried radius still stands.
         until(&mut c, settings.min_frames - 1);
         assert!(c.ratio(Wheelset::FR).is_some_and(|r| r.carried));
+        assert!(c.carried_unchecked(Wheelset::FF) && c.carried_unchecked(Wheelset::FR));
+        assert!(!c.carried_unchecked(Wheelset::RF), "nothing carried");
         // Then this run's contradicts it by 1e-3 against σ of 5e-5: dropped at once.
         until(&mut c, settings.min_frames);
         assert!(c.carried_rejected(Wheelset::FR) && !c.carried_rejected(Wheelset::FF));
         let fr = c.ratio(Wheelset::FR).unwrap();
         assert!(!fr.carried && (fr.radius - q[1]).abs() < 2e-4, "{fr:?}");
-        // FF keeps the carried radius while its σ is the smaller, then takes this run's.
+        // FF keeps the carried radius while its σ is the smaller, checked now; then takes
+        // this run's.
         assert!(c.ratio(Wheelset::FF).is_some_and(|r| r.carried));
+        assert!(!c.carried_unchecked(Wheelset::FF) && !c.carried_unchecked(Wheelset::FR));
         until(&mut c, 60_000);
         let ff = c.ratio(Wheelset::FF).unwrap();
         assert!(

@@ -687,6 +687,13 @@ impl LongitudinalEstimator {
         self.fit.update(&phi, y, noise);
     }
 
+    /// The covariance of axles `a`'s and `b`'s fitted torque gains (the variance for
+    /// `a == b`): where two axles always see the same torque only their sum is learnt, and
+    /// the two are strongly anticorrelated.
+    pub fn torque_gain_covariance(&self, a: Wheelset, b: Wheelset) -> f64 {
+        self.fit.p[a.index()][b.index()]
+    }
+
     /// Axle `w`'s torque gain as fitted: the true torque over the reading.
     pub fn torque_gain(&self, w: Wheelset) -> Fitted {
         Fitted {

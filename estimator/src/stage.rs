@@ -311,7 +311,11 @@ impl EstimatorStage {
             l.force_sd[i] = a.force_sd;
             l.creepage[i] = a.creepage;
             l.creepage_sd[i] = a.creepage_sd;
-            l.axle_health[i] = a.health.bits();
+            let mut health = a.health;
+            if calibration.carried_unchecked(w) {
+                health |= AxleHealth::RADIUS_CARRIED;
+            }
+            l.axle_health[i] = health.bits();
         }
         l.speed_scale = longitudinal.speed_scale().map_or(f64::NAN, |s| s.scale);
         rec.health &= !EstimateHealth::LONGITUDINAL_UNOBSERVED.bits();

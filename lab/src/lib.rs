@@ -184,3 +184,69 @@ impl LabMonitor {
         self.push(&EstimateInput::from_record(e))
     }
 }
+
+/// The estimator's radius calibration and longitudinal estimation (onboard channels) over a
+/// route run, frame by frame, as the estimator's stage runs them, with the truth's gradient.
+pub struct OnboardEstimation {
+    /// Each axle's radius from free rolling.
+    pub calibration: estimator::calibration::RadiusCalibration,
+    /// F_x and ξ̄_x per axle.
+    pub longitudinal: estimator::longitudinal::LongitudinalEstimator,
+}
+
+impl OnboardEstimation {
+    /// With the default settings for the vehicle `params`.
+    pub fn new(params: &vehicle_model::VehicleParams) -> Self {
+        OnboardEstimation {
+            calibration: estimator::calibration::RadiusCalibration::new(
+                estimator::calibration::CalibrationSettings::default(),
+            ),
+            longitudinal: estimator::longitudinal::LongitudinalEstimator::new(
+                params,
+                estimator::longitudinal::LongitudinalSettings::default(),
+            ),
+        }
+    }
+
+    /// One sample of a route run: its frame, the radii used, and each axle's estimate;
+    /// `None` without the longitudinal truth (not a route run).
+    pub fn step(
+        &mut self,
+        s: &vehicle_model::simulation::Sample,
+    ) -> Option<(
+        vehicle_model::sensors::Frame,
+        [Option<estimator::calibration::RadiusRatio>; vehicle_model::N_WHEELSETS],
+        [estimator::longitudinal::AxleEstimate; vehicle_model::N_WHEELSETS],
+    )> {
+        let frame = s.frame();
+        self.calibration.update(&frame);
+        let q = vehicle_model::Wheelset::ALL.map(|w| self.calibration.ratio(w));
+        let lt = s.truth.longitudinal.as_ref()?;
+        let out = self.longitudinal.update(&frame, &q, Some(lt.gradient));
+        Some((frame, q, out))
+    }
+}
+
+/// What the monitor's longitudinal evidence takes of sample `s` and its estimates `out` on
+/// `route`: the curvature within 15 m of the position (the vehicle's half length and a few
+/// metres of position error), healthy, without radius ratios on the wire.
+pub fn longitudinal_sample(
+    route: &vehicle_model::Route,
+    s: &vehicle_model::simulation::Sample,
+    out: &[estimator::longitudinal::AxleEstimate; vehicle_model::N_WHEELSETS],
+) -> adhesion_monitor::longitudinal::LongitudinalSample {
+    use vehicle_model::N_WHEELSETS;
+    adhesion_monitor::longitudinal::LongitudinalSample {
+        t: s.t,
+        speed: s.speed,
+        curvature: adhesion_monitor::longitudinal::curvature_under(route, s.position, 15.0),
+        force: out.map(|a| a.force),
+        force_sd: out.map(|a| a.force_sd),
+        creepage: out.map(|a| a.creepage),
+        creepage_sd: out.map(|a| a.creepage_sd),
+        axle_health: out.map(|a| a.health),
+        health: shm_types::EstimateHealth::empty(),
+        radius_ratio: [f64::NAN; N_WHEELSETS],
+        radius_calibrated: [false; N_WHEELSETS],
+    }
+}

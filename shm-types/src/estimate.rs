@@ -58,6 +58,11 @@ bitflags::bitflags! {
         /// monitor's calibration against the creep law makes it a creepage
         /// (`adhesion_monitor::law_calibration`).
         const NOT_CALIBRATED = 1 << 2;
+        /// The axle's radius is the one carried from an earlier run (a calibration state
+        /// file) and this run's free rolling has not yet checked it: `radius_ratio` says what
+        /// the file says, not what the wheels are. Cleared at the axle's first second of free
+        /// rolling, when the estimator compares the two (and drops a contradicted one).
+        const RADIUS_CARRIED = 1 << 3;
     }
 }
 

@@ -8,13 +8,8 @@
 //! `DRIVER=coasting`; knobs `WINDOW`, `MARGIN`, `PER_INDEPENDENT`, `MIN_FORCE`,
 //! `MAX_CURVATURE`, `TRACE`).
 
-use adhesion_monitor::longitudinal::{
-    LongitudinalConfig, LongitudinalEvidence, LongitudinalSample, Verdict, curvature_under,
-};
-use estimator::calibration::{CalibrationSettings, RadiusCalibration};
-use estimator::longitudinal::{LongitudinalEstimator, LongitudinalSettings};
+use adhesion_monitor::longitudinal::{LongitudinalConfig, LongitudinalEvidence, Verdict};
 use rayon::prelude::*;
-use shm_types::EstimateHealth;
 use vehicle_model::*;
 
 /// Decisions: the four levels, the three neighbouring pairs, unknown.
@@ -38,10 +33,6 @@ struct SeedResult {
     blended: f64,
 }
 
-/// Half the span of track whose curvature counts (m): the vehicle's half length and a few
-/// metres of position error.
-const HALF_SPAN: f64 = 15.0;
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (route, seeds) = lab::route_and_seeds(&args);
@@ -62,8 +53,7 @@ fn main() {
         .map(|&seed| {
             let params = VehicleParams::ward2011();
             let mut sim = lab::onboard_simulation(&route, seed);
-            let mut c = RadiusCalibration::new(CalibrationSettings::default());
-            let mut l = LongitudinalEstimator::new(&params, LongitudinalSettings::default());
+            let mut estimation = lab::OnboardEstimation::new(&params);
             let mut evidence = LongitudinalEvidence::new(&params, law, config);
             let mut tally: Tally = [[0.0; 8]; 4];
             let mut truth_level = [[0usize; 4]; N_WHEELSETS];
@@ -73,11 +63,8 @@ fn main() {
             let mut blended = 0.0;
             let mut used = Vec::new();
             for s in sim.by_ref() {
-                let frame = s.frame();
-                c.update(&frame);
-                let q = Wheelset::ALL.map(|w| c.ratio(w));
+                let Some((_, _, out)) = estimation.step(&s) else { continue };
                 let Some(lt) = s.truth.longitudinal else { continue };
-                let out = l.update(&frame, &q, Some(lt.gradient));
                 let trace_from = lab::env_number("TRACE_T", f64::INFINITY);
                 if s.t >= trace_from && s.t < trace_from + 3.0 && s.seq % 100 == 0 {
                     let k = lab::env_number("TRACE_AXLE", 0.0) as usize;
@@ -89,19 +76,7 @@ fn main() {
                         lt.torque[k], lt.protection_active[k]
                     );
                 }
-                let sample = LongitudinalSample {
-                    t: s.t,
-                    speed: s.speed,
-                    curvature: curvature_under(&route, s.position, HALF_SPAN),
-                    force: out.map(|a| a.force),
-                    force_sd: out.map(|a| a.force_sd),
-                    creepage: out.map(|a| a.creepage),
-                    creepage_sd: out.map(|a| a.creepage_sd),
-                    axle_health: out.map(|a| a.health),
-                    health: EstimateHealth::empty(),
-                    radius_ratio: [f64::NAN; N_WHEELSETS],
-                    radius_calibrated: [false; N_WHEELSETS],
-                };
+                let sample = lab::longitudinal_sample(&route, &s, &out);
                 for w in Wheelset::ALL {
                     let i = w.index();
                     if evidence.usable(&sample, w).is_ok() {
