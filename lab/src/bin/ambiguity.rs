@@ -11,8 +11,8 @@
 //! unidentified while the torques are equal, cancels), at their mean creepage after the law's
 //! offsets (σ the mean of theirs: as if fully correlated). Scored per frame as one sample, on
 //! straight track; per window, the levels within the margin. Printed: the pair's verdict in
-//! the windows the product left `ambiguous` on both motored axles, and its wrong levels in
-//! all of them. A lab estimate, not the product.
+//! the windows the product left `ambiguous` on both motored axles, by the pair's mean force,
+//! and its wrong levels in all of them. A lab estimate, not the product.
 //! `CREEP_LAW=polach2005 SCHEDULE=wet cargo run --release -p lab --bin ambiguity -- line 1`.
 
 use std::collections::BTreeMap;
@@ -47,7 +47,7 @@ fn main() {
     let mut force_check = (0.0f64, 0.0f64, 0u64);
     // The motored pair: held letters → seconds, in windows both axles left ambiguous; and
     // windows whose pair verdict is one level, right or wrong.
-    let mut pair_in_ambiguous: BTreeMap<String, f64> = BTreeMap::new();
+    let mut pair_in_ambiguous: BTreeMap<(u32, String), f64> = BTreeMap::new();
     let (mut pair_right, mut pair_wrong) = (0.0f64, 0.0f64);
     let patch = vehicle_model::polach::ContactPatch::new(&params);
     let levels = AdhesionLevel::ALL.map(|l| law.params(l));
@@ -57,7 +57,7 @@ fn main() {
         let mut estimation = lab::OnboardEstimation::new(&params);
         let mut evidence = LongitudinalEvidence::new(&params, law, config);
         let mut sums = [WindowSums::default(); N_WHEELSETS];
-        let mut pair = ([0.0f64; 4], 0u32, [0u32; 4]);
+        let mut pair = ([0.0f64; 4], 0u32, [0u32; 4], 0.0f64);
         for s in sim.by_ref() {
             let Some((frame, _, out)) = estimation.step(&s) else {
                 continue;
@@ -126,13 +126,14 @@ fn main() {
                         point.loss(&patch, adh, config.huber) / config.samples_per_independent;
                 }
                 pair.1 += 1;
+                pair.3 += force;
                 let mu0 = s.truth.adhesion[rf].mu0;
                 pair.2[AdhesionLevel::nearest(mu0) as usize] += 1;
             }
             let Some(judged) = evidence.push(&sample) else {
                 continue;
             };
-            let (pair_losses, pair_samples, pair_truth) = std::mem::take(&mut pair);
+            let (pair_losses, pair_samples, pair_truth, pair_force) = std::mem::take(&mut pair);
             if pair_samples >= config.min_samples {
                 let best = pair_losses.iter().copied().fold(f64::INFINITY, f64::min);
                 let held: Vec<usize> = (0..4)
@@ -150,7 +151,8 @@ fn main() {
                 }
                 let ambiguous = Verdict::Unknown(Unknown::Ambiguous);
                 if judged[rf].verdict == ambiguous && judged[rr].verdict == ambiguous {
-                    *pair_in_ambiguous.entry(letters).or_default() += seconds;
+                    let bin = (pair_force / f64::from(pair_samples) / 500.0) as u32;
+                    *pair_in_ambiguous.entry((bin, letters)).or_default() += seconds;
                 }
             }
             for w in Wheelset::ALL {
@@ -214,8 +216,12 @@ fn main() {
     println!(
         "the motored pair: one level right {pair_right:.1} s, wrong {pair_wrong:.1} s; in windows both axles left ambiguous, held:"
     );
-    for (held, s) in &pair_in_ambiguous {
-        println!("  {held}: {s:.1} s");
+    for ((bin, held), s) in &pair_in_ambiguous {
+        println!(
+            "  {:.1}–{:.1} kN: {held}: {s:.1} s",
+            f64::from(*bin) * 0.5,
+            f64::from(*bin + 1) * 0.5
+        );
     }
     println!("other windows on straight track: judged s, other unknown s:");
     for ((bin, law_offset), (judged, unknown)) in &other {
