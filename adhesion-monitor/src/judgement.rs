@@ -406,6 +406,7 @@ mod tests {
             confidence: 0.97,
             law_calibrated: false,
             uncalibrated_excited: false,
+            bogie_pair: false,
         }
     }
 

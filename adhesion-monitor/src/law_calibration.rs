@@ -439,6 +439,7 @@ mod tests {
             confidence,
             law_calibrated: false,
             uncalibrated_excited: false,
+            bogie_pair: false,
         }
     }
 

@@ -30,6 +30,15 @@
 //! three levels or more fit), never a low level. Curve samples do not calibrate a radius
 //! against the law.
 //!
+//! A bogie's two axles are 2.5 m apart on one rail and, motored or braked, see the same torque
+//! command: the estimator then learns only the sum of their torque gains, and each axle's
+//! force carries the unlearnt split in its σ (on `line`, wet rail at a cruising force left
+//! ambiguous for that alone). Their summed force has the split cancelled
+//! ([`LongitudinalSample::bogie_force_sd`]). So each window also scores the bogie as one
+//! point, the axles' mean force and mean creepage (their creepage σ taken as fully
+//! correlated) on straight track, and where both of its axles are `ambiguous` alone, the
+//! bogie's verdict stands for both ([`AxleJudgement::bogie_pair`]), under the same rules.
+//!
 //! Beside the level, the adhesion in use |F_x| / (2 Q) is a lower bound of μ0, slide or not:
 //! Polach's μ falls from μ0 with the slip velocity.
 //!
@@ -37,7 +46,7 @@
 
 use crate::classifier::CurvePoint;
 use crate::law_calibration::{LawCalibration, LawCalibrationConfig};
-use shm_types::{AxleHealth, EstimateHealth, ForceEstimate, UnknownReason};
+use shm_types::{AxleHealth, EstimateHealth, ForceEstimate, N_BOGIES, UnknownReason};
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
 use vehicle_model::{AdhesionLevel, ContactPatch, CreepLaw, PolachParams, Route, VehicleParams};
 
@@ -195,6 +204,9 @@ pub struct AxleJudgement {
     /// than any other reason left unused (slow, say, or with the offset used). Its
     /// lateral view is not used, just as before the law calibration.
     pub uncalibrated_excited: bool,
+    /// The verdict and its confidence are the axle's bogie's, scored as one point, the
+    /// axle being `ambiguous` alone (as was its bogie neighbour).
+    pub bogie_pair: bool,
 }
 
 /// What the evidence needs of one estimate.
@@ -214,6 +226,10 @@ pub struct LongitudinalSample {
     pub creepage: [f64; N_WHEELSETS],
     /// Its σ.
     pub creepage_sd: [f64; N_WHEELSETS],
+    /// σ of each bogie's summed F_x (N), front FF + FR and rear RF + RR, the axles' errors'
+    /// correlation included ([`shm_types::LongitudinalEstimate::bogie_force_sd`]); NaN where
+    /// unknown.
+    pub bogie_force_sd: [f64; N_BOGIES],
     /// Per-axle health.
     pub axle_health: [AxleHealth; N_WHEELSETS],
     /// The estimate's health.
@@ -248,6 +264,7 @@ impl LongitudinalSample {
             force_sd: l.force_sd,
             creepage: l.creepage,
             creepage_sd: l.creepage_sd,
+            bogie_force_sd: l.bogie_force_sd,
             axle_health: std::array::from_fn(|w| l.axle_health(w)),
             health: e.health(),
             radius_ratio: l.radius_ratio,
@@ -270,6 +287,22 @@ pub fn curvature_under(route: &Route, position: f64, half_length: f64) -> f64 {
             route.alignment_near(s, &mut piece).curvature.abs()
         })
         .fold(0.0, f64::max)
+}
+
+/// Each bogie's axles: front, rear.
+const BOGIE_AXLES: [[Wheelset; 2]; N_BOGIES] =
+    [[Wheelset::FF, Wheelset::FR], [Wheelset::RF, Wheelset::RR]];
+
+/// One axle's point of its creep curve in one sample, as the evidence uses it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct AxlePoint {
+    track: Track,
+    /// F_x (N), + forward.
+    force: f64,
+    /// ξ̄_x after the law's offset where the axle's radius has none, signed.
+    creepage: f64,
+    /// Its σ.
+    creepage_sd: f64,
 }
 
 /// The reason counted most (the last of [`Unknown::ALL`] on a tie).
@@ -317,6 +350,8 @@ pub struct LongitudinalEvidence {
     axle_load: f64,
     calibration: LawCalibration,
     windows: [Window; N_WHEELSETS],
+    /// Each bogie scored as one point.
+    bogies: [Window; N_BOGIES],
     window_end: Option<f64>,
 }
 
@@ -330,6 +365,7 @@ impl LongitudinalEvidence {
             axle_load: 2.0 * params.wheel_load(),
             calibration: LawCalibration::new(params, law, LawCalibrationConfig::default()),
             windows: [Window::default(); N_WHEELSETS],
+            bogies: [Window::default(); N_BOGIES],
             window_end: None,
         }
     }
@@ -422,31 +458,83 @@ impl LongitudinalEvidence {
         w: Wheelset,
         but_radius: Result<Track, Unknown>,
     ) -> Result<[f64; 4], Unknown> {
-        let track = self.usable_given(e, w, but_radius)?;
-        let c = &self.config;
+        let p = self.point_given(e, w, but_radius)?;
         let i = w.index();
-        let force = e.force[i].abs();
+        Ok(self.losses(p.track, &self.curve_point(e, p, e.force_sd[i])))
+    }
+
+    /// Axle `w`'s point of one sample, or why it is not used.
+    fn point_given(
+        &self,
+        e: &LongitudinalSample,
+        w: Wheelset,
+        but_radius: Result<Track, Unknown>,
+    ) -> Result<AxlePoint, Unknown> {
+        let track = self.usable_given(e, w, but_radius)?;
+        let i = w.index();
         let (creepage, creepage_sd) = match self.calibration.offset_in_use(i) {
             Some(o) if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED) => {
                 (e.creepage[i] - o.offset, e.creepage_sd[i].hypot(o.sd))
             }
             _ => (e.creepage[i], e.creepage_sd[i]),
         };
-        let point = CurvePoint {
+        Ok(AxlePoint {
+            track,
+            force: e.force[i],
+            creepage,
+            creepage_sd,
+        })
+    }
+
+    /// The curve point of `p` whose force has the estimate's σ `force_sd` (N).
+    fn curve_point(&self, e: &LongitudinalSample, p: AxlePoint, force_sd: f64) -> CurvePoint {
+        let force = p.force.abs();
+        CurvePoint {
             force,
-            sigma_force: e.force_sd[i].hypot(c.relative_error * force),
-            creepage: creepage.abs(),
-            sigma_creepage: creepage_sd,
+            sigma_force: force_sd.hypot(self.config.relative_error * force),
+            creepage: p.creepage.abs(),
+            sigma_creepage: p.creepage_sd,
             direction: (1.0, 0.0),
             speed: e.speed,
-        };
-        Ok(match track {
-            Track::Straight => self
-                .levels
-                .map(|adh| point.loss(&self.patch, &adh, c.huber)),
+        }
+    }
+
+    /// Each level's Huber loss of `point` on `track`.
+    fn losses(&self, track: Track, point: &CurvePoint) -> [f64; 4] {
+        let huber = self.config.huber;
+        match track {
+            Track::Straight => self.levels.map(|adh| point.loss(&self.patch, &adh, huber)),
             Track::Curve => self
                 .levels
-                .map(|adh| point.loss_below(&self.patch, &adh, c.huber)),
+                .map(|adh| point.loss_below(&self.patch, &adh, huber)),
+        }
+    }
+
+    /// Bogie `b`'s point of one sample from its axles' points: both on straight track,
+    /// braking or driving alike, the summed force's σ known. The mean force has half the
+    /// summed σ; the creepage σ is the mean of the axles' (as if fully correlated: the law's
+    /// offsets were learnt on the same runs).
+    fn bogie_point(
+        &self,
+        e: &LongitudinalSample,
+        b: usize,
+        points: &[Option<AxlePoint>; N_WHEELSETS],
+    ) -> Option<CurvePoint> {
+        let [a, c] = BOGIE_AXLES[b].map(|w| points[w.index()]);
+        let (a, c) = (a?, c?);
+        let sd = e.bogie_force_sd[b];
+        (a.track == Track::Straight
+            && c.track == Track::Straight
+            && a.force.signum() == c.force.signum()
+            && sd.is_finite())
+        .then(|| {
+            let mean = AxlePoint {
+                track: Track::Straight,
+                force: 0.5 * (a.force + c.force),
+                creepage: 0.5 * (a.creepage + c.creepage),
+                creepage_sd: 0.5 * (a.creepage_sd + c.creepage_sd),
+            };
+            self.curve_point(e, mean, 0.5 * sd)
         })
     }
 
@@ -458,6 +546,7 @@ impl LongitudinalEvidence {
             .map(|h| h.contains(AxleHealth::RADIUS_CARRIED));
         self.calibration
             .observe_wheels(&e.radius_ratio, &e.radius_calibrated, &carried);
+        let mut points = [None; N_WHEELSETS];
         for w in Wheelset::ALL {
             let i = w.index();
             let but_radius = self.usable_but_radius(e, w);
@@ -468,7 +557,10 @@ impl LongitudinalEvidence {
                 self.calibration
                     .add(i, e.creepage[i], e.force[i], e.force_sd[i], e.speed);
             }
-            let losses = self.losses_given(e, w, but_radius);
+            let point = self.point_given(e, w, but_radius);
+            points[i] = point.ok();
+            let losses =
+                point.map(|p| self.losses(p.track, &self.curve_point(e, p, e.force_sd[i])));
             // The sample's reason without the law's offset (None: used).
             let without_law = match (
                 but_radius,
@@ -501,16 +593,48 @@ impl LongitudinalEvidence {
                 Err(why) => window.unused[why as usize] += 1,
             }
         }
+        for (b, axles) in BOGIE_AXLES.iter().enumerate() {
+            if let Some(point) = self.bogie_point(e, b, &points) {
+                let loss = self.losses(Track::Straight, &point);
+                let window = &mut self.bogies[b];
+                for (sum, l) in window.loss.iter_mut().zip(loss) {
+                    *sum += l;
+                }
+                window.samples += 1;
+                window.law_calibrated |= axles
+                    .iter()
+                    .any(|w| e.axle_health[w.index()].contains(AxleHealth::NOT_CALIBRATED));
+            }
+        }
         if e.t < end {
             return None;
         }
         self.window_end = Some(end + self.config.window_s);
-        let judgements = std::array::from_fn(|i| {
+        let mut judgements = std::array::from_fn(|i| {
             let window = std::mem::take(&mut self.windows[i]);
             self.judge(&window)
         });
+        // The calibration against the law learns from the axles' own verdicts.
         self.calibration
             .close_window(&judgements, &e.axle_health, self.config.min_samples);
+        for (b, axles) in BOGIE_AXLES.iter().enumerate() {
+            let window = std::mem::take(&mut self.bogies[b]);
+            let ambiguous = |w: &Wheelset| {
+                judgements[w.index()].verdict == Verdict::Unknown(Unknown::Ambiguous)
+            };
+            if !axles.iter().all(ambiguous) || window.samples < self.config.min_samples.max(1) {
+                continue;
+            }
+            let bogie = self.judge(&window);
+            if !matches!(bogie.verdict, Verdict::Unknown(_)) {
+                for w in axles {
+                    let j = &mut judgements[w.index()];
+                    j.verdict = bogie.verdict;
+                    j.confidence = bogie.confidence;
+                    j.bogie_pair = true;
+                }
+            }
+        }
         Some(judgements)
     }
 
@@ -561,6 +685,7 @@ impl LongitudinalEvidence {
             },
             samples: window.samples,
             confidence,
+            bogie_pair: false,
         }
     }
 }
@@ -583,6 +708,7 @@ mod tests {
             force_sd: [150.0; N_WHEELSETS],
             creepage: [-xi; N_WHEELSETS],
             creepage_sd: [8e-5; N_WHEELSETS],
+            bogie_force_sd: [100.0; N_BOGIES],
             axle_health: [AxleHealth::empty(); N_WHEELSETS],
             health: EstimateHealth::empty(),
             radius_ratio: [f64::NAN; N_WHEELSETS],
@@ -646,6 +772,60 @@ mod tests {
             );
             assert_eq!(j[0].samples, 200);
         }
+    }
+
+    #[test]
+    fn a_bogie_whose_axles_are_ambiguous_alone_is_judged_by_its_summed_force() {
+        // Wet rail under polach2005, braking at 4.4 kN an axle (the low curve's 2.6 kN at
+        // that creepage, 1.5e-3). Each axle's force is off by the unlearnt split of its
+        // bogie's torque gains (±8 %) and its σ says so (1.5 kN); the bogie's sum is exact
+        // and its σ small (200 N).
+        let law = CreepLaw::Polach2005;
+        let at = |xi: f64, bogie_sd: f64| {
+            move |t| {
+                let mut s = on_curve(law, AdhesionLevel::Wet, xi, t);
+                for (i, share) in [1.08, 0.92, 1.08, 0.92].into_iter().enumerate() {
+                    s.force[i] *= share;
+                }
+                s.force_sd = [1500.0; N_WHEELSETS];
+                s.bogie_force_sd = [bogie_sd; N_BOGIES];
+                s
+            }
+        };
+        let split = |bogie_sd: f64| at(1.5e-3, bogie_sd);
+        let j = judge(law, split(f64::NAN));
+        assert!(
+            j.iter()
+                .all(|j| j.verdict == Verdict::Unknown(Unknown::Ambiguous) && !j.bogie_pair),
+            "{j:?}"
+        );
+        let j = judge(law, split(200.0));
+        assert!(
+            j.iter()
+                .all(|j| j.verdict == Verdict::Level(AdhesionLevel::Wet)
+                    && j.bogie_pair
+                    && j.confidence > 0.5),
+            "{j:?}"
+        );
+        // At 2.4 kN (creepage 8e-4; low 1.9 kN) the bogie narrows it to a pair.
+        let j = judge(law, at(8e-4, 200.0));
+        assert!(
+            j.iter()
+                .all(|j| j.verdict == Verdict::Pair(AdhesionLevel::Wet) && j.bogie_pair),
+            "{j:?}"
+        );
+        assert_eq!(j[0].verdict.name(), "wet_or_low");
+        // An axle judged alone keeps its own verdict, and its neighbour is not paired.
+        let j = judge(law, |t| {
+            let mut s = split(200.0)(t);
+            s.force_sd[0] = 150.0;
+            s.force[0] /= 1.08;
+            s
+        });
+        assert_eq!(j[0].verdict, Verdict::Level(AdhesionLevel::Wet));
+        assert!(!j[0].bogie_pair && !j[1].bogie_pair, "{j:?}");
+        assert_eq!(j[1].verdict, Verdict::Unknown(Unknown::Ambiguous));
+        assert!(j[2].bogie_pair && j[3].bogie_pair);
     }
 
     #[test]

@@ -375,6 +375,9 @@ pub struct LongitudinalEstimator {
     torque_force: [Option<f64>; N_WHEELSETS],
     /// Each axle's variance of F_x's lag behind its torque steps, decaying (N²).
     step_lag: [f64; N_WHEELSETS],
+    /// At the last frame, each axle's F_x variance from its own filter (N²) and its
+    /// torque reading over the radius, T_w / r0 (N per unit gain); NaN without a force.
+    force_parts: [(f64, f64); N_WHEELSETS],
     /// Both wheels' longitudinal creep coefficient 2 f11 at the initial slope (N).
     axle_slope: f64,
     speed: Option<Small<3>>,
@@ -401,6 +404,7 @@ impl LongitudinalEstimator {
             axles: [None; N_WHEELSETS],
             torque_force: [None; N_WHEELSETS],
             step_lag: [0.0; N_WHEELSETS],
+            force_parts: [(f64::NAN, f64::NAN); N_WHEELSETS],
             axle_slope: 2.0
                 * ContactPatch::new(params)
                     .initial_slope(&AdhesionLevel::Dry.params())
@@ -450,6 +454,7 @@ impl LongitudinalEstimator {
         let mut out = [AxleEstimate::NONE; N_WHEELSETS];
         let omegas = Wheelset::ALL.map(|w| frame.channel(omega_channel(w)));
         let torques = Wheelset::ALL.map(|w| frame.channel(torque_channel(w)));
+        self.force_parts = [(f64::NAN, f64::NAN); N_WHEELSETS];
         for w in Wheelset::ALL {
             let i = w.index();
             let (omega, torque) = (omegas[i], torques[i]);
@@ -527,6 +532,7 @@ impl LongitudinalEstimator {
                 e.force_sd = (axle.p[1][1] + gain_part * gain_part + self.step_lag[i])
                     .max(0.0)
                     .sqrt();
+                self.force_parts[i] = (axle.p[1][1].max(0.0), t / r);
             }
             match (calibration[i], self.speed) {
                 (Some(q), Some(speed)) if moving && q.is_calibrated() => {
@@ -692,6 +698,23 @@ impl LongitudinalEstimator {
     /// the two are strongly anticorrelated.
     pub fn torque_gain_covariance(&self, a: Wheelset, b: Wheelset) -> f64 {
         self.fit.p[a.index()][b.index()]
+    }
+
+    /// σ of the summed F_x of axles `a` and `b` at the last frame (N), NaN where either has
+    /// no force. Their filters' errors are independent; their torque-step lags are counted
+    /// as fully correlated (one traction or brake command steps both); their torque gains'
+    /// errors with the fit's covariance: where the two always see the same torque only the
+    /// gains' sum is learnt, and the sum's σ is far below either axle's
+    /// ([`AxleEstimate::force_sd`]).
+    pub fn summed_force_sd(&self, a: Wheelset, b: Wheelset) -> f64 {
+        let ((own_a, lever_a), (own_b, lever_b)) =
+            (self.force_parts[a.index()], self.force_parts[b.index()]);
+        let (i, j) = (a.index(), b.index());
+        let gains = lever_a * lever_a * self.fit.p[i][i]
+            + lever_b * lever_b * self.fit.p[j][j]
+            + 2.0 * lever_a * lever_b * self.fit.p[i][j];
+        let lag = self.step_lag[i].sqrt() + self.step_lag[j].sqrt();
+        (own_a + own_b + gains.max(0.0) + lag * lag).sqrt()
     }
 
     /// Axle `w`'s torque gain as fitted: the true torque over the reading.
@@ -952,10 +975,18 @@ mod tests {
             gain: [0.9, 1.12, 0.95, 1.05],
             ..Braking::exact()
         };
-        // The same torque reading on every axle: the forces differ by the gains alone.
+        // The same torque reading on a bogie's two axles: their forces differ by the gains
+        // alone. For the first 10 s the rear (motored) bogie alone, as in electric braking;
+        // then all four, as with the friction brake.
         let read = 2.5e3;
         let r0 = b.params.geometry.rolling_radius;
-        let frames = b.frames(30.0, |_, w| -read * b.gain[w] / r0);
+        let frames = b.frames(30.0, |t, w| {
+            if t < 10.0 && w < 2 {
+                0.0
+            } else {
+                -read * b.gain[w] / r0
+            }
+        });
         let mut l = estimator();
         let mut last = [AxleEstimate::NONE; N_WHEELSETS];
         for (f, _) in &frames {
@@ -978,6 +1009,30 @@ mod tests {
                 w.name()
             );
         }
+        // A bogie's summed force: its axles' split cancels and the bogies' split was learnt
+        // while the rear one braked alone, so its σ is below half of either axle's and still
+        // covers its error; summed as if independent it would be √2 times theirs.
+        for (a, b) in [(Wheelset::FF, Wheelset::FR), (Wheelset::RF, Wheelset::RR)] {
+            let (ea, eb) = (last[a.index()], last[b.index()]);
+            let sd = l.summed_force_sd(a, b);
+            let error = ea.force + eb.force - truth[a.index()] - truth[b.index()];
+            assert!(
+                sd < 0.5 * ea.force_sd.min(eb.force_sd) && error.abs() < 3.0 * sd,
+                "{}+{}: σ {sd} against {} and {}, error {error}",
+                a.name(),
+                b.name(),
+                ea.force_sd,
+                eb.force_sd
+            );
+        }
+        // Without a force on one axle, no sum.
+        let f = frames.last().unwrap().0;
+        let mut values = f.values;
+        values[torque_channel(Wheelset::RR)] = f64::NAN;
+        let missing = Frame::new(f.seq + 1, f.t + 1e-3, f.speed, f.position, &values);
+        l.update(&missing, &[None; N_WHEELSETS], Some(0.0));
+        assert!(l.summed_force_sd(Wheelset::RF, Wheelset::RR).is_nan());
+        assert!(l.summed_force_sd(Wheelset::FF, Wheelset::FR).is_finite());
     }
 
     #[test]

@@ -13,15 +13,17 @@
 //! radius calibration: `radius_ratio_*` (r_w (1 + k) / r0, NaN until learnt) and
 //! `calibrated` (bit w: axle w converged), and its longitudinal estimate: `Fx_*` (N, + forward)
 //! and `sd_Fx_*`, `xi_x_mean_*` (ξ̄_x, + traction) and `sd_xi_x_mean_*`, `axle_health_*` (bit
-//! set: 1 tachometer failed, 2 torque missing, 4 not calibrated), `speed_scale` (the radar's
-//! reading over the true speed, from the position fixes) and `tgamma_*` (Tγ, J/m; NaN where
-//! the sensor set does not observe it). The longitudinal names are the truth file's. `*` is a
+//! set: 1 tachometer failed, 2 torque missing, 4 not calibrated, 8 radius carried),
+//! `speed_scale` (the radar's reading over the true speed, from the position fixes),
+//! `tgamma_*` (Tγ, J/m; NaN where the sensor set does not observe it), and
+//! `sd_Fx_bogie_front` and `sd_Fx_bogie_rear` (N: the σ of each bogie's summed F_x; a file
+//! without them reads as NaN). The longitudinal names are the truth file's. `*` is a
 //! wheelset, FF FR RF RR. Readers need `t`, `seq`, `F_*`, `M_*` and `xi_y_*`; the rest is optional (a file
 //! without the smoothing columns reads as not smoothed).
 
 use std::io::{BufRead, Write};
 
-use shm_types::{ForceEstimate, SmoothedForces, SmoothingStatus};
+use shm_types::{ForceEstimate, N_BOGIES, SmoothedForces, SmoothingStatus};
 use vehicle_model::body::{N_MECH, N_WHEELSETS, Wheelset, mechanical_state_names};
 
 use crate::error::{FileError, Problem};
@@ -52,8 +54,12 @@ pub fn estimate_columns() -> Vec<String> {
     }
     c.push("speed_scale".into());
     c.extend(per_wheelset("tgamma"));
+    c.extend(BOGIE_FORCE_SD.map(String::from));
     c
 }
+
+/// The columns of [`shm_types::LongitudinalEstimate::bogie_force_sd`].
+const BOGIE_FORCE_SD: [&str; N_BOGIES] = ["sd_Fx_bogie_front", "sd_Fx_bogie_rear"];
 
 /// Append one estimate as a CSV row (with newline), exact round-trip numbers.
 pub fn push_row(out: &mut String, e: &ForceEstimate) {
@@ -102,7 +108,10 @@ pub fn push_row(out: &mut String, e: &ForceEstimate) {
         out.push(',');
         push_u64(out, u64::from(h));
     }
-    for &v in std::iter::once(&l.speed_scale).chain(&l.wear_number) {
+    for &v in std::iter::once(&l.speed_scale)
+        .chain(&l.wear_number)
+        .chain(&l.bogie_force_sd)
+    {
         out.push(',');
         push_f64(out, v);
     }
@@ -165,6 +174,7 @@ struct Layout {
     axle_health: Option<[usize; N_WHEELSETS]>,
     speed_scale: Option<usize>,
     wear_number: Option<[usize; N_WHEELSETS]>,
+    bogie_force_sd: [Option<usize>; N_BOGIES],
 }
 
 #[derive(Clone, Debug)]
@@ -242,6 +252,7 @@ impl<R: BufRead> EstimateReader<R> {
             axle_health: per_opt("axle_health"),
             speed_scale: table.index_of("speed_scale"),
             wear_number: per_opt("tgamma"),
+            bogie_force_sd: BOGIE_FORCE_SD.map(|n| table.index_of(n)),
         };
         Ok(EstimateReader {
             table,
@@ -310,6 +321,7 @@ impl<R: BufRead> EstimateReader<R> {
                     .axle_health
                     .map_or([0; N_WHEELSETS], |c| c.map(|i| row[i] as u8)),
                 wear_number: opt(l.wear_number),
+                bogie_force_sd: l.bogie_force_sd.map(|c| c.map_or(f64::NAN, |i| row[i])),
             },
             ..ForceEstimate::EMPTY
         };
@@ -348,8 +360,9 @@ mod tests {
                 force_sd: std::array::from_fn(|i| 100.0 * v(i + 74)),
                 creepage: std::array::from_fn(|i| -1e-3 * v(i + 78)),
                 creepage_sd: std::array::from_fn(|i| 1e-4 * v(i + 82)),
-                axle_health: [0, 1, 2, 4],
+                axle_health: [0, 1, 2, 12],
                 speed_scale: 1.0 + v(90),
+                bogie_force_sd: [40.0 * v(91), 30.0 * v(92)],
                 ..shm_types::LongitudinalEstimate::UNOBSERVED
             },
             smoothed: SmoothedForces {

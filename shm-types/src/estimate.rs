@@ -2,7 +2,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::{N_MECH, N_WHEELSETS, wire_enum};
+use crate::{N_BOGIES, N_MECH, N_WHEELSETS, wire_enum};
 
 bitflags::bitflags! {
     /// Health of an estimate.
@@ -159,6 +159,12 @@ pub struct LongitudinalEstimate {
     pub axle_health: [u8; N_WHEELSETS],
     /// Wear number Tγ per wheelset, both wheels (J/m).
     pub wear_number: [f64; N_WHEELSETS],
+    /// Standard deviation of each bogie's summed F_x (N): front FF + FR, rear RF + RR, their
+    /// errors' correlation included. Where a bogie's two axles see the same torque only the
+    /// sum of their torque gains is learnt: each axle's σ then carries the unlearnt split,
+    /// which cancels in the sum, so this is far below either axle's σ. NaN where either
+    /// axle has no force.
+    pub bogie_force_sd: [f64; N_BOGIES],
 }
 
 impl LongitudinalEstimate {
@@ -178,13 +184,14 @@ impl LongitudinalEstimate {
         calibrated: 0,
         axle_health: [0; N_WHEELSETS],
         wear_number: [f64::NAN; N_WHEELSETS],
+        bogie_force_sd: [f64::NAN; N_BOGIES],
     };
 }
 
 /// The estimate after one frame.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("creepforce::ForceEstimate::v3")]
+#[type_name("creepforce::ForceEstimate::v4")]
 pub struct ForceEstimate {
     /// [`crate::WIRE_VERSION`].
     pub version: u32,

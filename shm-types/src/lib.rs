@@ -37,10 +37,13 @@ pub use service::{ServiceSettings, Stream, service_name, settings};
 pub use summary::AdhesionSummary;
 
 /// Version of the wire types; bump on any layout change (the type names change with it).
-pub const WIRE_VERSION: u32 = 3;
+pub const WIRE_VERSION: u32 = 4;
 
 /// Wheelsets per vehicle (FF, FR, RF, RR).
 pub const N_WHEELSETS: usize = 4;
+
+/// Bogies per vehicle (front: FF, FR; rear: RF, RR).
+pub const N_BOGIES: usize = 2;
 
 /// Mechanical states carried by an estimate (eq 55 order).
 pub const N_MECH: usize = 28;
@@ -134,12 +137,12 @@ mod tests {
         assert_eq!(offset_of!(SensorFrame, source_epoch), 64);
         assert_eq!(offset_of!(SensorFrame, values), 72);
         assert_eq!(size_of::<SmoothedForces>(), 120);
-        assert_eq!(size_of::<LongitudinalEstimate>(), 208);
+        assert_eq!(size_of::<LongitudinalEstimate>(), 224);
         assert_eq!(offset_of!(ForceEstimate, force), 72);
         assert_eq!(offset_of!(ForceEstimate, states), 232);
         assert_eq!(offset_of!(ForceEstimate, smoothed), 456);
         assert_eq!(offset_of!(ForceEstimate, longitudinal), 576);
-        assert_eq!(size_of::<ForceEstimate>(), 840);
+        assert_eq!(size_of::<ForceEstimate>(), 856);
         assert_eq!(size_of::<AdhesionAlert>(), 168);
         assert_eq!(offset_of!(AdhesionAlert, wheelset_levels), 112);
         assert_eq!(offset_of!(AdhesionAlert, wheelset_reasons), 128);
@@ -159,7 +162,7 @@ mod tests {
         );
         assert_eq!(
             unsafe { ForceEstimate::type_name() },
-            "creepforce::ForceEstimate::v3"
+            "creepforce::ForceEstimate::v4"
         );
         assert_eq!(
             unsafe { AdhesionAlert::type_name() },

@@ -12,7 +12,11 @@
 //! offsets (σ the mean of theirs: as if fully correlated). Scored per frame as one sample, on
 //! straight track; per window, the levels within the margin. Printed: the pair's verdict in
 //! the windows the product left `ambiguous` on both motored axles, by the pair's mean force,
-//! and its wrong levels in all of them. A lab estimate, not the product.
+//! and its wrong levels in all of them. A lab estimate, the one that led to the product's
+//! bogie judgement (`adhesion_monitor::longitudinal`, `AxleJudgement::bogie_pair`), which now
+//! takes the summed force's σ from the estimate (`bogie_force_sd`) and judges both bogies: the
+//! product's verdicts this program reads already hold it, so the windows it finds `ambiguous`
+//! are those the bogie judgement left so too.
 //! `CREEP_LAW=polach2005 SCHEDULE=wet cargo run --release -p lab --bin ambiguity -- line 1`.
 
 use std::collections::BTreeMap;
@@ -65,7 +69,7 @@ fn main() {
             let Some(lt) = s.truth.longitudinal else {
                 continue;
             };
-            let sample = lab::longitudinal_sample(&route, &s, &out);
+            let sample = lab::longitudinal_sample(&route, &s, &out, &estimation.longitudinal);
             for w in Wheelset::ALL {
                 let i = w.index();
                 if let Ok(losses) = evidence.sample_losses(&sample, w) {

@@ -76,7 +76,7 @@ fn main() {
                         lt.torque[k], lt.protection_active[k]
                     );
                 }
-                let sample = lab::longitudinal_sample(&route, &s, &out);
+                let sample = lab::longitudinal_sample(&route, &s, &out, &estimation.longitudinal);
                 for w in Wheelset::ALL {
                     let i = w.index();
                     if evidence.usable(&sample, w).is_ok() {
