@@ -40,6 +40,9 @@ pub enum Source {
     None,
     /// The axle's longitudinal force and creepage.
     Longitudinal,
+    /// Its bogie's, scored as one point: the axle was `ambiguous` alone
+    /// ([`AxleJudgement::bogie_pair`]).
+    Bogie,
     /// The lateral creep forces and creepages (full-state sensors).
     Lateral,
     /// Both, agreeing.
@@ -52,6 +55,7 @@ impl Source {
         match self {
             Source::None => "none",
             Source::Longitudinal => "longitudinal",
+            Source::Bogie => "bogie",
             Source::Lateral => "lateral",
             Source::Both => "both",
         }
@@ -291,13 +295,18 @@ impl Fusion {
         });
         let lat_set = self.lateral_set(w, lateral, at);
         let in_use = lon.adhesion_in_use;
+        let lon_source = if lon.bogie_pair {
+            Source::Bogie
+        } else {
+            Source::Longitudinal
+        };
         let (set, confidence, source) = match (lon_set, lat_set) {
             (Ok((a, pa)), Some((b, pb))) if a & b != 0 => (a & b, pa.max(pb), Source::Both),
             (Ok((a, pa)), Some(_)) => {
                 self.conflicts += 1;
-                (a, pa, Source::Longitudinal)
+                (a, pa, lon_source)
             }
-            (Ok((a, pa)), None) => (a, pa, Source::Longitudinal),
+            (Ok((a, pa)), None) => (a, pa, lon_source),
             (Err(_), Some((b, pb))) => (b, pb, Source::Lateral),
             (Err(why), None) => {
                 let mut j = WheelsetJudgement::unknown(why.reason());
@@ -339,12 +348,15 @@ pub struct JudgementTally {
     levels: [[u32; 8]; N_WHEELSETS],
     /// Windows per wheelset, per [`UnknownReason::ALL`] entry.
     unknown: [[u32; 7]; N_WHEELSETS],
+    /// Windows per wheelset judged from its bogie ([`Source::Bogie`]).
+    bogie: [u32; N_WHEELSETS],
 }
 
 impl JudgementTally {
     /// Count one window.
     pub fn record(&mut self, j: &VehicleJudgement) {
         for (i, w) in j.wheelsets.iter().enumerate() {
+            self.bogie[i] += u32::from(w.source == Source::Bogie);
             if w.level == AdhesionLevel::Unknown {
                 let k = UnknownReason::ALL.iter().position(|r| *r == w.reason);
                 self.unknown[i][k.unwrap_or(0)] += 1;
@@ -356,7 +368,8 @@ impl JudgementTally {
 
     /// One line per wheelset, windows of `window_s` seconds: `FF: low 7.6 s, dry_or_wet
     /// 16.0 s, unknown 60.2 s (no_excitation 50.0 s, in_curve 10.2 s)`, levels with no time
-    /// left out.
+    /// left out, and after the levels the time judged from the wheelset's bogie (`wet 3.4 s, of
+    /// which from its bogie 3.0 s`).
     pub fn lines(&self, window_s: f64) -> Vec<String> {
         let secs = |n: u32| f64::from(n) * window_s;
         Wheelset::ALL
@@ -369,6 +382,12 @@ impl JudgementTally {
                     .filter(|(_, n)| **n > 0)
                     .map(|(l, n)| format!("{} {:.1} s", l.name(), secs(*n)))
                     .collect();
+                if self.bogie[i] > 0 {
+                    parts.push(format!(
+                        "of which from its bogie {:.1} s",
+                        secs(self.bogie[i])
+                    ));
+                }
                 let unknown: u32 = self.unknown[i].iter().sum();
                 if unknown > 0 {
                     let why: Vec<String> = UnknownReason::ALL
@@ -461,6 +480,40 @@ mod tests {
             (AdhesionLevel::Low, Source::Longitudinal)
         );
         assert_eq!(f.conflicts(), 1);
+        // The same from the axle's bogie: said so.
+        let bogie = AxleJudgement {
+            bogie_pair: true,
+            ..axle(Verdict::Level(Level::Low), 0.05)
+        };
+        let j = f.fuse(Wheelset::FF, &bogie, None, TANGENT);
+        assert_eq!((j.level, j.source), (AdhesionLevel::Low, Source::Bogie));
+        assert_eq!(j.source.name(), "bogie");
+        // The summary says how much of a wheelset's judged time came from its bogie.
+        let mut tally = JudgementTally::default();
+        let mut wheelsets = [WheelsetJudgement::unknown(UnknownReason::NoExcitation); N_WHEELSETS];
+        wheelsets[0] = j;
+        let window = VehicleJudgement {
+            t: 0.2,
+            seq: 200,
+            position: f64::NAN,
+            position_sd: f64::NAN,
+            speed: 30.0,
+            wheelsets,
+        };
+        tally.record(&window);
+        wheelsets[0].source = Source::Longitudinal;
+        tally.record(&VehicleJudgement {
+            wheelsets,
+            ..window
+        });
+        assert_eq!(
+            tally.lines(0.2)[0],
+            "FF: low 0.4 s, of which from its bogie 0.2 s"
+        );
+        assert_eq!(
+            tally.lines(0.2)[1],
+            "FR: unknown 0.4 s (no_excitation 0.4 s)"
+        );
         // An unsure lateral view (p_low 0.9: one wheelset's low needs 0.99) is not used.
         let unsure = LateralView {
             level: Level::Low,
