@@ -289,10 +289,6 @@ pub fn curvature_under(route: &Route, position: f64, half_length: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Each bogie's axles: front, rear.
-const BOGIE_AXLES: [[Wheelset; 2]; N_BOGIES] =
-    [[Wheelset::FF, Wheelset::FR], [Wheelset::RF, Wheelset::RR]];
-
 /// One axle's point of its creep curve in one sample, as the evidence uses it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct AxlePoint {
@@ -520,7 +516,7 @@ impl LongitudinalEvidence {
         b: usize,
         points: &[Option<AxlePoint>; N_WHEELSETS],
     ) -> Option<CurvePoint> {
-        let [a, c] = BOGIE_AXLES[b].map(|w| points[w.index()]);
+        let [a, c] = Wheelset::BY_BOGIE[b].map(|w| points[w.index()]);
         let (a, c) = (a?, c?);
         let sd = e.bogie_force_sd[b];
         (a.track == Track::Straight
@@ -593,7 +589,7 @@ impl LongitudinalEvidence {
                 Err(why) => window.unused[why as usize] += 1,
             }
         }
-        for (b, axles) in BOGIE_AXLES.iter().enumerate() {
+        for (b, axles) in Wheelset::BY_BOGIE.iter().enumerate() {
             if let Some(point) = self.bogie_point(e, b, &points) {
                 let loss = self.losses(Track::Straight, &point);
                 let window = &mut self.bogies[b];
@@ -617,7 +613,7 @@ impl LongitudinalEvidence {
         // The calibration against the law learns from the axles' own verdicts.
         self.calibration
             .close_window(&judgements, &e.axle_health, self.config.min_samples);
-        for (b, axles) in BOGIE_AXLES.iter().enumerate() {
+        for (b, axles) in Wheelset::BY_BOGIE.iter().enumerate() {
             let window = std::mem::take(&mut self.bogies[b]);
             let ambiguous = |w: &Wheelset| {
                 judgements[w.index()].verdict == Verdict::Unknown(Unknown::Ambiguous)

@@ -700,21 +700,22 @@ impl LongitudinalEstimator {
         self.fit.p[a.index()][b.index()]
     }
 
-    /// σ of the summed F_x of axles `a` and `b` at the last frame (N), NaN where either has
-    /// no force. Their filters' errors are independent; their torque-step lags are counted
-    /// as fully correlated (one traction or brake command steps both); their torque gains'
-    /// errors with the fit's covariance: where the two always see the same torque only the
-    /// gains' sum is learnt, and the sum's σ is far below either axle's
-    /// ([`AxleEstimate::force_sd`]).
-    pub fn summed_force_sd(&self, a: Wheelset, b: Wheelset) -> f64 {
-        let ((own_a, lever_a), (own_b, lever_b)) =
-            (self.force_parts[a.index()], self.force_parts[b.index()]);
-        let (i, j) = (a.index(), b.index());
-        let gains = lever_a * lever_a * self.fit.p[i][i]
-            + lever_b * lever_b * self.fit.p[j][j]
-            + 2.0 * lever_a * lever_b * self.fit.p[i][j];
-        let lag = self.step_lag[i].sqrt() + self.step_lag[j].sqrt();
-        (own_a + own_b + gains.max(0.0) + lag * lag).sqrt()
+    /// σ of each bogie's summed F_x at the last frame (N), front then rear
+    /// ([`Wheelset::BY_BOGIE`]), NaN where either axle has no force. The axles' filters' errors
+    /// are independent; their torque-step lags are counted as fully correlated (one traction
+    /// or brake command steps both); their torque gains' errors with the fit's covariance:
+    /// where the two always see the same torque only the gains' sum is learnt, and the sum's σ
+    /// is far below either axle's ([`AxleEstimate::force_sd`]).
+    pub fn bogie_force_sd(&self) -> [f64; 2] {
+        Wheelset::BY_BOGIE.map(|[a, b]| {
+            let (i, j) = (a.index(), b.index());
+            let ((own_a, lever_a), (own_b, lever_b)) = (self.force_parts[i], self.force_parts[j]);
+            let gains = lever_a * lever_a * self.fit.p[i][i]
+                + lever_b * lever_b * self.fit.p[j][j]
+                + 2.0 * lever_a * lever_b * self.fit.p[i][j];
+            let lag = self.step_lag[i].sqrt() + self.step_lag[j].sqrt();
+            (own_a + own_b + gains.max(0.0) + lag * lag).sqrt()
+        })
     }
 
     /// Axle `w`'s torque gain as fitted: the true torque over the reading.
@@ -1012,9 +1013,8 @@ mod tests {
         // A bogie's summed force: its axles' split cancels and the bogies' split was learnt
         // while the rear one braked alone, so its σ is below half of either axle's and still
         // covers its error; summed as if independent it would be √2 times theirs.
-        for (a, b) in [(Wheelset::FF, Wheelset::FR), (Wheelset::RF, Wheelset::RR)] {
+        for ([a, b], sd) in Wheelset::BY_BOGIE.into_iter().zip(l.bogie_force_sd()) {
             let (ea, eb) = (last[a.index()], last[b.index()]);
-            let sd = l.summed_force_sd(a, b);
             let error = ea.force + eb.force - truth[a.index()] - truth[b.index()];
             assert!(
                 sd < 0.5 * ea.force_sd.min(eb.force_sd) && error.abs() < 3.0 * sd,
@@ -1031,8 +1031,8 @@ mod tests {
         values[torque_channel(Wheelset::RR)] = f64::NAN;
         let missing = Frame::new(f.seq + 1, f.t + 1e-3, f.speed, f.position, &values);
         l.update(&missing, &[None; N_WHEELSETS], Some(0.0));
-        assert!(l.summed_force_sd(Wheelset::RF, Wheelset::RR).is_nan());
-        assert!(l.summed_force_sd(Wheelset::FF, Wheelset::FR).is_finite());
+        let [front, rear] = l.bogie_force_sd();
+        assert!(rear.is_nan() && front.is_finite());
     }
 
     #[test]

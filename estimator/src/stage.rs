@@ -317,10 +317,7 @@ impl EstimatorStage {
             }
             l.axle_health[i] = health.bits();
         }
-        l.bogie_force_sd = [
-            longitudinal.summed_force_sd(Wheelset::FF, Wheelset::FR),
-            longitudinal.summed_force_sd(Wheelset::RF, Wheelset::RR),
-        ];
+        l.bogie_force_sd = longitudinal.bogie_force_sd();
         l.speed_scale = longitudinal.speed_scale().map_or(f64::NAN, |s| s.scale);
         rec.health &= !EstimateHealth::LONGITUDINAL_UNOBSERVED.bits();
     }

@@ -236,7 +236,7 @@ pub fn longitudinal_sample(
     out: &[estimator::longitudinal::AxleEstimate; vehicle_model::N_WHEELSETS],
     longitudinal: &estimator::longitudinal::LongitudinalEstimator,
 ) -> adhesion_monitor::longitudinal::LongitudinalSample {
-    use vehicle_model::{N_WHEELSETS, Wheelset};
+    use vehicle_model::N_WHEELSETS;
     adhesion_monitor::longitudinal::LongitudinalSample {
         t: s.t,
         speed: s.speed,
@@ -245,10 +245,7 @@ pub fn longitudinal_sample(
         force_sd: out.map(|a| a.force_sd),
         creepage: out.map(|a| a.creepage),
         creepage_sd: out.map(|a| a.creepage_sd),
-        bogie_force_sd: [
-            longitudinal.summed_force_sd(Wheelset::FF, Wheelset::FR),
-            longitudinal.summed_force_sd(Wheelset::RF, Wheelset::RR),
-        ],
+        bogie_force_sd: longitudinal.bogie_force_sd(),
         axle_health: out.map(|a| a.health),
         health: shm_types::EstimateHealth::empty(),
         radius_ratio: [f64::NAN; N_WHEELSETS],

@@ -120,6 +120,10 @@ impl Wheelset {
     pub const ALL: [Wheelset; N_WHEELSETS] =
         [Wheelset::FF, Wheelset::FR, Wheelset::RF, Wheelset::RR];
 
+    /// Each bogie's two wheelsets, front bogie first: [FF, FR], [RF, RR].
+    pub const BY_BOGIE: [[Wheelset; 2]; 2] =
+        [[Wheelset::FF, Wheelset::FR], [Wheelset::RF, Wheelset::RR]];
+
     /// Position 0..4 in eq 55 order of the force states.
     pub const fn index(self) -> usize {
         self as usize
@@ -205,6 +209,9 @@ mod tests {
         for w in Wheelset::ALL {
             assert_eq!(w.body().wheelset(), Some(w));
             assert_eq!(Body::from_name(w.name()), Some(w.body()));
+        }
+        for (pair, bogie) in Wheelset::BY_BOGIE.iter().zip([Body::BF, Body::BR]) {
+            assert!(pair.iter().all(|w| w.bogie() == bogie));
         }
     }
 }
