@@ -437,6 +437,7 @@ impl AdhesionClassifier {
             sigma_creepage: sigma_s,
             direction: (ux, uy),
             speed: e.speed,
+            curving: None,
         };
         for (r, adh) in out.residual.iter_mut().zip(&self.levels) {
             *r = point.loss(&self.patch, adh, c.huber);
@@ -613,6 +614,62 @@ pub struct CurvePoint {
     pub direction: (f64, f64),
     /// Speed (m/s), for the Polach law's slip-velocity dependence of μ.
     pub speed: f64,
+    /// An axle's point in a track curve whose curving creepages are known: the curve is
+    /// then |[`Curving::axle_force`]| of the mean longitudinal creepage (`creepage`, its
+    /// magnitude: the curving mirrored for a braking point; the direction unused); `None`:
+    /// 2 F(s) in `direction`.
+    pub curving: Option<Curving>,
+}
+
+/// What a track curve adds to an axle's two wheels beside its mean longitudinal creepage
+/// ξ̄_x: the curving creepage ±d of each wheel's longitudinal creepage (ξ̄_x + d on the left
+/// wheel, ξ̄_x − d on the right; d = l0 (ψ̇/V + κ) + λ y / r0), the lateral creepage ξ_y of
+/// both, and the quasi-static load transfer ΔQ of the cant deficiency (the right wheel
+/// carries Q + ΔQ, the left Q − ΔQ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Curving {
+    /// d (dimensionless).
+    pub differential: f64,
+    /// ξ_y = ẏ/V − ψ (dimensionless).
+    pub lateral: f64,
+    /// ΔQ (N).
+    pub load_transfer: f64,
+}
+
+impl Curving {
+    /// F_x of both wheels (N, + with ξ̄) at mean creepage `mean` and speed `speed` (m/s)
+    /// under `adhesion`: Σ (F/s)(ξ̄ ± d, ξ_y) (ξ̄ ± d) at each wheel's load (the Hertz
+    /// semi-axes as Q^(1/3)). 2 F(ξ̄) at d = ξ_y = ΔQ = 0; odd under (ξ̄, d) → (−ξ̄, −d).
+    pub fn axle_force(
+        &self,
+        patch: &ContactPatch,
+        mean: f64,
+        speed: f64,
+        adhesion: &PolachParams,
+    ) -> f64 {
+        let q = patch.wheel_load;
+        [
+            (mean + self.differential, q - self.load_transfer),
+            (mean - self.differential, q + self.load_transfer),
+        ]
+        .iter()
+        .map(|&(xi, load)| {
+            patch
+                .at_load(load)
+                .force_per_creepage(xi, self.lateral, speed, adhesion)
+                * xi
+        })
+        .sum()
+    }
+
+    /// The same curve seen from the other sign of ξ̄: d reversed, so that
+    /// `mirrored().axle_force(|ξ̄|)` is |`axle_force(ξ̄)`| for a braking ξ̄ < 0.
+    pub fn mirrored(self) -> Self {
+        Curving {
+            differential: -self.differential,
+            ..self
+        }
+    }
 }
 
 impl CurvePoint {
@@ -654,8 +711,12 @@ impl CurvePoint {
         DISTANCE_TOL / k.hypot(1.0)
     }
 
-    /// The level's curve 2 F(s) at combined creepage `s` in the point's direction (N).
+    /// The level's curve 2 F(s) at combined creepage `s` in the point's direction, or with
+    /// the point's curving creepages at mean creepage `s` (N).
     fn curve_force(&self, patch: &ContactPatch, adhesion: &PolachParams, s: f64) -> f64 {
+        if let Some(c) = &self.curving {
+            return c.axle_force(patch, s, self.speed, adhesion).abs();
+        }
         let (ux, uy) = self.direction;
         2.0 * patch.force(ux * s, uy * s, self.speed, adhesion)
     }
@@ -979,6 +1040,7 @@ mod tests {
                                     sigma_creepage,
                                     direction,
                                     speed: 20.0,
+                                    curving: None,
                                 };
                                 let d2 = |u: f64| p.distance2_at(&patch, &adh, u);
                                 let lowest = p.lowest_u();

@@ -28,7 +28,11 @@
 //! curve sample can exclude the wetter levels (a force too large for them) and never a drier
 //! one, so there the verdict is `dry`, `dry_or_wet` or `unknown` ([`Unknown::InCurve`] when
 //! three levels or more fit), never a low level. Curve samples do not calibrate a radius
-//! against the law.
+//! against the law. Where the sensor set measures d and ξ_y (the full-state set's y and ψ
+//! relative to the track: [`CurvingObserver`]), a curve sample is scored two-sided against the
+//! curve they and the cant deficiency's load transfer shift ([`Curving::axle_force`]), its
+//! force's σ joined by the effect of d's error ([`LongitudinalConfig::curving_sd`]): there dry
+//! is told from wet, and still no low level is given.
 //!
 //! A bogie's two axles are 2.5 m apart on one rail and, motored or braked, see the same torque
 //! command: the estimator then learns only the sum of their torque gains, and each axle's
@@ -44,7 +48,7 @@
 //!
 //! Pure and deterministic: samples in, judgements out; no allocation per sample, no clock.
 
-use crate::classifier::CurvePoint;
+use crate::classifier::{CurvePoint, Curving};
 use crate::law_calibration::{LawCalibration, LawCalibrationConfig};
 use shm_types::{AxleHealth, EstimateHealth, ForceEstimate, N_BOGIES, UnknownReason};
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
@@ -72,6 +76,9 @@ pub struct LongitudinalConfig {
     pub max_curvature: f64,
     /// Fewest samples of a window for a verdict.
     pub min_samples: u32,
+    /// σ of an observed curving creepage d ([`LongitudinalSample::curving`]): its force's
+    /// sensitivity to d joins the force's σ of a curve sample scored two-sided.
+    pub curving_sd: f64,
 }
 
 impl Default for LongitudinalConfig {
@@ -89,6 +96,7 @@ impl Default for LongitudinalConfig {
             min_speed: 5.0,
             max_curvature: 2e-4,
             min_samples: 100,
+            curving_sd: 4.5e-4,
         }
     }
 }
@@ -239,6 +247,10 @@ pub struct LongitudinalSample {
     pub radius_ratio: [f64; N_WHEELSETS],
     /// Whether that radius is calibrated (σ within 2.5e-5 of it).
     pub radius_calibrated: [bool; N_WHEELSETS],
+    /// Each axle's curving creepages where the sensor set observes them
+    /// ([`CurvingObserver`]); `None` where not (the onboard set: no yaw or lateral position
+    /// relative to the track).
+    pub curving: [Option<Curving>; N_WHEELSETS],
 }
 
 /// Estimate flags under which no axle is judged: no longitudinal channels, off the installed
@@ -269,7 +281,73 @@ impl LongitudinalSample {
             health: e.health(),
             radius_ratio: l.radius_ratio,
             radius_calibrated: std::array::from_fn(|w| l.calibrated & (1 << w) != 0),
+            curving: [None; N_WHEELSETS],
         }
+    }
+}
+
+/// Each wheelset's curving creepages from the filter's estimated states, where the sensor set
+/// measures them: d = l0 (ψ̇/V + κ) + λ y / r0 (ψ̇ and y relative to the track, κ at the
+/// wheelset), the estimated ξ_y, and the load transfer of the cant deficiency there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurvingObserver {
+    /// l0 (m).
+    half_contact_distance: f64,
+    /// λ.
+    conicity: f64,
+    /// r0 (m).
+    rolling_radius: f64,
+    wheelset_x: [f64; N_WHEELSETS],
+    load_transfer_per_acd: f64,
+}
+
+impl CurvingObserver {
+    /// For the vehicle `params`.
+    pub fn new(params: &VehicleParams) -> Self {
+        let g = &params.geometry;
+        CurvingObserver {
+            half_contact_distance: g.half_contact_distance,
+            conicity: g.conicity,
+            rolling_radius: g.rolling_radius,
+            wheelset_x: params.wheelset_x(),
+            load_transfer_per_acd: vehicle_model::curving::load_transfer_per_acd(params),
+        }
+    }
+
+    /// Each wheelset's [`Curving`] of estimate `e`, the body centre `distance` metres along
+    /// `route`. `None` where the sensor set does not measure it
+    /// ([`EstimateHealth::CREEPAGE_UNMEASURED`]: the states' y and ψ relative to the track
+    /// are then the model's, off the truth's by as much as d itself,
+    /// `lab/src/bin/curve_gaps.rs`) or the speed or a state is not finite.
+    pub fn observe(
+        &self,
+        e: &ForceEstimate,
+        route: &Route,
+        distance: f64,
+    ) -> [Option<Curving>; N_WHEELSETS] {
+        if e.health().contains(EstimateHealth::CREEPAGE_UNMEASURED)
+            || e.speed.is_nan()
+            || e.speed <= 0.0
+        {
+            return [None; N_WHEELSETS];
+        }
+        let mut piece = usize::MAX;
+        Wheelset::ALL.map(|w| {
+            let b = w.body();
+            let track = route.alignment_near(distance + self.wheelset_x[w.index()], &mut piece);
+            let differential = self.half_contact_distance
+                * (e.states[b.state_psidot()] / e.speed + track.curvature)
+                + self.conicity * e.states[b.state_y()] / self.rolling_radius;
+            let lateral = e.creepage[w.index()];
+            let load_transfer =
+                self.load_transfer_per_acd * track.cant_deficiency_acceleration(e.speed);
+            (differential.is_finite() && lateral.is_finite() && load_transfer.is_finite())
+                .then_some(Curving {
+                    differential,
+                    lateral,
+                    load_transfer,
+                })
+        })
     }
 }
 
@@ -299,6 +377,8 @@ struct AxlePoint {
     creepage: f64,
     /// Its σ.
     creepage_sd: f64,
+    /// The curving creepages of a curve sample where the sensor set observes them.
+    curving: Option<Curving>,
 }
 
 /// The reason counted most (the last of [`Unknown::ALL`] on a tie).
@@ -329,8 +409,10 @@ struct Window {
     unused: [u32; 6],
     /// A sample's creepage came with the law's offset.
     law_calibrated: bool,
-    /// Samples used in a curve (one-sided).
+    /// Samples used in a curve (one-sided, or two-sided with observed curving creepages).
     curve_samples: u32,
+    /// Of them, those scored two-sided.
+    observed_curve_samples: u32,
     /// Each sample's reason as it was without the law's offset (the estimator's calibration
     /// only), counted, and the samples used so.
     unused_without_law: [u32; 6],
@@ -479,12 +561,21 @@ impl LongitudinalEvidence {
             force: e.force[i],
             creepage,
             creepage_sd,
+            curving: if track == Track::Curve {
+                e.curving[i]
+            } else {
+                None
+            },
         })
     }
 
     /// The curve point of `p` whose force has the estimate's σ `force_sd` (N).
     fn curve_point(&self, e: &LongitudinalSample, p: AxlePoint, force_sd: f64) -> CurvePoint {
         let force = p.force.abs();
+        // The curve of |ξ̄|: a braking point's curving seen mirrored.
+        let curving = p
+            .curving
+            .map(|c| if p.creepage < 0.0 { c.mirrored() } else { c });
         CurvePoint {
             force,
             sigma_force: force_sd.hypot(self.config.relative_error * force),
@@ -492,15 +583,42 @@ impl LongitudinalEvidence {
             sigma_creepage: p.creepage_sd,
             direction: (1.0, 0.0),
             speed: e.speed,
+            curving,
         }
     }
 
-    /// Each level's Huber loss of `point` on `track`.
+    /// Each level's Huber loss of `point` on `track`: on straight track its distance to
+    /// the level's curve; in a curve with observed curving creepages, the same to the curve
+    /// they shift, the force's σ joined by its sensitivity to d at the level
+    /// ([`LongitudinalConfig::curving_sd`]); in a curve without, only how far it lies above.
     fn losses(&self, track: Track, point: &CurvePoint) -> [f64; 4] {
         let huber = self.config.huber;
-        match track {
-            Track::Straight => self.levels.map(|adh| point.loss(&self.patch, &adh, huber)),
-            Track::Curve => self
+        match (track, point.curving) {
+            (Track::Straight, _) => self.levels.map(|adh| point.loss(&self.patch, &adh, huber)),
+            (Track::Curve, Some(c)) => self.levels.map(|adh| {
+                let sd = self.config.curving_sd;
+                let shifted = |d: f64| {
+                    Curving {
+                        differential: d,
+                        ..c
+                    }
+                    .axle_force(&self.patch, point.creepage, point.speed, &adh)
+                };
+                // The force's change per σ_d, from the steeper side over 2 σ_d: the axle
+                // force is concave in d, and a linear sensitivity would understate an error
+                // that moves a wheel towards saturation.
+                let at = shifted(c.differential);
+                let sensitivity = 0.5
+                    * (shifted(c.differential + 2.0 * sd) - at)
+                        .abs()
+                        .max((shifted(c.differential - 2.0 * sd) - at).abs());
+                CurvePoint {
+                    sigma_force: point.sigma_force.hypot(sensitivity),
+                    ..*point
+                }
+                .loss(&self.patch, &adh, huber)
+            }),
+            (Track::Curve, None) => self
                 .levels
                 .map(|adh| point.loss_below(&self.patch, &adh, huber)),
         }
@@ -529,6 +647,7 @@ impl LongitudinalEvidence {
                 force: 0.5 * (a.force + c.force),
                 creepage: 0.5 * (a.creepage + c.creepage),
                 creepage_sd: 0.5 * (a.creepage_sd + c.creepage_sd),
+                curving: None,
             };
             self.curve_point(e, mean, 0.5 * sd)
         })
@@ -581,6 +700,8 @@ impl LongitudinalEvidence {
                     }
                     window.samples += 1;
                     window.curve_samples += u32::from(but_radius == Ok(Track::Curve));
+                    window.observed_curve_samples +=
+                        u32::from(but_radius == Ok(Track::Curve) && e.curving[i].is_some());
                     window.law_calibrated |= e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED);
                     let in_use =
                         ((e.force[i].abs() - 3.0 * e.force_sd[i]) / self.axle_load).max(0.0);
@@ -655,11 +776,13 @@ impl LongitudinalEvidence {
                 _ => Verdict::Unknown(Unknown::Ambiguous),
             }
         };
+        let holds_low = |v: Verdict| v.holds(AdhesionLevel::Low) || v.holds(AdhesionLevel::VeryLow);
         let verdict = match verdict {
-            v if window.law_calibrated
-                && (v.holds(AdhesionLevel::Low) || v.holds(AdhesionLevel::VeryLow)) =>
-            {
-                Verdict::Unknown(Unknown::Ambiguous)
+            v if window.law_calibrated && holds_low(v) => Verdict::Unknown(Unknown::Ambiguous),
+            // A curve sample scored two-sided rests on the filter's y and ψ̇, off by 3e-4 in
+            // d (median, full-state set): it tells dry from wet, never a low level.
+            v if window.observed_curve_samples > 0 && holds_low(v) => {
+                Verdict::Unknown(Unknown::InCurve)
             }
             v => v,
         };
@@ -709,6 +832,7 @@ mod tests {
             health: EstimateHealth::empty(),
             radius_ratio: [f64::NAN; N_WHEELSETS],
             radius_calibrated: [false; N_WHEELSETS],
+            curving: [None; N_WHEELSETS],
         }
     }
 
@@ -881,6 +1005,161 @@ mod tests {
             assert_eq!(j[3].verdict, want, "{level:?}: {j:?}");
             assert_eq!(j[0].verdict, Verdict::Level(level), "{level:?}: {j:?}");
         }
+    }
+
+    #[test]
+    fn the_curving_creepages_lower_an_axles_force_evenly_in_d_and_in_the_creepage() {
+        // Concavity: F(ξ̄ + d) + F(ξ̄ − d) ≤ 2 F(ξ̄), and a lateral creepage takes its share of
+        // the adhesion; without either, the straight-track curve 2 F(ξ̄).
+        let patch = ContactPatch::new(&VehicleParams::ward2011());
+        for level in AdhesionLevel::ALL {
+            let adh = CreepLaw::Polach2005.params(level);
+            for mean in [2e-4, 1e-3, 4e-3] {
+                let straight = 2.0 * patch.force(mean, 0.0, 30.0, &adh);
+                let none = Curving {
+                    differential: 0.0,
+                    lateral: 0.0,
+                    load_transfer: 0.0,
+                };
+                let f0 = none.axle_force(&patch, mean, 30.0, &adh);
+                assert!(
+                    (f0 - straight).abs() <= 1e-9 * straight,
+                    "{f0} vs {straight}"
+                );
+                for (d, xi_y) in [(5e-4, 0.0), (2e-3, 0.0), (0.0, 1e-3), (1.5e-3, -8e-4)] {
+                    let c = Curving {
+                        differential: d,
+                        lateral: xi_y,
+                        load_transfer: 0.0,
+                    };
+                    let f = c.axle_force(&patch, mean, 30.0, &adh);
+                    assert!(
+                        f < straight,
+                        "{level:?} ξ̄ {mean} d {d} ξ_y {xi_y}: {f} ≥ {straight}"
+                    );
+                    // Equal loads: even in d, odd in ξ̄.
+                    for g in [
+                        c.mirrored().axle_force(&patch, mean, 30.0, &adh),
+                        -c.axle_force(&patch, -mean, 30.0, &adh),
+                    ] {
+                        assert!((g - f).abs() <= 1e-9 * f.abs(), "{g} vs {f}");
+                    }
+                    // A load transfer breaks the evenness in d (the loaded wheel carries
+                    // more), not the symmetry of braking and traction.
+                    let loaded = Curving {
+                        load_transfer: 0.2 * patch.wheel_load,
+                        ..c
+                    };
+                    let f = loaded.axle_force(&patch, mean, 30.0, &adh);
+                    let g = -loaded.mirrored().axle_force(&patch, -mean, 30.0, &adh);
+                    assert!((g - f).abs() <= 1e-9 * f.abs(), "{g} vs {f}");
+                    if d != 0.0 {
+                        let other = loaded.mirrored().axle_force(&patch, mean, 30.0, &adh);
+                        assert!((other - f).abs() > 1e-3 * f.abs(), "{other} vs {f}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn in_a_track_curve_observed_curving_creepages_tell_dry_from_wet_but_never_a_low_level() {
+        // A braking point on the curve its level's law gives with the curving creepages of
+        // a leading wheelset in a 1000 m curve (d = −1.8e-3, ξ_y = −8e-4; lab curve_gaps,
+        // full-state set) and a load transfer: with them observed, dry reads dry and wet
+        // wet; one-sided (unobserved) the wet point is so far below the straight-track
+        // curves that dry, wet and low all fit (`unknown`, in_curve). A low point is
+        // `unknown` (in_curve) either way, never low.
+        let law = CreepLaw::Polach2005;
+        let patch = ContactPatch::new(&VehicleParams::ward2011());
+        let curving = Curving {
+            differential: -1.8e-3,
+            lateral: -8e-4,
+            load_transfer: 2000.0,
+        };
+        let in_curve = |level, mean: f64, observed: bool| {
+            move |t| {
+                let mut s = on_curve(law, level, mean, t);
+                s.curvature = 1.0 / 1000.0;
+                // Braking: ξ̄ = −mean.
+                let f = curving.axle_force(&patch, -mean, 30.0, &law.params(level));
+                s.force = [f; N_WHEELSETS];
+                s.curving = [observed.then_some(curving); N_WHEELSETS];
+                s
+            }
+        };
+        use AdhesionLevel::{Dry, Low, Wet};
+        let cases = [
+            (Dry, 1e-3, Verdict::Level(Dry), Verdict::Level(Dry)),
+            (
+                Wet,
+                1e-3,
+                Verdict::Level(Wet),
+                Verdict::Unknown(Unknown::InCurve),
+            ),
+            (
+                Low,
+                5e-3,
+                Verdict::Unknown(Unknown::InCurve),
+                Verdict::Unknown(Unknown::InCurve),
+            ),
+        ];
+        for (level, mean, observed, unobserved) in cases {
+            let j = judge(law, in_curve(level, mean, true));
+            assert!(
+                j.iter().all(|j| j.verdict == observed),
+                "{level:?} observed: {j:?}"
+            );
+            let j = judge(law, in_curve(level, mean, false));
+            assert!(
+                j.iter().all(|j| j.verdict == unobserved),
+                "{level:?} unobserved: {j:?}"
+            );
+        }
+        // On straight track the curving creepages are not used (the estimate's d there is
+        // the filter's noise about zero).
+        let j = judge(law, |t| LongitudinalSample {
+            curving: [Some(curving); N_WHEELSETS],
+            ..on_curve(law, Wet, 1e-3, t)
+        });
+        assert!(j.iter().all(|j| j.verdict == Verdict::Level(Wet)), "{j:?}");
+    }
+
+    #[test]
+    fn the_curving_creepages_come_from_the_filters_states_only_where_the_set_measures_them() {
+        // demo's 800 m curve with 80 mm cant: at 730 m every wheelset is on it (κ = 1/800
+        // from 560 to 1060 m).
+        let params = VehicleParams::ward2011();
+        let route = Route::preset("demo").expect("a preset");
+        let observer = CurvingObserver::new(&params);
+        let mut e = ForceEstimate::EMPTY;
+        e.speed = 25.0;
+        for w in Wheelset::ALL {
+            let b = w.body();
+            e.states[b.state_y()] = -3e-3 - 1e-3 * w.index() as f64;
+            e.states[b.state_psidot()] = 1e-3;
+            e.creepage[w.index()] = 2e-4 * w.index() as f64;
+        }
+        let g = &params.geometry;
+        let a_cd = route.at(730.0).cant_deficiency_acceleration(25.0);
+        assert!((a_cd - 0.258).abs() < 1e-3, "{a_cd}");
+        let transfer = vehicle_model::curving::load_transfer_per_acd(&params) * a_cd;
+        let observed = observer.observe(&e, &route, 730.0);
+        for w in Wheelset::ALL {
+            let b = w.body();
+            let want = g.half_contact_distance * (1e-3 / 25.0 + 1.0 / 800.0)
+                + g.conicity * e.states[b.state_y()] / g.rolling_radius;
+            let c = observed[w.index()].expect("measured");
+            assert!(
+                (c.differential - want).abs() < 1e-15,
+                "{w:?}: {} vs {want}",
+                c.differential
+            );
+            assert_eq!(c.lateral, e.creepage[w.index()]);
+            assert!((c.load_transfer - transfer).abs() < 1e-9 * transfer);
+        }
+        e.health |= EstimateHealth::CREEPAGE_UNMEASURED.bits();
+        assert_eq!(observer.observe(&e, &route, 730.0), [None; N_WHEELSETS]);
     }
 
     #[test]

@@ -15,7 +15,7 @@ use crate::judgement::{
     Conditions, Fusion, FusionConfig, LateralView, VehicleJudgement, WheelsetJudgement,
 };
 use crate::longitudinal::{
-    LongitudinalConfig, LongitudinalEvidence, LongitudinalSample, curvature_under,
+    CurvingObserver, LongitudinalConfig, LongitudinalEvidence, LongitudinalSample, curvature_under,
 };
 use crate::patch_alerts::{PatchAlertConfig, PatchAlertLogic};
 use crate::segment_summary::{SegmentSummaries, SegmentSummary};
@@ -106,6 +106,8 @@ struct RouteJudge {
     route: Route,
     checksum: u64,
     evidence: LongitudinalEvidence,
+    /// The curving creepages where the sensor set measures them.
+    curving: CurvingObserver,
     fusion: Fusion,
     alerts: PatchAlertLogic,
     summaries: SegmentSummaries,
@@ -175,6 +177,7 @@ impl Monitor {
             alerts: PatchAlertLogic::new(PatchAlertConfig::default(), window_s, m.wheelset_x),
             summaries: SegmentSummaries::new(SUMMARY_SEGMENT_M, m.wheelset_x),
             evidence,
+            curving: CurvingObserver::new(params),
             route,
             lateral: None,
             other_route_in_window: false,
@@ -286,7 +289,13 @@ impl Monitor {
         if curvature.is_nan() || curvature > judge.evidence.config().max_curvature {
             judge.curve_in_window = true;
         }
-        let sample = LongitudinalSample::from_record(e, curvature);
+        let mut sample = LongitudinalSample::from_record(e, curvature);
+        if curvature > judge.evidence.config().max_curvature {
+            sample.curving =
+                judge
+                    .curving
+                    .observe(e, &judge.route, judge.route.distance_at(e.position));
+        }
         let Some(axles) = judge.evidence.push(&sample) else {
             return MonitorStep {
                 decision,

@@ -250,5 +250,6 @@ pub fn longitudinal_sample(
         health: shm_types::EstimateHealth::empty(),
         radius_ratio: [f64::NAN; N_WHEELSETS],
         radius_calibrated: [false; N_WHEELSETS],
+        curving: [None; N_WHEELSETS],
     }
 }

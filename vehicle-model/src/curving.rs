@@ -109,16 +109,22 @@ pub struct CurvingDynamics {
     transfer_per_acd: [f64; N_WHEELSETS],
 }
 
+/// The quasi-static lateral load transfer of one axle (N per m/s² of cant deficiency): the
+/// outer wheel gains it and the inner loses it. The body over four axles, each bogie over
+/// its two, each wheelset its own, at [`CG_HEIGHTS`] over the rail span.
+pub fn load_transfer_per_acd(params: &VehicleParams) -> f64 {
+    let i = &params.inertia;
+    let (h_v, h_b, h_w) = CG_HEIGHTS;
+    let span = 2.0 * crate::route::HALF_RAIL_SPAN;
+    i.m_v * h_v / 4.0 / span + i.m_b * h_b / 2.0 / span + i.m_w * h_w / span
+}
+
 impl CurvingDynamics {
     /// The vehicle of `params` at `speed` (m/s), its body centre `start` metres along the
     /// route at t = 0.
     pub fn new(params: &VehicleParams, speed: f64, start: f64) -> Self {
         let mass = mass_diagonal(params);
-        let i = &params.inertia;
-        let (h_v, h_b, h_w) = CG_HEIGHTS;
-        let span = 2.0 * crate::route::HALF_RAIL_SPAN;
-        // Body over four axles, each bogie over its two, each wheelset its own.
-        let per_axle = i.m_v * h_v / 4.0 / span + i.m_b * h_b / 2.0 / span + i.m_w * h_w / span;
+        let per_axle = load_transfer_per_acd(params);
         CurvingDynamics {
             suspension: SuspensionModel::new(params),
             mass,

@@ -967,11 +967,17 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
     // included), the estimator's work per frame and the route monitor's per record (the
     // longitudinal evidence, the curvature under the vehicle, the fusion, the alerts) side by
     // side. And the first 300 s of `line`, where the motored axles brake at a held level and
-    // the monitor learns their radius against the creep law (`law_calibration`).
-    for (preset, duration) in [("demo", None), ("line", Some(300.0))] {
+    // the monitor learns their radius against the creep law (`law_calibration`). The same
+    // 300 s of `line` with the full-state set and the longitudinal channels: there the curve
+    // samples are scored against the curves the observed curving creepages shift.
+    for (preset, duration, sensors) in [
+        ("demo", None, SensorSet::Onboard),
+        ("line", Some(300.0), SensorSet::Onboard),
+        ("line", Some(300.0), SensorSet::FullStateOnboard),
+    ] {
         let route = Route::preset(preset)?;
         let run = RouteRun {
-            sensors: SensorSet::Onboard,
+            sensors,
             duration,
             ..RouteRun::standard(route.clone())
         };
@@ -984,11 +990,12 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         for s in RouteSimulation::new(&params, &run)? {
             let fr = s.frame();
             let t = Instant::now();
-            let r = std::hint::black_box(stage.estimate(&fr, SensorSet::Onboard)?);
+            let r = std::hint::black_box(stage.estimate(&fr, sensors)?);
             h.saturating_record(t.elapsed().as_nanos() as u64);
             records.push(r);
         }
-        let name = format!("estimator-onboard-{preset}-run");
+        let set = sensors.name();
+        let name = format!("estimator-{set}-{preset}-run");
         report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
         let law = route.creep_law();
@@ -999,7 +1006,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             std::hint::black_box(m.push_estimate(r));
             h.saturating_record(t.elapsed().as_nanos() as u64);
         }
-        let name = format!("monitor-onboard-{preset}-route");
+        let name = format!("monitor-{set}-{preset}-route");
         report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
     }

@@ -11,7 +11,8 @@
 //! `SCHEDULES` (`route`, `dry`, `wet`; default `route`), `DRIVER`, `JSON=path` (every run's
 //! evaluation), and the fusion's `LATERAL_IN_CURVES` (`all`, `trailing`, `none`),
 //! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`, the longitudinal evidence's
-//! `MAX_CURVATURE` (1/m), and `CARRY` (`dry`, `wet`, `route`): each run starts from the
+//! `MAX_CURVATURE` (1/m) and `CURVING_SD` (the σ of an observed curving creepage), `WRONG=1`
+//! (each wheelset-window of a wrong level, on a `dry` or `wet` schedule, to stderr), and `CARRY` (`dry`, `wet`, `route`): each run starts from the
 //! calibration of the same vehicle's earlier run on that schedule (seed + 1000, the vehicle's
 //! seed the run's: the same wheels and sensor errors, other noise and track); with
 //! `CARRY_OTHER=1` the earlier run's vehicle is another (seed + 500: other wheels, as after a
@@ -81,6 +82,7 @@ fn main() {
         fusion,
         longitudinal: LongitudinalConfig {
             max_curvature: lab::env_number("MAX_CURVATURE", l.max_curvature),
+            curving_sd: lab::env_number("CURVING_SD", l.curving_sd),
             ..l
         },
         carried: Default::default(),
@@ -136,6 +138,23 @@ fn main() {
             }
             let r = bench::route_run::run_route(&run, &route, law_v, 10, settings);
             let e = r.evaluate(RouteEvaluationConfig::default());
+            if std::env::var("WRONG").is_ok_and(|v| v == "1") && schedule != "route" {
+                let truth = shm_types::AdhesionLevel::from_name(schedule).expect("dry or wet");
+                for j in &r.judgements {
+                    for (w, wj) in Wheelset::ALL.iter().zip(&j.wheelsets) {
+                        if wj.level != shm_types::AdhesionLevel::Unknown && !wj.level.holds(truth) {
+                            eprintln!(
+                                "wrong: {set} {law} {schedule} seed {seed} t {:.1} s at {:.0} m, {w:?} read {} from {}, confidence {:.2}",
+                                j.t,
+                                j.position,
+                                wj.level.name(),
+                                wj.source.name(),
+                                wj.confidence
+                            );
+                        }
+                    }
+                }
+            }
             conflicts.fetch_add(r.counts.conflicts, std::sync::atomic::Ordering::Relaxed);
             eprintln!(
                 "{set} {law} {schedule} seed {seed}: {:.1} min, {} false alerts, {:.1} wrong wheelset-s, {} low sections",

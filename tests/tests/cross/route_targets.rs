@@ -139,13 +139,14 @@ fn the_motored_axles_radius_is_learnt_against_the_creep_law_within_three_sd() {
     }
 }
 
-#[test]
-#[ignore = "long suite: 80 minutes of `line` running"]
-fn with_the_calibration_carried_from_a_dry_run_dry_is_told_from_wet_on_90_percent_of_the_braked_time()
- {
-    // Each run of seeds 2 and 3 starts from what the same vehicle (its wheels and sensor
-    // errors) learnt on an earlier dry run (seed + 1000), under `polach2005`, onboard.
-    let _run = tests::shared();
+/// `line` runs of `sensors` on constant `levels` under `polach2005`, seeds `seeds`, each
+/// starting from what the same vehicle (its wheels and sensor errors) learnt on an earlier
+/// dry run (seed + 1000), judged and evaluated.
+fn evaluate_carried(
+    sensors: SensorSet,
+    levels: &[AdhesionLevel],
+    seeds: &[u64],
+) -> Vec<(AdhesionLevel, u64, RouteEvaluation)> {
     let route = Route::preset("line").unwrap();
     let law = CreepLaw::Polach2005;
     let on = |level: AdhesionLevel| {
@@ -156,17 +157,16 @@ fn with_the_calibration_carried_from_a_dry_run_dry_is_told_from_wet_on_90_percen
             .unwrap()
     };
     let mut jobs = Vec::new();
-    for level in [AdhesionLevel::Dry, AdhesionLevel::Wet] {
-        for seed in [2u64, 3] {
+    for &level in levels {
+        for &seed in seeds {
             jobs.push((level, seed));
         }
     }
-    let results: Vec<_> = jobs
-        .par_iter()
+    jobs.par_iter()
         .map(|&(level, seed)| {
             let run = RouteRun {
                 seed,
-                sensors: SensorSet::Onboard,
+                sensors,
                 ..RouteRun::standard(on(level))
             };
             let earlier = RouteRun {
@@ -182,10 +182,14 @@ fn with_the_calibration_carried_from_a_dry_run_dry_is_told_from_wet_on_90_percen
             let r = bench::route_run::run_route(&run, &route, law, 10, settings);
             (level, seed, r.evaluate(RouteEvaluationConfig::default()))
         })
-        .collect();
-    // Exactly right, of the braked and traction time above 5 m/s, per level over both seeds.
+        .collect()
+}
+
+/// Exactly right, of the braked and traction time above 5 m/s, per level (dry, wet) over
+/// the runs; each run without a false alert and with at most 1 s of a wrong level.
+fn exact_share(results: &[(AdhesionLevel, u64, RouteEvaluation)]) -> [f64; 2] {
     let mut exact = [[0.0; 2]; 2];
-    for (level, seed, e) in &results {
+    for (level, seed, e) in results {
         let what = format!("{} rail, seed {seed}", level.name());
         assert_eq!(e.false_alerts, 0, "{what}");
         assert!(e.wrong_s <= 1.0, "{what}: {} wrong wheelset-s", e.wrong_s);
@@ -194,8 +198,36 @@ fn with_the_calibration_carried_from_a_dry_run_dry_is_told_from_wet_on_90_percen
         exact[k][0] += secs * e.exact_excited[level.name()];
         exact[k][1] += secs;
     }
-    let [dry, wet] = exact.map(|[right, all]| right / all);
+    exact.map(|[right, all]| right / all)
+}
+
+#[test]
+#[ignore = "long suite: 80 minutes of `line` running"]
+fn with_the_calibration_carried_from_a_dry_run_dry_is_told_from_wet_on_90_percent_of_the_braked_time()
+ {
+    let _run = tests::shared();
+    let results = evaluate_carried(
+        SensorSet::Onboard,
+        &[AdhesionLevel::Dry, AdhesionLevel::Wet],
+        &[2, 3],
+    );
+    let [dry, wet] = exact_share(&results);
     // Measured: 92.4 % dry, 46.9 % wet (without the carried calibration 80.8 % and 37.3 %
     // over seeds 2–6).
     assert!(dry >= 0.90 && wet >= 0.40, "dry {dry}, wet {wet}");
+}
+
+#[test]
+#[ignore = "long suite: 40 minutes of `line` running"]
+fn with_the_full_state_set_wet_rail_in_curves_is_judged_wet_from_the_observed_curving_creepages() {
+    // The full-state set measures each wheelset's y and ψ relative to the track, so a curve
+    // sample is scored against the curve its curving creepages shift, and wet rail in the
+    // curves reads `wet` instead of `dry_or_wet` or `in_curve` (docs/monitor.md, *In curves
+    // with the full-state set*).
+    let _run = tests::shared();
+    let results = evaluate_carried(SensorSet::FullStateOnboard, &[AdhesionLevel::Wet], &[2, 3]);
+    let [_, wet] = exact_share(&results);
+    // Measured: 72.8 % over seeds 2 and 3 (76.3 % over seeds 2–6; 57.2 % before the curves
+    // were scored so).
+    assert!(wet >= 0.65, "wet {wet}");
 }
