@@ -66,6 +66,22 @@ pub fn route_with_env_creep_law(route: vehicle_model::Route) -> vehicle_model::R
     }
 }
 
+/// The route and seeds of the command line with the environment's `CREEP_LAW` and
+/// `SCHEDULE`, and the four levels' Polach parameters under its creep law.
+pub fn env_route_and_levels(
+    args: &[String],
+) -> (
+    vehicle_model::Route,
+    Vec<u64>,
+    [vehicle_model::PolachParams; 4],
+) {
+    let (route, seeds) = route_and_seeds(args);
+    let route = route_with_env_schedule(route_with_env_creep_law(route));
+    let law = route.creep_law();
+    let levels = vehicle_model::AdhesionLevel::ALL.map(|l| law.params(l));
+    (route, seeds, levels)
+}
+
 /// `route` with the constant adhesion level the environment variable `SCHEDULE` names
 /// (`dry`, `wet`, `low`, `very_low`), else its own schedule.
 pub fn route_with_env_schedule(route: vehicle_model::Route) -> vehicle_model::Route {

@@ -18,7 +18,7 @@
 
 use adhesion_monitor::classifier::Curving;
 use estimator::stage::{EstimatorStage, StageSettings};
-use vehicle_model::polach::{AdhesionLevel, ContactPatch, PolachParams};
+use vehicle_model::polach::{ContactPatch, PolachParams};
 use vehicle_model::quasi_static::RouteCurving;
 use vehicle_model::route_simulation::{RouteRun, RouteSimulation};
 use vehicle_model::*;
@@ -51,10 +51,7 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let (route, seeds) = lab::route_and_seeds(&args);
-    let route = lab::route_with_env_schedule(lab::route_with_env_creep_law(route));
-    let law = route.creep_law();
-    let levels = AdhesionLevel::ALL.map(|l| law.params(l));
+    let (route, seeds, levels) = lab::env_route_and_levels(&args);
     let params = VehicleParams::ward2011();
     let patch = ContactPatch::new(&params);
     let curving = RouteCurving::new(&params, &route);

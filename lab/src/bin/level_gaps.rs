@@ -22,10 +22,8 @@ const FORCE_GAPS: [f64; 4] = [0.05, 0.1, 0.122, 0.2];
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let (route, seeds) = lab::route_and_seeds(&args);
-    let route = lab::route_with_env_schedule(lab::route_with_env_creep_law(route));
+    let (route, seeds, levels) = lab::env_route_and_levels(&args);
     let law = route.creep_law();
-    let levels = AdhesionLevel::ALL.map(|l| law.params(l));
     let patch = ContactPatch::new(&VehicleParams::ward2011());
     let creepages =
         |f: f64, v: f64| levels.map(|adh| patch.axle_creepage(f, v, &adh).unwrap_or(f64::INFINITY));
