@@ -637,6 +637,17 @@ pub struct Curving {
 }
 
 impl Curving {
+    /// The two wheels' contact patches at their loads: the left wheel's at Q − ΔQ, the
+    /// right's at Q + ΔQ (the Hertz semi-axes as Q^(1/3)). Computed once per point, not per
+    /// evaluation of the curve ([`Curving::axle_force_on`]).
+    pub fn wheel_patches(&self, patch: &ContactPatch) -> [ContactPatch; 2] {
+        let q = patch.wheel_load;
+        [
+            patch.at_load(q - self.load_transfer),
+            patch.at_load(q + self.load_transfer),
+        ]
+    }
+
     /// F_x of both wheels (N, + with ξ̄) at mean creepage `mean` and speed `speed` (m/s)
     /// under `adhesion`: Σ (F/s)(ξ̄ ± d, ξ_y) (ξ̄ ± d) at each wheel's load (the Hertz
     /// semi-axes as Q^(1/3)). 2 F(ξ̄) at d = ξ_y = ΔQ = 0; odd under (ξ̄, d) → (−ξ̄, −d).
@@ -647,19 +658,23 @@ impl Curving {
         speed: f64,
         adhesion: &PolachParams,
     ) -> f64 {
-        let q = patch.wheel_load;
-        [
-            (mean + self.differential, q - self.load_transfer),
-            (mean - self.differential, q + self.load_transfer),
-        ]
-        .iter()
-        .map(|&(xi, load)| {
-            patch
-                .at_load(load)
-                .force_per_creepage(xi, self.lateral, speed, adhesion)
-                * xi
-        })
-        .sum()
+        self.axle_force_on(&self.wheel_patches(patch), mean, speed, adhesion)
+    }
+
+    /// [`Curving::axle_force`] on the wheels' patches `wheels` from
+    /// [`Curving::wheel_patches`] (left, right).
+    pub fn axle_force_on(
+        &self,
+        wheels: &[ContactPatch; 2],
+        mean: f64,
+        speed: f64,
+        adhesion: &PolachParams,
+    ) -> f64 {
+        let [left, right] = wheels;
+        let at = |wheel: &ContactPatch, xi: f64| {
+            wheel.force_per_creepage(xi, self.lateral, speed, adhesion) * xi
+        };
+        at(left, mean + self.differential) + at(right, mean - self.differential)
     }
 
     /// The same curve seen from the other sign of ξ̄: d reversed, so that
@@ -678,8 +693,9 @@ impl CurvePoint {
     /// regression, by Brent's method): errors in both variables, so that the concave
     /// curves do not bias a plain force residual at the noisy s.
     pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
+        let shape = self.shape(patch);
         brent_min(
-            |u| self.distance2_at(patch, adhesion, u),
+            |u| self.distance2_at(&shape, adhesion, u),
             self.lowest_u(),
             4.0,
             0.0,
@@ -690,8 +706,8 @@ impl CurvePoint {
 
     /// The squared normalised distance to the curve's point at the normalised creepage
     /// u = (s' − s)/σ_s (u = 0: the measured creepage).
-    fn distance2_at(&self, patch: &ContactPatch, adhesion: &PolachParams, u: f64) -> f64 {
-        let pred = self.curve_force(patch, adhesion, self.creepage + self.sigma_creepage * u);
+    fn distance2_at(&self, shape: &CurveShape, adhesion: &PolachParams, u: f64) -> f64 {
+        let pred = self.curve_force(shape, adhesion, self.creepage + self.sigma_creepage * u);
         u * u + ((self.force - pred) / self.sigma_force).powi(2)
     }
 
@@ -711,14 +727,27 @@ impl CurvePoint {
         DISTANCE_TOL / k.hypot(1.0)
     }
 
+    /// What the level's curve of this point is evaluated on: `patch` in the point's
+    /// direction, or the two wheels' loaded patches of its curving creepages.
+    fn shape(&self, patch: &ContactPatch) -> CurveShape {
+        match &self.curving {
+            Some(c) => CurveShape::Curving(*c, c.wheel_patches(patch)),
+            None => CurveShape::Straight(*patch),
+        }
+    }
+
     /// The level's curve 2 F(s) at combined creepage `s` in the point's direction, or with
     /// the point's curving creepages at mean creepage `s` (N).
-    fn curve_force(&self, patch: &ContactPatch, adhesion: &PolachParams, s: f64) -> f64 {
-        if let Some(c) = &self.curving {
-            return c.axle_force(patch, s, self.speed, adhesion).abs();
+    fn curve_force(&self, shape: &CurveShape, adhesion: &PolachParams, s: f64) -> f64 {
+        match shape {
+            CurveShape::Curving(c, wheels) => {
+                c.axle_force_on(wheels, s, self.speed, adhesion).abs()
+            }
+            CurveShape::Straight(patch) => {
+                let (ux, uy) = self.direction;
+                2.0 * patch.force(ux * s, uy * s, self.speed, adhesion)
+            }
         }
-        let (ux, uy) = self.direction;
-        2.0 * patch.force(ux * s, uy * s, self.speed, adhesion)
     }
 
     /// The Huber loss with threshold `huber` of [`CurvePoint::distance`]: quadratic near the
@@ -737,12 +766,20 @@ impl CurvePoint {
     /// For a point that may lie anywhere below its level's curve (an axle in a track curve,
     /// [`crate::longitudinal`]).
     pub fn loss_below(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
-        if self.force <= self.curve_force(patch, adhesion, self.creepage) {
+        if self.force <= self.curve_force(&self.shape(patch), adhesion, self.creepage) {
             0.0
         } else {
             self.loss(patch, adhesion, huber)
         }
     }
+}
+
+/// A [`CurvePoint`]'s curve, prepared once per distance search.
+enum CurveShape {
+    /// 2 F(s) of one patch in the point's direction.
+    Straight(ContactPatch),
+    /// [`Curving::axle_force_on`] of the wheels' loaded patches.
+    Curving(Curving, [ContactPatch; 2]),
 }
 
 /// How closely [`CurvePoint::distance`] locates the nearest point of the curve, in units of
@@ -1042,7 +1079,7 @@ mod tests {
                                     speed: 20.0,
                                     curving: None,
                                 };
-                                let d2 = |u: f64| p.distance2_at(&patch, &adh, u);
+                                let d2 = |u: f64| p.distance2_at(&p.shape(&patch), &adh, u);
                                 let lowest = p.lowest_u();
                                 let n = 20_000;
                                 let step = (4.0 - lowest) / n as f64;

@@ -595,29 +595,37 @@ impl LongitudinalEvidence {
         let huber = self.config.huber;
         match (track, point.curving) {
             (Track::Straight, _) => self.levels.map(|adh| point.loss(&self.patch, &adh, huber)),
-            (Track::Curve, Some(c)) => self.levels.map(|adh| {
-                let sd = self.config.curving_sd;
-                let shifted = |d: f64| {
-                    Curving {
-                        differential: d,
-                        ..c
+            (Track::Curve, Some(c)) => {
+                let wheels = c.wheel_patches(&self.patch);
+                self.levels.map(|adh| {
+                    let sd = self.config.curving_sd;
+                    let shifted = |d: f64| {
+                        Curving {
+                            differential: d,
+                            ..c
+                        }
+                        .axle_force_on(
+                            &wheels,
+                            point.creepage,
+                            point.speed,
+                            &adh,
+                        )
+                    };
+                    // The force's change per σ_d, from the steeper side over 2 σ_d: the axle
+                    // force is concave in d, and a linear sensitivity would understate an error
+                    // that moves a wheel towards saturation.
+                    let at = shifted(c.differential);
+                    let sensitivity = 0.5
+                        * (shifted(c.differential + 2.0 * sd) - at)
+                            .abs()
+                            .max((shifted(c.differential - 2.0 * sd) - at).abs());
+                    CurvePoint {
+                        sigma_force: point.sigma_force.hypot(sensitivity),
+                        ..*point
                     }
-                    .axle_force(&self.patch, point.creepage, point.speed, &adh)
-                };
-                // The force's change per σ_d, from the steeper side over 2 σ_d: the axle
-                // force is concave in d, and a linear sensitivity would understate an error
-                // that moves a wheel towards saturation.
-                let at = shifted(c.differential);
-                let sensitivity = 0.5
-                    * (shifted(c.differential + 2.0 * sd) - at)
-                        .abs()
-                        .max((shifted(c.differential - 2.0 * sd) - at).abs());
-                CurvePoint {
-                    sigma_force: point.sigma_force.hypot(sensitivity),
-                    ..*point
-                }
-                .loss(&self.patch, &adh, huber)
-            }),
+                    .loss(&self.patch, &adh, huber)
+                })
+            }
             (Track::Curve, None) => self
                 .levels
                 .map(|adh| point.loss_below(&self.patch, &adh, huber)),
