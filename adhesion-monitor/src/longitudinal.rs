@@ -79,6 +79,11 @@ pub struct LongitudinalConfig {
     /// σ of an observed curving creepage d ([`LongitudinalSample::curving`]): its force's
     /// sensitivity to d joins the force's σ of a curve sample scored two-sided.
     pub curving_sd: f64,
+    /// The share of an estimate's stated creepage σ that a window's mean keeps (the rest
+    /// averages out within the window). 1: all of it. A cruising motored axle's window-mean
+    /// error is 0.6–0.9 of the stated σ, but it is slow, and at 0.8 or 0.6 the wet rail
+    /// left `ambiguous` stays so (docs/monitor.md, *What is left at the cruising force*).
+    pub window_creepage_sd: f64,
 }
 
 impl Default for LongitudinalConfig {
@@ -97,6 +102,7 @@ impl Default for LongitudinalConfig {
             max_curvature: 2e-4,
             min_samples: 100,
             curving_sd: 4.5e-4,
+            window_creepage_sd: 1.0,
         }
     }
 }
@@ -550,11 +556,12 @@ impl LongitudinalEvidence {
     ) -> Result<AxlePoint, Unknown> {
         let track = self.usable_given(e, w, but_radius)?;
         let i = w.index();
+        let stated_sd = e.creepage_sd[i] * self.config.window_creepage_sd;
         let (creepage, creepage_sd) = match self.calibration.offset_in_use(i) {
             Some(o) if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED) => {
-                (e.creepage[i] - o.offset, e.creepage_sd[i].hypot(o.sd))
+                (e.creepage[i] - o.offset, stated_sd.hypot(o.sd))
             }
-            _ => (e.creepage[i], e.creepage_sd[i]),
+            _ => (e.creepage[i], stated_sd),
         };
         Ok(AxlePoint {
             track,

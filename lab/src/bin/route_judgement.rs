@@ -11,7 +11,9 @@
 //! `SCHEDULES` (`route`, `dry`, `wet`; default `route`), `DRIVER`, `JSON=path` (every run's
 //! evaluation), and the fusion's `LATERAL_IN_CURVES` (`all`, `trailing`, `none`),
 //! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`, the longitudinal evidence's
-//! `MAX_CURVATURE` (1/m) and `CURVING_SD` (the σ of an observed curving creepage), `WRONG=1`
+//! `MAX_CURVATURE` (1/m), `CURVING_SD` (the σ of an observed curving creepage) and
+//! `WINDOW_CREEPAGE_SD` (the share of the stated creepage σ a window keeps), `OFFSETS=1` (each
+//! motored axle's law offset carried and learnt, against the truth's, to stderr), `WRONG=1`
 //! (each wheelset-window of a wrong level, on a `dry` or `wet` schedule, to stderr), and `CARRY` (`dry`, `wet`, `route`): each run starts from the
 //! calibration of the same vehicle's earlier run on that schedule (seed + 1000, the vehicle's
 //! seed the run's: the same wheels and sensor errors, other noise and track); with
@@ -83,6 +85,7 @@ fn main() {
         longitudinal: LongitudinalConfig {
             max_curvature: lab::env_number("MAX_CURVATURE", l.max_curvature),
             curving_sd: lab::env_number("CURVING_SD", l.curving_sd),
+            window_creepage_sd: lab::env_number("WINDOW_CREEPAGE_SD", l.window_creepage_sd),
             ..l
         },
         carried: Default::default(),
@@ -138,6 +141,28 @@ fn main() {
             }
             let r = bench::route_run::run_route(&run, &route, law_v, 10, settings);
             let e = r.evaluate(RouteEvaluationConfig::default());
+            if std::env::var("OFFSETS").is_ok_and(|v| v == "1") {
+                for w in Wheelset::ALL {
+                    let i = w.index();
+                    let show = |o: Option<adhesion_monitor::law_calibration::CreepageOffset>| {
+                        o.map_or("none".to_string(), |o| {
+                            format!(
+                                "{:+.2e} (σ {:.1e}, off by {:+.2e})",
+                                o.offset,
+                                o.sd,
+                                o.offset - r.true_offsets[i]
+                            )
+                        })
+                    };
+                    if settings.carried.law_offsets[i].is_some() || r.law_offsets[i].is_some() {
+                        eprintln!(
+                            "offset: {set} {law} {schedule} seed {seed} {w:?}: carried {}, at the end {}",
+                            show(settings.carried.law_offsets[i]),
+                            show(r.law_offsets[i])
+                        );
+                    }
+                }
+            }
             if std::env::var("WRONG").is_ok_and(|v| v == "1") && schedule != "route" {
                 let truth = shm_types::AdhesionLevel::from_name(schedule).expect("dry or wet");
                 for j in &r.judgements {

@@ -9,7 +9,13 @@
 //!   common to both and cancels,
 //!
 //! beside the rms σ the estimator states for the motored axle's ξ̄_x, and its speed part
-//! σ_v / v. `CREEP_LAW=polach2005 SCHEDULE=wet cargo run --release -p lab --bin
+//! σ_v / v. And how the motored axle's error falls when K consecutive windows of one
+//! uninterrupted stretch are averaged (K = 1, 5, 25: 0.2, 1 and 5 s), the rms about the
+//! run's mean as before: whether judging a cruising axle over more than one window would
+//! shrink the creepage's error, or whether it is slow (the speed's, the radius's). And the
+//! motored bogie's summed F_x (RF + RR) against the truth in the same windows: its
+//! window-mean error's mean and rms, beside the rms of the σ the estimator states for it
+//! (`bogie_force_sd`), for the other coordinate of the bogie's point. `CREEP_LAW=polach2005 SCHEDULE=wet cargo run --release -p lab --bin
 //! traction_reference -- line 2,3`.
 
 use rayon::prelude::*;
@@ -22,8 +28,13 @@ const WINDOW_FRAMES: u32 = 200;
 #[derive(Default)]
 struct Windows {
     alone: Vec<f64>,
+    /// The stretch (uninterrupted usable time) of each window in `alone`.
+    stretch: Vec<u32>,
     difference: Vec<f64>,
     stated_sd2: f64,
+    /// The motored bogie's summed F_x error, each window's mean (N).
+    bogie_force: Vec<f64>,
+    bogie_sd2: f64,
     speed_sd2: f64,
     frames: u64,
 }
@@ -32,6 +43,30 @@ fn rms_about_mean(x: &[f64]) -> f64 {
     let n = x.len().max(1) as f64;
     let mean = x.iter().sum::<f64>() / n;
     (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt()
+}
+
+/// The rms about `x`'s mean of the means of K consecutive values of one stretch.
+fn rms_of_pooled(x: &[f64], stretch: &[u32], k: usize) -> (f64, usize) {
+    let n = x.len().max(1) as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let mut pooled = Vec::new();
+    let mut start = 0;
+    while start < x.len() {
+        let end = start
+            + stretch[start..]
+                .iter()
+                .take_while(|&&r| r == stretch[start])
+                .count();
+        for chunk in x[start..end].chunks_exact(k) {
+            pooled.push(chunk.iter().sum::<f64>() / k as f64 - mean);
+        }
+        start = end;
+    }
+    let m = pooled.len().max(1) as f64;
+    (
+        (pooled.iter().map(|v| v * v).sum::<f64>() / m).sqrt(),
+        pooled.len(),
+    )
 }
 
 fn main() {
@@ -48,6 +83,8 @@ fn main() {
             let pairs = [(Wheelset::RF, Wheelset::FF), (Wheelset::RR, Wheelset::FR)];
             let mut out = [Windows::default(), Windows::default()];
             let mut sums = [(0.0f64, 0.0f64, 0u32); 2];
+            let mut bogie_sum = [0.0f64; 2];
+            let mut stretch = [0u32; 2];
             for s in sim.by_ref() {
                 let Some((_, q, est)) = estimation.step(&s) else { continue };
                 let Some(lt) = s.truth.longitudinal else { continue };
@@ -62,7 +99,11 @@ fn main() {
                         && est[mi].creepage.is_finite()
                         && est[ti].creepage.is_finite();
                     if !usable {
+                        if sums[p].2 > 0 || out[p].stretch.last() == Some(&stretch[p]) {
+                            stretch[p] += 1;
+                        }
                         sums[p] = (0.0, 0.0, 0);
+                        bogie_sum[p] = 0.0;
                         continue;
                     }
                     let alone = est[mi].creepage - lt.mean_creepage_x[mi];
@@ -71,6 +112,11 @@ fn main() {
                     sums[p].0 += alone;
                     sums[p].1 += difference;
                     sums[p].2 += 1;
+                    let (rf, rr) = (Wheelset::RF.index(), Wheelset::RR.index());
+                    bogie_sum[p] += est[rf].force + est[rr].force
+                        - lt.longitudinal_force[rf]
+                        - lt.longitudinal_force[rr];
+                    out[p].bogie_sd2 += estimation.longitudinal.bogie_force_sd()[1].powi(2);
                     out[p].stated_sd2 += est[mi].creepage_sd.powi(2);
                     if let Some((v, sd)) = estimation.longitudinal.speed() {
                         out[p].speed_sd2 += (sd / v).powi(2);
@@ -79,6 +125,9 @@ fn main() {
                     if sums[p].2 == WINDOW_FRAMES {
                         let n = f64::from(WINDOW_FRAMES);
                         out[p].alone.push(sums[p].0 / n);
+                        out[p].stretch.push(stretch[p]);
+                        out[p].bogie_force.push(bogie_sum[p] / n);
+                        bogie_sum[p] = 0.0;
                         out[p].difference.push(sums[p].1 / n);
                         sums[p] = (0.0, 0.0, 0);
                     }
@@ -89,19 +138,36 @@ fn main() {
                 .zip(&out)
                 .map(|((m, t), w)| {
                     let n = w.frames.max(1) as f64;
+                    let pooled: Vec<String> = [5, 25]
+                        .iter()
+                        .map(|&k| {
+                            let (rms, m) = rms_of_pooled(&w.alone, &w.stretch, k);
+                            format!("{rms:.2e} over {k} windows ({m})")
+                        })
+                        .collect();
                     format!(
-                        "{} against {}: {} windows, window-mean error {:.2e} alone, {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
+                        "{} against {}: {} windows, window-mean error {:.2e} alone ({}), {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
                         m.name(),
                         t.name(),
                         w.alone.len(),
                         rms_about_mean(&w.alone),
+                        pooled.join(", "),
                         rms_about_mean(&w.difference),
                         (w.stated_sd2 / n).sqrt(),
                         (w.speed_sd2 / n).sqrt()
                     )
                 })
                 .collect();
-            format!("seed {seed}: {}", cells.join("; "))
+            let b = &out[0];
+            let n = b.bogie_force.len().max(1) as f64;
+            let mean = b.bogie_force.iter().sum::<f64>() / n;
+            let rms = (b.bogie_force.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+            format!(
+                "seed {seed}: {}; the rear bogie's summed F_x in {}'s windows: error mean {mean:+.0} N, rms {rms:.0} N, stated σ {:.0} N rms",
+                cells.join("; "),
+                pairs[0].0.name(),
+                (b.bogie_sd2 / b.frames.max(1) as f64).sqrt()
+            )
         })
         .collect();
     for r in rows {
