@@ -86,6 +86,8 @@ fn main() {
             max_curvature: lab::env_number("MAX_CURVATURE", l.max_curvature),
             curving_sd: lab::env_number("CURVING_SD", l.curving_sd),
             window_creepage_sd: lab::env_number("WINDOW_CREEPAGE_SD", l.window_creepage_sd),
+            speed_reference: std::env::var("SPEED_REFERENCE")
+                .map_or(l.speed_reference, |v| v == "1"),
             ..l
         },
         carried: Default::default(),
