@@ -312,7 +312,12 @@ fn fleet(o: &bench::fleet::FleetOptions, json_out: bool) -> Result<()> {
 
 /// Median, p99 and largest of per-step times recorded in ns, as µs.
 fn step_times(h: &Histogram<u64>) -> Value {
-    json!({"median_us": us(h.value_at_quantile(0.5)), "p99_us": us(h.value_at_quantile(0.99)), "max_us": us(h.max())})
+    json!({
+        "median_us": us(h.value_at_quantile(0.5)),
+        "mean_us": h.mean() / 1000.0,
+        "p99_us": us(h.value_at_quantile(0.99)),
+        "max_us": us(h.max()),
+    })
 }
 
 fn us(ns: u64) -> f64 {
@@ -1045,8 +1050,9 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
                 "filter step"
             };
             print!(
-                "{what} {name:>36}: median {:.2} µs, p99 {:.2} µs, max {:.1} µs",
+                "{what} {name:>36}: median {:.2} µs, mean {:.2} µs, p99 {:.2} µs, max {:.1} µs",
                 r["median_us"].as_f64().unwrap_or(0.0),
+                r["mean_us"].as_f64().unwrap_or(0.0),
                 r["p99_us"].as_f64().unwrap_or(0.0),
                 r["max_us"].as_f64().unwrap_or(0.0),
             );
