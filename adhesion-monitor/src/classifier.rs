@@ -1056,6 +1056,47 @@ mod tests {
     /// and Brent's method's evaluations per point, against the 22 of the golden-section
     /// search it replaced.
     #[test]
+    fn a_point_on_the_wet_curve_at_a_cruising_force_is_within_the_margin_of_the_low_curve() {
+        // The motored bogie cruising on `line` (polach2005, 33 m/s): a point exactly on the
+        // wet curve, at the bogie's σ (force: its own 115 N beside 5 % model error; creepage
+        // 7.6e-5). Its loss difference, low less wet, against the longitudinal evidence's
+        // margin of 3: low is held however accurate the point, up to about 2.4 kN; and at
+        // 2.0 kN still with a force σ of 64 N (the measured error, 2.5 % model error).
+        let patch = ContactPatch::new(&VehicleParams::ward2011());
+        let law = vehicle_model::CreepLaw::Polach2005;
+        let (wet, low) = (
+            law.params(AdhesionLevel::Wet),
+            law.params(AdhesionLevel::Low),
+        );
+        let difference = |force: f64, sigma_force: f64| {
+            let creepage = patch
+                .axle_creepage(force, 33.0, &wet)
+                .expect("wet carries it");
+            let p = CurvePoint {
+                force,
+                sigma_force,
+                creepage,
+                sigma_creepage: 7.6e-5,
+                direction: (1.0, 0.0),
+                speed: 33.0,
+                curving: None,
+            };
+            let d = p.loss(&patch, &low, 2.0) - p.loss(&patch, &wet, 2.0);
+            eprintln!(
+                "{force} N at {creepage:.3e}, σ_F {sigma_force:.0} N: {:.2} σ from low, loss difference {d:.2}",
+                p.distance(&patch, &low)
+            );
+            d
+        };
+        let sigma = |force: f64| 115.0_f64.hypot(0.05 * force);
+        for force in [2000.0, 2200.0, 2300.0] {
+            assert!(difference(force, sigma(force)) < 3.0);
+        }
+        assert!(difference(2500.0, sigma(2500.0)) > 3.0);
+        assert!(difference(2000.0, 64.0) < 3.0);
+    }
+
+    #[test]
     fn curve_distance_matches_a_fine_grid_in_half_the_evaluations() {
         let params = VehicleParams::ward2011();
         let patch = ContactPatch::new(&params);
