@@ -12,8 +12,8 @@
 //! (the monitor's model error, 5 %) needs z σ of it: the share above 12.2 %.
 //! And the same observer at the creepage errors the estimator and the monitor really have,
 //! per kind of axle (`MOTORED_SD`, default 1.0e-4: a motored axle's window-mean error,
-//! 6.5–9.3e-5 by `traction_reference`, beside its law offset's, 6.3e-5 carried from a dry
-//! day; `TRAILER_SD`, default 6.0e-5: the speed's part, the trailers' radius being
+//! 6.5–9.3e-5 by `traction_reference`, beside its law offset's, carried from a dry day and
+//! off by 1.3–9.2e-5 (`OFFSETS=1 … route_judgement`); `TRAILER_SD`, default 6.0e-5: the speed's part, the trailers' radius being
 //! calibrated): the share of straight-track time whose gap exceeds z = 2.45 of the axle's σ,
 //! per kind, and for the motored axles by force (0.5 kN bins). That share bounds the time
 //! any window classifier at the monitor's margin can give one level there.
@@ -30,17 +30,10 @@ const FORCE_GAPS: [f64; 4] = [0.05, 0.1, 0.122, 0.2];
 /// z = √(2 × margin) at the monitor's margin 3.
 const Z: f64 = 2.449_489_742_783_178;
 
-fn env_f64(name: &str, default: f64) -> f64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let motored_sd = env_f64("MOTORED_SD", 1.0e-4);
-    let trailer_sd = env_f64("TRAILER_SD", 6.0e-5);
+    let motored_sd = lab::env_number("MOTORED_SD", 1.0e-4);
+    let trailer_sd = lab::env_number("TRAILER_SD", 6.0e-5);
     let motored = vehicle_model::longitudinal::Equipment::standard().motored;
     let (route, seeds, levels) = lab::env_route_and_levels(&args);
     let law = route.creep_law();
