@@ -218,8 +218,10 @@ pub struct AxleJudgement {
     /// (the tempered losses' softmax); NaN without a verdict.
     pub confidence: f64,
     /// The axle's creepage came at the nominal radius, with the offset learnt against the
-    /// law ([`crate::law_calibration`]). Such a verdict never holds low or very low (it is
-    /// `ambiguous` instead): the offset was learnt on dry and wet rail, and at a cruising
+    /// law ([`crate::law_calibration`]). Such a verdict never says low or very low (it is
+    /// `ambiguous` instead, or `wet_or_low` where the window held those two and the axle's
+    /// bogie does not judge it; that pair raises and clears no alert): the offset was learnt
+    /// on dry and wet rail, and at a cruising
     /// force its error is as large as the gap between the wet and the low curves (on `line`
     /// under `table1`, wet rail read `low_or_very_low` in traction at 1.8 kN: 1 false alert
     /// in three of five runs).
@@ -778,9 +780,12 @@ impl LongitudinalEvidence {
             return None;
         }
         self.window_end = Some(end + self.config.window_s);
+        let mut withheld = [Withheld::default(); N_WHEELSETS];
         let mut judgements = std::array::from_fn(|i| {
             let window = std::mem::take(&mut self.windows[i]);
-            self.judge(&window)
+            let (judgement, w) = self.judge(&window);
+            withheld[i] = w;
+            judgement
         });
         // The calibration against the law learns from the axles' own verdicts.
         self.calibration
@@ -793,7 +798,7 @@ impl LongitudinalEvidence {
             if !axles.iter().all(ambiguous) || window.samples < self.config.min_samples.max(1) {
                 continue;
             }
-            let bogie = self.judge(&window);
+            let (bogie, _) = self.judge(&window);
             if !matches!(bogie.verdict, Verdict::Unknown(_)) {
                 for w in axles {
                     let j = &mut judgements[w.index()];
@@ -803,10 +808,17 @@ impl LongitudinalEvidence {
                 }
             }
         }
+        // An axle left `ambiguous` by the rule against a low level from the law's offset, its
+        // window holding wet and low, and not judged from its bogie: `wet_or_low`.
+        for (j, w) in judgements.iter_mut().zip(withheld) {
+            if w.wet_or_low && j.verdict == Verdict::Unknown(Unknown::Ambiguous) {
+                j.verdict = Verdict::Pair(AdhesionLevel::Wet);
+            }
+        }
         Some(judgements)
     }
 
-    fn judge(&self, window: &Window) -> AxleJudgement {
+    fn judge(&self, window: &Window) -> (AxleJudgement, Withheld) {
         let c = &self.config;
         let mut confidence = f64::NAN;
         let verdict = if window.samples < c.min_samples.max(1) {
@@ -828,6 +840,7 @@ impl LongitudinalEvidence {
             }
         };
         let holds_low = |v: Verdict| v.holds(AdhesionLevel::Low) || v.holds(AdhesionLevel::VeryLow);
+        let wet_or_low = verdict == Verdict::Pair(AdhesionLevel::Wet);
         let verdict = match verdict {
             v if window.law_calibrated && holds_low(v) => Verdict::Unknown(Unknown::Ambiguous),
             // A curve sample scored two-sided rests on the filter's y and ψ̇, off by 3e-4 in
@@ -843,7 +856,13 @@ impl LongitudinalEvidence {
             }
             v => v,
         };
-        AxleJudgement {
+        let withheld = Withheld {
+            wet_or_low: wet_or_low
+                && window.law_calibrated
+                && window.observed_curve_samples == 0
+                && verdict == Verdict::Unknown(Unknown::Ambiguous),
+        };
+        let judgement = AxleJudgement {
             verdict,
             law_calibrated: window.law_calibrated,
             uncalibrated_excited: window.used_without_law < c.min_samples.max(1)
@@ -856,8 +875,18 @@ impl LongitudinalEvidence {
             samples: window.samples,
             confidence,
             bogie_pair: false,
-        }
+        };
+        (judgement, withheld)
     }
+}
+
+/// What a window's verdict held before the rule against a low level from a law-calibrated
+/// axle made it `ambiguous`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Withheld {
+    /// It held wet and low: `wet_or_low`, which raises and clears no alert. It is given
+    /// where the axle's bogie, scored as one point, does not judge the window either.
+    wet_or_low: bool,
 }
 
 #[cfg(test)]
@@ -997,6 +1026,57 @@ mod tests {
         assert!(!j[0].bogie_pair && !j[1].bogie_pair, "{j:?}");
         assert_eq!(j[1].verdict, Verdict::Unknown(Unknown::Ambiguous));
         assert!(j[2].bogie_pair && j[3].bogie_pair);
+    }
+
+    #[test]
+    fn a_law_calibrated_axle_at_a_cruising_force_may_say_wet_or_low_but_never_low() {
+        // Motored axles (2, 3) at the nominal radius, their offset 5e-3 carried, drive on
+        // polach2005 curves; the trailers (0, 1), calibrated, see the same point.
+        let law = CreepLaw::Polach2005;
+        let params = VehicleParams::ward2011();
+        let patch = ContactPatch::new(&params);
+        let judged = |force: f64, creepage: f64| {
+            let mut e = LongitudinalEvidence::new(&params, law, LongitudinalConfig::default());
+            for i in [2, 3] {
+                e.carry_offset(i, 5e-3, 1e-5);
+            }
+            let mut last = None;
+            for k in 1..=400 {
+                let mut s = on_curve(law, AdhesionLevel::Wet, 1e-3, f64::from(k) * 1e-3);
+                s.force = [force; N_WHEELSETS];
+                s.creepage = [creepage; N_WHEELSETS];
+                for i in [2, 3] {
+                    s.axle_health[i] = AxleHealth::NOT_CALIBRATED;
+                    s.creepage[i] += 5e-3;
+                }
+                if let Some(j) = e.push(&s) {
+                    last = Some(j);
+                }
+            }
+            last.expect("a window")
+        };
+        // On the wet curve at the cruising force, 2.1 kN: wet and low both held.
+        let wet = patch
+            .axle_creepage(2100.0, 30.0, &law.params(AdhesionLevel::Wet))
+            .expect("wet carries it");
+        let j = judged(2100.0, wet);
+        for i in 0..N_WHEELSETS {
+            assert_eq!(
+                j[i].verdict,
+                Verdict::Pair(AdhesionLevel::Wet),
+                "{i}: {j:?}"
+            );
+        }
+        assert!(j[2].law_calibrated && !j[0].law_calibrated);
+        // On the low curve at 3 kN, which wet rail would carry at a far smaller creepage:
+        // the trailers say low; the motored axles may not.
+        let low = patch
+            .axle_creepage(3000.0, 30.0, &law.params(AdhesionLevel::Low))
+            .expect("low carries it");
+        let j = judged(3000.0, low);
+        assert_eq!(j[0].verdict, Verdict::Level(AdhesionLevel::Low), "{j:?}");
+        assert_eq!(j[2].verdict, Verdict::Unknown(Unknown::Ambiguous), "{j:?}");
+        assert_eq!(j[3].verdict, Verdict::Unknown(Unknown::Ambiguous), "{j:?}");
     }
 
     #[test]
