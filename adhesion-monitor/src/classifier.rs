@@ -1064,6 +1064,7 @@ mod tests {
         // 2.0 kN still with a force σ of 64 N (the measured error, 2.5 % model error).
         let patch = ContactPatch::new(&VehicleParams::ward2011());
         let law = vehicle_model::CreepLaw::Polach2005;
+        let config = crate::longitudinal::LongitudinalConfig::default();
         let (wet, low) = (
             law.params(AdhesionLevel::Wet),
             law.params(AdhesionLevel::Low),
@@ -1081,19 +1082,20 @@ mod tests {
                 speed: 33.0,
                 curving: None,
             };
-            let d = p.loss(&patch, &low, 2.0) - p.loss(&patch, &wet, 2.0);
+            let huber = config.huber;
+            let d = p.loss(&patch, &low, huber) - p.loss(&patch, &wet, huber);
             eprintln!(
                 "{force} N at {creepage:.3e}, σ_F {sigma_force:.0} N: {:.2} σ from low, loss difference {d:.2}",
                 p.distance(&patch, &low)
             );
             d
         };
-        let sigma = |force: f64| 115.0_f64.hypot(0.05 * force);
+        let sigma = |force: f64| 115.0_f64.hypot(config.relative_error * force);
         for force in [2000.0, 2200.0, 2300.0] {
-            assert!(difference(force, sigma(force)) < 3.0);
+            assert!(difference(force, sigma(force)) < config.margin);
         }
-        assert!(difference(2500.0, sigma(2500.0)) > 3.0);
-        assert!(difference(2000.0, 64.0) < 3.0);
+        assert!(difference(2500.0, sigma(2500.0)) > config.margin);
+        assert!(difference(2000.0, 64.0) < config.margin);
     }
 
     #[test]

@@ -27,11 +27,10 @@ const GAPS: [f64; 7] = [1e-5, 2e-5, 5e-5, 1e-4, 1.5e-4, 2e-4, 4e-4];
 /// Relative force gaps.
 const FORCE_GAPS: [f64; 4] = [0.05, 0.1, 0.122, 0.2];
 
-/// z = √(2 × margin) at the monitor's margin 3.
-const Z: f64 = 2.449_489_742_783_178;
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    // z = √(2 × margin) at the longitudinal evidence's margin (3: 2.45).
+    let z = (2.0 * adhesion_monitor::longitudinal::LongitudinalConfig::default().margin).sqrt();
     let motored_sd = lab::env_number("MOTORED_SD", 1.0e-4);
     let trailer_sd = lab::env_number("TRAILER_SD", 6.0e-5);
     let motored = vehicle_model::longitudinal::Equipment::standard().motored;
@@ -102,7 +101,7 @@ fn main() {
                 if track == 0 {
                     nearest[truth][near] += 1;
                     let m = usize::from(motored[i]);
-                    let separable = gap > Z * [trailer_sd, motored_sd][m];
+                    let separable = gap > z * [trailer_sd, motored_sd][m];
                     kind[m].0 += 1;
                     kind[m].1 += u64::from(separable);
                     if motored[i] {
@@ -147,7 +146,7 @@ fn main() {
             })
             .collect();
         println!(
-            "seed {seed} straight, separable at {Z:.2} σ: trailers (σ {trailer_sd:.1e}) {:.1} % of {:.0} axle-s, motored (σ {motored_sd:.1e}) {:.1} % of {:.0} axle-s, all {:.1} %; motored by force: {}",
+            "seed {seed} straight, separable at {z:.2} σ: trailers (σ {trailer_sd:.1e}) {:.1} % of {:.0} axle-s, motored (σ {motored_sd:.1e}) {:.1} % of {:.0} axle-s, all {:.1} %; motored by force: {}",
             share(kind[0]),
             kind[0].0 as f64 * 0.01,
             share(kind[1]),
