@@ -13,6 +13,11 @@
 //! wheelset. `PERWHEEL=1` replaces it by the sum of one CUSUM per wheelset (see
 //! [`PerWheelsetEvidence`]). `KNOWNX`, `SENSOR` or `ALIGN` give the classifier the longitudinal creepage ξ_x
 //! from outside instead of letting it infer ξ_x from the force direction (see [`XiX`]).
+//! `INFODRIFT`, `DRIFT2` and `RATIO` replace it by a variant of the per-bogie CUSUM (see
+//! [`BogieVariant`]). `IGNORE_S=<s>` leaves the first seconds of every run unscored: a cache
+//! made today holds the filter's start unflagged (its first 15 rows unsmoothed), where the
+//! evidence reaches 7–13 at 0.03–0.04 s on seeds 5 and 6; with `IGNORE_S=1` the notebook's
+//! figures reproduce (largest dry/wet evidence 5.89, seed 1 at 2.08 s).
 //! `RUNS=<dir>` keeps the cache elsewhere. `SMOOTH=<N>` makes `sweep cache` store, in the row
 //! of frame k, the force, moment and creepage of frame k − N smoothed by
 //! [`estimator::smoother::FixedLagSmoother`] (known at frame k, so delays include the lag).
@@ -192,6 +197,7 @@ fn main() {
         .ok()
         .map(|v| v.parse().expect("SPATIAL: metres of track kept"));
     let per_wheelset = std::env::var("PERWHEEL").is_ok();
+    let bogie_variant = BogieVariant::from_env();
     let xi_x = XiX::from_env();
     for knobs in configs {
         let c = knobs.classifier;
@@ -205,6 +211,11 @@ fn main() {
                 match spatial {
                     Some(memory) => {
                         let mut ev = SpatialEvidence::new(&p, c, memory);
+                        one(&threshes, *k, rows, xi_x, |inp| ev.push(&delay.push(inp)))
+                    }
+                    None if bogie_variant.is_some() => {
+                        let v = bogie_variant.unwrap_or_default();
+                        let mut ev = BogieEvidence::new(&p, c, v);
                         one(&threshes, *k, rows, xi_x, |inp| ev.push(&delay.push(inp)))
                     }
                     None if per_wheelset => {
@@ -251,6 +262,11 @@ fn one(
 ) -> String {
     let mut enter = None;
     let mut max_before = 0.0f64;
+    let mut max_at = f64::NAN;
+    // `IGNORE_S=<s>`: the first seconds (the filter's start) are not scored.
+    let ignore_s: f64 = std::env::var("IGNORE_S")
+        .map(|v| v.parse().expect("IGNORE_S: seconds"))
+        .unwrap_or(0.0);
     let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
     let mut crossings = vec![0usize; threshes.len()];
     let mut above = vec![false; threshes.len()];
@@ -272,8 +288,12 @@ fn one(
             creepage_x: xi_x.as_mut().map(|x| x.give(r)),
         };
         let Some(ev) = evidence(&inp) else { continue };
-        if enter.is_none() {
-            max_before = max_before.max(ev);
+        if t < ignore_s {
+            continue;
+        }
+        if enter.is_none() && ev > max_before {
+            max_before = ev;
+            max_at = t;
         }
         for (j, h) in threshes.iter().enumerate() {
             if ev >= *h && !above[j] {
@@ -292,9 +312,11 @@ fn one(
         eprintln!("{name} {track:?} {seed}: {}", x.errors());
     }
     if name == "switching" {
-        format!("{name} {track:?} {seed}: max before {max_before:.2}; low reach {reach:?}")
+        format!(
+            "{name} {track:?} {seed}: max before {max_before:.2} at {max_at:.2} s; low reach {reach:?}"
+        )
     } else {
-        format!("{name} {track:?} {seed}: max {max_before:.2}; crossings {crossings:?}")
+        format!("{name} {track:?} {seed}: max {max_before:.2} at {max_at:.2} s; crossings {crossings:?}")
     }
 }
 
@@ -393,6 +415,107 @@ impl PerWheelsetEvidence {
             }
         }
         decides.then(|| self.evidence.iter().sum())
+    }
+}
+
+/// A variant of the shipped per-bogie CUSUM, chosen by the environment:
+/// - `INFODRIFT=<d>`: the drift is charged per wheelset sample that carries evidence (a
+///   non-zero step), `d` per such sample, instead of per second: a stretch of samples without
+///   information then holds the evidence instead of decaying it;
+/// - `DRIFT2=<per s>` and `RATIO=<r>`: a second, slower per-bogie CUSUM beside the first,
+///   the statistic being the larger of the first and the second divided by `r` (so a
+///   threshold h means h for the fast one and r·h for the slow one).
+#[derive(Clone, Copy, Default)]
+struct BogieVariant {
+    info_drift: Option<f64>,
+    slow: Option<(f64, f64)>,
+}
+
+impl BogieVariant {
+    fn from_env() -> Option<Self> {
+        let var = |n: &str| {
+            std::env::var(n)
+                .ok()
+                .map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{n}: a number")))
+        };
+        let info_drift = var("INFODRIFT");
+        let slow = var("DRIFT2").map(|d| (d, var("RATIO").unwrap_or(1.5)));
+        (info_drift.is_some() || slow.is_some() || std::env::var("BOGIEVAR").is_ok())
+            .then_some(BogieVariant { info_drift, slow })
+    }
+}
+
+/// The per-bogie CUSUM rebuilt from the classifier's evidence steps (with neither option of
+/// [`BogieVariant`] it is the shipped evidence), deciding every 10 estimates.
+struct BogieEvidence {
+    classifier: AdhesionClassifier,
+    variant: BogieVariant,
+    /// Drift per estimate and bogie (time drift).
+    drift: f64,
+    cap: f64,
+    fast: [f64; 2],
+    slow: [f64; 2],
+    n: u64,
+    informative: u64,
+    samples: u64,
+}
+
+impl BogieEvidence {
+    fn new(p: &VehicleParams, c: ClassifierConfig, variant: BogieVariant) -> Self {
+        BogieEvidence {
+            classifier: AdhesionClassifier::new(p, c, 1000.0),
+            variant,
+            drift: c.evidence_drift_per_s / 1000.0 / 2.0,
+            cap: c.evidence_cap / 2.0,
+            fast: [0.0; 2],
+            slow: [0.0; 2],
+            n: 0,
+            informative: 0,
+            samples: 0,
+        }
+    }
+
+    fn push(&mut self, inp: &EstimateInput) -> Option<f64> {
+        let decides = self.n.is_multiple_of(10);
+        self.n += 1;
+        let steps = if inp.health.intersects(classifier::UNUSABLE) {
+            [0.0; 4]
+        } else {
+            self.classifier.sample_evidence(inp)
+        };
+        for (b, pair) in steps.chunks(2).enumerate() {
+            let (step, carried) = pair
+                .iter()
+                .fold((0.0, 0u32), |(s, n), &v| (s + v, n + u32::from(v != 0.0)));
+            self.samples += 2;
+            self.informative += u64::from(carried);
+            let drift = match self.variant.info_drift {
+                Some(d) => d * f64::from(carried),
+                None => self.drift,
+            };
+            self.fast[b] = (self.fast[b] + step - drift).clamp(0.0, self.cap);
+            if let Some((d2, _)) = self.variant.slow {
+                self.slow[b] = (self.slow[b] + step - d2 / 2000.0).clamp(0.0, 2.0 * self.cap);
+            }
+        }
+        decides.then(|| {
+            let fast: f64 = self.fast.iter().sum();
+            match self.variant.slow {
+                Some((_, ratio)) => fast.max(self.slow.iter().sum::<f64>() / ratio),
+                None => fast,
+            }
+        })
+    }
+}
+
+impl Drop for BogieEvidence {
+    fn drop(&mut self) {
+        if std::env::var("INFOFRACTION").is_ok() {
+            eprintln!(
+                "samples carrying evidence: {:.3}",
+                self.informative as f64 / self.samples.max(1) as f64
+            );
+        }
     }
 }
 
