@@ -40,7 +40,7 @@ pub enum Source {
     None,
     /// The axle's longitudinal force and creepage.
     Longitudinal,
-    /// Its bogie's, scored as one point: the axle was `ambiguous` alone
+    /// Its bogie's, scored as one point: neither axle judged one level alone
     /// ([`AxleJudgement::bogie_pair`]).
     Bogie,
     /// The lateral creep forces and creepages (full-state sensors).

@@ -40,8 +40,10 @@
 //! ambiguous for that alone). Their summed force has the split cancelled
 //! ([`LongitudinalSample::bogie_force_sd`]). So each window also scores the bogie as one
 //! point, the axles' mean force and mean creepage (their creepage σ taken as fully
-//! correlated) on straight track, and where both of its axles are `ambiguous` alone, the
-//! bogie's verdict stands for both ([`AxleJudgement::bogie_pair`]), under the same rules.
+//! correlated) on straight track, and where neither of its axles judges one level alone (each
+//! is a pair or `ambiguous`, [`Verdict::is_open`]), the bogie's verdict, under the same rules,
+//! stands for each axle whose verdict it narrows ([`Verdict::narrows`],
+//! [`AxleJudgement::bogie_pair`]), unless it lies outside either axle's pair.
 //!
 //! Beside the level, the adhesion in use |F_x| / (2 Q) is a lower bound of μ0, slide or not:
 //! Polach's μ falls from μ0 with the slip velocity.
@@ -200,6 +202,27 @@ impl Verdict {
     pub fn name(&self) -> &'static str {
         self.level().name()
     }
+
+    /// Not one level, from the window's own evidence: a pair, or `ambiguous` (more than two
+    /// levels fit, or a low level that the axle may not say). Its bogie, scored as one
+    /// point, may narrow it.
+    pub fn is_open(&self) -> bool {
+        matches!(
+            self,
+            Verdict::Pair(_) | Verdict::Unknown(Unknown::Ambiguous)
+        )
+    }
+
+    /// Whether this verdict (a bogie's) says more than `axle`'s and agrees with it: any level
+    /// or pair where `axle` is `ambiguous`; a level it holds where `axle` is a pair.
+    pub fn narrows(&self, axle: Verdict) -> bool {
+        match (*self, axle) {
+            (Verdict::Unknown(_), _) => false,
+            (_, Verdict::Unknown(Unknown::Ambiguous)) => true,
+            (Verdict::Level(l), Verdict::Pair(_)) => axle.holds(l),
+            _ => false,
+        }
+    }
 }
 
 /// One axle's judgement and what it rests on.
@@ -219,10 +242,9 @@ pub struct AxleJudgement {
     pub confidence: f64,
     /// The axle's creepage came at the nominal radius, with the offset learnt against the
     /// law ([`crate::law_calibration`]). Such a verdict never says low or very low (it is
-    /// `ambiguous` instead, or `wet_or_low` where the window held those two and the axle's
-    /// bogie does not judge it; that pair raises and clears no alert): the offset was learnt
-    /// on dry and wet rail, and at a cruising
-    /// force its error is as large as the gap between the wet and the low curves (on `line`
+    /// `ambiguous` instead, or `wet_or_low` where the window held those two: that pair
+    /// raises and clears no alert): the offset was learnt on dry and wet rail, and at a
+    /// cruising force its error is as large as the gap between the wet and the low curves (on `line`
     /// under `table1`, wet rail read `low_or_very_low` in traction at 1.8 kN: 1 false alert
     /// in three of five runs).
     pub law_calibrated: bool,
@@ -231,8 +253,8 @@ pub struct AxleJudgement {
     /// than any other reason left unused (slow, say, or with the offset used). Its
     /// lateral view is not used, just as before the law calibration.
     pub uncalibrated_excited: bool,
-    /// The verdict and its confidence are the axle's bogie's, scored as one point, the
-    /// axle being `ambiguous` alone (as was its bogie neighbour).
+    /// The verdict and its confidence are the axle's bogie's, scored as one point: neither
+    /// axle judged one level alone, and the bogie's verdict narrows this axle's.
     pub bogie_pair: bool,
 }
 
@@ -780,45 +802,41 @@ impl LongitudinalEvidence {
             return None;
         }
         self.window_end = Some(end + self.config.window_s);
-        let mut withheld = [Withheld::default(); N_WHEELSETS];
         let mut judgements = std::array::from_fn(|i| {
             let window = std::mem::take(&mut self.windows[i]);
-            let (judgement, w) = self.judge(&window);
-            withheld[i] = w;
-            judgement
+            self.judge(&window)
         });
         // The calibration against the law learns from the axles' own verdicts.
         self.calibration
             .close_window(&judgements, &e.axle_health, self.config.min_samples);
         for (b, axles) in Wheelset::BY_BOGIE.iter().enumerate() {
             let window = std::mem::take(&mut self.bogies[b]);
-            let ambiguous = |w: &Wheelset| {
-                judgements[w.index()].verdict == Verdict::Unknown(Unknown::Ambiguous)
-            };
-            if !axles.iter().all(ambiguous) || window.samples < self.config.min_samples.max(1) {
+            let open = |w: &Wheelset| judgements[w.index()].verdict.is_open();
+            if !axles.iter().all(open) || window.samples < self.config.min_samples.max(1) {
                 continue;
             }
-            let (bogie, _) = self.judge(&window);
-            if !matches!(bogie.verdict, Verdict::Unknown(_)) {
-                for w in axles {
-                    let j = &mut judgements[w.index()];
+            let bogie = self.judge(&window);
+            // A bogie verdict outside an axle's pair contradicts it: then neither is narrowed.
+            let agrees = |w: &Wheelset| {
+                let axle = judgements[w.index()].verdict;
+                bogie.verdict == axle || bogie.verdict.narrows(axle)
+            };
+            if !axles.iter().all(agrees) {
+                continue;
+            }
+            for w in axles {
+                let j = &mut judgements[w.index()];
+                if bogie.verdict.narrows(j.verdict) {
                     j.verdict = bogie.verdict;
                     j.confidence = bogie.confidence;
                     j.bogie_pair = true;
                 }
             }
         }
-        // An axle left `ambiguous` by the rule against a low level from the law's offset, its
-        // window holding wet and low, and not judged from its bogie: `wet_or_low`.
-        for (j, w) in judgements.iter_mut().zip(withheld) {
-            if w.wet_or_low && j.verdict == Verdict::Unknown(Unknown::Ambiguous) {
-                j.verdict = Verdict::Pair(AdhesionLevel::Wet);
-            }
-        }
         Some(judgements)
     }
 
-    fn judge(&self, window: &Window) -> (AxleJudgement, Withheld) {
+    fn judge(&self, window: &Window) -> AxleJudgement {
         let c = &self.config;
         let mut confidence = f64::NAN;
         let verdict = if window.samples < c.min_samples.max(1) {
@@ -840,9 +858,14 @@ impl LongitudinalEvidence {
             }
         };
         let holds_low = |v: Verdict| v.holds(AdhesionLevel::Low) || v.holds(AdhesionLevel::VeryLow);
-        let wet_or_low = verdict == Verdict::Pair(AdhesionLevel::Wet);
         let verdict = match verdict {
-            v if window.law_calibrated && holds_low(v) => Verdict::Unknown(Unknown::Ambiguous),
+            // `wet_or_low` raises and clears no alert: a law-calibrated axle may say it.
+            v if window.law_calibrated
+                && holds_low(v)
+                && v != Verdict::Pair(AdhesionLevel::Wet) =>
+            {
+                Verdict::Unknown(Unknown::Ambiguous)
+            }
             // A curve sample scored two-sided rests on the filter's y and ψ̇, off by 3e-4 in
             // d (median, full-state set): it tells dry from wet, never a low level.
             v if window.observed_curve_samples > 0 && holds_low(v) => {
@@ -856,13 +879,7 @@ impl LongitudinalEvidence {
             }
             v => v,
         };
-        let withheld = Withheld {
-            wet_or_low: wet_or_low
-                && window.law_calibrated
-                && window.observed_curve_samples == 0
-                && verdict == Verdict::Unknown(Unknown::Ambiguous),
-        };
-        let judgement = AxleJudgement {
+        AxleJudgement {
             verdict,
             law_calibrated: window.law_calibrated,
             uncalibrated_excited: window.used_without_law < c.min_samples.max(1)
@@ -875,18 +892,8 @@ impl LongitudinalEvidence {
             samples: window.samples,
             confidence,
             bogie_pair: false,
-        };
-        (judgement, withheld)
+        }
     }
-}
-
-/// What a window's verdict held before the rule against a low level from a law-calibrated
-/// axle made it `ambiguous`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Withheld {
-    /// It held wet and low: `wet_or_low`, which raises and clears no alert. It is given
-    /// where the axle's bogie, scored as one point, does not judge the window either.
-    wet_or_low: bool,
 }
 
 #[cfg(test)]
@@ -975,7 +982,7 @@ mod tests {
     }
 
     #[test]
-    fn a_bogie_whose_axles_are_ambiguous_alone_is_judged_by_its_summed_force() {
+    fn a_bogie_whose_axles_judge_no_one_level_alone_is_judged_by_its_summed_force() {
         // Wet rail under polach2005, braking at 4.4 kN an axle (the low curve's 2.6 kN at
         // that creepage, 1.5e-3). Each axle's force is off by the unlearnt split of its
         // bogie's torque gains (±8 %) and its σ says so (1.5 kN); the bogie's sum is exact
@@ -1026,6 +1033,44 @@ mod tests {
         assert!(!j[0].bogie_pair && !j[1].bogie_pair, "{j:?}");
         assert_eq!(j[1].verdict, Verdict::Unknown(Unknown::Ambiguous));
         assert!(j[2].bogie_pair && j[3].bogie_pair);
+        // A pair is not one level either: at 1e-3 with each axle's σ 600 N, FF alone says
+        // `wet_or_low` and FR is `ambiguous`; their bogie says `wet` for both.
+        let narrower = |bogie_sd: f64| {
+            move |t| {
+                let mut s = at(1e-3, bogie_sd)(t);
+                s.force_sd = [600.0; N_WHEELSETS];
+                s
+            }
+        };
+        let j = judge(law, narrower(f64::NAN));
+        assert_eq!(j[0].verdict, Verdict::Pair(AdhesionLevel::Wet), "{j:?}");
+        assert_eq!(j[1].verdict, Verdict::Unknown(Unknown::Ambiguous), "{j:?}");
+        let j = judge(law, narrower(200.0));
+        for a in &j[..2] {
+            assert!(
+                a.verdict == Verdict::Level(AdhesionLevel::Wet) && a.bogie_pair,
+                "{j:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_bogie_narrows_an_axle_verdict_only_to_what_the_axle_holds() {
+        use AdhesionLevel::{Dry, Low, Wet};
+        let ambiguous = Verdict::Unknown(Unknown::Ambiguous);
+        assert!(ambiguous.is_open() && Verdict::Pair(Wet).is_open());
+        assert!(!Verdict::Level(Wet).is_open() && !Verdict::Unknown(Unknown::Slow).is_open());
+        // Anything where the axle held more than two levels.
+        assert!(Verdict::Level(Low).narrows(ambiguous));
+        assert!(Verdict::Pair(Wet).narrows(ambiguous));
+        // A level of the axle's pair, not another level nor another pair.
+        assert!(Verdict::Level(Wet).narrows(Verdict::Pair(Dry)));
+        assert!(!Verdict::Level(Low).narrows(Verdict::Pair(Dry)));
+        assert!(!Verdict::Pair(Wet).narrows(Verdict::Pair(Dry)));
+        assert!(!Verdict::Pair(Dry).narrows(Verdict::Pair(Dry)));
+        // Never an `unknown`, and never over a level.
+        assert!(!ambiguous.narrows(ambiguous));
+        assert!(!Verdict::Level(Dry).narrows(Verdict::Level(Wet)));
     }
 
     #[test]

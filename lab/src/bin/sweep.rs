@@ -316,7 +316,9 @@ fn one(
             "{name} {track:?} {seed}: max before {max_before:.2} at {max_at:.2} s; low reach {reach:?}"
         )
     } else {
-        format!("{name} {track:?} {seed}: max {max_before:.2} at {max_at:.2} s; crossings {crossings:?}")
+        format!(
+            "{name} {track:?} {seed}: max {max_before:.2} at {max_at:.2} s; crossings {crossings:?}"
+        )
     }
 }
 
