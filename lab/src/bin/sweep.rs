@@ -14,7 +14,8 @@
 //! [`PerWheelsetEvidence`]). `KNOWNX`, `SENSOR` or `ALIGN` give the classifier the longitudinal creepage ξ_x
 //! from outside instead of letting it infer ξ_x from the force direction (see [`XiX`]).
 //! `INFODRIFT`, `DRIFT2` and `RATIO` replace it by a variant of the per-bogie CUSUM (see
-//! [`BogieVariant`]). `IGNORE_S=<s>` leaves the first seconds of every run unscored: a cache
+//! [`BogieVariant`]; `BOGIEVAR=1` alone rebuilds the shipped one from the classifier's steps,
+//! `INFOFRACTION=1` prints the share of samples that carry evidence). `IGNORE_S=<s>` leaves the first seconds of every run unscored: a cache
 //! made today holds the filter's start unflagged (its first 15 rows unsmoothed), where the
 //! evidence reaches 7–13 at 0.03–0.04 s on seeds 5 and 6; with `IGNORE_S=1` the notebook's
 //! figures reproduce (largest dry/wet evidence 5.89, seed 1 at 2.08 s).
