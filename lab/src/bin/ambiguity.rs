@@ -6,9 +6,10 @@
 //! which levels the window's tempered losses hold within the margin; beside, the windows of
 //! the same bins judged otherwise. Also the mean σ of ξ̄_x and of F_x the evidence used.
 //!
-//! And the windows the product judged from the axle's bogie (`AxleJudgement::bogie_pair`: its
-//! two axles `ambiguous` alone, the bogie scored as one point at their mean force and
-//! creepage): seconds of one level right, one level wrong, and a pair. Until the product
+//! And the windows the product judged from the axle's bogie (`AxleJudgement::bogie_pair`:
+//! neither of its two axles one level alone, `ambiguous` or a pair, until session 29 both
+//! `ambiguous`; the bogie scored as one point at their mean force and creepage): seconds of
+//! one level right, one level wrong, and a pair. Until the product
 //! judged the bogie (session 26) this program scored the motored pair itself as a lab
 //! estimate (about 11 points of exact `wet` on `line` seeds 2–6, [the monitor's
 //! docs](../../../docs/monitor.md#the-bogie-as-one-point)); the ambiguous windows it prints now
