@@ -108,6 +108,15 @@ pub fn radius_in_radar_units(
     sim.dynamics().radius().map(|r| r * scale)
 }
 
+/// The number in the environment variable `name`, `None` when it is unset; panics naming the
+/// variable when it is set but not a number (an experiment's setting mistyped).
+pub fn env_option(name: &str) -> Option<f64> {
+    std::env::var(name).ok().map(|v| {
+        v.parse()
+            .unwrap_or_else(|_| panic!("{name}: a number, not {v:?}"))
+    })
+}
+
 /// The number in the environment variable `name`, else `default`.
 pub fn env_number(name: &str, default: f64) -> f64 {
     std::env::var(name)

@@ -15,8 +15,9 @@
 //! from outside instead of letting it infer ξ_x from the force direction (see [`XiX`]).
 //! `INFODRIFT`, `DRIFT2` and `RATIO` replace it by a variant of the per-bogie CUSUM (see
 //! [`BogieVariant`]; `BOGIEVAR=1` alone rebuilds the shipped one from the classifier's steps,
-//! `INFOFRACTION=1` prints the share of samples that carry evidence). `IGNORE_S=<s>` leaves the first seconds of every run unscored: a cache
-//! made today holds the filter's start unflagged (its first 15 rows unsmoothed), where the
+//! `INFOFRACTION=1` prints the share of samples that carry evidence). `IGNORE_S=<s>` leaves
+//! the first seconds of every run unscored: a cache made today holds the filter's start
+//! unflagged (its first 15 rows unsmoothed), where the
 //! evidence reaches 7–13 at 0.03–0.04 s on seeds 5 and 6; with `IGNORE_S=1` the notebook's
 //! figures reproduce (largest dry/wet evidence 5.89, seed 1 at 2.08 s).
 //! `RUNS=<dir>` keeps the cache elsewhere. `SMOOTH=<N>` makes `sweep cache` store, in the row
@@ -265,9 +266,7 @@ fn one(
     let mut max_before = 0.0f64;
     let mut max_at = f64::NAN;
     // `IGNORE_S=<s>`: the first seconds (the filter's start) are not scored.
-    let ignore_s: f64 = std::env::var("IGNORE_S")
-        .map(|v| v.parse().expect("IGNORE_S: seconds"))
-        .unwrap_or(0.0);
+    let ignore_s = lab::env_option("IGNORE_S").unwrap_or(0.0);
     let mut reach: Vec<Option<f64>> = vec![None; threshes.len()];
     let mut crossings = vec![0usize; threshes.len()];
     let mut above = vec![false; threshes.len()];
@@ -436,11 +435,7 @@ struct BogieVariant {
 
 impl BogieVariant {
     fn from_env() -> Option<Self> {
-        let var = |n: &str| {
-            std::env::var(n)
-                .ok()
-                .map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{n}: a number")))
-        };
+        let var = lab::env_option;
         let info_drift = var("INFODRIFT");
         let slow = var("DRIFT2").map(|d| (d, var("RATIO").unwrap_or(1.5)));
         (info_drift.is_some() || slow.is_some() || std::env::var("BOGIEVAR").is_ok())
@@ -539,11 +534,7 @@ enum XiX {
 
 impl XiX {
     fn from_env() -> Option<XiX> {
-        let var = |n: &str| {
-            std::env::var(n)
-                .ok()
-                .map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{n}: a number")))
-        };
+        let var = lab::env_option;
         if let Some(sd) = var("KNOWNX") {
             Some(XiX::Known { sd })
         } else if let Some(sigma) = var("SENSOR") {
