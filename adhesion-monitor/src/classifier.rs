@@ -30,7 +30,7 @@
 use serde::{Deserialize, Serialize};
 use shm_types::{EstimateHealth, ForceEstimate, SmoothingStatus};
 use vehicle_model::body::{Body, N_WHEELSETS, Wheelset};
-use vehicle_model::{AdhesionLevel, ContactPatch, PolachParams, VehicleParams};
+use vehicle_model::{AdhesionLevel, ContactPatch, CreepCurve, PolachParams, VehicleParams};
 
 /// Settings of the classifier.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -690,17 +690,36 @@ impl Curving {
 impl CurvePoint {
     /// The normalised distance from the point to the level `adhesion`'s curve 2 F(s) of
     /// `patch`, minimised along the curve within 4 σ of the creepage (orthogonal distance
-    /// regression, by Brent's method): errors in both variables, so that the concave
-    /// curves do not bias a plain force residual at the noisy s.
+    /// regression): errors in both variables, so that the concave curves do not bias a
+    /// plain force residual at the noisy s.
+    ///
+    /// On straight track the curve is smooth, and the search is Newton's on its closed-form
+    /// derivatives ([`newton_min`], [`CreepCurve::force_and_derivatives`]). A point in a
+    /// track curve keeps Brent's method ([`brent_min`]), which needs no derivatives and
+    /// searches more widely: its curve |[`Curving::axle_force`]| has a kink where the axle's
+    /// force changes sign near ξ̄ = 0, with a minimum of the distance on each side, and a
+    /// descent from the measured creepage would settle in the nearer one. On straight track
+    /// a low level's curve, which peaks at a small creepage, can give a point far above it
+    /// two minima too, and Newton's may stop in the higher one where Brent's finds the
+    /// lower: on the bench's `line` records its distance is longer than Brent's by more than
+    /// 1e-3 in 0.06–0.09 % of the searches, by at most 0.11.
     pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
-        let shape = self.shape(patch);
-        brent_min(
-            |u| self.distance2_at(&shape, adhesion, u),
-            self.lowest_u(),
-            4.0,
-            0.0,
-            self.search_tol(patch, adhesion),
-        )
+        let (lowest, tol) = (self.lowest_u(), self.search_tol(patch, adhesion));
+        match self.shape(patch) {
+            CurveShape::Straight(curve) => newton_min(
+                |u| self.residual_derivatives(&curve, adhesion, u),
+                lowest,
+                4.0,
+                tol,
+            ),
+            shape => brent_min(
+                |u| self.distance2_at(&shape, adhesion, u),
+                lowest,
+                4.0,
+                0.0,
+                tol,
+            ),
+        }
         .sqrt()
     }
 
@@ -709,6 +728,24 @@ impl CurvePoint {
     fn distance2_at(&self, shape: &CurveShape, adhesion: &PolachParams, u: f64) -> f64 {
         let pred = self.curve_force(shape, adhesion, self.creepage + self.sigma_creepage * u);
         u * u + ((self.force - pred) / self.sigma_force).powi(2)
+    }
+
+    /// The normalised force residual r(u) = (F − 2 F(s'))/σ_F at s' = s + σ_s u on the
+    /// straight-track curve `curve`, and its first and second derivatives in u.
+    fn residual_derivatives(
+        &self,
+        curve: &CreepCurve,
+        adhesion: &PolachParams,
+        u: f64,
+    ) -> [f64; 3] {
+        let s = self.creepage + self.sigma_creepage * u;
+        let [f, slope, curvature] = curve.force_and_derivatives(s, self.speed, adhesion);
+        let per_u = -2.0 * self.sigma_creepage / self.sigma_force;
+        [
+            (self.force - 2.0 * f) / self.sigma_force,
+            per_u * slope,
+            per_u * self.sigma_creepage * curvature,
+        ]
     }
 
     /// The search's lower end in u: 4 σ below the creepage, or zero creepage.
@@ -732,7 +769,7 @@ impl CurvePoint {
     fn shape(&self, patch: &ContactPatch) -> CurveShape {
         match &self.curving {
             Some(c) => CurveShape::Curving(*c, c.wheel_patches(patch)),
-            None => CurveShape::Straight(*patch),
+            None => CurveShape::Straight(patch.along(self.direction.0, self.direction.1)),
         }
     }
 
@@ -743,9 +780,8 @@ impl CurvePoint {
             CurveShape::Curving(c, wheels) => {
                 c.axle_force_on(wheels, s, self.speed, adhesion).abs()
             }
-            CurveShape::Straight(patch) => {
-                let (ux, uy) = self.direction;
-                2.0 * patch.force(ux * s, uy * s, self.speed, adhesion)
+            CurveShape::Straight(curve) => {
+                2.0 * curve.force_and_derivatives(s, self.speed, adhesion)[0]
             }
         }
     }
@@ -777,7 +813,7 @@ impl CurvePoint {
 /// A [`CurvePoint`]'s curve, prepared once per distance search.
 enum CurveShape {
     /// 2 F(s) of one patch in the point's direction.
-    Straight(ContactPatch),
+    Straight(CreepCurve),
     /// [`Curving::axle_force_on`] of the wheels' loaded patches.
     Curving(Curving, [ContactPatch; 2]),
 }
@@ -872,6 +908,39 @@ fn brent_min(f: impl Fn(f64) -> f64, lo: f64, hi: f64, x0: f64, tol: f64) -> f64
         }
     }
     fx
+}
+
+/// Minimum over u in [lo, hi] of u² + r(u)², where `f`(u) gives the residual r and its
+/// derivatives r′ and r″, by Newton's steps Δu = −(u + r r′)/(1 + r′² + r r″) from u = 0
+/// (Gauss–Newton's, without r r″, where the sum is not convex), each halved while it does not
+/// lower the sum, so that every step descends; stops when a step is shorter than `tol`
+/// (absolute, in u) or after 40 evaluations.
+fn newton_min(f: impl Fn(f64) -> [f64; 3], lo: f64, hi: f64, tol: f64) -> f64 {
+    let mut u = 0.0_f64.clamp(lo, hi);
+    let [mut r, mut slope, mut curvature] = f(u);
+    let mut sum = u * u + r * r;
+    let mut evaluations = 1;
+    while evaluations < 40 {
+        let gauss_newton = 1.0 + slope * slope;
+        let newton = gauss_newton + r * curvature;
+        let second = if newton > 0.0 { newton } else { gauss_newton };
+        let mut next = (u - (u + r * slope) / second).clamp(lo, hi);
+        loop {
+            if (next - u).abs() < tol || evaluations >= 40 {
+                return sum;
+            }
+            let at_next = f(next);
+            evaluations += 1;
+            let sum_next = next * next + at_next[0] * at_next[0];
+            if sum_next <= sum {
+                (u, sum) = (next, sum_next);
+                [r, slope, curvature] = at_next;
+                break;
+            }
+            next = 0.5 * (u + next);
+        }
+    }
+    sum
 }
 
 /// Index of the largest of four probabilities (the first on a tie).
@@ -1099,10 +1168,15 @@ mod tests {
     }
 
     #[test]
-    fn curve_distance_matches_a_fine_grid_in_half_the_evaluations() {
+    fn curve_distance_matches_a_fine_grid_in_half_brents_evaluations() {
         let params = VehicleParams::ward2011();
         let patch = ContactPatch::new(&params);
-        let (mut worst, mut evaluations, mut points, mut most) = (0.0_f64, 0usize, 0usize, 0);
+        // Worst relative error, evaluations in all and at most, per search: Newton's (the
+        // shipped one on straight track), Brent's (kept for points in track curves).
+        let mut worst = [0.0_f64; 2];
+        let mut evaluations = [0usize; 2];
+        let mut most = [0usize; 2];
+        let mut points = 0usize;
         for level in AdhesionLevel::ALL {
             let adh = level.params();
             for direction in [(1.0, 0.0), (0.6, 0.8)] {
@@ -1122,7 +1196,19 @@ mod tests {
                                     speed: 20.0,
                                     curving: None,
                                 };
-                                let d2 = |u: f64| p.distance2_at(&p.shape(&patch), &adh, u);
+                                // The reference: the law itself (not the searched curve's
+                                // closed form) on a fine grid, refined by ternary search.
+                                let d2 = |u: f64| {
+                                    let sp = s + sigma_creepage * u;
+                                    let f = 2.0
+                                        * patch.force(
+                                            direction.0 * sp,
+                                            direction.1 * sp,
+                                            20.0,
+                                            &adh,
+                                        );
+                                    u * u + ((p.force - f) / sigma_force).powi(2)
+                                };
                                 let lowest = p.lowest_u();
                                 let n = 20_000;
                                 let step = (4.0 - lowest) / n as f64;
@@ -1137,22 +1223,39 @@ mod tests {
                                     if d2(m1) < d2(m2) { hi = m2 } else { lo = m1 }
                                 }
                                 let reference = d2(0.5 * (lo + hi)).min(d2(best)).sqrt();
-                                let count = std::cell::Cell::new(0);
-                                let z = brent_min(
-                                    |u| {
-                                        count.set(count.get() + 1);
-                                        d2(u)
-                                    },
-                                    lowest,
-                                    4.0,
-                                    0.0,
-                                    p.search_tol(&patch, &adh),
-                                )
-                                .sqrt();
-                                assert_eq!(z, p.distance(&patch, &adh));
-                                worst = worst.max((z - reference).abs() / reference.max(1.0));
-                                evaluations += count.get();
-                                most = most.max(count.get());
+                                let tol = p.search_tol(&patch, &adh);
+                                let curve = patch.along(direction.0, direction.1);
+                                let count = [std::cell::Cell::new(0), std::cell::Cell::new(0)];
+                                let z = [
+                                    newton_min(
+                                        |u| {
+                                            count[0].set(count[0].get() + 1);
+                                            p.residual_derivatives(&curve, &adh, u)
+                                        },
+                                        lowest,
+                                        4.0,
+                                        tol,
+                                    )
+                                    .sqrt(),
+                                    brent_min(
+                                        |u| {
+                                            count[1].set(count[1].get() + 1);
+                                            d2(u)
+                                        },
+                                        lowest,
+                                        4.0,
+                                        0.0,
+                                        tol,
+                                    )
+                                    .sqrt(),
+                                ];
+                                assert_eq!(z[0], p.distance(&patch, &adh));
+                                for k in 0..2 {
+                                    let error = (z[k] - reference).abs() / reference.max(1.0);
+                                    worst[k] = worst[k].max(error);
+                                    evaluations[k] += count[k].get();
+                                    most[k] = most[k].max(count[k].get());
+                                }
                                 points += 1;
                             }
                         }
@@ -1160,13 +1263,16 @@ mod tests {
                 }
             }
         }
-        let mean = evaluations as f64 / points as f64;
+        let mean = evaluations.map(|n| n as f64 / points as f64);
         eprintln!(
-            "{points} points: worst relative error {worst:.2e}, evaluations mean {mean:.1}, most {most}"
+            "{points} points: Newton worst relative error {:.2e}, evaluations mean {:.1}, \
+             most {}; Brent {:.2e}, {:.1}, {}",
+            worst[0], mean[0], most[0], worst[1], mean[1], most[1]
         );
-        // Measured: 2.8e-4 and 11.1 (the golden-section search: 2.1e-2, at the bracket's
-        // ends, which it never evaluates, in 22).
-        assert!(worst < 1e-3, "{worst}");
-        assert!(mean < 12.0, "{mean}");
+        // Measured: Newton 5.3e-4 (an absolute 5e-4 at z = 0.017), 2.3 evaluations, at most
+        // 9; Brent 2.8e-4 and 11.1 (the golden-section search before it: 2.1e-2, at the
+        // bracket's ends, in 22).
+        assert!(worst[0] < 1e-3 && worst[1] < 1e-3, "{worst:?}");
+        assert!(mean[0] < 0.5 * mean[1], "{mean:?}");
     }
 }

@@ -48,7 +48,7 @@ pub use adhesion::{Adhesion, AdhesionChange, AdhesionSchedule};
 pub use body::{Body, N_BODIES, N_DOF, N_MECH, N_WHEELSETS, Wheelset};
 pub use error::ModelError;
 pub use params::VehicleParams;
-pub use polach::{AdhesionLevel, ContactPatch, CreepLaw, PolachParams};
+pub use polach::{AdhesionLevel, ContactPatch, CreepCurve, CreepLaw, PolachParams};
 pub use route::{Route, RouteFile};
 pub use scenario::Scenario;
 pub use sensors::{NoiseSigmas, SensorSet};

@@ -262,6 +262,16 @@ impl ContactPatch {
         f / s
     }
 
+    /// The creep curve of one wheel along the unit creepage direction (`ux`, `uy`) =
+    /// (ξ_x, ξ_y)/s: F as a function of s alone, its Kalker coefficient c_jj worked out once.
+    pub fn along(&self, ux: f64, uy: f64) -> CreepCurve {
+        let c_jj = (self.c11 * ux).hypot(self.c22 * uy);
+        CreepCurve {
+            wheel_load: self.wheel_load,
+            eps_mu_per_s: std::f64::consts::PI * self.gab * c_jj / (4.0 * self.wheel_load),
+        }
+    }
+
     /// Adhesion coefficient F/Q of one wheel under pure lateral creepage ξ_y (the paper's
     /// Fig 2 curves), at speed `speed` (m/s).
     pub fn adhesion_coefficient(&self, xi_y: f64, speed: f64, adh: &PolachParams) -> f64 {
@@ -295,6 +305,49 @@ impl ContactPatch {
     }
 }
 
+/// The creep curve F(s) of one wheel along a fixed creepage direction
+/// ([`ContactPatch::along`]): the Polach force magnitude as a function of the combined
+/// creepage s, with its slope, for a search along the curve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CreepCurve {
+    /// Q (N).
+    wheel_load: f64,
+    /// ε μ / s = π G a b c_jj / (4 Q) (per unit creepage).
+    eps_mu_per_s: f64,
+}
+
+impl CreepCurve {
+    /// F(s) (N), dF/ds (N per unit creepage) and d²F/ds² at combined creepage `s` ≥ 0 and
+    /// speed `speed` (m/s): the law of [`ContactPatch::force`] differentiated in closed
+    /// form, μ(V s) and ε(s) = (ε μ / s) s / μ included, at the cost of one evaluation.
+    #[inline]
+    pub fn force_and_derivatives(&self, s: f64, speed: f64, adh: &PolachParams) -> [f64; 3] {
+        // μ(V s) and its derivatives in s.
+        let rate = adh.b * speed;
+        let decay = adh.mu0 * (1.0 - adh.a) * (-rate * s).exp();
+        let mu = decay + adh.mu0 * adh.a;
+        let (dmu, ddmu) = (-rate * decay, rate * rate * decay);
+        // ε = K s / μ, K = ε μ / s.
+        let k = self.eps_mu_per_s;
+        let eps = k * s / mu;
+        let deps = k * (mu - s * dmu) / (mu * mu);
+        let ddeps = -k * (s * ddmu * mu + 2.0 * dmu * (mu - s * dmu)) / (mu * mu * mu);
+        // h(ε) = k_A ε/(1 + (k_A ε)²) + atan(k_S ε), F = (2 Q/π) μ h.
+        let (ka, ks) = (adh.k_a * eps, adh.k_s * eps);
+        let (da, ds) = (1.0 + ka * ka, 1.0 + ks * ks);
+        let h = ka / da + ks.atan();
+        let dh = adh.k_a * (1.0 - ka * ka) / (da * da) + adh.k_s / ds;
+        let ddh = adh.k_a * adh.k_a * 2.0 * ka * (ka * ka - 3.0) / (da * da * da)
+            - 2.0 * adh.k_s * adh.k_s * ks / (ds * ds);
+        let c = 2.0 * self.wheel_load / std::f64::consts::PI;
+        [
+            c * mu * h,
+            c * (dmu * h + mu * dh * deps),
+            c * (ddmu * h + 2.0 * dmu * dh * deps + mu * (ddh * deps * deps + dh * ddeps)),
+        ]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -317,6 +370,51 @@ mod tests {
                 let f = p.force(0.0, xi, 20.0, &level.params()) / 1e3;
                 let rel = (f - expected).abs() / expected;
                 assert!(rel < 0.005, "{level:?} ξ={xi}: {f} kN vs {expected} kN");
+            }
+        }
+    }
+
+    #[test]
+    fn the_creep_curve_along_a_direction_is_the_law_and_its_derivatives_the_law_differentiated() {
+        let p = patch().at_load(61e3);
+        for level in AdhesionLevel::ALL {
+            let adh = level.params();
+            for (ux, uy) in [(1.0, 0.0), (0.0, 1.0), (0.6, -0.8)] {
+                let curve = p.along(ux, uy);
+                for s in [0.0, 1e-5, 3e-4, 2e-3, 1e-2, 5e-2] {
+                    let [f, slope, curvature] = curve.force_and_derivatives(s, 25.0, &adh);
+                    let law = p.force(ux * s, uy * s, 25.0, &adh);
+                    assert!(
+                        (f - law).abs() <= 1e-12 * law.abs().max(1.0),
+                        "{level:?} {s}"
+                    );
+                    // Central differences of the value and the slope, step 1e-6 of s (at
+                    // s = 0: one-sided, where the curvature is 0).
+                    let h = 1e-6 * s.max(1e-4);
+                    let (below, above) = ((s - h).max(0.0), s + h);
+                    let at = |x: f64| curve.force_and_derivatives(x, 25.0, &adh);
+                    let numeric = [
+                        (at(above)[0] - at(below)[0]) / (above - below),
+                        (at(above)[1] - at(below)[1]) / (above - below),
+                    ];
+                    let scale = [
+                        slope.abs().max(1e-3 * p.gab),
+                        curvature.abs().max(1e3 * p.gab),
+                    ];
+                    for (k, exact) in [slope, curvature].into_iter().enumerate() {
+                        assert!(
+                            (exact - numeric[k]).abs() < 1e-4 * scale[k],
+                            "{level:?} {s} derivative {}: {exact} vs {}",
+                            k + 1,
+                            numeric[k]
+                        );
+                    }
+                }
+                // At s = 0 the slope is the initial one, ((k_A + k_S)/2) G a b c_jj.
+                let (f11, f22) = p.initial_slope(&adh);
+                let initial = (f11 * ux).hypot(f22 * uy);
+                let at_zero = curve.force_and_derivatives(0.0, 25.0, &adh)[1];
+                assert!((at_zero - initial).abs() < 1e-9 * initial, "{level:?}");
             }
         }
     }
