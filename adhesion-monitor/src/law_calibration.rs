@@ -370,13 +370,12 @@ impl LawCalibration {
             let Some(xi) = self.patch.axle_creepage(force, speed, &adhesion) else {
                 continue;
             };
-            // dF/dξ at the point, both wheels: the force's σ as a creepage.
-            let h = 1e-6;
-            let lo = (xi - h).max(0.0);
+            // dF/dξ at the point, both wheels (closed form): the force's σ as a creepage.
             let slope = 2.0
-                * (self.patch.force(xi + h, 0.0, speed, &adhesion)
-                    - self.patch.force(lo, 0.0, speed, &adhesion))
-                / (xi + h - lo);
+                * self
+                    .patch
+                    .along(1.0, 0.0)
+                    .force_and_derivatives(xi, speed, &adhesion)[1];
             let d = g.creepage / m + xi;
             let o = &mut self.offsets[i];
             o.windows += 1;
