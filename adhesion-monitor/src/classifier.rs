@@ -694,8 +694,8 @@ impl CurvePoint {
     /// plain force residual at the noisy s.
     ///
     /// On straight track the curve is smooth, and the search is Newton's on its closed-form
-    /// derivatives ([`newton_min`], [`CreepCurve::force_and_derivatives`]). A point in a
-    /// track curve keeps Brent's method ([`brent_min`]), which needs no derivatives and
+    /// derivatives (`newton_min`, [`CreepCurve::force_and_derivatives`]). A point in a
+    /// track curve keeps Brent's method (`brent_min`), which needs no derivatives and
     /// searches more widely: its curve |[`Curving::axle_force`]| has a kink where the axle's
     /// force changes sign near ξ̄ = 0, with a minimum of the distance on each side, and a
     /// descent from the measured creepage would settle in the nearer one. On straight track
