@@ -307,7 +307,9 @@ impl ContactPatch {
 
 /// The creep curve F(s) of one wheel along a fixed creepage direction
 /// ([`ContactPatch::along`]): the Polach force magnitude as a function of the combined
-/// creepage s, with its slope, for a search along the curve.
+/// creepage s, with its first two derivatives, for a search along the curve. The law is
+/// the one of [`ContactPatch::force_per_creepage`], written out again to be differentiated;
+/// a test holds the two to 1e-12.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CreepCurve {
     /// Q (N).
