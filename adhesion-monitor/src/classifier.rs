@@ -439,8 +439,9 @@ impl AdhesionClassifier {
             speed: e.speed,
             curving: None,
         };
+        let shape = point.shape(&self.patch);
         for (r, adh) in out.residual.iter_mut().zip(&self.levels) {
-            *r = point.loss(&self.patch, adh, c.huber);
+            *r = point.loss_on(&shape, &self.patch, adh, c.huber);
         }
         out
     }
@@ -704,16 +705,27 @@ impl CurvePoint {
     /// lower: on the bench's `line` records its distance is longer than Brent's by more than
     /// 1e-3 in 0.06–0.09 % of the searches, by at most 0.11.
     pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
+        self.distance_on(&self.shape(patch), patch, adhesion)
+    }
+
+    /// [`CurvePoint::distance`] to the curve `shape` of `patch` ([`CurvePoint::shape`]),
+    /// prepared once for the four levels.
+    pub(crate) fn distance_on(
+        &self,
+        shape: &CurveShape,
+        patch: &ContactPatch,
+        adhesion: &PolachParams,
+    ) -> f64 {
         let (lowest, tol) = (self.lowest_u(), self.search_tol(patch, adhesion));
-        match self.shape(patch) {
+        match shape {
             CurveShape::Straight(curve) => newton_min(
-                |u| self.residual_derivatives(&curve, adhesion, u),
+                |u| self.residual_derivatives(curve, adhesion, u),
                 lowest,
                 4.0,
                 tol,
             ),
             shape => brent_min(
-                |u| self.distance2_at(&shape, adhesion, u),
+                |u| self.distance2_at(shape, adhesion, u),
                 lowest,
                 4.0,
                 0.0,
@@ -766,7 +778,7 @@ impl CurvePoint {
 
     /// What the level's curve of this point is evaluated on: `patch` in the point's
     /// direction, or the two wheels' loaded patches of its curving creepages.
-    fn shape(&self, patch: &ContactPatch) -> CurveShape {
+    pub(crate) fn shape(&self, patch: &ContactPatch) -> CurveShape {
         match &self.curving {
             Some(c) => CurveShape::Curving(*c, c.wheel_patches(patch)),
             None => CurveShape::Straight(patch.along(self.direction.0, self.direction.1)),
@@ -789,7 +801,18 @@ impl CurvePoint {
     /// The Huber loss with threshold `huber` of [`CurvePoint::distance`]: quadratic near the
     /// curve, linear beyond, so that an outlier (a flange impact) weighs as a few samples.
     pub fn loss(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
-        let z = self.distance(patch, adhesion);
+        self.loss_on(&self.shape(patch), patch, adhesion, huber)
+    }
+
+    /// [`CurvePoint::loss`] on the prepared curve `shape` ([`CurvePoint::distance_on`]).
+    pub(crate) fn loss_on(
+        &self,
+        shape: &CurveShape,
+        patch: &ContactPatch,
+        adhesion: &PolachParams,
+        huber: f64,
+    ) -> f64 {
+        let z = self.distance_on(shape, patch, adhesion);
         if z <= huber {
             0.5 * z * z
         } else {
@@ -802,16 +825,28 @@ impl CurvePoint {
     /// For a point that may lie anywhere below its level's curve (an axle in a track curve,
     /// [`crate::longitudinal`]).
     pub fn loss_below(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
-        if self.force <= self.curve_force(&self.shape(patch), adhesion, self.creepage) {
+        self.loss_below_on(&self.shape(patch), patch, adhesion, huber)
+    }
+
+    /// [`CurvePoint::loss_below`] on the prepared curve `shape`.
+    pub(crate) fn loss_below_on(
+        &self,
+        shape: &CurveShape,
+        patch: &ContactPatch,
+        adhesion: &PolachParams,
+        huber: f64,
+    ) -> f64 {
+        if self.force <= self.curve_force(shape, adhesion, self.creepage) {
             0.0
         } else {
-            self.loss(patch, adhesion, huber)
+            self.loss_on(shape, patch, adhesion, huber)
         }
     }
 }
 
-/// A [`CurvePoint`]'s curve, prepared once per distance search.
-enum CurveShape {
+/// A [`CurvePoint`]'s curve, what of it does not depend on the level: prepared once per
+/// point ([`CurvePoint::shape`]) for its four levels' distance searches.
+pub(crate) enum CurveShape {
     /// 2 F(s) of one patch in the point's direction.
     Straight(CreepCurve),
     /// [`Curving::axle_force_on`] of the wheels' loaded patches.
@@ -1273,6 +1308,7 @@ mod tests {
         // 9; Brent 2.8e-4 and 11.1 (the golden-section search before it: 2.1e-2, at the
         // bracket's ends, in 22).
         assert!(worst[0] < 1e-3 && worst[1] < 1e-3, "{worst:?}");
+        assert!(mean[1] < 12.0, "{mean:?}");
         assert!(mean[0] < 0.5 * mean[1], "{mean:?}");
     }
 }

@@ -50,7 +50,7 @@
 //!
 //! Pure and deterministic: samples in, judgements out; no allocation per sample, no clock.
 
-use crate::classifier::{CurvePoint, Curving};
+use crate::classifier::{CurvePoint, CurveShape, Curving};
 use crate::law_calibration::{LawCalibration, LawCalibrationConfig};
 use shm_types::{AxleHealth, EstimateHealth, ForceEstimate, N_BOGIES, UnknownReason};
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
@@ -661,9 +661,14 @@ impl LongitudinalEvidence {
     fn losses(&self, track: Track, point: &CurvePoint) -> [f64; 4] {
         let huber = self.config.huber;
         match (track, point.curving) {
-            (Track::Straight, _) => self.levels.map(|adh| point.loss(&self.patch, &adh, huber)),
+            (Track::Straight, _) => {
+                let shape = point.shape(&self.patch);
+                self.levels
+                    .map(|adh| point.loss_on(&shape, &self.patch, &adh, huber))
+            }
             (Track::Curve, Some(c)) => {
                 let wheels = c.wheel_patches(&self.patch);
+                let shape = CurveShape::Curving(c, wheels);
                 self.levels.map(|adh| {
                     let sd = self.config.curving_sd;
                     let shifted = |d: f64| {
@@ -690,12 +695,14 @@ impl LongitudinalEvidence {
                         sigma_force: point.sigma_force.hypot(sensitivity),
                         ..*point
                     }
-                    .loss(&self.patch, &adh, huber)
+                    .loss_on(&shape, &self.patch, &adh, huber)
                 })
             }
-            (Track::Curve, None) => self
-                .levels
-                .map(|adh| point.loss_below(&self.patch, &adh, huber)),
+            (Track::Curve, None) => {
+                let shape = point.shape(&self.patch);
+                self.levels
+                    .map(|adh| point.loss_below_on(&shape, &self.patch, &adh, huber))
+            }
         }
     }
 
