@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 pub use shm_types::AlertState;
 use shm_types::{
-    AdhesionAlert, AlertKind, TravelDirection, UnknownReason, WIRE_VERSION, WheelsetMask,
+    AdhesionAlert, AlertKind, JudgementSource, TravelDirection, UnknownReason, WIRE_VERSION,
+    WheelsetMask,
 };
 use vehicle_model::AdhesionLevel;
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
@@ -98,6 +99,8 @@ pub struct AlertEvent {
     pub wheelset_levels: [shm_types::AdhesionLevel; N_WHEELSETS],
     /// Why each `unknown` wheelset is unknown.
     pub wheelset_reasons: [UnknownReason; N_WHEELSETS],
+    /// The evidence each wheelset's level rests on: its own, or its bogie's.
+    pub wheelset_sources: [JudgementSource; N_WHEELSETS],
     /// Seq of the estimate that triggered the event.
     pub seq: u64,
     /// Standard deviation of the positions (m); NaN when unknown.
@@ -131,6 +134,7 @@ impl AlertEvent {
             decision_ns,
             route_checksum,
             episode: self.episode,
+            wheelset_sources: self.wheelset_sources.map(|s| s.to_wire()),
         }
     }
 
@@ -143,7 +147,8 @@ impl AlertEvent {
 /// The JSON line: `alert`, `state`, `id`, `episode`, `direction`, `level`, `category` (the driver's: `good`,
 /// `expected`, `reportable`, or null), `confidence`, `wheelsets` (names), `t_s`,
 /// `position_m`, `span_start_m`, `span_end_m`, `mu`, `mu_low`, `mu_high` (null when
-/// unknown), `wheelset_levels` (name → level, or `unknown (reason)`), `seq`.
+/// unknown), `wheelset_levels` (name → level, or `unknown (reason)`), `wheelset_sources` (name →
+/// the evidence the level rests on: `longitudinal`, `bogie`, `lateral`, `both` or `none`), `seq`.
 impl Serialize for AlertEvent {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         #[derive(Serialize)]
@@ -166,6 +171,7 @@ impl Serialize for AlertEvent {
             mu_low: f64,
             mu_high: f64,
             wheelset_levels: std::collections::BTreeMap<&'static str, String>,
+            wheelset_sources: std::collections::BTreeMap<&'static str, &'static str>,
             seq: u64,
         }
         Line {
@@ -200,6 +206,10 @@ impl Serialize for AlertEvent {
                     };
                     (w.name(), text)
                 })
+                .collect(),
+            wheelset_sources: Wheelset::ALL
+                .iter()
+                .map(|w| (w.name(), self.wheelset_sources[w.index()].name()))
                 .collect(),
             seq: self.seq,
         }
@@ -269,6 +279,9 @@ impl AlertLogic {
                 .per_wheelset
                 .map(|l| l.map_or(shm_types::AdhesionLevel::Unknown, Into::into)),
             wheelset_reasons: [UnknownReason::None; N_WHEELSETS],
+            wheelset_sources: d
+                .per_wheelset
+                .map(|l| l.map_or(JudgementSource::None, |_| JudgementSource::Lateral)),
             seq: d.seq,
             position_sd_m: f64::NAN,
         }

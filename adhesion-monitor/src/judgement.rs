@@ -20,7 +20,7 @@
 //!
 //! Pure and deterministic.
 
-use shm_types::{AdhesionLevel, UnknownReason};
+use shm_types::{AdhesionLevel, JudgementSource, UnknownReason};
 use vehicle_model::body::{N_WHEELSETS, Wheelset};
 use vehicle_model::{AdhesionLevel as Level, CreepLaw};
 
@@ -33,35 +33,6 @@ fn members(bits: u8) -> impl Iterator<Item = usize> {
     (0..4).filter(move |k| bits & (1 << k) != 0)
 }
 
-/// Which evidence a judgement rests on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Source {
-    /// None: the wheelset is `unknown`.
-    None,
-    /// The axle's longitudinal force and creepage.
-    Longitudinal,
-    /// Its bogie's, scored as one point: neither axle judged one level alone
-    /// ([`AxleJudgement::bogie_pair`]).
-    Bogie,
-    /// The lateral creep forces and creepages (full-state sensors).
-    Lateral,
-    /// Both, agreeing.
-    Both,
-}
-
-impl Source {
-    /// Name used in files and JSON.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Source::None => "none",
-            Source::Longitudinal => "longitudinal",
-            Source::Bogie => "bogie",
-            Source::Lateral => "lateral",
-            Source::Both => "both",
-        }
-    }
-}
-
 /// One wheelset's adhesion over a judgement window.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WheelsetJudgement {
@@ -70,7 +41,7 @@ pub struct WheelsetJudgement {
     /// Why `unknown` ([`UnknownReason::None`] when judged).
     pub reason: UnknownReason,
     /// The evidence it rests on.
-    pub source: Source,
+    pub source: JudgementSource,
     /// Probability of the levels held (0–1); NaN when unknown.
     pub confidence: f64,
     /// μ estimate: the level's μ0, or the mean of a pair's; NaN when unknown.
@@ -86,7 +57,7 @@ impl WheelsetJudgement {
         WheelsetJudgement {
             level: AdhesionLevel::Unknown,
             reason,
-            source: Source::None,
+            source: JudgementSource::None,
             confidence: f64::NAN,
             mu: f64::NAN,
             mu_band: (f64::NAN, f64::NAN),
@@ -102,7 +73,7 @@ impl WheelsetJudgement {
         WheelsetJudgement {
             level,
             reason: UnknownReason::None,
-            source: Source::Longitudinal,
+            source: JudgementSource::Longitudinal,
             confidence: 0.99,
             mu,
             mu_band: band,
@@ -296,18 +267,20 @@ impl Fusion {
         let lat_set = self.lateral_set(w, lateral, at);
         let in_use = lon.adhesion_in_use;
         let lon_source = if lon.bogie_pair {
-            Source::Bogie
+            JudgementSource::Bogie
         } else {
-            Source::Longitudinal
+            JudgementSource::Longitudinal
         };
         let (set, confidence, source) = match (lon_set, lat_set) {
-            (Ok((a, pa)), Some((b, pb))) if a & b != 0 => (a & b, pa.max(pb), Source::Both),
+            (Ok((a, pa)), Some((b, pb))) if a & b != 0 => {
+                (a & b, pa.max(pb), JudgementSource::Both)
+            }
             (Ok((a, pa)), Some(_)) => {
                 self.conflicts += 1;
                 (a, pa, lon_source)
             }
             (Ok((a, pa)), None) => (a, pa, lon_source),
-            (Err(_), Some((b, pb))) => (b, pb, Source::Lateral),
+            (Err(_), Some((b, pb))) => (b, pb, JudgementSource::Lateral),
             (Err(why), None) => {
                 let mut j = WheelsetJudgement::unknown(why.reason());
                 j.mu_band.0 = in_use;
@@ -348,7 +321,7 @@ pub struct JudgementTally {
     levels: [[u32; 8]; N_WHEELSETS],
     /// Windows per wheelset, per [`UnknownReason::ALL`] entry.
     unknown: [[u32; 7]; N_WHEELSETS],
-    /// Windows per wheelset judged from its bogie ([`Source::Bogie`]).
+    /// Windows per wheelset judged from its bogie ([`JudgementSource::Bogie`]).
     bogie: [u32; N_WHEELSETS],
 }
 
@@ -356,7 +329,7 @@ impl JudgementTally {
     /// Count one window.
     pub fn record(&mut self, j: &VehicleJudgement) {
         for (i, w) in j.wheelsets.iter().enumerate() {
-            self.bogie[i] += u32::from(w.source == Source::Bogie);
+            self.bogie[i] += u32::from(w.source == JudgementSource::Bogie);
             if w.level == AdhesionLevel::Unknown {
                 let k = UnknownReason::ALL.iter().position(|r| *r == w.reason);
                 self.unknown[i][k.unwrap_or(0)] += 1;
@@ -443,7 +416,10 @@ mod tests {
             Some(lat),
             TANGENT,
         );
-        assert_eq!((j.level, j.source), (AdhesionLevel::VeryLow, Source::Both));
+        assert_eq!(
+            (j.level, j.source),
+            (AdhesionLevel::VeryLow, JudgementSource::Both)
+        );
         let very_low = CreepLaw::Table1.params(Level::VeryLow).mu0;
         assert_eq!(j.mu, very_low);
         // The adhesion in use (0.015) is below very low's μ0: the band is the level's.
@@ -477,7 +453,7 @@ mod tests {
         );
         assert_eq!(
             (j.level, j.source),
-            (AdhesionLevel::Low, Source::Longitudinal)
+            (AdhesionLevel::Low, JudgementSource::Longitudinal)
         );
         assert_eq!(f.conflicts(), 1);
         // The same from the axle's bogie: said so.
@@ -486,7 +462,10 @@ mod tests {
             ..axle(Verdict::Level(Level::Low), 0.05)
         };
         let j = f.fuse(Wheelset::FF, &bogie, None, TANGENT);
-        assert_eq!((j.level, j.source), (AdhesionLevel::Low, Source::Bogie));
+        assert_eq!(
+            (j.level, j.source),
+            (AdhesionLevel::Low, JudgementSource::Bogie)
+        );
         assert_eq!(j.source.name(), "bogie");
         // The summary says how much of a wheelset's judged time came from its bogie.
         let mut tally = JudgementTally::default();
@@ -501,7 +480,7 @@ mod tests {
             wheelsets,
         };
         tally.record(&window);
-        wheelsets[0].source = Source::Longitudinal;
+        wheelsets[0].source = JudgementSource::Longitudinal;
         tally.record(&VehicleJudgement {
             wheelsets,
             ..window
@@ -541,12 +520,15 @@ mod tests {
         };
         let coasting = axle(Verdict::Unknown(Unknown::NoExcitation), f64::NAN);
         let j = f.fuse(Wheelset::FF, &coasting, Some(lat), TANGENT);
-        assert_eq!((j.level, j.source), (AdhesionLevel::Low, Source::Lateral));
+        assert_eq!(
+            (j.level, j.source),
+            (AdhesionLevel::Low, JudgementSource::Lateral)
+        );
         assert!((j.confidence - 0.995).abs() < 1e-12);
         let j = f.fuse(Wheelset::FF, &coasting, None, TANGENT);
         assert_eq!(j.level, AdhesionLevel::Unknown);
         assert_eq!(j.reason, UnknownReason::NoExcitation);
-        assert_eq!(j.source, Source::None);
+        assert_eq!(j.source, JudgementSource::None);
         // The adhesion in use raises the lower end of the band, and rules out the levels
         // whose μ0 lies below it: braking at 0.4 on dry_or_wet is dry, at 0.05 on
         // low_or_very_low is low; above every level held, unknown. The band is the

@@ -168,6 +168,7 @@ impl PatchAlertLogic {
             },
             wheelset_levels: j.wheelsets.map(|w| w.level),
             wheelset_reasons: j.wheelsets.map(|w| w.reason),
+            wheelset_sources: j.wheelsets.map(|w| w.source),
             seq: j.seq,
             position_sd_m: j.position_sd,
         }
@@ -345,6 +346,44 @@ mod tests {
         assert_eq!(raised.mu, 0.06);
         // Five good windows span 1 s: the fifth clears.
         assert!((events[3].t_s - 6.6).abs() < 1e-9, "{}", events[3].t_s);
+    }
+
+    #[test]
+    fn an_alert_says_on_the_wire_and_in_json_which_levels_came_from_a_bogie() {
+        use shm_types::JudgementSource;
+        let mut logic =
+            PatchAlertLogic::new(PatchAlertConfig::default(), 0.2, [8.85, 6.35, -6.35, -8.85]);
+        let mut w = window(
+            0.2,
+            [
+                Some(AdhesionLevel::Low),
+                Some(AdhesionLevel::Low),
+                None,
+                None,
+            ],
+        );
+        w.wheelsets[1].source = JudgementSource::Bogie;
+        assert!(logic.push(&w).is_none());
+        w.t = 0.4;
+        let raised = logic.push(&w).expect("the second low window raises");
+        let unjudged = JudgementSource::None;
+        assert_eq!(
+            raised.wheelset_sources,
+            [
+                JudgementSource::Longitudinal,
+                JudgementSource::Bogie,
+                unjudged,
+                unjudged
+            ]
+        );
+        let wire = raised.to_wire(1, 2);
+        assert_eq!(wire.wheelset_source(1), Ok(JudgementSource::Bogie));
+        assert_eq!(wire.wheelset_source(2), Ok(unjudged));
+        let json: serde_json::Value =
+            serde_json::from_str(&serde_json::to_string(&raised).unwrap()).unwrap();
+        assert_eq!(json["wheelset_sources"]["FR"], "bogie");
+        assert_eq!(json["wheelset_sources"]["FF"], "longitudinal");
+        assert_eq!(json["wheelset_levels"]["RF"], "unknown (no_excitation)");
     }
 
     #[test]

@@ -379,6 +379,7 @@ mod tests {
             mu_band: (0.06, 0.06),
             wheelset_levels: [AdhesionLevel::Unknown; N_WHEELSETS],
             wheelset_reasons: [UnknownReason::None; N_WHEELSETS],
+            wheelset_sources: [shm_types::JudgementSource::None; N_WHEELSETS],
             seq: 0,
             position_sd_m: f64::NAN,
         }

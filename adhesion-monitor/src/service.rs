@@ -83,6 +83,7 @@ impl LivenessEvent {
             decision_ns: self.decision_ns,
             route_checksum: 0,
             episode,
+            wheelset_sources: [0; 4],
         }
     }
 }

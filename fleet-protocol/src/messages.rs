@@ -480,6 +480,7 @@ mod tests {
             decision_ns: 123_456_789,
             route_checksum: 0xabc,
             episode: 7,
+            wheelset_sources: [0; 4],
         }
     }
 

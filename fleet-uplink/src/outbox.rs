@@ -229,6 +229,7 @@ mod tests {
             decision_ns: 1_000_000 * id,
             route_checksum: 1,
             episode: 1,
+            wheelset_sources: [0; 4],
         }
     }
 

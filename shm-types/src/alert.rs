@@ -144,6 +144,23 @@ wire_enum! {
 }
 
 wire_enum! {
+    /// Which evidence a wheelset's judgement rests on.
+    JudgementSource, "source" {
+        /// None: the wheelset is `unknown`.
+        None = 0 => "none",
+        /// The axle's own longitudinal force and creepage while it brakes or drives.
+        Longitudinal = 1 => "longitudinal",
+        /// Its bogie's longitudinal force and creepage, the two axles scored as one point:
+        /// neither axle held one level alone.
+        Bogie = 2 => "bogie",
+        /// The lateral creep forces and creepages (a sensor set that observes them).
+        Lateral = 3 => "lateral",
+        /// The lateral and the longitudinal evidence, agreeing.
+        Both = 4 => "both",
+    }
+}
+
+wire_enum! {
     /// Which way the vehicle runs along the route's positions when an alert is decided.
     TravelDirection, "direction" {
         /// Not known: at rest, no route, or the paper's tangent runs.
@@ -204,7 +221,7 @@ impl WheelsetMask {
 /// An alert event.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("creepforce::AdhesionAlert::v3")]
+#[type_name("creepforce::AdhesionAlert::v4")]
 pub struct AdhesionAlert {
     /// [`crate::WIRE_VERSION`].
     pub version: u32,
@@ -254,6 +271,10 @@ pub struct AdhesionAlert {
     /// it). An update or clear of an episode raised before the monitor restarted carries
     /// its own id.
     pub episode: u64,
+    /// Each wheelset's [`JudgementSource`] at the decision (eq 55 order): its own evidence or
+    /// its bogie's; `none` where its level is `unknown`, and for the alerts of the paper's
+    /// tangent runs, which judge the vehicle.
+    pub wheelset_sources: [u32; 4],
 }
 
 impl AdhesionAlert {
@@ -275,6 +296,11 @@ impl AdhesionAlert {
     /// Wheelset `w`'s level (`w` in 0–3).
     pub fn wheelset_level(&self, w: usize) -> Result<AdhesionLevel, crate::UnknownValue> {
         AdhesionLevel::from_wire(self.wheelset_levels[w])
+    }
+
+    /// Wheelset `w`'s judgement source (`w` in 0–3).
+    pub fn wheelset_source(&self, w: usize) -> Result<JudgementSource, crate::UnknownValue> {
+        JudgementSource::from_wire(self.wheelset_sources[w])
     }
 
     /// The direction of travel.

@@ -6,7 +6,7 @@
 //! processes); physical values are SI. Fields that carry a set of flags or a choice are plain
 //! integers on the wire, read and written through the typed [`bitflags`] sets and enums here
 //! ([`FrameFlags`], [`EstimateHealth`], [`EstimateFlags`], [`WheelsetMask`], [`AlertKind`],
-//! [`AlertState`], [`AdhesionLevel`], [`SmoothingStatus`]).
+//! [`AlertState`], [`AdhesionLevel`], [`JudgementSource`], [`SmoothingStatus`]).
 //!
 //! Version 2 is planned with the route work: it carries the filtered and the fixed-lag
 //! smoothed estimate, room for 48 channels (the on-board set with its tachometers, torques
@@ -25,8 +25,8 @@ pub mod service;
 pub mod summary;
 
 pub use alert::{
-    AdhesionAlert, AdhesionLevel, AlertKind, AlertState, DriverCategory, TravelDirection,
-    UnknownReason, WheelsetMask,
+    AdhesionAlert, AdhesionLevel, AlertKind, AlertState, DriverCategory, JudgementSource,
+    TravelDirection, UnknownReason, WheelsetMask,
 };
 pub use estimate::{
     AxleHealth, EstimateFlags, EstimateHealth, ForceEstimate, LongitudinalEstimate, SmoothedForces,
@@ -37,7 +37,7 @@ pub use service::{ServiceSettings, Stream, service_name, settings};
 pub use summary::AdhesionSummary;
 
 /// Version of the wire types; bump on any layout change (the type names change with it).
-pub const WIRE_VERSION: u32 = 4;
+pub const WIRE_VERSION: u32 = 5;
 
 /// Wheelsets per vehicle (FF, FR, RF, RR).
 pub const N_WHEELSETS: usize = 4;
@@ -143,11 +143,12 @@ mod tests {
         assert_eq!(offset_of!(ForceEstimate, smoothed), 456);
         assert_eq!(offset_of!(ForceEstimate, longitudinal), 576);
         assert_eq!(size_of::<ForceEstimate>(), 856);
-        assert_eq!(size_of::<AdhesionAlert>(), 168);
+        assert_eq!(size_of::<AdhesionAlert>(), 184);
         assert_eq!(offset_of!(AdhesionAlert, wheelset_levels), 112);
         assert_eq!(offset_of!(AdhesionAlert, wheelset_reasons), 128);
         assert_eq!(offset_of!(AdhesionAlert, decision_ns), 144);
         assert_eq!(offset_of!(AdhesionAlert, episode), 160);
+        assert_eq!(offset_of!(AdhesionAlert, wheelset_sources), 168);
         assert_eq!(size_of::<AdhesionSummary>(), 112);
         assert_eq!(offset_of!(AdhesionSummary, judged), 64);
         assert_eq!(offset_of!(AdhesionSummary, route_checksum), 104);
@@ -166,7 +167,7 @@ mod tests {
         );
         assert_eq!(
             unsafe { AdhesionAlert::type_name() },
-            "creepforce::AdhesionAlert::v3"
+            "creepforce::AdhesionAlert::v4"
         );
         assert_eq!(
             unsafe { AdhesionSummary::type_name() },
@@ -181,6 +182,11 @@ mod tests {
             assert_eq!(AlertKind::from_wire(k.to_wire()), Ok(k));
             assert_eq!(AlertKind::from_name(k.name()), Some(k));
         }
+        for &s in JudgementSource::ALL {
+            assert_eq!(JudgementSource::from_wire(s.to_wire()), Ok(s));
+            assert_eq!(JudgementSource::from_name(s.name()), Some(s));
+        }
+        assert!(JudgementSource::from_wire(5).is_err());
         for &l in AdhesionLevel::ALL {
             assert_eq!(AdhesionLevel::from_wire(l.to_wire()), Ok(l));
             assert!(l.holds(l));

@@ -74,8 +74,8 @@ fn main() -> ExitCode {
 }
 
 /// One alert as the driver's display would show it: kind, state, level and category,
-/// position and span, wheelsets, μ and its band. A line that is not an alert is printed as
-/// it came.
+/// position and span, wheelsets (and which of them its bogie judged), μ and its band. A line
+/// that is not an alert is printed as it came.
 fn alert_line(line: &str) -> String {
     let Ok(a) = serde_json::from_str::<serde_json::Value>(line) else {
         return format!("ALERT {line}");
@@ -108,6 +108,14 @@ fn alert_line(line: &str) -> String {
         .unwrap_or_default();
     if !wheelsets.is_empty() {
         out += &format!(" wheelsets {}", wheelsets.join(" "));
+        let by_bogie: Vec<&str> = wheelsets
+            .iter()
+            .copied()
+            .filter(|w| a["wheelset_sources"][*w].as_str() == Some("bogie"))
+            .collect();
+        if !by_bogie.is_empty() {
+            out += &format!(" ({} from its bogie)", by_bogie.join(" "));
+        }
     }
     if let Some(mu) = num("mu") {
         out += &format!(" μ {mu:.3}");
@@ -262,4 +270,21 @@ fn run(a: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::alert_line;
+
+    #[test]
+    fn an_alert_line_names_the_wheelsets_their_bogie_judged() {
+        let line = r#"{"alert":"LOW_ADHESION","state":"raised","id":1,"level":"low","category":"reportable","t_s":72.6,"position_m":1317.2,"span_start_m":1319.0,"span_end_m":1326.0,"wheelsets":["FF","FR"],"mu":0.06,"mu_low":0.06,"mu_high":0.06,"wheelset_sources":{"FF":"longitudinal","FR":"bogie","RF":"none","RR":"none"}}"#;
+        assert_eq!(
+            alert_line(line),
+            "ALERT #1 LOW_ADHESION raised t 72.6 s level low (reportable) at 1317 m span \
+             1319–1326 m wheelsets FF FR (FR from its bogie) μ 0.060 [0.060, 0.060]"
+        );
+        let own = line.replace(r#""FR":"bogie""#, r#""FR":"longitudinal""#);
+        assert!(!alert_line(&own).contains("bogie"));
+    }
 }

@@ -183,6 +183,7 @@ pub(crate) fn alert(id: u64, episode: u64, now_ns: u64) -> AdhesionAlert {
         decision_ns: now_ns - 100_000_000_000 + id * 1_000_000_000,
         route_checksum: 7,
         episode,
+        wheelset_sources: [0; 4],
     }
 }
 
