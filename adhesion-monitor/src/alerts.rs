@@ -94,8 +94,9 @@ pub struct AlertEvent {
     /// The band of μ: the range of μ0 of the levels the evidence holds, its lower end raised
     /// to the adhesion in use; NaN when not estimated (the paper's tangent runs).
     pub mu_band: (f64, f64),
-    /// Each wheelset's level at the decision; `unknown` where not judged, and for the alerts
-    /// of the paper's tangent runs, which judge the vehicle as a whole.
+    /// Each wheelset's level at the decision; `unknown` where not judged. On the paper's
+    /// tangent runs, which alert on the vehicle as a whole, each wheelset's own best level of
+    /// the window (`unknown` with too few informative samples).
     pub wheelset_levels: [shm_types::AdhesionLevel; N_WHEELSETS],
     /// Why each `unknown` wheelset is unknown.
     pub wheelset_reasons: [UnknownReason; N_WHEELSETS],

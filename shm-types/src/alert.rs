@@ -259,7 +259,8 @@ pub struct AdhesionAlert {
     /// [`TravelDirection`] at the decision.
     pub direction: u32,
     /// Each wheelset's [`AdhesionLevel`] at the decision (eq 55 order); `unknown` where
-    /// not judged, and for the alerts of the paper's tangent runs, which judge the vehicle.
+    /// not judged. On the paper's tangent runs, which alert on the vehicle as a whole, each
+    /// wheelset's own best level of the window.
     pub wheelset_levels: [u32; 4],
     /// Each wheelset's [`UnknownReason`] where its level is `unknown`, else 0.
     pub wheelset_reasons: [u32; 4],
@@ -272,8 +273,8 @@ pub struct AdhesionAlert {
     /// its own id.
     pub episode: u64,
     /// Each wheelset's [`JudgementSource`] at the decision (eq 55 order): its own evidence or
-    /// its bogie's; `none` where its level is `unknown`, and for the alerts of the paper's
-    /// tangent runs, which judge the vehicle.
+    /// its bogie's; `none` where its level is `unknown` (and on liveness alerts); `lateral`
+    /// for a judged wheelset on the paper's tangent runs.
     pub wheelset_sources: [u32; 4],
 }
 

@@ -113,8 +113,10 @@ fn alert_line(line: &str) -> String {
             .copied()
             .filter(|w| a["wheelset_sources"][*w].as_str() == Some("bogie"))
             .collect();
-        if !by_bogie.is_empty() {
-            out += &format!(" ({} from its bogie)", by_bogie.join(" "));
+        match by_bogie.len() {
+            0 => {}
+            1 => out += &format!(" ({} from its bogie)", by_bogie[0]),
+            _ => out += &format!(" ({} from their bogies)", by_bogie.join(" ")),
         }
     }
     if let Some(mu) = num("mu") {
@@ -286,5 +288,7 @@ mod tests {
         );
         let own = line.replace(r#""FR":"bogie""#, r#""FR":"longitudinal""#);
         assert!(!alert_line(&own).contains("bogie"));
+        let both = line.replace(r#""FF":"longitudinal""#, r#""FF":"bogie""#);
+        assert!(alert_line(&both).contains("wheelsets FF FR (FF FR from their bogies) μ"));
     }
 }
