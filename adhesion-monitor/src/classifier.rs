@@ -441,7 +441,7 @@ impl AdhesionClassifier {
         };
         let shape = point.shape(&self.patch);
         for (r, adh) in out.residual.iter_mut().zip(&self.levels) {
-            *r = point.loss_on(&shape, &self.patch, adh, c.huber);
+            *r = point.loss(&shape, &self.patch, adh, c.huber);
         }
         out
     }
@@ -704,13 +704,10 @@ impl CurvePoint {
     /// two minima too, and Newton's may stop in the higher one where Brent's finds the
     /// lower: on the bench's `line` records its distance is longer than Brent's by more than
     /// 1e-3 in 0.06–0.09 % of the searches, by at most 0.11.
-    pub fn distance(&self, patch: &ContactPatch, adhesion: &PolachParams) -> f64 {
-        self.distance_on(&self.shape(patch), patch, adhesion)
-    }
-
-    /// [`CurvePoint::distance`] to the curve `shape` of `patch` ([`CurvePoint::shape`]),
-    /// prepared once for the four levels.
-    pub(crate) fn distance_on(
+    ///
+    /// `shape` is the point's curve on `patch` ([`CurvePoint::shape`]), prepared once for
+    /// the four levels.
+    pub fn distance(
         &self,
         shape: &CurveShape,
         patch: &ContactPatch,
@@ -778,7 +775,7 @@ impl CurvePoint {
 
     /// What the level's curve of this point is evaluated on: `patch` in the point's
     /// direction, or the two wheels' loaded patches of its curving creepages.
-    pub(crate) fn shape(&self, patch: &ContactPatch) -> CurveShape {
+    pub fn shape(&self, patch: &ContactPatch) -> CurveShape {
         match &self.curving {
             Some(c) => CurveShape::Curving(*c, c.wheel_patches(patch)),
             None => CurveShape::Straight(patch.along(self.direction.0, self.direction.1)),
@@ -800,19 +797,14 @@ impl CurvePoint {
 
     /// The Huber loss with threshold `huber` of [`CurvePoint::distance`]: quadratic near the
     /// curve, linear beyond, so that an outlier (a flange impact) weighs as a few samples.
-    pub fn loss(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
-        self.loss_on(&self.shape(patch), patch, adhesion, huber)
-    }
-
-    /// [`CurvePoint::loss`] on the prepared curve `shape` ([`CurvePoint::distance_on`]).
-    pub(crate) fn loss_on(
+    pub fn loss(
         &self,
         shape: &CurveShape,
         patch: &ContactPatch,
         adhesion: &PolachParams,
         huber: f64,
     ) -> f64 {
-        let z = self.distance_on(shape, patch, adhesion);
+        let z = self.distance(shape, patch, adhesion);
         if z <= huber {
             0.5 * z * z
         } else {
@@ -824,12 +816,7 @@ impl CurvePoint {
     /// at most the curve's at its creepage, the loss of its distance to the curve when above.
     /// For a point that may lie anywhere below its level's curve (an axle in a track curve,
     /// [`crate::longitudinal`]).
-    pub fn loss_below(&self, patch: &ContactPatch, adhesion: &PolachParams, huber: f64) -> f64 {
-        self.loss_below_on(&self.shape(patch), patch, adhesion, huber)
-    }
-
-    /// [`CurvePoint::loss_below`] on the prepared curve `shape`.
-    pub(crate) fn loss_below_on(
+    pub fn loss_below(
         &self,
         shape: &CurveShape,
         patch: &ContactPatch,
@@ -839,14 +826,14 @@ impl CurvePoint {
         if self.force <= self.curve_force(shape, adhesion, self.creepage) {
             0.0
         } else {
-            self.loss_on(shape, patch, adhesion, huber)
+            self.loss(shape, patch, adhesion, huber)
         }
     }
 }
 
 /// A [`CurvePoint`]'s curve, what of it does not depend on the level: prepared once per
 /// point ([`CurvePoint::shape`]) for its four levels' distance searches.
-pub(crate) enum CurveShape {
+pub enum CurveShape {
     /// 2 F(s) of one patch in the point's direction.
     Straight(CreepCurve),
     /// [`Curving::axle_force_on`] of the wheels' loaded patches.
@@ -1187,10 +1174,11 @@ mod tests {
                 curving: None,
             };
             let huber = config.huber;
-            let d = p.loss(&patch, &low, huber) - p.loss(&patch, &wet, huber);
+            let shape = p.shape(&patch);
+            let d = p.loss(&shape, &patch, &low, huber) - p.loss(&shape, &patch, &wet, huber);
             eprintln!(
                 "{force} N at {creepage:.3e}, σ_F {sigma_force:.0} N: {:.2} σ from low, loss difference {d:.2}",
-                p.distance(&patch, &low)
+                p.distance(&shape, &patch, &low)
             );
             d
         };
@@ -1284,7 +1272,7 @@ mod tests {
                                     )
                                     .sqrt(),
                                 ];
-                                assert_eq!(z[0], p.distance(&patch, &adh));
+                                assert_eq!(z[0], p.distance(&p.shape(&patch), &patch, &adh));
                                 for k in 0..2 {
                                     let error = (z[k] - reference).abs() / reference.max(1.0);
                                     worst[k] = worst[k].max(error);

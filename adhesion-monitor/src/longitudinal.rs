@@ -664,7 +664,7 @@ impl LongitudinalEvidence {
             (Track::Straight, _) => {
                 let shape = point.shape(&self.patch);
                 self.levels
-                    .map(|adh| point.loss_on(&shape, &self.patch, &adh, huber))
+                    .map(|adh| point.loss(&shape, &self.patch, &adh, huber))
             }
             (Track::Curve, Some(c)) => {
                 let wheels = c.wheel_patches(&self.patch);
@@ -695,13 +695,13 @@ impl LongitudinalEvidence {
                         sigma_force: point.sigma_force.hypot(sensitivity),
                         ..*point
                     }
-                    .loss_on(&shape, &self.patch, &adh, huber)
+                    .loss(&shape, &self.patch, &adh, huber)
                 })
             }
             (Track::Curve, None) => {
                 let shape = point.shape(&self.patch);
                 self.levels
-                    .map(|adh| point.loss_below_on(&shape, &self.patch, &adh, huber))
+                    .map(|adh| point.loss_below(&shape, &self.patch, &adh, huber))
             }
         }
     }
