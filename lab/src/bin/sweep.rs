@@ -218,7 +218,14 @@ fn main() {
                     None if bogie_variant.is_some() => {
                         let v = bogie_variant.unwrap_or_default();
                         let mut ev = BogieEvidence::new(&p, c, v);
-                        one(&threshes, *k, rows, xi_x, |inp| ev.push(&delay.push(inp)))
+                        let row = one(&threshes, *k, rows, xi_x, |inp| ev.push(&delay.push(inp)));
+                        if std::env::var("INFOFRACTION").is_ok() {
+                            eprintln!(
+                                "samples carrying evidence: {:.3}",
+                                ev.informative_fraction()
+                            );
+                        }
+                        row
                     }
                     None if per_wheelset => {
                         let mut ev = PerWheelsetEvidence::new(&p, c);
@@ -473,6 +480,12 @@ impl BogieEvidence {
         }
     }
 
+    /// The share of the per-wheelset samples whose evidence step is not zero
+    /// (`INFOFRACTION`).
+    fn informative_fraction(&self) -> f64 {
+        self.informative as f64 / self.samples.max(1) as f64
+    }
+
     fn push(&mut self, inp: &EstimateInput) -> Option<f64> {
         let decides = self.n.is_multiple_of(10);
         self.n += 1;
@@ -503,17 +516,6 @@ impl BogieEvidence {
                 None => fast,
             }
         })
-    }
-}
-
-impl Drop for BogieEvidence {
-    fn drop(&mut self) {
-        if std::env::var("INFOFRACTION").is_ok() {
-            eprintln!(
-                "samples carrying evidence: {:.3}",
-                self.informative as f64 / self.samples.max(1) as f64
-            );
-        }
     }
 }
 
