@@ -15,7 +15,12 @@
 //! shrink the creepage's error, or whether it is slow (the speed's, the radius's). And the
 //! motored bogie's summed F_x (RF + RR) against the truth in the same windows: its
 //! window-mean error's mean and rms, beside the rms of the σ the estimator states for it
-//! (`bogie_force_sd`), for the other coordinate of the bogie's point. `CREEP_LAW=polach2005 SCHEDULE=wet cargo run --release -p lab --bin
+//! (`bogie_force_sd`), for the other coordinate of the bogie's point. And the motored
+//! axle's error split into its two parts, each window's mean as an rms about the run's mean:
+//! the spin part Ω̂ / Ω − 1 beside the raw tachometer's own Ω_meas / Ω − 1 (the most a filter
+//! of that tachometer alone could reach), and the speed part v̂ / V − 1 beside the trailer
+//! axle's tachometer at its calibrated radius, Ω_meas q / V − 1 (what a free-rolling trailer
+//! would offer the speed filter as a measurement). `CREEP_LAW=polach2005 SCHEDULE=wet cargo run --release -p lab --bin
 //! traction_reference -- line 2,3`.
 
 use rayon::prelude::*;
@@ -37,6 +42,10 @@ struct Windows {
     bogie_sd2: f64,
     speed_sd2: f64,
     frames: u64,
+    spin: Vec<f64>,
+    speed: Vec<f64>,
+    raw_spin: Vec<f64>,
+    raw_trailer_speed: Vec<f64>,
 }
 
 fn rms_about_mean(x: &[f64]) -> f64 {
@@ -83,6 +92,7 @@ fn main() {
             let pairs = [(Wheelset::RF, Wheelset::FF), (Wheelset::RR, Wheelset::FR)];
             let mut out = [Windows::default(), Windows::default()];
             let mut sums = [(0.0f64, 0.0f64, 0u32); 2];
+            let mut extra = [(0.0f64, 0.0f64, 0.0f64, 0.0f64); 2];
             let mut bogie_sum = [0.0f64; 2];
             let mut stretch = [0u32; 2];
             for s in sim.by_ref() {
@@ -103,6 +113,7 @@ fn main() {
                             stretch[p] += 1;
                         }
                         sums[p] = (0.0, 0.0, 0);
+                        extra[p] = (0.0, 0.0, 0.0, 0.0);
                         bogie_sum[p] = 0.0;
                         continue;
                     }
@@ -112,6 +123,14 @@ fn main() {
                     sums[p].0 += alone;
                     sums[p].1 += difference;
                     sums[p].2 += 1;
+                    if let (Some((om, _)), Some((v, _))) = (estimation.longitudinal.spin(m), estimation.longitudinal.speed()) {
+                        extra[p].0 += om / lt.omega[mi] - 1.0;
+                        extra[p].1 += v / s.speed - 1.0;
+                    }
+                    extra[p].2 += s.channels[onboard::omega_channel(m)] / lt.omega[mi] - 1.0;
+                    if let Some(r) = q[ti] {
+                        extra[p].3 += s.channels[onboard::omega_channel(t)] * r.radius / s.speed - 1.0;
+                    }
                     let (rf, rr) = (Wheelset::RF.index(), Wheelset::RR.index());
                     bogie_sum[p] += est[rf].force + est[rr].force
                         - lt.longitudinal_force[rf]
@@ -129,6 +148,11 @@ fn main() {
                         out[p].bogie_force.push(bogie_sum[p] / n);
                         bogie_sum[p] = 0.0;
                         out[p].difference.push(sums[p].1 / n);
+                        out[p].spin.push(extra[p].0 / n);
+                        out[p].speed.push(extra[p].1 / n);
+                        out[p].raw_spin.push(extra[p].2 / n);
+                        out[p].raw_trailer_speed.push(extra[p].3 / n);
+                        extra[p] = (0.0, 0.0, 0.0, 0.0);
                         sums[p] = (0.0, 0.0, 0);
                     }
                 }
@@ -146,9 +170,13 @@ fn main() {
                         })
                         .collect();
                     format!(
-                        "{} against {}: {} windows, window-mean error {:.2e} alone ({}), {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
+                        "{} against {}: spin part {:.2e} (raw tachometer {:.2e}), speed part {:.2e} (trailer's tachometer {:.2e}); {} windows, window-mean error {:.2e} alone ({}), {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
                         m.name(),
                         t.name(),
+                        rms_about_mean(&w.spin),
+                        rms_about_mean(&w.raw_spin),
+                        rms_about_mean(&w.speed),
+                        rms_about_mean(&w.raw_trailer_speed),
                         w.alone.len(),
                         rms_about_mean(&w.alone),
                         pooled.join(", "),
