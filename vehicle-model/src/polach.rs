@@ -286,7 +286,7 @@ impl ContactPatch {
     /// The inverse of the longitudinal creep curve of one axle: the |ξ̄_x| at which both
     /// wheels carry |F_x| = `axle_force` (N) at `speed` (m/s), no lateral creepage, on the
     /// curve's rising part below ξ = 0.02; `None` when the curve at 0.02 carries less, as
-    /// beyond its peak there.
+    /// beyond its peak there, and when the force or the speed is not finite.
     ///
     /// Newton's method on the closed-form slope ([`CreepCurve::force_and_derivatives`]),
     /// kept inside a bracket [lo, hi] with F(lo) < |F_x| ≤ F(hi) that every step narrows and
@@ -295,6 +295,9 @@ impl ContactPatch {
     /// where bisection took 51.
     pub fn axle_creepage(&self, axle_force: f64, speed: f64, adh: &PolachParams) -> Option<f64> {
         const TOP: f64 = 2e-2;
+        if !(axle_force.is_finite() && speed.is_finite()) {
+            return None;
+        }
         let curve = self.along(1.0, 0.0);
         let residual = |xi: f64| {
             let [f, slope, _] = curve.force_and_derivatives(xi, speed, adh);
@@ -501,6 +504,9 @@ mod tests {
                         "{level:?} {speed} {share}: {newton} against {reference}"
                     );
                 }
+                // A non-finite input has no creepage (not a NaN after 100 steps).
+                assert_eq!(p.axle_creepage(f64::NAN, speed, &adh), None);
+                assert_eq!(p.axle_creepage(0.5 * peak, f64::NAN, &adh), None);
             }
         }
     }
