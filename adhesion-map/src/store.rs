@@ -421,6 +421,7 @@ pub(crate) mod tests {
             mu_low: Some(0.05),
             mu_high: Some(0.05),
             wheelsets: vec!["FF".into()],
+            wheelset_judgements: Default::default(),
             route: Some("line".into()),
             route_checksum: "1".into(),
             direction: TravelDirection::Increasing,

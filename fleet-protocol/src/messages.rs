@@ -1,13 +1,19 @@
 //! The JSON messages, each with a `schema` naming its type and version.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 use shm_types::{
     AdhesionAlert, AdhesionLevel, AdhesionSummary, AlertKind, AlertState, DriverCategory,
-    TravelDirection, UnknownValue,
+    JudgementSource, TravelDirection, UnknownReason, UnknownValue, WheelsetMask,
 };
 
-/// Schema of [`AlertMessage`].
-pub const ALERT_SCHEMA: &str = "creepforce.fleet.alert/1";
+/// Schema of [`AlertMessage`]: version 2 adds [`AlertMessage::wheelset_judgements`].
+pub const ALERT_SCHEMA: &str = "creepforce.fleet.alert/2";
+/// The alert schema before [`AlertMessage::wheelset_judgements`]: still decoded (by
+/// [`decode_alert`], the field empty), so that a map upgraded before its vehicles, or
+/// holding their earlier events, reads them.
+pub const ALERT_SCHEMA_V1: &str = "creepforce.fleet.alert/1";
 /// Schema of [`SummaryMessage`].
 pub const SUMMARY_SCHEMA: &str = "creepforce.fleet.summary/1";
 /// Schema of [`StatusMessage`].
@@ -101,6 +107,11 @@ pub struct AlertMessage {
     pub mu_high: Option<f64>,
     /// The wheelsets that point to it (FF, FR, RF, RR).
     pub wheelsets: Vec<String>,
+    /// Every wheelset's judgement at the decision, by name (FF, FR, RF, RR): its level, why
+    /// it is `unknown`, and whether its own evidence or its bogie's gave it. Empty in a
+    /// version-1 message.
+    #[serde(default)]
+    pub wheelset_judgements: BTreeMap<String, WheelsetJudgement>,
     /// The route's name; null without one (the paper's tangent runs).
     pub route: Option<String>,
     /// The installed route's checksum (hex; `0` without a route).
@@ -123,6 +134,18 @@ pub struct AlertMessage {
     pub utc_ms: i64,
     /// The same as RFC 3339 text.
     pub utc: String,
+}
+
+/// One wheelset's judgement in an [`AlertMessage`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelsetJudgement {
+    /// Its level (`unknown` where not judged).
+    pub level: AdhesionLevel,
+    /// Why it is `unknown`; null when judged.
+    pub reason: Option<UnknownReason>,
+    /// What the level rests on: the wheelset's own evidence, its bogie's, or none.
+    pub source: JudgementSource,
 }
 
 /// What the uplink adds to the monitor's alert.
@@ -166,6 +189,19 @@ impl AlertMessage {
                 .into_iter()
                 .map(str::to_owned)
                 .collect(),
+            wheelset_judgements: WheelsetMask::NAMES
+                .iter()
+                .enumerate()
+                .map(|(w, name)| {
+                    let reason = UnknownReason::from_wire(a.wheelset_reasons[w])?;
+                    let judgement = WheelsetJudgement {
+                        level: a.wheelset_level(w)?,
+                        reason: (reason != UnknownReason::None).then_some(reason),
+                        source: a.wheelset_source(w)?,
+                    };
+                    Ok(((*name).to_owned(), judgement))
+                })
+                .collect::<Result<_, UnknownValue>>()?,
             route: ctx.route.map(str::to_owned),
             route_checksum: format!("{:x}", a.route_checksum),
             direction: a.direction()?,
@@ -196,9 +232,12 @@ impl AlertMessage {
     }
 }
 
-/// Decode an alert payload.
+/// Decode an alert payload, of [`ALERT_SCHEMA`] or [`ALERT_SCHEMA_V1`].
 pub fn decode_alert(payload: &[u8]) -> Result<AlertMessage, DecodeError> {
-    decode(payload, ALERT_SCHEMA)
+    match decode(payload, ALERT_SCHEMA_V1) {
+        Err(DecodeError::UnknownSchema { .. }) => decode(payload, ALERT_SCHEMA),
+        decoded => decoded,
+    }
 }
 
 /// One segment's summary of one vehicle's judgements: what its wheelsets were judged on
@@ -475,12 +514,22 @@ mod tests {
             mu_high: 0.06,
             wheelsets: (WheelsetMask::FF | WheelsetMask::RR).bits(),
             direction: TravelDirection::Increasing.to_wire(),
-            wheelset_levels: [AdhesionLevel::Low.to_wire(); 4],
-            wheelset_reasons: [0; 4],
+            wheelset_levels: [
+                AdhesionLevel::Low.to_wire(),
+                AdhesionLevel::Unknown.to_wire(),
+                AdhesionLevel::Wet.to_wire(),
+                AdhesionLevel::Low.to_wire(),
+            ],
+            wheelset_reasons: [0, UnknownReason::NoExcitation.to_wire(), 0, 0],
             decision_ns: 123_456_789,
             route_checksum: 0xabc,
             episode: 7,
-            wheelset_sources: [0; 4],
+            wheelset_sources: [
+                JudgementSource::Longitudinal.to_wire(),
+                JudgementSource::None.to_wire(),
+                JudgementSource::Longitudinal.to_wire(),
+                JudgementSource::Bogie.to_wire(),
+            ],
         }
     }
 
@@ -503,8 +552,53 @@ mod tests {
         assert!(text.contains(r#""kind":"LOW_ADHESION""#), "{text}");
         assert!(text.contains(r#""wheelsets":["FF","RR"]"#), "{text}");
         assert!(text.contains(r#""category":"reportable""#), "{text}");
+        assert!(
+            text.contains(r#""schema":"creepforce.fleet.alert/2""#),
+            "{text}"
+        );
         assert_eq!(decode_alert(&json).unwrap(), m);
         assert_eq!(m.span(), Some((830.0, 862.0)));
+    }
+
+    #[test]
+    fn an_alert_carries_every_wheelsets_judgement() {
+        let m = AlertMessage::from_wire(&wire(), &ctx()).unwrap();
+        let text = String::from_utf8(m.to_json()).unwrap();
+        assert!(
+            text.contains(r#""FR":{"level":"unknown","reason":"no_excitation","source":"none"}"#),
+            "{text}"
+        );
+        assert!(
+            text.contains(r#""RR":{"level":"low","reason":null,"source":"bogie"}"#),
+            "{text}"
+        );
+        let names: Vec<&str> = m.wheelset_judgements.keys().map(String::as_str).collect();
+        assert_eq!(names, ["FF", "FR", "RF", "RR"]);
+        assert_eq!(m.wheelset_judgements["RF"].level, AdhesionLevel::Wet);
+        // An unknown source on the wire is refused, as an unknown level is.
+        let mut a = wire();
+        a.wheelset_sources[2] = 99;
+        assert!(AlertMessage::from_wire(&a, &ctx()).is_err());
+    }
+
+    #[test]
+    fn a_version_1_alert_still_decodes_without_wheelset_judgements() {
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&AlertMessage::from_wire(&wire(), &ctx()).unwrap().to_json())
+                .unwrap();
+        v["schema"] = ALERT_SCHEMA_V1.into();
+        v.as_object_mut().unwrap().remove("wheelset_judgements");
+        let m = decode_alert(v.to_string().as_bytes()).expect("a version-1 alert");
+        assert_eq!(m.schema, ALERT_SCHEMA_V1);
+        assert!(m.wheelset_judgements.is_empty());
+        assert_eq!(m.level, AdhesionLevel::Low);
+        // A bad version-1 alert is told as such, not retried as version 2.
+        let mut bad = v.clone();
+        bad["extra"] = 1.into();
+        assert!(matches!(
+            decode_alert(bad.to_string().as_bytes()),
+            Err(DecodeError::Invalid { schema, .. }) if schema == ALERT_SCHEMA_V1
+        ));
     }
 
     #[test]

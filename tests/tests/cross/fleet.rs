@@ -9,8 +9,8 @@ use std::time::Duration;
 use bench::fleet::{http_get, http_get_json};
 use runtime::ipc::{Backpressure, Outlet, create_node};
 use shm_types::{
-    AdhesionAlert, AdhesionLevel, AdhesionSummary, AlertKind, AlertState, Stream, TravelDirection,
-    WIRE_VERSION,
+    AdhesionAlert, AdhesionLevel, AdhesionSummary, AlertKind, AlertState, JudgementSource, Stream,
+    TravelDirection, WIRE_VERSION,
 };
 use tests::{eventually, s, signal, spawn, wait};
 
@@ -183,7 +183,13 @@ pub(crate) fn alert(id: u64, episode: u64, now_ns: u64) -> AdhesionAlert {
         decision_ns: now_ns - 100_000_000_000 + id * 1_000_000_000,
         route_checksum: 7,
         episode,
-        wheelset_sources: [0; 4],
+        // FF's own evidence, FR's bogie's; the rear not judged.
+        wheelset_sources: [
+            JudgementSource::Longitudinal.to_wire(),
+            JudgementSource::Bogie.to_wire(),
+            JudgementSource::None.to_wire(),
+            JudgementSource::None.to_wire(),
+        ],
     }
 }
 
@@ -309,6 +315,13 @@ pub(crate) fn every_alert_once(broker: &mut dyn Broker, d: &tests::TestDir) {
         first["utc"].as_str().is_some_and(|u| u.ends_with('Z')),
         "{first}"
     );
+    // And each wheelset's judgement, from the wire's arrays.
+    assert_eq!(
+        first["wheelset_judgements"]["FR"],
+        serde_json::json!({"level": "low", "reason": null, "source": "bogie"}),
+        "{first}"
+    );
+    assert_eq!(first["schema"], fleet_protocol::ALERT_SCHEMA, "{first}");
     // The map acknowledged all thirty, and the uplink says (on its status) that its queue
     // drained.
     eventually("the vehicle's queue drained", LIMIT, || {

@@ -11,7 +11,7 @@ use std::time::{Duration, SystemTime};
 use bench::fleet::http_get_json;
 use fleet_protocol::{AlertContext, AlertMessage};
 use rumqttc::{Client, Event, MqttOptions, Packet, QoS};
-use shm_types::{AdhesionLevel, AlertState};
+use shm_types::{AdhesionLevel, AlertState, JudgementSource, WheelsetMask};
 
 use crate::fleet::{Broker, Embedded, LIMIT, Reaper, alert, free_port, start_map, stop};
 
@@ -142,6 +142,16 @@ fn the_page_draws_each_segment_in_its_levels_colour() {
             let mut a = alert(event, event.min(3), now_ns);
             a.state = state.to_wire();
             a.level = level.to_wire();
+            // FF and FR point to it, FR judged from its bogie's evidence.
+            a.wheelsets = (WheelsetMask::FF | WheelsetMask::FR).bits();
+            a.wheelset_levels = [level.to_wire(); 4];
+            a.wheelset_sources = [
+                JudgementSource::Longitudinal,
+                JudgementSource::Bogie,
+                JudgementSource::None,
+                JudgementSource::None,
+            ]
+            .map(JudgementSource::to_wire);
             (a.span_start_m, a.span_end_m, a.position) = (start, start + 80.0, start + 80.0);
             let ctx = AlertContext {
                 vehicle: "v1",
@@ -213,6 +223,22 @@ fn the_page_draws_each_segment_in_its_levels_colour() {
         .filter_map(|row| row.split("<td>").nth(3)?.split("</td>").next())
         .collect();
     assert_eq!(states, ["cleared", "raised", "raised", "raised"], "{table}");
+    // Each row names its wheelsets with their own levels and which its bogie judged.
+    let wheelsets: Vec<&str> = table
+        .split("<tr>")
+        .skip(1)
+        .filter_map(|row| row.split("<td>").nth(5)?.split("</td>").next())
+        .collect();
+    assert_eq!(
+        wheelsets,
+        [
+            "FF wet, FR wet (bogie)",
+            "FF low, FR low (bogie)",
+            "FF very_low, FR very_low (bogie)",
+            "FF low, FR low (bogie)"
+        ],
+        "{table}"
+    );
     stop(map, "adhesion-map");
     drop(broker);
 }
