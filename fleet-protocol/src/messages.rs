@@ -28,12 +28,12 @@ pub enum DecodeError {
     #[error("not a JSON object: {0}")]
     NotJson(String),
     /// A JSON object without a `schema` string, or with another one than expected.
-    #[error("unknown schema {found:?} (expected {expected})")]
+    #[error("unknown schema {found:?} (expected {})", expected.join(" or "))]
     UnknownSchema {
         /// What the payload said (`None`: no `schema` string).
         found: Option<String>,
         /// What this reader reads.
-        expected: &'static str,
+        expected: &'static [&'static str],
     },
     /// The schema is known but a field is missing or wrong.
     #[error("{schema}: {message}")]
@@ -45,9 +45,10 @@ pub enum DecodeError {
     },
 }
 
+/// Decode `payload` as a `T` if its `schema` is one of `accepted`, parsing it once.
 fn decode<T: for<'de> Deserialize<'de>>(
     payload: &[u8],
-    expected: &'static str,
+    accepted: &'static [&'static str],
 ) -> Result<T, DecodeError> {
     let value: serde_json::Value =
         serde_json::from_slice(payload).map_err(|e| DecodeError::NotJson(e.to_string()))?;
@@ -55,14 +56,14 @@ fn decode<T: for<'de> Deserialize<'de>>(
         return Err(DecodeError::NotJson("not an object".into()));
     };
     let found = object.get("schema").and_then(|s| s.as_str());
-    if found != Some(expected) {
+    let Some(schema) = accepted.iter().copied().find(|a| found == Some(*a)) else {
         return Err(DecodeError::UnknownSchema {
             found: found.map(str::to_owned),
-            expected,
+            expected: accepted,
         });
-    }
+    };
     serde_json::from_value(value).map_err(|e| DecodeError::Invalid {
-        schema: expected,
+        schema,
         message: e.to_string(),
     })
 }
@@ -234,10 +235,7 @@ impl AlertMessage {
 
 /// Decode an alert payload, of [`ALERT_SCHEMA`] or [`ALERT_SCHEMA_V1`].
 pub fn decode_alert(payload: &[u8]) -> Result<AlertMessage, DecodeError> {
-    match decode(payload, ALERT_SCHEMA_V1) {
-        Err(DecodeError::UnknownSchema { .. }) => decode(payload, ALERT_SCHEMA),
-        decoded => decoded,
-    }
+    decode(payload, &[ALERT_SCHEMA, ALERT_SCHEMA_V1])
 }
 
 /// One segment's summary of one vehicle's judgements: what its wheelsets were judged on
@@ -346,7 +344,7 @@ impl SummaryMessage {
 
 /// Decode a summary payload.
 pub fn decode_summary(payload: &[u8]) -> Result<SummaryMessage, DecodeError> {
-    decode(payload, SUMMARY_SCHEMA)
+    decode(payload, &[SUMMARY_SCHEMA])
 }
 
 /// Whether the uplink is connected (its last will says `offline`).
@@ -410,7 +408,7 @@ impl StatusMessage {
 
 /// Decode a status payload.
 pub fn decode_status(payload: &[u8]) -> Result<StatusMessage, DecodeError> {
-    decode(payload, STATUS_SCHEMA)
+    decode(payload, &[STATUS_SCHEMA])
 }
 
 /// The map's acknowledgement to one vehicle: every event up to `event` is stored (or was
@@ -444,7 +442,7 @@ impl AckMessage {
 
 /// Decode an acknowledgement.
 pub fn decode_ack(payload: &[u8]) -> Result<AckMessage, DecodeError> {
-    decode(payload, ACK_SCHEMA)
+    decode(payload, &[ACK_SCHEMA])
 }
 
 #[cfg(test)]
@@ -611,9 +609,24 @@ mod tests {
             decode_alert(b"[1,2]"),
             Err(DecodeError::NotJson(_))
         ));
+        let e = decode_alert(br#"{"schema":"creepforce.fleet.alert/9"}"#).unwrap_err();
         assert!(matches!(
-            decode_alert(br#"{"schema":"creepforce.fleet.alert/9"}"#),
-            Err(DecodeError::UnknownSchema { found: Some(_), .. })
+            e,
+            DecodeError::UnknownSchema { found: Some(_), .. }
+        ));
+        // The error names every schema the reader accepts.
+        assert_eq!(
+            e.to_string(),
+            "unknown schema Some(\"creepforce.fleet.alert/9\") \
+             (expected creepforce.fleet.alert/2 or creepforce.fleet.alert/1)"
+        );
+        // A version 1 payload that fails is reported against version 1.
+        assert!(matches!(
+            decode_alert(br#"{"schema":"creepforce.fleet.alert/1"}"#),
+            Err(DecodeError::Invalid {
+                schema: ALERT_SCHEMA_V1,
+                ..
+            })
         ));
         assert!(matches!(
             decode_alert(br#"{"event":1}"#),
