@@ -7,7 +7,8 @@
 
 use std::path::Path;
 
-use fleet_protocol::{AlertMessage, StatusMessage, SummaryMessage};
+use fleet_protocol::{AlertMessage, DecodeError, StatusMessage, SummaryMessage};
+use rusqlite::types::Type;
 use rusqlite::{Connection, OptionalExtension, params};
 
 /// A store failure, with what was being done.
@@ -30,6 +31,15 @@ impl<T> Context<T> for Result<T, rusqlite::Error> {
             source,
         })
     }
+}
+
+/// A message this map stored, decoded again. It was decoded before it was stored, so it
+/// decodes; a row that does not (a damaged file) is an error naming it (`what`, and the
+/// payload's `column` in the query), not a report left out unseen.
+fn stored<T>(decoded: Result<T, DecodeError>, column: usize, what: &str) -> Result<T, StoreError> {
+    decoded
+        .map_err(|e| rusqlite::Error::FromSqlConversionFailure(column, Type::Text, Box::new(e)))
+        .context(what)
 }
 
 const SCHEMA: &str = "
@@ -259,21 +269,28 @@ impl Store {
         let mut q = self
             .db
             .prepare_cached(
-                "SELECT payload FROM summaries WHERE route = ?1 AND utc_ms BETWEEN ?2 AND ?3
+                "SELECT payload, vehicle, event FROM summaries
+                 WHERE route = ?1 AND utc_ms BETWEEN ?2 AND ?3
                  ORDER BY utc_ms, vehicle, event LIMIT ?4",
             )
             .context("preparing the summaries query")?;
         let rows = q
             .query_map(params![route, since, until, limit as i64], |r| {
-                r.get::<_, String>(0)
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, String>(1)?,
+                    r.get::<_, i64>(2)?,
+                ))
             })
             .context("querying the summaries")?;
         let mut out = Vec::new();
         for row in rows {
-            let payload = row.context("reading a summary")?;
-            if let Ok(m) = fleet_protocol::decode_summary(payload.as_bytes()) {
-                out.push(m);
-            }
+            let (payload, vehicle, event) = row.context("reading a summary")?;
+            out.push(stored(
+                fleet_protocol::decode_summary(payload.as_bytes()),
+                0,
+                &format!("decoding the stored summary of vehicle {vehicle}, event {event}"),
+            )?);
         }
         Ok(out)
     }
@@ -347,15 +364,17 @@ impl Store {
         let mut out = Vec::new();
         for row in rows {
             let (vehicle, event, payload, received) = row.context("reading an alert")?;
-            // Stored by this map from a decoded message: it decodes.
-            if let Ok(message) = fleet_protocol::decode_alert(payload.as_bytes()) {
-                out.push(StoredAlert {
-                    vehicle,
-                    event: event as u64,
-                    message,
-                    received_utc_ms: received,
-                });
-            }
+            let message = stored(
+                fleet_protocol::decode_alert(payload.as_bytes()),
+                2,
+                &format!("decoding the stored alert of vehicle {vehicle}, event {event}"),
+            )?;
+            out.push(StoredAlert {
+                vehicle,
+                event: event as u64,
+                message,
+                received_utc_ms: received,
+            });
         }
         Ok(out)
     }
@@ -401,8 +420,10 @@ impl Store {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use fleet_protocol::ALERT_SCHEMA;
-    use shm_types::{AdhesionLevel, AlertKind, AlertState, TravelDirection};
+    use fleet_protocol::{ALERT_SCHEMA, WheelsetJudgement};
+    use shm_types::{
+        AdhesionLevel, AlertKind, AlertState, JudgementSource, TravelDirection, WheelsetMask,
+    };
 
     pub(crate) fn message(vehicle: &str, event: u64, oldest: u64) -> AlertMessage {
         AlertMessage {
@@ -421,7 +442,18 @@ pub(crate) mod tests {
             mu_low: Some(0.05),
             mu_high: Some(0.05),
             wheelsets: vec!["FF".into()],
-            wheelset_judgements: Default::default(),
+            // A version-2 alert judges every wheelset (decode_alert refuses it otherwise).
+            wheelset_judgements: WheelsetMask::NAMES
+                .iter()
+                .map(|name| {
+                    let judgement = WheelsetJudgement {
+                        level: AdhesionLevel::Low,
+                        reason: None,
+                        source: JudgementSource::Longitudinal,
+                    };
+                    ((*name).to_owned(), judgement)
+                })
+                .collect(),
             route: Some("line".into()),
             route_checksum: "1".into(),
             direction: TravelDirection::Increasing,
@@ -434,6 +466,34 @@ pub(crate) mod tests {
             utc_ms: 1_000 * event as i64,
             utc: String::new(),
         }
+    }
+
+    #[test]
+    fn a_stored_alert_that_no_longer_decodes_is_an_error_naming_it() {
+        let mut s = Store::open(None).unwrap();
+        s.store_alert(&message("a", 1, 1), 0).unwrap();
+        s.store_alert(&message("a", 2, 1), 0).unwrap();
+        assert_eq!(s.alerts("line", 0, i64::MAX, 10).unwrap().len(), 2);
+        s.db.execute(
+            "UPDATE alert_events SET payload = '{\"schema\":\"creepforce.fleet.alert/2\"}' \
+             WHERE vehicle = 'a' AND event = 2",
+            [],
+        )
+        .unwrap();
+        let e = s.alerts("line", 0, i64::MAX, 10).unwrap_err().to_string();
+        assert!(e.contains("vehicle a, event 2"), "{e}");
+        assert!(e.contains("creepforce.fleet.alert/2"), "{e}");
+        // A summary likewise.
+        s.store_summary(&summary("a", 3, AdhesionLevel::Dry), 0)
+            .unwrap();
+        assert_eq!(s.summaries("line", 0, i64::MAX, 10).unwrap().len(), 1);
+        s.db.execute("UPDATE summaries SET payload = '[]' WHERE event = 3", [])
+            .unwrap();
+        let e = s
+            .summaries("line", 0, i64::MAX, 10)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("summary of vehicle a, event 3"), "{e}");
     }
 
     #[test]

@@ -233,9 +233,29 @@ impl AlertMessage {
     }
 }
 
-/// Decode an alert payload, of [`ALERT_SCHEMA`] or [`ALERT_SCHEMA_V1`].
+/// Decode an alert payload, of [`ALERT_SCHEMA`] or [`ALERT_SCHEMA_V1`]. A version-2 alert
+/// must judge every wheelset (FF, FR, RF, RR) and a version-1 alert none: the field's
+/// serde default would otherwise let a version-2 payload without it through.
 pub fn decode_alert(payload: &[u8]) -> Result<AlertMessage, DecodeError> {
-    decode(payload, &[ALERT_SCHEMA, ALERT_SCHEMA_V1])
+    let m: AlertMessage = decode(payload, &[ALERT_SCHEMA, ALERT_SCHEMA_V1])?;
+    let (schema, expected): (&'static str, &[&str]) = if m.schema == ALERT_SCHEMA {
+        (ALERT_SCHEMA, &WheelsetMask::NAMES)
+    } else {
+        (ALERT_SCHEMA_V1, &[])
+    };
+    // The map's keys come sorted, as the names are.
+    let found: Vec<&str> = m.wheelset_judgements.keys().map(String::as_str).collect();
+    if found != expected {
+        return Err(DecodeError::Invalid {
+            schema,
+            message: format!(
+                "wheelset_judgements: judges [{}], expected [{}]",
+                found.join(", "),
+                expected.join(", ")
+            ),
+        });
+    }
+    Ok(m)
 }
 
 /// One segment's summary of one vehicle's judgements: what its wheelsets were judged on
@@ -597,6 +617,45 @@ mod tests {
             decode_alert(bad.to_string().as_bytes()),
             Err(DecodeError::Invalid { schema, .. }) if schema == ALERT_SCHEMA_V1
         ));
+        // Nor does a version-1 alert carry judgements.
+        let mut judged: serde_json::Value =
+            serde_json::from_slice(&AlertMessage::from_wire(&wire(), &ctx()).unwrap().to_json())
+                .unwrap();
+        judged["schema"] = ALERT_SCHEMA_V1.into();
+        assert!(matches!(
+            decode_alert(judged.to_string().as_bytes()),
+            Err(DecodeError::Invalid { schema, .. }) if schema == ALERT_SCHEMA_V1
+        ));
+    }
+
+    #[test]
+    fn a_version_2_alert_must_judge_every_wheelset() {
+        let full: serde_json::Value =
+            serde_json::from_slice(&AlertMessage::from_wire(&wire(), &ctx()).unwrap().to_json())
+                .unwrap();
+        assert!(decode_alert(full.to_string().as_bytes()).is_ok());
+        let mut none = full.clone();
+        none.as_object_mut().unwrap().remove("wheelset_judgements");
+        let mut three = full.clone();
+        three["wheelset_judgements"]
+            .as_object_mut()
+            .unwrap()
+            .remove("RF");
+        let mut renamed = full.clone();
+        let rr = three["wheelset_judgements"]["RR"].clone();
+        renamed["wheelset_judgements"]
+            .as_object_mut()
+            .unwrap()
+            .remove("RR");
+        renamed["wheelset_judgements"]["R3"] = rr;
+        for (case, v) in [("none", none), ("three", three), ("renamed", renamed)] {
+            let e = decode_alert(v.to_string().as_bytes()).unwrap_err();
+            assert!(
+                matches!(&e, DecodeError::Invalid { schema, message }
+                    if *schema == ALERT_SCHEMA && message.starts_with("wheelset_judgements")),
+                "{case}: {e}"
+            );
+        }
     }
 
     #[test]
@@ -620,14 +679,6 @@ mod tests {
             "unknown schema Some(\"creepforce.fleet.alert/9\") \
              (expected creepforce.fleet.alert/2 or creepforce.fleet.alert/1)"
         );
-        // A version 1 payload that fails is reported against version 1.
-        assert!(matches!(
-            decode_alert(br#"{"schema":"creepforce.fleet.alert/1"}"#),
-            Err(DecodeError::Invalid {
-                schema: ALERT_SCHEMA_V1,
-                ..
-            })
-        ));
         assert!(matches!(
             decode_alert(br#"{"event":1}"#),
             Err(DecodeError::UnknownSchema { found: None, .. })
