@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use fleet_protocol::{AlertMessage, DecodeError, StatusMessage, SummaryMessage};
+use fleet_protocol::{AlertMessage, StatusMessage, SummaryMessage};
 use rusqlite::types::Type;
 use rusqlite::{Connection, OptionalExtension, params};
 
@@ -36,7 +36,11 @@ impl<T> Context<T> for Result<T, rusqlite::Error> {
 /// A message this map stored, decoded again. It was decoded before it was stored, so it
 /// decodes; a row that does not (a damaged file) is an error naming it (`what`, and the
 /// payload's `column` in the query), not a report left out unseen.
-fn stored<T>(decoded: Result<T, DecodeError>, column: usize, what: &str) -> Result<T, StoreError> {
+fn stored<T, E: std::error::Error + Send + Sync + 'static>(
+    decoded: Result<T, E>,
+    column: usize,
+    what: &str,
+) -> Result<T, StoreError> {
     decoded
         .map_err(|e| rusqlite::Error::FromSqlConversionFailure(column, Type::Text, Box::new(e)))
         .context(what)
@@ -397,10 +401,19 @@ impl Store {
         let mut out = Vec::new();
         for row in rows {
             let (vehicle, acked, status) = row.context("reading a vehicle")?;
+            let status = status
+                .map(|s| {
+                    stored(
+                        serde_json::from_str::<serde_json::Value>(&s),
+                        2,
+                        &format!("decoding the stored status of vehicle {vehicle}"),
+                    )
+                })
+                .transpose()?;
             out.push(VehicleRow {
                 vehicle,
                 acked: acked as u64,
-                status: status.and_then(|s| serde_json::from_str(&s).ok()),
+                status,
             });
         }
         Ok(out)
@@ -469,7 +482,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn a_stored_alert_that_no_longer_decodes_is_an_error_naming_it() {
+    fn a_stored_message_that_no_longer_decodes_is_an_error_naming_it() {
         let mut s = Store::open(None).unwrap();
         s.store_alert(&message("a", 1, 1), 0).unwrap();
         s.store_alert(&message("a", 2, 1), 0).unwrap();
@@ -494,6 +507,13 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("summary of vehicle a, event 3"), "{e}");
+        // And a vehicle's last status.
+        s.store_status(&StatusMessage::last_will("a"), 0).unwrap();
+        assert!(s.vehicles().unwrap()[0].status.is_some());
+        s.db.execute("UPDATE vehicles SET status = '{' WHERE vehicle = 'a'", [])
+            .unwrap();
+        let e = s.vehicles().unwrap_err().to_string();
+        assert!(e.contains("status of vehicle a"), "{e}");
     }
 
     #[test]
