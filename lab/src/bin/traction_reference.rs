@@ -20,8 +20,12 @@
 //! the spin part Ω̂ / Ω − 1 beside the raw tachometer's own Ω_meas / Ω − 1 (the most a filter
 //! of that tachometer alone could reach), and the speed part v̂ / V − 1 beside the trailer
 //! axle's tachometer at its calibrated radius, Ω_meas q / V − 1 (what a free-rolling trailer
-//! would offer the speed filter as a measurement). `CREEP_LAW=polach2005 SCHEDULE=wet cargo run --release -p lab --bin
-//! traction_reference -- line 2,3`.
+//! would offer the speed filter as a measurement). And the motored axle's error once each
+//! window's mean is corrected by a constant linear combination of the trailers' tachometer
+//! speeds less the speed filter's (what a train observes), with least-squares weights fitted
+//! against the truth on the seed (a bound), or held from other seeds (`OWN_WEIGHT`,
+//! `OTHER_WEIGHT`, `OWN_ALONE_WEIGHT`). `CREEP_LAW=polach2005 SCHEDULE=wet cargo run
+//! --release -p lab --bin traction_reference -- line 2,3`.
 
 use rayon::prelude::*;
 use vehicle_model::*;
@@ -46,6 +50,9 @@ struct Windows {
     speed: Vec<f64>,
     raw_spin: Vec<f64>,
     raw_trailer_speed: Vec<f64>,
+    /// The other trailer axle's tachometer speed part, NaN where it drove or braked, or was
+    /// not calibrated, in some frame of the window.
+    raw_other_trailer_speed: Vec<f64>,
 }
 
 fn rms_about_mean(x: &[f64]) -> f64 {
@@ -78,6 +85,63 @@ fn rms_of_pooled(x: &[f64], stretch: &[u32], k: usize) -> (f64, usize) {
     )
 }
 
+/// Weights held from other seeds instead of fitted: `OWN_WEIGHT` for the pair's own trailer
+/// alone; `OWN_WEIGHT` and `OTHER_WEIGHT` for both.
+fn held_weights(m: usize) -> Option<Vec<f64>> {
+    let own = lab::env_option("OWN_WEIGHT")?;
+    match m {
+        1 => Some(vec![lab::env_option("OWN_ALONE_WEIGHT").unwrap_or(own)]),
+        2 => Some(vec![own, lab::env_option("OTHER_WEIGHT").unwrap_or(0.0)]),
+        _ => Some(vec![]),
+    }
+}
+
+/// The least rms about its mean of `y − Σ a_i x_i` over the windows `keep` marks, with
+/// the weights a fitted there (least squares, all series centred): how far a constant
+/// linear correction of the motored axle's creepage by the observable differences x_i
+/// (a trailer tachometer's speed less the speed filter's) could take its error. The
+/// weights use the truth, so this is a bound for such a correction, not a setting; with
+/// [`held_weights`] set, the rms with those weights (chosen on other seeds).
+/// Returns (rms, weights, windows). At most two series.
+fn fused_residual(y: &[f64], xs: &[&Vec<f64>], keep: &[bool]) -> (f64, Vec<f64>, usize) {
+    let idx: Vec<usize> = (0..y.len()).filter(|&k| keep[k]).collect();
+    let n = idx.len();
+    if n < 2 {
+        return (f64::NAN, vec![f64::NAN; xs.len()], n);
+    }
+    let centred = |v: &[f64]| {
+        let mean = idx.iter().map(|&k| v[k]).sum::<f64>() / n as f64;
+        idx.iter().map(|&k| v[k] - mean).collect::<Vec<f64>>()
+    };
+    let yc = centred(y);
+    let xc: Vec<Vec<f64>> = xs.iter().map(|x| centred(x)).collect();
+    let m = xc.len();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+    // The normal equations, one or two weights (Cramer's rule).
+    let g = |i: usize, j: usize| dot(&xc[i], &xc[j]);
+    let c = |i: usize| dot(&xc[i], &yc);
+    let held = held_weights(m);
+    let weights: Vec<f64> = match (held, m) {
+        (Some(w), _) => w,
+        (None, m) => match m {
+            0 => vec![],
+            1 => vec![c(0) / g(0, 0)],
+            2 => {
+                let det = g(0, 0) * g(1, 1) - g(0, 1) * g(1, 0);
+                vec![
+                    (c(0) * g(1, 1) - g(0, 1) * c(1)) / det,
+                    (g(0, 0) * c(1) - g(1, 0) * c(0)) / det,
+                ]
+            }
+            _ => unimplemented!("at most two trailers"),
+        },
+    };
+    let residual: Vec<f64> = (0..n)
+        .map(|k| yc[k] - (0..m).map(|i| weights[i] * xc[i][k]).sum::<f64>())
+        .collect();
+    ((dot(&residual, &residual) / n as f64).sqrt(), weights, n)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (route, seeds) = lab::route_and_seeds(&args);
@@ -93,6 +157,8 @@ fn main() {
             let mut out = [Windows::default(), Windows::default()];
             let mut sums = [(0.0f64, 0.0f64, 0u32); 2];
             let mut extra = [(0.0f64, 0.0f64, 0.0f64, 0.0f64); 2];
+            // The other trailer's speed part: its sum, and whether it rolled free throughout.
+            let mut other = [(0.0f64, true); 2];
             let mut bogie_sum = [0.0f64; 2];
             let mut stretch = [0u32; 2];
             for s in sim.by_ref() {
@@ -114,6 +180,7 @@ fn main() {
                         }
                         sums[p] = (0.0, 0.0, 0);
                         extra[p] = (0.0, 0.0, 0.0, 0.0);
+                        other[p] = (0.0, true);
                         bogie_sum[p] = 0.0;
                         continue;
                     }
@@ -130,6 +197,13 @@ fn main() {
                     extra[p].2 += s.channels[onboard::omega_channel(m)] / lt.omega[mi] - 1.0;
                     if let Some(r) = q[ti] {
                         extra[p].3 += s.channels[onboard::omega_channel(t)] * r.radius / s.speed - 1.0;
+                    }
+                    let o = pairs[1 - p].1;
+                    match q[o.index()] {
+                        Some(r) if r.is_calibrated() && lt.torque[o.index()].abs() < LOADED_TORQUE => {
+                            other[p].0 += s.channels[onboard::omega_channel(o)] * r.radius / s.speed - 1.0;
+                        }
+                        _ => other[p].1 = false,
                     }
                     let (rf, rr) = (Wheelset::RF.index(), Wheelset::RR.index());
                     bogie_sum[p] += est[rf].force + est[rr].force
@@ -152,7 +226,9 @@ fn main() {
                         out[p].speed.push(extra[p].1 / n);
                         out[p].raw_spin.push(extra[p].2 / n);
                         out[p].raw_trailer_speed.push(extra[p].3 / n);
+                        out[p].raw_other_trailer_speed.push(if other[p].1 { other[p].0 / n } else { f64::NAN });
                         extra[p] = (0.0, 0.0, 0.0, 0.0);
+                        other[p] = (0.0, true);
                         sums[p] = (0.0, 0.0, 0);
                     }
                 }
@@ -169,10 +245,24 @@ fn main() {
                             format!("{rms:.2e} over {k} windows ({m})")
                         })
                         .collect();
+                    let d_own: Vec<f64> = w.raw_trailer_speed.iter().zip(&w.speed).map(|(t, v)| t - v).collect();
+                    let d_other: Vec<f64> = w.raw_other_trailer_speed.iter().zip(&w.speed).map(|(t, v)| t - v).collect();
+                    let one = fused_residual(&w.alone, &[&d_own], &vec![true; w.alone.len()]);
+                    let both_usable: Vec<bool> = d_other.iter().map(|d| d.is_finite()).collect();
+                    let two = fused_residual(&w.alone, &[&d_own, &d_other], &both_usable);
+                    let alone_there = fused_residual(&w.alone, &[], &both_usable);
                     format!(
-                        "{} against {}: spin part {:.2e} (raw tachometer {:.2e}), speed part {:.2e} (trailer's tachometer {:.2e}); {} windows, window-mean error {:.2e} alone ({}), {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
+                        "{} against {}: with the trailers' tachometers as speed measurements (oracle weights) {:.2e} with {}'s ({:+.2}), {:.2e} with both ({} windows, {:.2e} without; weights {:+.2} {:+.2}); spin part {:.2e} (raw tachometer {:.2e}), speed part {:.2e} (trailer's tachometer {:.2e}); {} windows, window-mean error {:.2e} alone ({}), {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
                         m.name(),
                         t.name(),
+                        one.0,
+                        t.name(),
+                        one.1[0],
+                        two.0,
+                        two.2,
+                        alone_there.0,
+                        two.1.first().copied().unwrap_or(f64::NAN),
+                        two.1.get(1).copied().unwrap_or(f64::NAN),
                         rms_about_mean(&w.spin),
                         rms_about_mean(&w.raw_spin),
                         rms_about_mean(&w.speed),
