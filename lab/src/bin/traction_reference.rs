@@ -55,6 +55,23 @@ struct Windows {
     raw_other_trailer_speed: Vec<f64>,
 }
 
+/// The running window's sums of the error's parts (relative errors, summed over frames).
+#[derive(Default)]
+struct PartSums {
+    /// Ω̂ / Ω − 1 of the motored axle.
+    spin: f64,
+    /// v̂ / V − 1.
+    speed: f64,
+    /// Ω_meas / Ω − 1 of the motored axle's tachometer.
+    raw_spin: f64,
+    /// Ω_meas q / V − 1 of the pair's trailer.
+    trailer_speed: f64,
+    /// Ω_meas q / V − 1 of the other trailer.
+    other_trailer_speed: f64,
+    /// Whether the other trailer drove, braked or was uncalibrated in some frame.
+    other_not_free: bool,
+}
+
 fn rms_about_mean(x: &[f64]) -> f64 {
     let n = x.len().max(1) as f64;
     let mean = x.iter().sum::<f64>() / n;
@@ -156,22 +173,25 @@ fn main() {
             let pairs = [(Wheelset::RF, Wheelset::FF), (Wheelset::RR, Wheelset::FR)];
             let mut out = [Windows::default(), Windows::default()];
             let mut sums = [(0.0f64, 0.0f64, 0u32); 2];
-            let mut extra = [(0.0f64, 0.0f64, 0.0f64, 0.0f64); 2];
-            // The other trailer's speed part: its sum, and whether it rolled free throughout.
-            let mut other = [(0.0f64, true); 2];
+            let mut parts = [PartSums::default(), PartSums::default()];
             let mut bogie_sum = [0.0f64; 2];
             let mut stretch = [0u32; 2];
             for s in sim.by_ref() {
                 let Some((_, q, est)) = estimation.step(&s) else { continue };
                 let Some(lt) = s.truth.longitudinal else { continue };
+                let filtered_speed = estimation.longitudinal.speed();
                 for (p, &(m, t)) in pairs.iter().enumerate() {
                     let (mi, ti) = (m.index(), t.index());
+                    let filtered_spin = estimation.longitudinal.spin(m);
+                    let trailer_radius = q[ti].filter(|r| r.is_calibrated());
                     let usable = s.speed >= 5.0
                         && lt.curvature.abs() <= 2e-4
                         && lt.torque[mi] > LOADED_TORQUE
                         && !lt.protection_active[mi]
                         && lt.torque[ti].abs() < LOADED_TORQUE
-                        && q[ti].is_some_and(|r| r.is_calibrated())
+                        && trailer_radius.is_some()
+                        && filtered_spin.is_some()
+                        && filtered_speed.is_some()
                         && est[mi].creepage.is_finite()
                         && est[ti].creepage.is_finite();
                     if !usable {
@@ -179,31 +199,35 @@ fn main() {
                             stretch[p] += 1;
                         }
                         sums[p] = (0.0, 0.0, 0);
-                        extra[p] = (0.0, 0.0, 0.0, 0.0);
-                        other[p] = (0.0, true);
+                        parts[p] = PartSums::default();
                         bogie_sum[p] = 0.0;
                         continue;
                     }
+                    let (Some(r), Some((om, _)), Some((v, speed_sd))) =
+                        (trailer_radius, filtered_spin, filtered_speed)
+                    else {
+                        unreachable!("checked in usable")
+                    };
                     let alone = est[mi].creepage - lt.mean_creepage_x[mi];
                     let difference = (est[mi].creepage - est[ti].creepage)
                         - (lt.mean_creepage_x[mi] - lt.mean_creepage_x[ti]);
                     sums[p].0 += alone;
                     sums[p].1 += difference;
                     sums[p].2 += 1;
-                    if let (Some((om, _)), Some((v, _))) = (estimation.longitudinal.spin(m), estimation.longitudinal.speed()) {
-                        extra[p].0 += om / lt.omega[mi] - 1.0;
-                        extra[p].1 += v / s.speed - 1.0;
-                    }
-                    extra[p].2 += s.channels[onboard::omega_channel(m)] / lt.omega[mi] - 1.0;
-                    if let Some(r) = q[ti] {
-                        extra[p].3 += s.channels[onboard::omega_channel(t)] * r.radius / s.speed - 1.0;
-                    }
+                    // A trailer's tachometer at its calibrated radius, as a speed: Ω q / V − 1.
+                    let tachometer_speed =
+                        |w: Wheelset, radius: f64| s.channels[onboard::omega_channel(w)] * radius / s.speed - 1.0;
+                    let part = &mut parts[p];
+                    part.spin += om / lt.omega[mi] - 1.0;
+                    part.speed += v / s.speed - 1.0;
+                    part.raw_spin += s.channels[onboard::omega_channel(m)] / lt.omega[mi] - 1.0;
+                    part.trailer_speed += tachometer_speed(t, r.radius);
                     let o = pairs[1 - p].1;
                     match q[o.index()] {
                         Some(r) if r.is_calibrated() && lt.torque[o.index()].abs() < LOADED_TORQUE => {
-                            other[p].0 += s.channels[onboard::omega_channel(o)] * r.radius / s.speed - 1.0;
+                            part.other_trailer_speed += tachometer_speed(o, r.radius);
                         }
-                        _ => other[p].1 = false,
+                        _ => part.other_not_free = true,
                     }
                     let (rf, rr) = (Wheelset::RF.index(), Wheelset::RR.index());
                     bogie_sum[p] += est[rf].force + est[rr].force
@@ -211,9 +235,7 @@ fn main() {
                         - lt.longitudinal_force[rr];
                     out[p].bogie_sd2 += estimation.longitudinal.bogie_force_sd()[1].powi(2);
                     out[p].stated_sd2 += est[mi].creepage_sd.powi(2);
-                    if let Some((v, sd)) = estimation.longitudinal.speed() {
-                        out[p].speed_sd2 += (sd / v).powi(2);
-                    }
+                    out[p].speed_sd2 += (speed_sd / v).powi(2);
                     out[p].frames += 1;
                     if sums[p].2 == WINDOW_FRAMES {
                         let n = f64::from(WINDOW_FRAMES);
@@ -222,13 +244,16 @@ fn main() {
                         out[p].bogie_force.push(bogie_sum[p] / n);
                         bogie_sum[p] = 0.0;
                         out[p].difference.push(sums[p].1 / n);
-                        out[p].spin.push(extra[p].0 / n);
-                        out[p].speed.push(extra[p].1 / n);
-                        out[p].raw_spin.push(extra[p].2 / n);
-                        out[p].raw_trailer_speed.push(extra[p].3 / n);
-                        out[p].raw_other_trailer_speed.push(if other[p].1 { other[p].0 / n } else { f64::NAN });
-                        extra[p] = (0.0, 0.0, 0.0, 0.0);
-                        other[p] = (0.0, true);
+                        let part = std::mem::take(&mut parts[p]);
+                        out[p].spin.push(part.spin / n);
+                        out[p].speed.push(part.speed / n);
+                        out[p].raw_spin.push(part.raw_spin / n);
+                        out[p].raw_trailer_speed.push(part.trailer_speed / n);
+                        out[p].raw_other_trailer_speed.push(if part.other_not_free {
+                            f64::NAN
+                        } else {
+                            part.other_trailer_speed / n
+                        });
                         sums[p] = (0.0, 0.0, 0);
                     }
                 }
@@ -252,9 +277,10 @@ fn main() {
                     let two = fused_residual(&w.alone, &[&d_own, &d_other], &both_usable);
                     let alone_there = fused_residual(&w.alone, &[], &both_usable);
                     format!(
-                        "{} against {}: with the trailers' tachometers as speed measurements (oracle weights) {:.2e} with {}'s ({:+.2}), {:.2e} with both ({} windows, {:.2e} without; weights {:+.2} {:+.2}); spin part {:.2e} (raw tachometer {:.2e}), speed part {:.2e} (trailer's tachometer {:.2e}); {} windows, window-mean error {:.2e} alone ({}), {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
+                        "{} against {}: with the trailers' tachometers as speed measurements ({}) {:.2e} with {}'s ({:+.2}), {:.2e} with both ({} windows, {:.2e} without; weights {:+.2} {:+.2}); spin part {:.2e} (raw tachometer {:.2e}), speed part {:.2e} (trailer's tachometer {:.2e}); {} windows, window-mean error {:.2e} alone ({}), {:.2e} less the trailer; stated σ {:.2e} (speed's part {:.2e})",
                         m.name(),
                         t.name(),
+                        if held_weights(1).is_some() { "weights held" } else { "weights fitted to the truth" },
                         one.0,
                         t.name(),
                         one.1[0],
