@@ -259,7 +259,7 @@ mod tests {
             mu_low: None,
             mu_high: None,
             wheelsets: vec![],
-            wheelset_judgements: Default::default(),
+            wheelset_judgements: None,
             route: Some("line".into()),
             route_checksum: "1".into(),
             direction: TravelDirection::Increasing,

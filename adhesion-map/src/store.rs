@@ -433,9 +433,14 @@ impl Store {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use fleet_protocol::{ALERT_SCHEMA, WheelsetJudgement};
-    use shm_types::{
-        AdhesionLevel, AlertKind, AlertState, JudgementSource, TravelDirection, WheelsetMask,
+    use fleet_protocol::{ALERT_SCHEMA, WheelsetJudgement, WheelsetJudgements};
+    use shm_types::{AdhesionLevel, AlertKind, AlertState, JudgementSource, TravelDirection};
+
+    /// Every wheelset's judgement in [`message`]: a version-2 alert judges all four.
+    const LOW: WheelsetJudgement = WheelsetJudgement {
+        level: AdhesionLevel::Low,
+        reason: None,
+        source: JudgementSource::Longitudinal,
     };
 
     pub(crate) fn message(vehicle: &str, event: u64, oldest: u64) -> AlertMessage {
@@ -455,18 +460,12 @@ pub(crate) mod tests {
             mu_low: Some(0.05),
             mu_high: Some(0.05),
             wheelsets: vec!["FF".into()],
-            // A version-2 alert judges every wheelset (decode_alert refuses it otherwise).
-            wheelset_judgements: WheelsetMask::NAMES
-                .iter()
-                .map(|name| {
-                    let judgement = WheelsetJudgement {
-                        level: AdhesionLevel::Low,
-                        reason: None,
-                        source: JudgementSource::Longitudinal,
-                    };
-                    ((*name).to_owned(), judgement)
-                })
-                .collect(),
+            wheelset_judgements: Some(WheelsetJudgements {
+                ff: LOW,
+                fr: LOW,
+                rf: LOW,
+                rr: LOW,
+            }),
             route: Some("line".into()),
             route_checksum: "1".into(),
             direction: TravelDirection::Increasing,

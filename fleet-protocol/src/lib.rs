@@ -18,7 +18,7 @@ pub mod topics;
 pub use messages::{
     ACK_SCHEMA, ALERT_SCHEMA, ALERT_SCHEMA_V1, AckMessage, AlertContext, AlertMessage, DecodeError,
     LinkState, STATUS_SCHEMA, SUMMARY_SCHEMA, StatusMessage, SummaryContext, SummaryMessage,
-    WheelsetJudgement, decode_ack, decode_alert, decode_status, decode_summary,
+    WheelsetJudgement, WheelsetJudgements, decode_ack, decode_alert, decode_status, decode_summary,
 };
 pub use tls::{ClientPem, TlsFileError};
 pub use topics::{Channel, Topics, fleet_filter, parse_broker, parse_topic};

@@ -1,7 +1,5 @@
 //! The JSON messages, each with a `schema` naming its type and version.
 
-use std::collections::BTreeMap;
-
 use serde::{Deserialize, Serialize};
 use shm_types::{
     AdhesionAlert, AdhesionLevel, AdhesionSummary, AlertKind, AlertState, DriverCategory,
@@ -11,7 +9,7 @@ use shm_types::{
 /// Schema of [`AlertMessage`]: version 2 adds [`AlertMessage::wheelset_judgements`].
 pub const ALERT_SCHEMA: &str = "creepforce.fleet.alert/2";
 /// The alert schema before [`AlertMessage::wheelset_judgements`]: still decoded (by
-/// [`decode_alert`], the field empty), so that a map upgraded before its vehicles, or
+/// [`decode_alert`], the field `None`), so that a map upgraded before its vehicles, or
 /// holding their earlier events, reads them.
 pub const ALERT_SCHEMA_V1: &str = "creepforce.fleet.alert/1";
 /// Schema of [`SummaryMessage`].
@@ -40,7 +38,7 @@ pub enum DecodeError {
     Invalid {
         /// The schema.
         schema: &'static str,
-        /// serde's message, naming the field.
+        /// serde's message, after the path of the field it is about.
         message: String,
     },
 }
@@ -62,7 +60,8 @@ fn decode<T: for<'de> Deserialize<'de>>(
             expected: accepted,
         });
     };
-    serde_json::from_value(value).map_err(|e| DecodeError::Invalid {
+    // The path names a nested field: "wheelset_judgements: missing field `RF`".
+    serde_path_to_error::deserialize(value).map_err(|e| DecodeError::Invalid {
         schema,
         message: e.to_string(),
     })
@@ -109,10 +108,10 @@ pub struct AlertMessage {
     /// The wheelsets that point to it (FF, FR, RF, RR).
     pub wheelsets: Vec<String>,
     /// Every wheelset's judgement at the decision, by name (FF, FR, RF, RR): its level, why
-    /// it is `unknown`, and whether its own evidence or its bogie's gave it. Empty in a
-    /// version-1 message.
-    #[serde(default)]
-    pub wheelset_judgements: BTreeMap<String, WheelsetJudgement>,
+    /// it is `unknown`, and whether its own evidence or its bogie's gave it. Present in a
+    /// version-2 message, absent in a version-1 one ([`decode_alert`] holds both).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheelset_judgements: Option<WheelsetJudgements>,
     /// The route's name; null without one (the paper's tangent runs).
     pub route: Option<String>,
     /// The installed route's checksum (hex; `0` without a route).
@@ -147,6 +146,46 @@ pub struct WheelsetJudgement {
     pub reason: Option<UnknownReason>,
     /// What the level rests on: the wheelset's own evidence, its bogie's, or none.
     pub source: JudgementSource,
+}
+
+/// The judgement of each of the four wheelsets, by name: serde requires every one and
+/// refuses any other.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelsetJudgements {
+    /// The front bogie's leading wheelset.
+    #[serde(rename = "FF")]
+    pub ff: WheelsetJudgement,
+    /// The front bogie's trailing wheelset.
+    #[serde(rename = "FR")]
+    pub fr: WheelsetJudgement,
+    /// The rear bogie's leading wheelset.
+    #[serde(rename = "RF")]
+    pub rf: WheelsetJudgement,
+    /// The rear bogie's trailing wheelset.
+    #[serde(rename = "RR")]
+    pub rr: WheelsetJudgement,
+}
+
+impl WheelsetJudgements {
+    /// Build from each wheelset's index (0–3, FF FR RF RR, as [`WheelsetMask::NAMES`]).
+    pub fn try_from_fn<E>(
+        mut judge: impl FnMut(usize) -> Result<WheelsetJudgement, E>,
+    ) -> Result<Self, E> {
+        Ok(WheelsetJudgements {
+            ff: judge(0)?,
+            fr: judge(1)?,
+            rf: judge(2)?,
+            rr: judge(3)?,
+        })
+    }
+
+    /// Each wheelset's name and judgement, in [`WheelsetMask::NAMES`]' order.
+    pub fn iter(&self) -> impl Iterator<Item = (&'static str, &WheelsetJudgement)> {
+        WheelsetMask::NAMES
+            .into_iter()
+            .zip([&self.ff, &self.fr, &self.rf, &self.rr])
+    }
 }
 
 /// What the uplink adds to the monitor's alert.
@@ -190,19 +229,14 @@ impl AlertMessage {
                 .into_iter()
                 .map(str::to_owned)
                 .collect(),
-            wheelset_judgements: WheelsetMask::NAMES
-                .iter()
-                .enumerate()
-                .map(|(w, name)| {
-                    let reason = UnknownReason::from_wire(a.wheelset_reasons[w])?;
-                    let judgement = WheelsetJudgement {
-                        level: a.wheelset_level(w)?,
-                        reason: (reason != UnknownReason::None).then_some(reason),
-                        source: a.wheelset_source(w)?,
-                    };
-                    Ok(((*name).to_owned(), judgement))
+            wheelset_judgements: Some(WheelsetJudgements::try_from_fn(|w| {
+                let reason = UnknownReason::from_wire(a.wheelset_reasons[w])?;
+                Ok(WheelsetJudgement {
+                    level: a.wheelset_level(w)?,
+                    reason: (reason != UnknownReason::None).then_some(reason),
+                    source: a.wheelset_source(w)?,
                 })
-                .collect::<Result<_, UnknownValue>>()?,
+            })?),
             route: ctx.route.map(str::to_owned),
             route_checksum: format!("{:x}", a.route_checksum),
             direction: a.direction()?,
@@ -234,28 +268,25 @@ impl AlertMessage {
 }
 
 /// Decode an alert payload, of [`ALERT_SCHEMA`] or [`ALERT_SCHEMA_V1`]. A version-2 alert
-/// must judge every wheelset (FF, FR, RF, RR) and a version-1 alert none: the field's
-/// serde default would otherwise let a version-2 payload without it through.
+/// must carry `wheelset_judgements` and a version-1 alert must not; which wheelsets it
+/// judges serde checks ([`WheelsetJudgements`]).
 pub fn decode_alert(payload: &[u8]) -> Result<AlertMessage, DecodeError> {
     let m: AlertMessage = decode(payload, &[ALERT_SCHEMA, ALERT_SCHEMA_V1])?;
-    let (schema, expected): (&'static str, &[&str]) = if m.schema == ALERT_SCHEMA {
-        (ALERT_SCHEMA, &WheelsetMask::NAMES)
-    } else {
-        (ALERT_SCHEMA_V1, &[])
+    let (schema, message) = match (m.schema == ALERT_SCHEMA, m.wheelset_judgements.is_some()) {
+        (true, true) | (false, false) => return Ok(m),
+        (true, false) => (
+            ALERT_SCHEMA,
+            "wheelset_judgements: missing (version 2 judges every wheelset)",
+        ),
+        (false, true) => (
+            ALERT_SCHEMA_V1,
+            "wheelset_judgements: not in version 1 (added in version 2)",
+        ),
     };
-    // The map's keys come sorted, as the names are.
-    let found: Vec<&str> = m.wheelset_judgements.keys().map(String::as_str).collect();
-    if found != expected {
-        return Err(DecodeError::Invalid {
-            schema,
-            message: format!(
-                "wheelset_judgements: judges [{}], expected [{}]",
-                found.join(", "),
-                expected.join(", ")
-            ),
-        });
-    }
-    Ok(m)
+    Err(DecodeError::Invalid {
+        schema,
+        message: message.into(),
+    })
 }
 
 /// One segment's summary of one vehicle's judgements: what its wheelsets were judged on
@@ -590,9 +621,10 @@ mod tests {
             text.contains(r#""RR":{"level":"low","reason":null,"source":"bogie"}"#),
             "{text}"
         );
-        let names: Vec<&str> = m.wheelset_judgements.keys().map(String::as_str).collect();
+        let judged = m.wheelset_judgements.expect("a version-2 alert");
+        let names: Vec<&str> = judged.iter().map(|(name, _)| name).collect();
         assert_eq!(names, ["FF", "FR", "RF", "RR"]);
-        assert_eq!(m.wheelset_judgements["RF"].level, AdhesionLevel::Wet);
+        assert_eq!(judged.rf.level, AdhesionLevel::Wet);
         // An unknown source on the wire is refused, as an unknown level is.
         let mut a = wire();
         a.wheelset_sources[2] = 99;
@@ -608,7 +640,13 @@ mod tests {
         v.as_object_mut().unwrap().remove("wheelset_judgements");
         let m = decode_alert(v.to_string().as_bytes()).expect("a version-1 alert");
         assert_eq!(m.schema, ALERT_SCHEMA_V1);
-        assert!(m.wheelset_judgements.is_empty());
+        assert!(m.wheelset_judgements.is_none());
+        // And is written again as it came, without the field.
+        assert!(
+            !String::from_utf8(m.to_json())
+                .unwrap()
+                .contains("wheelset_judgements")
+        );
         assert_eq!(m.level, AdhesionLevel::Low);
         // A bad version-1 alert is told as such, not retried as version 2.
         let mut bad = v.clone();
@@ -648,12 +686,15 @@ mod tests {
             .unwrap()
             .remove("RR");
         renamed["wheelset_judgements"]["R3"] = rr;
-        for (case, v) in [("none", none), ("three", three), ("renamed", renamed)] {
+        // Each refusal names the field and what is wrong with it.
+        for (v, names) in [(none, "missing"), (three, "`RF`"), (renamed, "`R3`")] {
             let e = decode_alert(v.to_string().as_bytes()).unwrap_err();
             assert!(
                 matches!(&e, DecodeError::Invalid { schema, message }
-                    if *schema == ALERT_SCHEMA && message.starts_with("wheelset_judgements")),
-                "{case}: {e}"
+                    if *schema == ALERT_SCHEMA
+                        && message.starts_with("wheelset_judgements")
+                        && message.contains(names)),
+                "{names}: {e}"
             );
         }
     }
@@ -689,7 +730,7 @@ mod tests {
         v["level"] = "slippery".into();
         let e = decode_alert(v.to_string().as_bytes()).unwrap_err();
         assert!(
-            matches!(&e, DecodeError::Invalid { message, .. } if message.contains("slippery")),
+            matches!(&e, DecodeError::Invalid { message, .. } if message.starts_with("level: unknown level `slippery`")),
             "{e}"
         );
         // An ack is not an alert.
