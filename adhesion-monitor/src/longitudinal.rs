@@ -81,25 +81,11 @@ pub struct LongitudinalConfig {
     /// σ of an observed curving creepage d ([`LongitudinalSample::curving`]): its force's
     /// sensitivity to d joins the force's σ of a curve sample scored two-sided.
     pub curving_sd: f64,
-    /// The share of an estimate's stated creepage σ that a window's mean keeps (the rest
-    /// averages out within the window). 1: all of it. A cruising motored axle's window-mean
-    /// error is 0.6–0.9 of the stated σ, but it is slow, and at 0.8 or 0.6 the wet rail
-    /// left `ambiguous` stays so (docs/monitor.md, *What is left at the cruising force*).
-    pub window_creepage_sd: f64,
-    /// Take a law-calibrated axle's creepage on straight track relative to the mean
-    /// creepage of the axles that roll free at the same moment (their radius calibrated):
-    /// the speed's error, common to every axle, then cancels. Off: on `line` it left the
-    /// cruising bogie as `ambiguous` as before (docs/monitor.md, *What is left at the
-    /// cruising force*).
-    pub speed_reference: bool,
-    /// Largest |F_x| of an axle taken as rolling free (N).
-    pub free_rolling_force: f64,
 }
 
 impl Default for LongitudinalConfig {
     /// 0.2 s windows, margin 3, 200 estimates per independent sample, 1 kN, 5 %, Huber 2,
-    /// 5 m/s, radius above 5 km, half the window's frames at 1 kHz; the stated creepage σ,
-    /// no speed reference (300 N for one). Chosen on `line` and
+    /// 5 m/s, radius above 5 km, half the window's frames at 1 kHz. Chosen on `line` and
     /// `demo` seed 1 (`cargo run --release -p lab --bin longitudinal_levels`).
     fn default() -> Self {
         LongitudinalConfig {
@@ -113,9 +99,6 @@ impl Default for LongitudinalConfig {
             max_curvature: 2e-4,
             min_samples: 100,
             curving_sd: 4.5e-4,
-            window_creepage_sd: 1.0,
-            speed_reference: false,
-            free_rolling_force: 300.0,
         }
     }
 }
@@ -591,16 +574,11 @@ impl LongitudinalEvidence {
     ) -> Result<AxlePoint, Unknown> {
         let track = self.usable_given(e, w, but_radius)?;
         let i = w.index();
-        let stated_sd = e.creepage_sd[i] * self.config.window_creepage_sd;
         let (creepage, creepage_sd) = match self.calibration.offset_in_use(i) {
             Some(o) if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED) => {
-                let reference = match (self.config.speed_reference, track) {
-                    (true, Track::Straight) => self.free_rolling_reference(e).unwrap_or(0.0),
-                    _ => 0.0,
-                };
-                (e.creepage[i] - o.offset - reference, stated_sd.hypot(o.sd))
+                (e.creepage[i] - o.offset, e.creepage_sd[i].hypot(o.sd))
             }
-            _ => (e.creepage[i], stated_sd),
+            _ => (e.creepage[i], e.creepage_sd[i]),
         };
         Ok(AxlePoint {
             track,
@@ -613,27 +591,6 @@ impl LongitudinalEvidence {
                 None
             },
         })
-    }
-
-    /// The mean ξ̄_x of the axles that roll free in sample `e` with a radius the estimator
-    /// calibrated (|F_x| below [`LongitudinalConfig::free_rolling_force`], not flagged): the
-    /// speed's error, which every axle's creepage shares. `None` without such an axle.
-    fn free_rolling_reference(&self, e: &LongitudinalSample) -> Option<f64> {
-        let (mut sum, mut n) = (0.0, 0u32);
-        for i in 0..N_WHEELSETS {
-            let h = e.axle_health[i];
-            if !h.intersects(
-                AxleHealth::NOT_CALIBRATED
-                    .union(AxleHealth::TACHOMETER_FAILED)
-                    .union(AxleHealth::TORQUE_MISSING),
-            ) && e.force[i].abs() < self.config.free_rolling_force
-                && e.creepage[i].is_finite()
-            {
-                sum += e.creepage[i];
-                n += 1;
-            }
-        }
-        (n > 0).then(|| sum / f64::from(n))
     }
 
     /// The curve point of `p` whose force has the estimate's σ `force_sd` (N).
@@ -1129,68 +1086,6 @@ mod tests {
         assert_eq!(j[0].verdict, Verdict::Level(AdhesionLevel::Low), "{j:?}");
         assert_eq!(j[2].verdict, Verdict::Unknown(Unknown::Ambiguous), "{j:?}");
         assert_eq!(j[3].verdict, Verdict::Unknown(Unknown::Ambiguous), "{j:?}");
-    }
-
-    #[test]
-    fn the_speed_reference_takes_the_free_rolling_axles_creepage_off_a_law_calibrated_one() {
-        // Motored axles (2, 3) at the nominal radius, their offset 5e-3 carried; traction on
-        // wet rail; the trailers roll free. Every creepage carries the speed's error, 3e-4.
-        let law = CreepLaw::Polach2005;
-        let speed_error = 3e-4;
-        let sample = |error: f64| {
-            let mut s = on_curve(law, AdhesionLevel::Wet, 1e-3, 0.0);
-            s.force = s.force.map(|f| -f);
-            s.creepage = s.creepage.map(|x| -x + error);
-            for i in [0, 1] {
-                s.force[i] = 50.0;
-                s.creepage[i] = error;
-            }
-            for i in [2, 3] {
-                s.axle_health[i] = AxleHealth::NOT_CALIBRATED;
-                s.creepage[i] += 5e-3;
-            }
-            s
-        };
-        let evidence = |speed_reference: bool| {
-            let mut e = LongitudinalEvidence::new(
-                &VehicleParams::ward2011(),
-                law,
-                LongitudinalConfig {
-                    speed_reference,
-                    ..LongitudinalConfig::default()
-                },
-            );
-            for i in [2, 3] {
-                e.carry_offset(i, 5e-3, 1e-5);
-            }
-            e
-        };
-        let losses = |speed_reference: bool, error: f64| {
-            evidence(speed_reference)
-                .sample_losses(&sample(error), Wheelset::RF)
-                .expect("used")
-        };
-        let exact = losses(false, 0.0);
-        let referenced = losses(true, speed_error);
-        for (a, b) in exact.iter().zip(referenced) {
-            assert!(
-                (a - b).abs() <= 1e-9 * a.abs().max(1.0),
-                "{exact:?} {referenced:?}"
-            );
-        }
-        // Without the reference the error moves the point: wet is no longer the nearest.
-        let biased = losses(false, speed_error);
-        assert!(biased[1] > biased[2], "{biased:?}");
-        assert!(exact[1] < exact[2], "{exact:?}");
-        // With no axle rolling free, nothing is taken off.
-        let mut busy = sample(speed_error);
-        busy.force[0] = 2000.0;
-        busy.force[1] = 2000.0;
-        let e = evidence(true);
-        assert_eq!(
-            e.sample_losses(&busy, Wheelset::RF),
-            evidence(false).sample_losses(&busy, Wheelset::RF)
-        );
     }
 
     #[test]

@@ -11,8 +11,7 @@
 //! `SCHEDULES` (`route`, `dry`, `wet`; default `route`), `DRIVER`, `JSON=path` (every run's
 //! evaluation), and the fusion's `LATERAL_IN_CURVES` (`all`, `trailing`, `none`),
 //! `LATERAL_MIN_SPEED` and `LATERAL_LOW_CONFIDENCE`, the longitudinal evidence's
-//! `MAX_CURVATURE` (1/m), `CURVING_SD` (the σ of an observed curving creepage) and
-//! `WINDOW_CREEPAGE_SD` (the share of the stated creepage σ a window keeps), `MARGIN` (the
+//! `MAX_CURVATURE` (1/m) and `CURVING_SD` (the σ of an observed curving creepage), `MARGIN` (the
 //! loss margin of the levels held) and `RELATIVE_ERROR` (the force's model allowance), `OFFSETS=1` (each
 //! motored axle's law offset carried and learnt, against the truth's, to stderr), `WRONG=1`
 //! (each wheelset-window of a wrong level, on a `dry` or `wet` schedule, to stderr), and `CARRY` (`dry`, `wet`, `route`): each run starts from the
@@ -88,9 +87,6 @@ fn main() {
             margin: lab::env_number("MARGIN", l.margin),
             relative_error: lab::env_number("RELATIVE_ERROR", l.relative_error),
             curving_sd: lab::env_number("CURVING_SD", l.curving_sd),
-            window_creepage_sd: lab::env_number("WINDOW_CREEPAGE_SD", l.window_creepage_sd),
-            speed_reference: std::env::var("SPEED_REFERENCE")
-                .map_or(l.speed_reference, |v| v == "1"),
             ..l
         },
         carried: Default::default(),
