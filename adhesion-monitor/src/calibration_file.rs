@@ -66,10 +66,11 @@ impl Carried {
 pub(crate) fn save(path: &Path, monitor: &Monitor) -> Result<()> {
     let rejected = monitor.carried_offsets_rejected();
     for w in Wheelset::ALL {
-        if rejected[w.index()] {
+        if let Some(why) = rejected[w.index()] {
             eprintln!(
-                "adhesion-monitor: {}'s carried creepage offset contradicted this run's braking or wheels (a wheel turned or changed?): dropped, learnt afresh",
-                w.name()
+                "adhesion-monitor: {}'s carried creepage offset {} (a wheel turned or changed?): dropped, learnt afresh",
+                w.name(),
+                why.describe()
             );
         }
     }

@@ -23,9 +23,14 @@
 //! slope is 0.29 of dry's and the motored pair's split of force the least known; within 1.6 σ
 //! everywhere.
 //!
+//! An offset carried from the vehicle's earlier run is dropped when today's braking
+//! contradicts it, when the calibrated axles' wheels are not the file's, or when its bogie
+//! partner's creepage parts from it before any braking: one wheelset changed or turned alone
+//! ([`CarriedRejection`]).
+//!
 //! Pure and deterministic; no allocation.
 
-use shm_types::AxleHealth;
+use shm_types::{AxleHealth, N_BOGIES};
 use vehicle_model::body::N_WHEELSETS;
 use vehicle_model::{AdhesionLevel, ContactPatch, CreepLaw, PolachParams, VehicleParams};
 
@@ -54,6 +59,22 @@ pub struct LawCalibrationConfig {
     pub wheels_tolerance: f64,
     /// The same for a radius the estimator has but not yet calibrated (its first seconds).
     pub uncalibrated_wheels_tolerance: f64,
+    /// A bogie's two axles on straight track, braking or driving alike, where one's creepage
+    /// comes with a carried offset: a window's mean creepages differing by more than this
+    /// plus [`LawCalibrationConfig::partner_relative_tolerance`] of the smaller |creepage|
+    /// contradict the carried offset(s). One wheelset changed alone since the file was
+    /// written shows so before its first braking at a held level.
+    pub partner_tolerance: f64,
+    /// The part of the smaller mean |creepage| added to the tolerance: near saturation the
+    /// two axles' creepages part with the torque gains' unlearnt split.
+    pub partner_relative_tolerance: f64,
+    /// Windows in a row beyond the tolerance before the bogie's carried offsets are dropped.
+    pub partner_windows: u32,
+    /// Largest smaller |creepage| of the two for a window to be compared: one axle on the
+    /// creep curve's slope.
+    pub partner_max_smaller_creepage: f64,
+    /// Largest |creepage| of either: no wheel sliding.
+    pub partner_max_creepage: f64,
 }
 
 impl Default for LawCalibrationConfig {
@@ -65,6 +86,13 @@ impl Default for LawCalibrationConfig {
     /// 2e-4 once calibrated (σ at most 2.5e-5, the first tier's bias a few 1e-5), 2e-3 before
     /// (after 1 s of free rolling at 5 m/s the radar's noise leaves σ 3.2e-4; reprofiling
     /// takes 2–10 mm off a wheel's diameter, 2e-3 to 1e-2 of its radius: an assumed figure).
+    /// A bogie's two axles' mean creepages to within 5e-4 plus a quarter of the smaller one,
+    /// 10 windows (2 s) in a row: healthy axles part by about 1e-4 (each one's spin error and
+    /// carried offset's σ, 4–5e-5; the speed's error is common and cancels), a turned wheel
+    /// by 1e-3 or more; the relative part for the gains' split, up to 6 % of the force;
+    /// compared only where the smaller |creepage| is within 1e-3 and neither beyond 5e-3
+    /// (wheel-slide protection's cycles reach 1e-2 to 1e-1, and part the two axles by as
+    /// much: seen on `line`'s low patches, where a first version without these bounds fired).
     fn default() -> Self {
         LawCalibrationConfig {
             hold_windows: 5,
@@ -75,6 +103,36 @@ impl Default for LawCalibrationConfig {
             carried_reject_sd: 4.0,
             wheels_tolerance: 2e-4,
             uncalibrated_wheels_tolerance: 2e-3,
+            partner_tolerance: 5e-4,
+            partner_relative_tolerance: 0.25,
+            partner_windows: 10,
+            partner_max_smaller_creepage: 1e-3,
+            partner_max_creepage: 5e-3,
+        }
+    }
+}
+
+/// Why a carried offset was dropped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CarriedRejection {
+    /// Today's braking at a held level learnt an offset that contradicts it
+    /// ([`LawCalibrationConfig::carried_reject_sd`]).
+    Braking,
+    /// A calibrated axle's radius ratio is not the file's: other wheels, or another
+    /// vehicle's file ([`LawCalibrationConfig::wheels_tolerance`]).
+    Wheels,
+    /// Its bogie's two axles' creepages parted ([`LawCalibrationConfig::partner_tolerance`]):
+    /// one of them was changed or turned alone.
+    Partner,
+}
+
+impl CarriedRejection {
+    /// What it says, for a log line.
+    pub const fn describe(self) -> &'static str {
+        match self {
+            CarriedRejection::Braking => "contradicted this run's braking",
+            CarriedRejection::Wheels => "was learnt on other wheels",
+            CarriedRejection::Partner => "disagreed with its bogie partner's",
         }
     }
 }
@@ -129,6 +187,14 @@ struct Gathered {
     samples: u32,
 }
 
+/// One bogie's two axles' creepages in the current window, summed over the samples where
+/// both are used and one comes with a carried offset.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Partners {
+    creepage: [f64; 2],
+    samples: u32,
+}
+
 /// One axle's window offsets so far.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Offsets {
@@ -148,14 +214,16 @@ pub struct LawCalibration {
     /// Dry and wet share the initial slope under the law (`table1`): `dry_or_wet` is a level.
     pair_is_one_curve: bool,
     gathered: [Gathered; N_WHEELSETS],
+    partners: [Partners; N_BOGIES],
+    /// Each bogie's windows in a row whose axles' creepages parted beyond the tolerance.
+    partners_apart: [u32; N_BOGIES],
     offsets: [Offsets; N_WHEELSETS],
     /// The level the calibrated axles held, and for how many windows.
     held: Option<(AdhesionLevel, u32)>,
     /// Offsets carried from an earlier run, until today's windows contradict them.
     carried: [Option<CreepageOffset>; N_WHEELSETS],
-    /// Carried offsets dropped for contradicting today's windows, or with every other for
-    /// other wheels.
-    carried_rejected: [bool; N_WHEELSETS],
+    /// Carried offsets dropped, and why.
+    carried_rejected: [Option<CarriedRejection>; N_WHEELSETS],
     /// The calibrated axles' radius ratios the carried offsets were learnt beside (NaN: none).
     carried_wheels: [f64; N_WHEELSETS],
     /// The calibrated axles' radius ratios last seen on the wire (NaN: none yet).
@@ -179,10 +247,12 @@ impl LawCalibration {
             levels,
             pair_is_one_curve: (dry - wet).abs() <= 1e-3 * dry,
             gathered: [Gathered::default(); N_WHEELSETS],
+            partners: [Partners::default(); N_BOGIES],
+            partners_apart: [0; N_BOGIES],
             offsets: [Offsets::default(); N_WHEELSETS],
             held: None,
             carried: [None; N_WHEELSETS],
-            carried_rejected: [false; N_WHEELSETS],
+            carried_rejected: [None; N_WHEELSETS],
             carried_wheels: [f64::NAN; N_WHEELSETS],
             wheels: [f64::NAN; N_WHEELSETS],
             wheels_confirmed: false,
@@ -245,7 +315,7 @@ impl LawCalibration {
             if (r - self.carried_wheels[i]).abs() > tolerance {
                 for (carried, rejected) in self.carried.iter_mut().zip(&mut self.carried_rejected) {
                     if carried.take().is_some() {
-                        *rejected = true;
+                        *rejected = Some(CarriedRejection::Wheels);
                     }
                 }
                 self.carried_wheels = [f64::NAN; N_WHEELSETS];
@@ -272,11 +342,11 @@ impl LawCalibration {
             windows: 0,
             carried: true,
         });
-        self.carried_rejected[i] = false;
+        self.carried_rejected[i] = None;
     }
 
-    /// Whether axle `i`'s carried offset was dropped for contradicting this run's windows.
-    pub fn carried_rejected(&self, i: usize) -> bool {
+    /// Whether axle `i`'s carried offset was dropped, and why.
+    pub fn carried_rejected(&self, i: usize) -> Option<CarriedRejection> {
         self.carried_rejected[i]
     }
 
@@ -337,6 +407,51 @@ impl LawCalibration {
         g.samples += 1;
     }
 
+    /// One sample of bogie `b`'s two axles (leading, trailing), both used on straight
+    /// track and braking or driving alike: their creepages as judged (after any offset).
+    /// Counted only where one of them comes with a carried offset (`carried`).
+    pub fn add_partners(&mut self, b: usize, creepage: [f64; 2], carried: bool) {
+        if !carried {
+            return;
+        }
+        let p = &mut self.partners[b];
+        p.creepage[0] += creepage[0];
+        p.creepage[1] += creepage[1];
+        p.samples += 1;
+    }
+
+    /// Bogie `b`'s window of partner samples: when its axles have parted beyond the
+    /// tolerance for [`LawCalibrationConfig::partner_windows`] windows in a row, the carried
+    /// offsets of its axles are dropped.
+    fn check_partners(&mut self, b: usize, partners: Partners, min_samples: u32) {
+        if partners.samples < min_samples.max(1) {
+            return;
+        }
+        let m = f64::from(partners.samples);
+        let [a, c] = partners.creepage.map(|x| x / m);
+        let (smaller, larger) = (a.abs().min(c.abs()), a.abs().max(c.abs()));
+        let tolerance =
+            self.config.partner_tolerance + self.config.partner_relative_tolerance * smaller;
+        // Compared only where one axle is on the creep curve's slope and neither slides: a
+        // wheel-slide protection cycle parts the two by 1e-3 to 1e-1 as they slip in turn.
+        let comparable = smaller <= self.config.partner_max_smaller_creepage
+            && larger <= self.config.partner_max_creepage;
+        if !comparable || (a - c).abs() <= tolerance {
+            self.partners_apart[b] = 0;
+            return;
+        }
+        self.partners_apart[b] += 1;
+        if self.partners_apart[b] < self.config.partner_windows.max(1) {
+            return;
+        }
+        for w in vehicle_model::Wheelset::BY_BOGIE[b] {
+            let i = w.index();
+            if self.carried[i].take().is_some() {
+                self.carried_rejected[i] = Some(CarriedRejection::Partner);
+            }
+        }
+    }
+
     /// The end of a window: the axles' verdicts and health (an axle flagged
     /// `NOT_CALIBRATED` is no reference); each uncalibrated axle with at least `min_samples`
     /// braking samples learns from the window when the calibrated ones held one level long
@@ -347,6 +462,10 @@ impl LawCalibration {
         health: &[AxleHealth; N_WHEELSETS],
         min_samples: u32,
     ) {
+        let partners = std::mem::take(&mut self.partners);
+        for (b, p) in partners.into_iter().enumerate() {
+            self.check_partners(b, p, min_samples);
+        }
         let reference = self.reference(verdicts, health);
         self.held = match (reference, self.held) {
             (Some(l), Some((h, n))) if l == h => Some((l, n.saturating_add(1))),
@@ -395,7 +514,7 @@ impl LawCalibration {
             && (t.offset - c.offset).abs() > self.config.carried_reject_sd * t.sd.hypot(c.sd)
         {
             self.carried[i] = None;
-            self.carried_rejected[i] = true;
+            self.carried_rejected[i] = Some(CarriedRejection::Braking);
         }
     }
 
@@ -567,7 +686,10 @@ mod tests {
             "not checked before 5 windows"
         );
         brake_on_wet(&mut c, 4e-3, 1);
-        assert!(c.carried_rejected(3) && !c.carried_rejected(2));
+        assert!(
+            c.carried_rejected(3) == Some(CarriedRejection::Braking)
+                && c.carried_rejected(2).is_none()
+        );
         assert!(c.offset(3).is_none(), "dropped, and 5 windows are not 50");
         let kept = c.offset(2).unwrap();
         assert!(
@@ -581,6 +703,70 @@ mod tests {
         let rf = c.offset(2).unwrap();
         let today = c.today(2).unwrap();
         assert_eq!(rf.carried, carried.sd < today.sd, "{rf:?} {today:?}");
+    }
+
+    #[test]
+    fn a_wheelset_changed_alone_is_caught_by_its_bogie_partner_before_any_braking() {
+        let params = VehicleParams::ward2011();
+        let config = LawCalibrationConfig::default();
+        let health = [
+            AxleHealth::empty(),
+            AxleHealth::empty(),
+            AxleHealth::NOT_CALIBRATED,
+            AxleHealth::NOT_CALIBRATED,
+        ];
+        let verdicts = [judged(
+            Verdict::Unknown(crate::longitudinal::Unknown::Ambiguous),
+            0.5,
+        ); 4];
+        // Windows of driving: RF's and RR's creepages as judged (after the carried offsets),
+        // 200 samples each.
+        let drive = |c: &mut LawCalibration, rf: f64, rr: f64, carried: bool, windows: u32| {
+            for _ in 0..windows {
+                for _ in 0..200 {
+                    c.add_partners(1, [rf, rr], carried);
+                }
+                c.close_window(&verdicts, &health, 100);
+            }
+        };
+        let carried = || {
+            let mut c = LawCalibration::new(&params, CreepLaw::Polach2005, config);
+            c.carry(2, 4e-3, 3e-5);
+            c.carry(3, -1e-3, 3e-5);
+            c
+        };
+        // Healthy: 1e-4 apart at the cruise, or 7e-4 apart at 0.9–1.6e-3 (within 5e-4 +
+        // 0.25 × 9e-4): kept, however long.
+        let mut c = carried();
+        drive(&mut c, 1.5e-4, 0.5e-4, true, 100);
+        drive(&mut c, 1.6e-3, 0.9e-3, true, 100);
+        assert!(c.offset_in_use(2).is_some() && c.offset_in_use(3).is_some());
+        // RF's wheel turned since the file (its carried offset now 1e-3 off): dropped after
+        // 10 windows in a row, both axles' carried offsets, since either may be the one.
+        let mut c = carried();
+        drive(&mut c, 1.1e-3, 1e-4, true, config.partner_windows - 1);
+        assert!(c.offset_in_use(2).is_some() && c.carried_rejected(2).is_none());
+        drive(&mut c, 1.1e-3, 1e-4, true, 1);
+        assert!(c.offset(2).is_none() && c.offset(3).is_none());
+        assert!(c.carried_rejected(2) == Some(CarriedRejection::Partner));
+        assert!(c.carried_rejected(3) == Some(CarriedRejection::Partner));
+        // A window within the tolerance starts the count again (a patch's edge passing
+        // between the axles parts them for a window or two).
+        let mut c = carried();
+        drive(&mut c, 1.1e-3, 1e-4, true, config.partner_windows - 1);
+        drive(&mut c, 1e-4, 1e-4, true, 1);
+        drive(&mut c, 1.1e-3, 1e-4, true, config.partner_windows - 1);
+        assert!(c.offset_in_use(2).is_some());
+        // Nor while a wheel slides (wheel-slide protection on a low patch): 2e-2 against
+        // 3e-3, or both beyond 1e-3, however long.
+        let mut c = carried();
+        drive(&mut c, -2e-2, -3e-3, true, 100);
+        drive(&mut c, -4e-3, -1.2e-3, true, 100);
+        assert!(c.offset_in_use(2).is_some() && c.carried_rejected(2).is_none());
+        // Samples where neither creepage came with a carried offset are not counted.
+        let mut c = carried();
+        drive(&mut c, 1.1e-3, 1e-4, false, 100);
+        assert!(c.offset_in_use(2).is_some() && c.carried_rejected(2).is_none());
     }
 
     #[test]
@@ -605,7 +791,7 @@ mod tests {
         c.observe_wheels(&learnt_beside, &calibrated, &estimators_file);
         c.observe_wheels(&[0.95, 1.05, nan, nan], &calibrated, &estimators_file);
         assert!(c.offset(2).is_some_and(|o| o.carried) && c.offset_in_use(2).is_none());
-        assert!(!c.carried_rejected(2) && c.wheels()[..2] == learnt_beside[..2]);
+        assert!(c.carried_rejected(2).is_none() && c.wheels()[..2] == learnt_beside[..2]);
         // The same wheels, within the first tier's bias: used from then on, and the wheels
         // remembered. Not yet calibrated: within 2e-3; then calibrated: within 2e-4.
         c.observe_wheels(
@@ -626,7 +812,8 @@ mod tests {
         // FR turned on the lathe (1e-3 smaller): every carried offset goes.
         c.observe_wheels(&[0.992_178, 1.004_412, nan, nan], &calibrated, &todays);
         assert!(c.offset(2).is_none() && c.offset(3).is_none());
-        assert!(c.carried_rejected(2) && c.carried_rejected(3) && !c.carried_rejected(0));
+        assert!(c.carried_rejected(2) == Some(CarriedRejection::Wheels));
+        assert!(c.carried_rejected(3).is_some() && c.carried_rejected(0).is_none());
         // Another vehicle's wheels, seen before the radius is calibrated.
         let mut c = carried(learnt_beside);
         c.observe_wheels(
@@ -634,12 +821,12 @@ mod tests {
             &first_seconds,
             &todays,
         );
-        assert!(c.offset(2).is_none() && c.carried_rejected(3));
+        assert!(c.offset(2).is_none() && c.carried_rejected(3) == Some(CarriedRejection::Wheels));
         // Without recorded wheels nothing is compared, and the offsets are used at once.
         let mut c = carried([nan; N_WHEELSETS]);
         assert!(c.offset_in_use(2).is_some());
         c.observe_wheels(&[0.95, 1.05, nan, nan], &calibrated, &todays);
-        assert!(c.offset_in_use(2).is_some() && !c.carried_rejected(2));
+        assert!(c.offset_in_use(2).is_some() && c.carried_rejected(2).is_none());
     }
 
     #[test]

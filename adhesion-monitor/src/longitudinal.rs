@@ -750,6 +750,19 @@ impl LongitudinalEvidence {
             }
         }
         for (b, axles) in Wheelset::BY_BOGIE.iter().enumerate() {
+            if let [Some(a), Some(c)] = axles.map(|w| points[w.index()])
+                && a.track == Track::Straight
+                && c.track == Track::Straight
+                && a.force.signum() == c.force.signum()
+            {
+                let carried = axles.iter().any(|w| {
+                    let i = w.index();
+                    e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED)
+                        && self.calibration.offset_in_use(i).is_some_and(|o| o.carried)
+                });
+                self.calibration
+                    .add_partners(b, [a.creepage, c.creepage], carried);
+            }
             if let Some(point) = self.bogie_point(e, b, &points) {
                 let loss = self.losses(Track::Straight, &point);
                 let window = &mut self.bogies[b];

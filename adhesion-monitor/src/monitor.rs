@@ -413,11 +413,13 @@ impl Monitor {
         })
     }
 
-    /// Which axles' carried offsets ([`Monitor::with_carried_offsets`]) this run's braking
-    /// or wheels contradicted, and were dropped.
-    pub fn carried_offsets_rejected(&self) -> [bool; N_WHEELSETS] {
+    /// Which axles' carried offsets ([`Monitor::with_carried_offsets`]) this run dropped,
+    /// and why.
+    pub fn carried_offsets_rejected(
+        &self,
+    ) -> [Option<crate::law_calibration::CarriedRejection>; N_WHEELSETS] {
         let c = self.route.as_ref().map(|r| r.evidence.calibration());
-        std::array::from_fn(|i| c.is_some_and(|c| c.carried_rejected(i)))
+        std::array::from_fn(|i| c.and_then(|c| c.carried_rejected(i)))
     }
 
     /// What happened to the estimates so far.

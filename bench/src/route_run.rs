@@ -3,7 +3,7 @@
 //! (as `adhesion-monitor offline --route` builds it), with the truth the evaluation needs.
 //! Bit-identical to the files route (the libraries are deterministic), without the CSV.
 
-use adhesion_monitor::law_calibration::CreepageOffset;
+use adhesion_monitor::law_calibration::{CarriedRejection, CreepageOffset};
 use adhesion_monitor::route_evaluation::{
     RouteEvaluation, RouteEvaluationConfig, RouteTruth, evaluate_route,
 };
@@ -39,6 +39,8 @@ pub struct RouteRunResult {
     pub radii: [Option<RadiusRatio>; vehicle_model::N_WHEELSETS],
     /// The radius ratios the monitor's offsets were learnt beside, at the end.
     pub law_wheels: [f64; vehicle_model::N_WHEELSETS],
+    /// The carried offsets the monitor dropped, and why.
+    pub carried_rejected: [Option<CarriedRejection>; vehicle_model::N_WHEELSETS],
 }
 
 impl RouteRunResult {
@@ -152,6 +154,7 @@ pub fn run_route(
         true_offsets,
         radii: [None; vehicle_model::N_WHEELSETS],
         law_wheels: [f64::NAN; vehicle_model::N_WHEELSETS],
+        carried_rejected: [None; vehicle_model::N_WHEELSETS],
     };
     let set: SensorSet = run.sensors;
     for s in sim {
@@ -177,6 +180,7 @@ pub fn run_route(
     out.counts = monitor.counts();
     out.law_offsets = monitor.law_offsets();
     out.law_wheels = monitor.law_wheels();
+    out.carried_rejected = monitor.carried_offsets_rejected();
     out.radii = vehicle_model::Wheelset::ALL.map(|w| stage.calibration().and_then(|c| c.ratio(w)));
     out
 }

@@ -17,6 +17,8 @@
 //! (each wheelset-window of a wrong level, on a `dry` or `wet` schedule, to stderr), and `CARRY` (`dry`, `wet`, `route`): each run starts from the
 //! calibration of the same vehicle's earlier run on that schedule (seed + 1000, the vehicle's
 //! seed the run's: the same wheels and sensor errors, other noise and track); with
+//! `CARRY_SHIFT=RF:2e-3` one axle's carried law offset is moved by that much, as if that
+//! wheelset alone had been changed since; with
 //! `CARRY_OTHER=1` the earlier run's vehicle is another (seed + 500: other wheels, as after a
 //! wheel lathe, and other sensor errors), whose calibration must be refused.
 
@@ -93,6 +95,16 @@ fn main() {
     };
     let carry = std::env::var("CARRY").ok();
     let other_vehicle = std::env::var("CARRY_OTHER").is_ok_and(|v| v == "1");
+    // CARRY_SHIFT=RF:2e-3: that axle's carried offset moved by that much, as if its wheelset
+    // alone had been changed since the earlier run (the file still describing the old one).
+    let carry_shift: Option<(Wheelset, f64)> = std::env::var("CARRY_SHIFT").ok().map(|v| {
+        let (name, shift) = v.split_once(':').expect("CARRY_SHIFT=WHEELSET:SHIFT");
+        let w = Wheelset::ALL
+            .into_iter()
+            .find(|w| format!("{w:?}") == name)
+            .expect("FF, FR, RF or RR");
+        (w, shift.parse().expect("a number"))
+    });
     let conflicts = std::sync::atomic::AtomicU64::new(0);
     let mut jobs = Vec::new();
     for set in &sets {
@@ -139,6 +151,11 @@ fn main() {
                     ..run.clone()
                 };
                 settings.carried = bench::route_run::calibration_after(&earlier, &route, law_v);
+                if let Some((w, shift)) = carry_shift
+                    && let Some(o) = settings.carried.law_offsets[w.index()].as_mut()
+                {
+                    o.offset += shift;
+                }
             }
             let r = bench::route_run::run_route(&run, &route, law_v, 10, settings);
             let e = r.evaluate(RouteEvaluationConfig::default());
@@ -179,6 +196,14 @@ fn main() {
                             );
                         }
                     }
+                }
+            }
+            for w in Wheelset::ALL {
+                if let Some(why) = r.carried_rejected[w.index()] {
+                    eprintln!(
+                        "carried offset dropped: {set} {law} {schedule} seed {seed} {w:?}: {}",
+                        why.describe()
+                    );
                 }
             }
             conflicts.fetch_add(r.counts.conflicts, std::sync::atomic::Ordering::Relaxed);
