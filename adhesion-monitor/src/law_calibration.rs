@@ -408,12 +408,9 @@ impl LawCalibration {
     }
 
     /// One sample of bogie `b`'s two axles (leading, trailing), both used on straight
-    /// track and braking or driving alike: their creepages as judged (after any offset).
-    /// Counted only where one of them comes with a carried offset (`carried`).
-    pub fn add_partners(&mut self, b: usize, creepage: [f64; 2], carried: bool) {
-        if !carried {
-            return;
-        }
+    /// track and braking or driving alike, one of them with a carried offset: their
+    /// creepages as judged (after the offsets).
+    pub fn add_partners(&mut self, b: usize, creepage: [f64; 2]) {
         let p = &mut self.partners[b];
         p.creepage[0] += creepage[0];
         p.creepage[1] += creepage[1];
@@ -723,8 +720,11 @@ mod tests {
         // 200 samples each.
         let drive = |c: &mut LawCalibration, rf: f64, rr: f64, carried: bool, windows: u32| {
             for _ in 0..windows {
+                // The evidence adds a sample only where one axle has a carried offset.
                 for _ in 0..200 {
-                    c.add_partners(1, [rf, rr], carried);
+                    if carried {
+                        c.add_partners(1, [rf, rr]);
+                    }
                 }
                 c.close_window(&verdicts, &health, 100);
             }

@@ -401,6 +401,8 @@ struct AxlePoint {
     creepage: f64,
     /// Its σ.
     creepage_sd: f64,
+    /// The law's offset it came with was carried from an earlier run.
+    carried_offset: bool,
     /// The curving creepages of a curve sample where the sensor set observes them.
     curving: Option<Curving>,
 }
@@ -574,17 +576,20 @@ impl LongitudinalEvidence {
     ) -> Result<AxlePoint, Unknown> {
         let track = self.usable_given(e, w, but_radius)?;
         let i = w.index();
-        let (creepage, creepage_sd) = match self.calibration.offset_in_use(i) {
-            Some(o) if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED) => {
-                (e.creepage[i] - o.offset, e.creepage_sd[i].hypot(o.sd))
-            }
-            _ => (e.creepage[i], e.creepage_sd[i]),
+        let (creepage, creepage_sd, carried_offset) = match self.calibration.offset_in_use(i) {
+            Some(o) if e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED) => (
+                e.creepage[i] - o.offset,
+                e.creepage_sd[i].hypot(o.sd),
+                o.carried,
+            ),
+            _ => (e.creepage[i], e.creepage_sd[i], false),
         };
         Ok(AxlePoint {
             track,
             force: e.force[i],
             creepage,
             creepage_sd,
+            carried_offset,
             curving: if track == Track::Curve {
                 e.curving[i]
             } else {
@@ -663,29 +668,38 @@ impl LongitudinalEvidence {
         }
     }
 
-    /// Bogie `b`'s point of one sample from its axles' points: both on straight track,
-    /// braking or driving alike, the summed force's σ known. The mean force has half the
-    /// summed σ; the creepage σ is the mean of the axles' (as if fully correlated: the law's
-    /// offsets were learnt on the same runs).
+    /// Bogie `b`'s two axles' points of one sample where both are used on straight track,
+    /// braking or driving alike: what the bogie point and the partner check compare.
+    fn straight_partners(
+        b: usize,
+        points: &[Option<AxlePoint>; N_WHEELSETS],
+    ) -> Option<[AxlePoint; 2]> {
+        let [a, c] = Wheelset::BY_BOGIE[b].map(|w| points[w.index()]);
+        let (a, c) = (a?, c?);
+        (a.track == Track::Straight
+            && c.track == Track::Straight
+            && a.force.signum() == c.force.signum())
+        .then_some([a, c])
+    }
+
+    /// Bogie `b`'s point of one sample from its axles' points ([`Self::straight_partners`]),
+    /// the summed force's σ known. The mean force has half the summed σ; the creepage σ is
+    /// the mean of the axles' (as if fully correlated: the law's offsets were learnt on the
+    /// same runs).
     fn bogie_point(
         &self,
         e: &LongitudinalSample,
+        [a, c]: [AxlePoint; 2],
         b: usize,
-        points: &[Option<AxlePoint>; N_WHEELSETS],
     ) -> Option<CurvePoint> {
-        let [a, c] = Wheelset::BY_BOGIE[b].map(|w| points[w.index()]);
-        let (a, c) = (a?, c?);
         let sd = e.bogie_force_sd[b];
-        (a.track == Track::Straight
-            && c.track == Track::Straight
-            && a.force.signum() == c.force.signum()
-            && sd.is_finite())
-        .then(|| {
+        sd.is_finite().then(|| {
             let mean = AxlePoint {
                 track: Track::Straight,
                 force: 0.5 * (a.force + c.force),
                 creepage: 0.5 * (a.creepage + c.creepage),
                 creepage_sd: 0.5 * (a.creepage_sd + c.creepage_sd),
+                carried_offset: a.carried_offset || c.carried_offset,
                 curving: None,
             };
             self.curve_point(e, mean, 0.5 * sd)
@@ -750,20 +764,14 @@ impl LongitudinalEvidence {
             }
         }
         for (b, axles) in Wheelset::BY_BOGIE.iter().enumerate() {
-            if let [Some(a), Some(c)] = axles.map(|w| points[w.index()])
-                && a.track == Track::Straight
-                && c.track == Track::Straight
-                && a.force.signum() == c.force.signum()
-            {
-                let carried = axles.iter().any(|w| {
-                    let i = w.index();
-                    e.axle_health[i].contains(AxleHealth::NOT_CALIBRATED)
-                        && self.calibration.offset_in_use(i).is_some_and(|o| o.carried)
-                });
+            let Some(partners) = Self::straight_partners(b, &points) else {
+                continue;
+            };
+            if partners.iter().any(|p| p.carried_offset) {
                 self.calibration
-                    .add_partners(b, [a.creepage, c.creepage], carried);
+                    .add_partners(b, partners.map(|p| p.creepage));
             }
-            if let Some(point) = self.bogie_point(e, b, &points) {
+            if let Some(point) = self.bogie_point(e, partners, b) {
                 let loss = self.losses(Track::Straight, &point);
                 let window = &mut self.bogies[b];
                 for (sum, l) in window.loss.iter_mut().zip(loss) {

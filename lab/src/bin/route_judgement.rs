@@ -101,7 +101,7 @@ fn main() {
         let (name, shift) = v.split_once(':').expect("CARRY_SHIFT=WHEELSET:SHIFT");
         let w = Wheelset::ALL
             .into_iter()
-            .find(|w| format!("{w:?}") == name)
+            .find(|w| w.name() == name)
             .expect("FF, FR, RF or RR");
         (w, shift.parse().expect("a number"))
     });
