@@ -1004,7 +1004,9 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
         let law = route.creep_law();
-        let mut m = Monitor::on_route(&params, 1e3, MonitorSettings::shipped(), route, law);
+        let monitor =
+            || Monitor::on_route(&params, 1e3, MonitorSettings::shipped(), route.clone(), law);
+        let mut m = monitor();
         let mut h = histogram();
         for r in &records {
             let t = Instant::now();
@@ -1014,6 +1016,22 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         let name = format!("monitor-{set}-{preset}-route");
         report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
+        // On `line`, the same records again with the offsets this pass learnt carried in,
+        // as on a vehicle whose calibration state is kept from run to run: the motored axles
+        // are judged from the first window, and the wheels and bogie-partner checks of the
+        // carried offsets run on every record.
+        if preset == "line" {
+            let mut m = monitor().with_carried_offsets(&m.law_offsets(), &m.law_wheels());
+            let mut h = histogram();
+            for r in &records {
+                let t = Instant::now();
+                std::hint::black_box(m.push_estimate(r));
+                h.saturating_record(t.elapsed().as_nanos() as u64);
+            }
+            let name = format!("monitor-{set}-{preset}-route-carried");
+            report.insert(name.clone(), step_times(&h));
+            hists.push((name, h));
+        }
     }
     // The onboard set's longitudinal part alone, on the same frames: the radius calibration
     // and the longitudinal estimation (four axle filters, the speed filter, the gain fit),
