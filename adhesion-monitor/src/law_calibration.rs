@@ -71,7 +71,8 @@ pub struct LawCalibrationConfig {
     /// Windows in a row beyond the tolerance before the bogie's carried offsets are dropped.
     pub partner_windows: u32,
     /// Largest smaller |creepage| of the two for a window to be compared: one axle on the
-    /// creep curve's slope.
+    /// creep curve's slope (2e-3: 12 kN and more on dry rail, 5.5 kN on wet under
+    /// `polach2005`, where F/ξ on the wet curve is still within 10 % of its initial slope).
     pub partner_max_smaller_creepage: f64,
     /// Largest |creepage| of either: no wheel sliding.
     pub partner_max_creepage: f64,
@@ -90,9 +91,11 @@ impl Default for LawCalibrationConfig {
     /// 10 windows (2 s) in a row: healthy axles part by about 1e-4 (each one's spin error and
     /// carried offset's σ, 4–5e-5; the speed's error is common and cancels), a turned wheel
     /// by 1e-3 or more; the relative part for the gains' split, up to 6 % of the force;
-    /// compared only where the smaller |creepage| is within 1e-3 and neither beyond 5e-3
+    /// compared only where the smaller |creepage| is within 2e-3 and neither beyond 5e-3
     /// (wheel-slide protection's cycles reach 1e-2 to 1e-1, and part the two axles by as
-    /// much: seen on `line`'s low patches, where a first version without these bounds fired).
+    /// much: seen on `line`'s low patches, where a first version without these bounds fired;
+    /// 2e-3, not the 1e-3 of session 35, so that the first acceleration out of a station,
+    /// where a sound axle runs at 1.3–1.6e-3 on dry rail, is compared: session 36).
     fn default() -> Self {
         LawCalibrationConfig {
             hold_windows: 5,
@@ -106,7 +109,7 @@ impl Default for LawCalibrationConfig {
             partner_tolerance: 5e-4,
             partner_relative_tolerance: 0.25,
             partner_windows: 10,
-            partner_max_smaller_creepage: 1e-3,
+            partner_max_smaller_creepage: 2e-3,
             partner_max_creepage: 5e-3,
         }
     }
@@ -757,11 +760,16 @@ mod tests {
         drive(&mut c, 1e-4, 1e-4, true, 1);
         drive(&mut c, 1.1e-3, 1e-4, true, config.partner_windows - 1);
         assert!(c.offset_in_use(2).is_some());
+        // Caught in a hard acceleration too, while the sound axle is still on the slope
+        // (1.5e-3 against 3.5e-3: the first seconds out of a station on dry rail).
+        let mut c = carried();
+        drive(&mut c, 3.5e-3, 1.5e-3, true, config.partner_windows);
+        assert!(c.carried_rejected(2) == Some(CarriedRejection::Partner));
         // Nor while a wheel slides (wheel-slide protection on a low patch): 2e-2 against
-        // 3e-3, or both beyond 1e-3, however long.
+        // 3e-3, or both beyond 2e-3, however long.
         let mut c = carried();
         drive(&mut c, -2e-2, -3e-3, true, 100);
-        drive(&mut c, -4e-3, -1.2e-3, true, 100);
+        drive(&mut c, -4.5e-3, -2.2e-3, true, 100);
         assert!(c.offset_in_use(2).is_some() && c.carried_rejected(2).is_none());
         // Samples where neither creepage came with a carried offset are not counted.
         let mut c = carried();
