@@ -76,13 +76,22 @@ fn latency_reports_every_transport() {
 }
 
 #[test]
-fn filter_reports_both_sensor_sets() {
+fn filter_reports_both_sensor_sets_and_the_route_monitor() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let v = bench(&["filter", "--seconds", "2", "--json"]);
-    for set in ["full-state", "inertial"] {
-        let m = number(&v[set], "median_us");
-        let p99 = number(&v[set], "p99_us");
-        assert!(m > 0.0 && m <= p99, "{v}");
+    // The two filter steps, and the route rows: the estimator on `line` beside the monitor,
+    // without and with the calibration carried in.
+    for row in [
+        "full-state",
+        "inertial",
+        "estimator-onboard-line-run",
+        "monitor-onboard-line-route",
+        "monitor-onboard-line-route-carried",
+        "monitor-full-state-onboard-line-route-carried",
+    ] {
+        let m = number(&v[row], "median_us");
+        let p99 = number(&v[row], "p99_us");
+        assert!(m > 0.0 && m <= p99, "{row}: {v}");
     }
     assert!(number(&v, "simulator_x_realtime") > 0.0);
 }
