@@ -310,6 +310,17 @@ fn fleet(o: &bench::fleet::FleetOptions, json_out: bool) -> Result<()> {
     Ok(())
 }
 
+/// The monitor's work per estimate over `records`, each push timed (ns).
+fn time_monitor(m: &mut Monitor, records: &[shm_types::ForceEstimate]) -> Histogram<u64> {
+    let mut h = histogram();
+    for r in records {
+        let t = Instant::now();
+        std::hint::black_box(m.push_estimate(r));
+        h.saturating_record(t.elapsed().as_nanos() as u64);
+    }
+    h
+}
+
 /// Median, p99 and largest of per-step times recorded in ns, as µs.
 fn step_times(h: &Histogram<u64>) -> Value {
     json!({
@@ -925,12 +936,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
                 report.insert(name.clone(), step_times(&h));
                 hists.push((name, h));
                 let mut m = Monitor::new(&params, 1e3, MonitorSettings::shipped());
-                let mut h = histogram();
-                for r in &records {
-                    let t = Instant::now();
-                    std::hint::black_box(m.push_estimate(r));
-                    h.saturating_record(t.elapsed().as_nanos() as u64);
-                }
+                let h = time_monitor(&mut m, &records);
                 let name = format!("monitor-lag-{lag}");
                 report.insert(name.clone(), step_times(&h));
                 hists.push((name, h));
@@ -1007,12 +1013,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         let monitor =
             || Monitor::on_route(&params, 1e3, MonitorSettings::shipped(), route.clone(), law);
         let mut m = monitor();
-        let mut h = histogram();
-        for r in &records {
-            let t = Instant::now();
-            std::hint::black_box(m.push_estimate(r));
-            h.saturating_record(t.elapsed().as_nanos() as u64);
-        }
+        let h = time_monitor(&mut m, &records);
         let name = format!("monitor-{set}-{preset}-route");
         report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
@@ -1022,12 +1023,7 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         // carried offsets run on every record.
         if preset == "line" {
             let mut m = monitor().with_carried_offsets(&m.law_offsets(), &m.law_wheels());
-            let mut h = histogram();
-            for r in &records {
-                let t = Instant::now();
-                std::hint::black_box(m.push_estimate(r));
-                h.saturating_record(t.elapsed().as_nanos() as u64);
-            }
+            let h = time_monitor(&mut m, &records);
             let name = format!("monitor-{set}-{preset}-route-carried");
             report.insert(name.clone(), step_times(&h));
             hists.push((name, h));
