@@ -71,8 +71,8 @@ pub struct LawCalibrationConfig {
     /// Windows in a row beyond the tolerance before the bogie's carried offsets are dropped.
     pub partner_windows: u32,
     /// Largest smaller |creepage| of the two for a window to be compared: one axle on the
-    /// creep curve's slope (2e-3: 12 kN and more on dry rail, 5.5 kN on wet under
-    /// `polach2005`, where F/ξ on the wet curve is still within 10 % of its initial slope).
+    /// creep curve's slope (2e-3 under `polach2005`: 17.5 kN per axle on dry rail, F/ξ 0.83
+    /// of the initial slope; 5.7 kN on wet, 0.94).
     pub partner_max_smaller_creepage: f64,
     /// Largest |creepage| of either: no wheel sliding.
     pub partner_max_creepage: f64,
