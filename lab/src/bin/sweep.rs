@@ -15,7 +15,8 @@
 //! from outside instead of letting it infer ξ_x from the force direction (see [`XiX`]).
 //! `INFODRIFT`, `DRIFT2` and `RATIO` replace it by a variant of the per-bogie CUSUM (see
 //! [`BogieVariant`]; `BOGIEVAR=1` alone rebuilds the shipped one from the classifier's steps,
-//! `INFOFRACTION=1` prints the share of samples that carry evidence). `IGNORE_S=<s>` leaves
+//! `INFOFRACTION=1` prints the share of samples that carry evidence; `MID=<μ0>` adds an
+//! intermediate level to the low side). `IGNORE_S=<s>` leaves
 //! the first seconds of every run unscored: a cache made today holds the filter's start
 //! unflagged (its first 15 rows unsmoothed), where the
 //! evidence reaches 7–13 at 0.03–0.04 s on seeds 5 and 6; with `IGNORE_S=1` the notebook's
@@ -434,10 +435,14 @@ impl PerWheelsetEvidence {
 /// - `DRIFT2=<per s>` and `RATIO=<r>`: a second, slower per-bogie CUSUM beside the first,
 ///   the statistic being the larger of the first and the second divided by `r` (so a
 ///   threshold h means h for the fast one and r·h for the slow one).
+/// - `MID=<μ0>`: one more level on the low side of the evidence, between wet and low
+///   (wet's and low's parameters interpolated to that μ0), so that the end of a
+///   transition, where the adhesion is already below wet but not yet low, counts for low.
 #[derive(Clone, Copy, Default)]
 struct BogieVariant {
     info_drift: Option<f64>,
     slow: Option<(f64, f64)>,
+    mid: Option<f64>,
 }
 
 impl BogieVariant {
@@ -445,8 +450,13 @@ impl BogieVariant {
         let var = lab::env_option;
         let info_drift = var("INFODRIFT");
         let slow = var("DRIFT2").map(|d| (d, var("RATIO").unwrap_or(1.5)));
-        (info_drift.is_some() || slow.is_some() || std::env::var("BOGIEVAR").is_ok())
-            .then_some(BogieVariant { info_drift, slow })
+        let mid = var("MID");
+        let any = info_drift.is_some() || slow.is_some() || mid.is_some();
+        (any || std::env::var("BOGIEVAR").is_ok()).then_some(BogieVariant {
+            info_drift,
+            slow,
+            mid,
+        })
     }
 }
 
@@ -454,6 +464,8 @@ impl BogieVariant {
 /// [`BogieVariant`] it is the shipped evidence), deciding every 10 estimates.
 struct BogieEvidence {
     classifier: AdhesionClassifier,
+    /// With `MID`: a classifier whose four levels are all the intermediate one.
+    mid: Option<AdhesionClassifier>,
     variant: BogieVariant,
     /// Drift per estimate and bogie (time drift).
     drift: f64,
@@ -469,6 +481,11 @@ impl BogieEvidence {
     fn new(p: &VehicleParams, c: ClassifierConfig, variant: BogieVariant) -> Self {
         BogieEvidence {
             classifier: AdhesionClassifier::new(p, c, 1000.0),
+            mid: variant.mid.map(|mu0| {
+                let (wet, low) = (AdhesionLevel::Wet.params(), AdhesionLevel::Low.params());
+                let level = wet.lerp(&low, (wet.mu0 - mu0) / (wet.mu0 - low.mu0));
+                AdhesionClassifier::new(p, c, 1000.0).with_levels([level; 4])
+            }),
             variant,
             drift: c.evidence_drift_per_s / 1000.0 / 2.0,
             cap: c.evidence_cap / 2.0,
@@ -491,6 +508,8 @@ impl BogieEvidence {
         self.n += 1;
         let steps = if inp.health.intersects(classifier::UNUSABLE) {
             [0.0; 4]
+        } else if let Some(mid) = &self.mid {
+            self.steps_with_mid(mid, inp)
         } else {
             self.classifier.sample_evidence(inp)
         };
@@ -515,6 +534,23 @@ impl BogieEvidence {
                 Some((_, ratio)) => fast.max(self.slow.iter().sum::<f64>() / ratio),
                 None => fast,
             }
+        })
+    }
+}
+
+impl BogieEvidence {
+    /// The classifier's evidence steps with the intermediate level on the low side: the
+    /// tempered, clamped log-likelihood ratio of the best of low, very low and `mid`'s level
+    /// against the best of dry and wet.
+    fn steps_with_mid(&self, mid: &AdhesionClassifier, inp: &EstimateInput) -> [f64; 4] {
+        let c = self.classifier.config();
+        let (k, limit) = (c.samples_per_independent, c.evidence_step_limit);
+        let (losses, mid_losses) = (self.classifier.sample_losses(inp), mid.sample_losses(inp));
+        std::array::from_fn(|w| match (losses[w], mid_losses[w]) {
+            (Some(r), Some(m)) => {
+                ((r[0].min(r[1]) - r[2].min(r[3]).min(m[0])) / k).clamp(-limit, limit)
+            }
+            _ => 0.0,
         })
     }
 }
