@@ -1068,19 +1068,16 @@ mod tests {
     #[test]
     fn another_bank_of_levels_is_what_the_losses_are_taken_against() {
         let params = VehicleParams::ward2011();
-        let shipped =
-            AdhesionClassifier::new(&params, ClassifierConfig::for_smoothing_lag(15), 1000.0);
+        let classifier =
+            || AdhesionClassifier::new(&params, ClassifierConfig::for_smoothing_lag(15), 1000.0);
         let e = on_curve(&params, AdhesionLevel::Low, (3e-4, 2e-3), false);
-        let losses = shipped.sample_losses(&e)[0].expect("a lateral sample is used");
+        let losses = classifier().sample_losses(&e)[0].expect("a lateral sample is used");
         // The default bank given explicitly changes nothing.
-        let same =
-            AdhesionClassifier::new(&params, ClassifierConfig::for_smoothing_lag(15), 1000.0)
-                .with_levels(AdhesionLevel::ALL.map(|l| l.params()));
+        let same = classifier().with_levels(AdhesionLevel::ALL.map(|l| l.params()));
         assert_eq!(same.sample_losses(&e)[0], Some(losses));
         // A bank of wet only: every column is wet's loss, and the sample (on the low
         // curve) fits it worse than low.
-        let wet = AdhesionClassifier::new(&params, ClassifierConfig::for_smoothing_lag(15), 1000.0)
-            .with_levels([AdhesionLevel::Wet.params(); 4]);
+        let wet = classifier().with_levels([AdhesionLevel::Wet.params(); 4]);
         let wet_losses = wet.sample_losses(&e)[0].expect("used");
         assert_eq!(wet_losses, [losses[1]; 4]);
         assert!(wet_losses[2] > losses[2], "{wet_losses:?} {losses:?}");

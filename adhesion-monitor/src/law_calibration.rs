@@ -751,7 +751,7 @@ mod tests {
         assert!(c.offset_in_use(2).is_some() && c.carried_rejected(2).is_none());
         drive(&mut c, 1.1e-3, 1e-4, true, 1);
         assert!(c.offset(2).is_none() && c.offset(3).is_none());
-        assert!(c.carried_rejected(2) == Some(CarriedRejection::Partner));
+        assert_eq!(c.carried_rejected(2), Some(CarriedRejection::Partner));
         assert!(c.carried_rejected(3) == Some(CarriedRejection::Partner));
         // A window within the tolerance starts the count again (a patch's edge passing
         // between the axles parts them for a window or two).
@@ -764,7 +764,7 @@ mod tests {
         // (1.5e-3 against 3.5e-3: the first seconds out of a station on dry rail).
         let mut c = carried();
         drive(&mut c, 3.5e-3, 1.5e-3, true, config.partner_windows);
-        assert!(c.carried_rejected(2) == Some(CarriedRejection::Partner));
+        assert_eq!(c.carried_rejected(2), Some(CarriedRejection::Partner));
         // Nor while a wheel slides (wheel-slide protection on a low patch): 2e-2 against
         // 3e-3, or both beyond 2e-3, however long.
         let mut c = carried();

@@ -838,8 +838,10 @@ fn throughput(frames: u64, live_rates: &[f64], step_duration: f64, out: &Output)
 
 fn filter(seconds: f64, out: &Output) -> Result<()> {
     let params = VehicleParams::ward2011();
-    let mut report = serde_json::Map::new();
-    let mut hists = Vec::new();
+    // Each row's per-step times (ns), and the filter steps' offline frame rates; the report
+    // is made from them at the end.
+    let mut hists: Vec<(String, Histogram<u64>)> = Vec::new();
+    let mut offline_fps = Vec::new();
     let mut sim_x = Vec::new();
     // The onboard set needs a route, and its filter is the inertial one (the same 14
     // lateral channels); `bench simulator` times its simulation.
@@ -866,10 +868,10 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             std::hint::black_box(f.step(fr));
             h.saturating_record(t.elapsed().as_nanos() as u64);
         }
-        let fps = frames.len() as f64 / start.elapsed().as_secs_f64();
-        let mut times = step_times(&h);
-        times["offline_frames_per_s"] = json!(fps);
-        report.insert(set.name().into(), times);
+        offline_fps.push((
+            set.name(),
+            frames.len() as f64 / start.elapsed().as_secs_f64(),
+        ));
         hists.push((set.name().to_string(), h));
         // The same steps with what the pipeline does between frames: the core sleeping a
         // millisecond (as on the WaitSet), or the caches overwritten (a 16 MiB sweep) with the
@@ -913,7 +915,6 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
                 h.saturating_record(t.elapsed().as_nanos() as u64);
             }
             let name = format!("{}-{mode}", set.name());
-            report.insert(name.clone(), step_times(&h));
             hists.push((name, h));
         }
         if set == SensorSet::FullState {
@@ -933,12 +934,10 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
                     records.push(r);
                 }
                 let name = format!("estimator-lag-{lag}");
-                report.insert(name.clone(), step_times(&h));
                 hists.push((name, h));
                 let mut m = Monitor::new(&params, 1e3, MonitorSettings::shipped());
                 let h = time_monitor(&mut m, &records);
                 let name = format!("monitor-lag-{lag}");
-                report.insert(name.clone(), step_times(&h));
                 hists.push((name, h));
             }
         }
@@ -971,7 +970,6 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             h.saturating_record(t.elapsed().as_nanos() as u64);
         }
         let name = format!("estimator-{name}");
-        report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
     }
     // The main job: all of `demo` with the onboard set (the braking onto the leaf patch
@@ -1007,7 +1005,6 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         }
         let set = sensors.name();
         let name = format!("estimator-{set}-{preset}-run");
-        report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
         let law = route.creep_law();
         let monitor =
@@ -1015,7 +1012,6 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
         let mut m = monitor();
         let h = time_monitor(&mut m, &records);
         let name = format!("monitor-{set}-{preset}-route");
-        report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
         // On `line`, the same records again with the offsets this pass learnt carried in,
         // as on a vehicle whose calibration state is kept from run to run: the motored axles
@@ -1025,7 +1021,6 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             let mut m = monitor().with_carried_offsets(&m.law_offsets(), &m.law_wheels());
             let h = time_monitor(&mut m, &records);
             let name = format!("monitor-{set}-{preset}-route-carried");
-            report.insert(name.clone(), step_times(&h));
             hists.push((name, h));
         }
     }
@@ -1046,8 +1041,14 @@ fn filter(seconds: f64, out: &Output) -> Result<()> {
             h.saturating_record(t.elapsed().as_nanos() as u64);
         }
         let name = "estimator-onboard-longitudinal".to_string();
-        report.insert(name.clone(), step_times(&h));
         hists.push((name, h));
+    }
+    let mut report: serde_json::Map<String, Value> = hists
+        .iter()
+        .map(|(name, h)| (name.clone(), step_times(h)))
+        .collect();
+    for (name, fps) in offline_fps {
+        report[name]["offline_frames_per_s"] = json!(fps);
     }
     sim_x.sort_by(f64::total_cmp);
     report.insert("simulator_x_realtime".into(), json!(sim_x[sim_x.len() / 2]));

@@ -464,7 +464,7 @@ impl BogieVariant {
 /// [`BogieVariant`] it is the shipped evidence), deciding every 10 estimates.
 struct BogieEvidence {
     classifier: AdhesionClassifier,
-    /// With `MID`: a classifier whose four levels are all the intermediate one.
+    /// With `MID`: the classifier with the intermediate level in place of low.
     mid: Option<AdhesionClassifier>,
     variant: BogieVariant,
     /// Drift per estimate and bogie (time drift).
@@ -483,8 +483,9 @@ impl BogieEvidence {
             classifier: AdhesionClassifier::new(p, c, 1000.0),
             mid: variant.mid.map(|mu0| {
                 let (wet, low) = (AdhesionLevel::Wet.params(), AdhesionLevel::Low.params());
-                let level = wet.lerp(&low, (wet.mu0 - mu0) / (wet.mu0 - low.mu0));
-                AdhesionClassifier::new(p, c, 1000.0).with_levels([level; 4])
+                let mid = wet.lerp(&low, (wet.mu0 - mu0) / (wet.mu0 - low.mu0));
+                let [dry, wet, _, very_low] = AdhesionLevel::ALL.map(|l| l.params());
+                AdhesionClassifier::new(p, c, 1000.0).with_levels([dry, wet, mid, very_low])
             }),
             variant,
             drift: c.evidence_drift_per_s / 1000.0 / 2.0,
@@ -508,10 +509,17 @@ impl BogieEvidence {
         self.n += 1;
         let steps = if inp.health.intersects(classifier::UNUSABLE) {
             [0.0; 4]
-        } else if let Some(mid) = &self.mid {
-            self.steps_with_mid(mid, inp)
         } else {
-            self.classifier.sample_evidence(inp)
+            let steps = self.classifier.sample_evidence(inp);
+            // The step against the best of low, very low and the intermediate level is the
+            // larger of the two banks' steps (both select the same samples).
+            match &self.mid {
+                Some(mid) => {
+                    let with_mid = mid.sample_evidence(inp);
+                    std::array::from_fn(|w| steps[w].max(with_mid[w]))
+                }
+                None => steps,
+            }
         };
         for (b, pair) in steps.chunks(2).enumerate() {
             let (step, carried) = pair
@@ -534,23 +542,6 @@ impl BogieEvidence {
                 Some((_, ratio)) => fast.max(self.slow.iter().sum::<f64>() / ratio),
                 None => fast,
             }
-        })
-    }
-}
-
-impl BogieEvidence {
-    /// The classifier's evidence steps with the intermediate level on the low side: the
-    /// tempered, clamped log-likelihood ratio of the best of low, very low and `mid`'s level
-    /// against the best of dry and wet.
-    fn steps_with_mid(&self, mid: &AdhesionClassifier, inp: &EstimateInput) -> [f64; 4] {
-        let c = self.classifier.config();
-        let (k, limit) = (c.samples_per_independent, c.evidence_step_limit);
-        let (losses, mid_losses) = (self.classifier.sample_losses(inp), mid.sample_losses(inp));
-        std::array::from_fn(|w| match (losses[w], mid_losses[w]) {
-            (Some(r), Some(m)) => {
-                ((r[0].min(r[1]) - r[2].min(r[3]).min(m[0])) / k).clamp(-limit, limit)
-            }
-            _ => 0.0,
         })
     }
 }
